@@ -1,0 +1,35 @@
+# The README's two commands: `make demo` (main job) and `make test`. Both set up what is missing.
+BUILD ?= build
+JOBS ?= 2
+CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
+
+.PHONY: all setup build test ctest pytest demo bench clean
+
+all: build
+
+setup:
+	@bash tools/setup.sh
+
+build: setup
+	@[ -f $(BUILD)/build.ninja ] || cmake -S . -B $(BUILD) -G Ninja $(CMAKE_FLAGS)
+	@cmake --build $(BUILD) -j$(JOBS)
+
+ctest: build
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+pytest: build
+	.venv/bin/python -m pytest -q tests
+
+test: build
+	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS); c=$$?; cd ..; \
+	 .venv/bin/python -m pytest -q tests; p=$$?; \
+	 echo "ctest exit $$c, pytest exit $$p"; [ $$c -eq 0 ] && { [ $$p -eq 0 ] || [ $$p -eq 5 ]; }
+
+demo: build
+	@.venv/bin/python -m reflex_tools.demo
+
+bench: build
+	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; $$b; done
+
+clean:
+	rm -rf $(BUILD)

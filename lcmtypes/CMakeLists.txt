@@ -1,0 +1,23 @@
+# Message contracts: generated at build time for C++, Python and Java. Nobody edits generated code.
+file(GLOB REFLEX_LCM_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.lcm)
+
+lcm_wrap_types(
+  CPP_HEADERS reflex_cpp_headers
+  PYTHON_SOURCES reflex_py_sources
+  JAVA_SOURCES reflex_java_sources
+  DESTINATION ${CMAKE_BINARY_DIR}/lcmgen
+  ${REFLEX_LCM_FILES})
+
+lcm_add_library(reflex_lcmtypes CPP ${reflex_cpp_headers})
+target_include_directories(reflex_lcmtypes INTERFACE $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/lcmgen>)
+target_link_libraries(reflex_lcmtypes INTERFACE lcm)
+
+# Python package `reflex` (the LCM package), put on .venv's path by tools/setup.sh.
+add_custom_target(reflex_lcmtypes_py ALL DEPENDS ${reflex_py_sources})
+
+# Java jar for lcm-spy (put on CLASSPATH by `reflex spy`).
+get_target_property(_lcm_jar lcm-java JAR_FILE)
+add_jar(reflex_lcmtypes_java ${reflex_java_sources}
+        INCLUDE_JARS ${_lcm_jar}
+        OUTPUT_NAME reflex_lcmtypes
+        OUTPUT_DIR ${CMAKE_BINARY_DIR}/share/java)

@@ -1,0 +1,7 @@
+add_subdirectory(core)
+add_subdirectory(config)
+foreach(svc bridge estimator detector safety)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${svc}/CMakeLists.txt)
+    add_subdirectory(${svc})
+  endif()
+endforeach()

@@ -1,0 +1,1 @@
+"""reflex tooling (the `reflex` command)."""
