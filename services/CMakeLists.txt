@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(config)
+add_subdirectory(common)
 foreach(svc bridge estimator detector safety)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${svc}/CMakeLists.txt)
     add_subdirectory(${svc})

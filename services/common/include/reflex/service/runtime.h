@@ -1,0 +1,104 @@
+// Thin-process runtime shared by the services: common flags, monotonic clock, an LCM poll loop,
+// and the status publisher. Services stay thin: parse config, subscribe, call core, publish.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "reflex/status_t.hpp"
+
+namespace reflex::service {
+
+// [us] CLOCK_MONOTONIC.
+std::int64_t mono_us();
+
+// Channel names (design.md).
+namespace channel {
+inline constexpr const char* kJoints = "REFLEX_JOINTS";
+inline constexpr const char* kImu = "REFLEX_IMU";
+inline constexpr const char* kState = "REFLEX_STATE";
+inline constexpr const char* kWrench = "REFLEX_WRENCH";
+inline constexpr const char* kContact = "REFLEX_CONTACT";
+inline constexpr const char* kSafety = "REFLEX_SAFETY";
+inline constexpr const char* kTruth = "REFLEX_TRUTH";
+inline constexpr const char* kStatus = "REFLEX_STATUS";
+inline constexpr const char* kReset = "REFLEX_RESET";
+}  // namespace channel
+
+// Flags every service takes. parse() handles --help (prints usage, exits 0) and rejects unknown
+// flags / missing values with a message and exit status 2.
+struct CommonFlags {
+  std::string lcm_url;       // --lcm-url; empty: LCM_DEFAULT_URL, then LCM's default
+  std::string config_path;   // --config FILE (service config YAML)
+  std::string robot_path;    // --robot FILE (robot description YAML)
+  std::vector<std::string> sets;  // --set dotted.key=value (repeatable)
+  double max_runtime_s = 0;  // --max-runtime S: exit 0 after S seconds of wall time (0: forever)
+  std::vector<std::pair<std::string, std::string>> extra;  // service-specific --key value
+};
+
+struct FlagSpec {
+  std::string name;     // without leading dashes, e.g. "mode"
+  std::string meta;     // e.g. "lockstep|realtime"
+  std::string help;
+  bool has_value = true;
+};
+
+// Parses argv. `extra_flags` lists the service-specific flags (stored in CommonFlags::extra).
+CommonFlags parse_flags(int argc, char** argv, const std::string& program,
+                        const std::string& description, const std::vector<FlagSpec>& extra_flags);
+// Looks up a service-specific flag value ("" if absent).
+std::string flag_value(const CommonFlags& f, const std::string& name, const std::string& def = "");
+
+// Creates the LCM instance for the URL (or LCM_DEFAULT_URL); exits with a clear message if bad.
+std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program);
+
+// Status message with named counters; publish() stamps seq/publish time.
+class StatusPublisher {
+ public:
+  StatusPublisher(lcm::LCM& lcm, std::string service);
+  // Counter slot index; call at start-up only (allocates).
+  int add_counter(const std::string& name);
+  void inc(int idx, std::int64_t by = 1) { msg_.counter_values[idx] += by; }
+  void set_counter(int idx, std::int64_t v) { msg_.counter_values[idx] = v; }
+  std::int64_t counter(int idx) const { return msg_.counter_values[idx]; }
+  void set_state(std::int8_t state, const std::string& detail);
+  std::int8_t state() const { return msg_.state; }
+  void cycle_time(double us);
+  void overrun() { ++msg_.overruns; }
+  void set_utime(std::int64_t utime) { msg_.utime = utime; }
+  // Publishes now.
+  void publish();
+  // Publishes if period_us passed since the last one, or if the state changed since.
+  void maybe_publish(std::int64_t now_mono_us, std::int64_t period_us = 100000);
+  const reflex::status_t& msg() const { return msg_; }
+
+ private:
+  lcm::LCM& lcm_;
+  reflex::status_t msg_;
+  std::int64_t last_pub_us_ = 0;
+  bool dirty_ = true;
+};
+
+// Waits up to timeout_us for LCM traffic and dispatches it. Returns false on an LCM error.
+bool poll(lcm::LCM& lcm, std::int64_t timeout_us);
+
+// Installs SIGINT/SIGTERM handlers that set a flag; stop_requested() reads it.
+void install_signal_handlers();
+bool stop_requested();
+
+// Decodes an LCM message safely: false (no exception escapes) on truncated or foreign data.
+template <class T>
+bool decode(const lcm::ReceiveBuffer* rbuf, T& out) {
+  try {
+    return out.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0;
+  } catch (...) {
+    return false;
+  }
+}
+
+}  // namespace reflex::service
