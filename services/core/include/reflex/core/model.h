@@ -29,6 +29,7 @@ enum class IkStatus : int { kOk = 0, kUnreachable = 1 };
 struct FkOptions {
   int max_iterations = 20;    // Newton-Raphson cap
   double tolerance = 1e-12;   // [m^2] on the constraint residual |C_i - B_i|^2 - l2^2
+  double singular_det = 0.02; // below this normalised |det| the solve is refused (near singular)
 };
 
 // Which body a point belongs to (for contact Jacobians and isolation).

@@ -1,0 +1,194 @@
+#include "reflex/service/runtime.h"
+
+#include <poll.h>
+#include <signal.h>
+#include <time.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+
+namespace reflex::service {
+
+std::int64_t mono_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
+}
+
+namespace {
+
+void usage(const std::string& program, const std::string& description,
+           const std::vector<FlagSpec>& extra) {
+  std::cout << "Usage: " << program << " [options]\n\n" << description << "\n\nOptions:\n"
+            << "  --help                 this text\n"
+            << "  --lcm-url URL          LCM URL (default: $LCM_DEFAULT_URL, then LCM's default udpm)\n"
+            << "  --config FILE          service configuration (YAML)\n"
+            << "  --robot FILE           robot description (YAML)\n"
+            << "  --set KEY=VALUE        override a config value (dotted key, YAML value); repeatable\n"
+            << "  --max-runtime S        exit after S seconds of wall time (0: run until signalled)\n";
+  for (const auto& f : extra) {
+    std::string left = "--" + f.name + (f.has_value ? " " + f.meta : "");
+    if (left.size() < 22) left.resize(22, ' ');
+    std::cout << "  " << left << " " << f.help << "\n";
+  }
+}
+
+[[noreturn]] void bad_flag(const std::string& program, const std::string& msg) {
+  std::cerr << program << ": " << msg << " (see --help)\n";
+  std::exit(2);
+}
+
+}  // namespace
+
+CommonFlags parse_flags(int argc, char** argv, const std::string& program,
+                        const std::string& description, const std::vector<FlagSpec>& extra) {
+  CommonFlags f;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    std::string inline_val;
+    bool has_inline = false;
+    if (a.rfind("--", 0) == 0) {
+      const auto eq = a.find('=');
+      if (eq != std::string::npos && a.rfind("--set", 0) != 0) {
+        inline_val = a.substr(eq + 1);
+        a = a.substr(0, eq);
+        has_inline = true;
+      } else if (a.rfind("--set=", 0) == 0) {
+        inline_val = a.substr(6);
+        a = "--set";
+        has_inline = true;
+      }
+    }
+    auto value = [&](const std::string& name) -> std::string {
+      if (has_inline) return inline_val;
+      if (i + 1 >= argc) bad_flag(program, "flag " + name + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      usage(program, description, extra);
+      std::exit(0);
+    } else if (a == "--lcm-url") {
+      f.lcm_url = value(a);
+    } else if (a == "--config") {
+      f.config_path = value(a);
+    } else if (a == "--robot") {
+      f.robot_path = value(a);
+    } else if (a == "--set") {
+      f.sets.push_back(value(a));
+    } else if (a == "--max-runtime") {
+      const std::string v = value(a);
+      char* end = nullptr;
+      f.max_runtime_s = std::strtod(v.c_str(), &end);
+      if (end == v.c_str() || *end != '\0' || f.max_runtime_s < 0)
+        bad_flag(program, "flag --max-runtime: expected seconds >= 0, got '" + v + "'");
+    } else {
+      bool known = false;
+      for (const auto& spec : extra) {
+        if (a == "--" + spec.name) {
+          f.extra.emplace_back(spec.name, spec.has_value ? value(a) : "1");
+          known = true;
+          break;
+        }
+      }
+      if (!known) {
+        // A leading positional word (sub-command) is passed on as extra "" entry.
+        if (a.rfind("--", 0) != 0) {
+          f.extra.emplace_back("", a);
+        } else {
+          bad_flag(program, "unknown flag '" + a + "'");
+        }
+      }
+    }
+  }
+  return f;
+}
+
+std::string flag_value(const CommonFlags& f, const std::string& name, const std::string& def) {
+  for (auto it = f.extra.rbegin(); it != f.extra.rend(); ++it)
+    if (it->first == name) return it->second;
+  return def;
+}
+
+std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program) {
+  auto lcm = std::make_unique<lcm::LCM>(url);
+  if (!lcm->good()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    std::cerr << program << ": cannot open LCM at '"
+              << (url.empty() ? (env ? env : "(LCM default)") : url)
+              << "' (for udpm, is there a multicast route? e.g. ip route add 224.0.0.0/4 dev lo)\n";
+    std::exit(3);
+  }
+  return lcm;
+}
+
+StatusPublisher::StatusPublisher(lcm::LCM& lcm, std::string service) : lcm_(lcm) {
+  msg_.service = std::move(service);
+  msg_.state = reflex::status_t::STARTING;
+  msg_.n_counters = 0;
+  msg_.utime = 0;
+  msg_.seq = 0;
+  msg_.cycle_time_us_last = 0;
+  msg_.cycle_time_us_max = 0;
+  msg_.overruns = 0;
+}
+
+int StatusPublisher::add_counter(const std::string& name) {
+  msg_.counter_names.push_back(name);
+  msg_.counter_values.push_back(0);
+  msg_.n_counters = static_cast<std::int16_t>(msg_.counter_names.size());
+  return msg_.n_counters - 1;
+}
+
+void StatusPublisher::set_state(std::int8_t state, const std::string& detail) {
+  if (state != msg_.state || detail != msg_.detail) dirty_ = true;
+  msg_.state = state;
+  msg_.detail = detail;
+}
+
+void StatusPublisher::cycle_time(double us) {
+  msg_.cycle_time_us_last = us;
+  if (us > msg_.cycle_time_us_max) msg_.cycle_time_us_max = us;
+}
+
+void StatusPublisher::publish() {
+  msg_.publish_mono_us = mono_us();
+  lcm_.publish(channel::kStatus, &msg_);
+  ++msg_.seq;
+  last_pub_us_ = msg_.publish_mono_us;
+  dirty_ = false;
+}
+
+void StatusPublisher::maybe_publish(std::int64_t now, std::int64_t period_us) {
+  if (dirty_ || now - last_pub_us_ >= period_us) publish();
+}
+
+bool poll(lcm::LCM& lcm, std::int64_t timeout_us) {
+  pollfd pfd{lcm.getFileno(), POLLIN, 0};
+  if (timeout_us < 0) timeout_us = 0;
+  const timespec ts{static_cast<time_t>(timeout_us / 1000000),
+                    static_cast<long>((timeout_us % 1000000) * 1000)};
+  const int r = ::ppoll(&pfd, 1, &ts, nullptr);
+  if (r < 0) return errno == EINTR;
+  if (r > 0 && (pfd.revents & POLLIN)) return lcm.handle() == 0;
+  return true;
+}
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+}  // namespace
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+bool stop_requested() { return g_stop.load(); }
+
+}  // namespace reflex::service
