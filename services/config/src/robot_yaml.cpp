@@ -8,6 +8,8 @@
 #include <sstream>
 #include <unistd.h>
 
+#include <Eigen/Cholesky>
+
 #include "reflex/core/model.h"
 
 namespace reflex::config {
