@@ -1,0 +1,110 @@
+"""The analysis on a log built here with a known force step: known onset, crossing and latency,
+and the summary schema."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from reflex_tools import analysis, synth
+from reflex_tools.logread import read_log
+
+
+@pytest.fixture(scope="module")
+def step(tmp_path_factory):
+    p = tmp_path_factory.mktemp("step") / "step.lcmlog"
+    exp = synth.write_step_log(str(p))
+    return str(p), exp
+
+
+def test_known_onset_crossing_latency(step):
+    path, exp = step
+    s = analysis.analyse(path, scenario="synthetic", seed=0, mode="lockstep", wall_s=0.25)
+    assert s["samples"] == exp["samples"]
+    assert s["duration_s"] == pytest.approx(1.0)
+    assert s["contact"]["occurred"] is True
+    assert s["contact"]["onset_s"] == pytest.approx(exp["onset_s"])
+    assert s["contact"]["bodies"] == ["platform"]
+    assert s["contact"]["peak_force_n"] == pytest.approx(50.0)
+    m = s["methods"]
+    assert m["direct_ekf"]["detect_s"] == pytest.approx(exp["direct_ekf_detect_s"])
+    assert m["direct_ekf"]["latency_ms"] == pytest.approx(exp["direct_ekf_latency_ms"])
+    # first-order MO response (eq. 4): crossing 29 N of a 50 N step at -ln(1 - 29/50)/135 s = 6.43 ms
+    t_cross_ms = -math.log(1 - 29 / 50) / 135 * 1e3
+    assert m["mo_k135"]["latency_ms"] == pytest.approx(math.ceil(t_cross_ms))
+    assert m["mo_k135"]["latency_ms"] == pytest.approx(exp["mo_k135_latency_ms"])
+    assert m["oracle"]["latency_ms"] == pytest.approx(0.0)
+    assert m["oracle"]["threshold"] == [20.0, 20.0, 2.0]
+    assert m["direct_ekf"]["false_positives"] == 0
+    assert m["direct_numeric"]["false_positives"] == exp["numeric_false_positives"]
+    assert m["mo_k20"]["detected"] is False and m["mo_k20"]["present"] is False
+
+
+def test_estimation_metrics(step):
+    path, exp = step
+    s = analysis.analyse(path)
+    y = exp["xdd"]
+    # yhat = 1.1 y: SNR = 10 log10(sum y^2 / sum (0.1 y)^2) = 20 dB; NRMSE = 0.1 rms(y) / range(y)
+    for i in range(3):
+        assert s["estimation"]["ekf"]["snr_db"][i] == pytest.approx(20.0, abs=1e-9)
+        want = 0.1 * np.sqrt(np.mean(y[:, i] ** 2)) / np.ptp(y[:, i])
+        assert s["estimation"]["ekf"]["nrmse"][i] == pytest.approx(want, rel=1e-9)
+    assert s["estimation"]["numeric"]["snr_db"][0] < 15
+
+
+def test_reaction_and_isolation(step):
+    path, exp = step
+    s = analysis.analyse(path, scenario="synthetic")
+    r = s["reaction"]
+    assert r["triggered"] and r["mode"] == "STOP"
+    assert r["trigger_s"] == pytest.approx(exp["trigger_s"])
+    assert r["stopped_s"] == pytest.approx(exp["stopped_s"], abs=0.002)
+    assert r["final_mode"] == "HOLD" and r["latched"] is True
+    assert s["isolation"]["predicted"] == "platform" and s["isolation"]["truth"] == "platform"
+    assert s["isolation"]["class_truth"] == "collision" and s["isolation"]["class_correct"] is True
+
+
+def test_malformed_counted_not_fatal(step):
+    path, _ = step
+    log = read_log(path)
+    assert log.malformed == {"REFLEX_STATE": 1}
+    assert log.counts["REFLEX_STATE"] == 1000
+
+
+def test_summary_schema(step, tmp_path):
+    path, _ = step
+    s = analysis.analyse(path, scenario="synthetic", seed=3, mode="lockstep", wall_s=0.5)
+    assert analysis.validate_summary(s) == []
+    # survives a JSON round trip (no NaN, numpy types)
+    s2 = json.loads(json.dumps(s, allow_nan=False))
+    assert analysis.validate_summary(s2) == []
+    for m in analysis.METHODS + ["oracle"]:
+        assert set(s2["methods"][m]) >= {"detected", "detect_s", "latency_ms", "false_positives", "threshold"}
+    assert s2["pipeline"]["realtime_factor"] == pytest.approx(2.0)
+    # the check can fail
+    bad = json.loads(json.dumps(s))
+    del bad["contact"]["onset_s"]
+    bad["methods"]["mo_k135"]["threshold"] = [1.0]
+    errs = analysis.validate_summary(bad)
+    assert "contact.onset_s: missing" in errs and any("mo_k135.threshold" in e for e in errs)
+
+
+def test_threshold_override_and_derivation(step):
+    path, _ = step
+    # with a threshold above the step, direct_ekf never detects
+    s = analysis.analyse(path, thresholds={"direct_ekf": [60.0, 60.0, 5.0]})
+    assert s["methods"]["direct_ekf"]["detected"] is False
+    assert s["methods"]["oracle"]["detected"] is False
+    thr = analysis.derive_thresholds(path, factor=2.0)
+    assert thr["direct_ekf"] == [100.0, 0.0, 0.0]
+    assert thr["mo_k135"][0] == pytest.approx(2 * 50.0, rel=1e-6)
+
+
+def test_contact_free_counts_false_positives(tmp_path):
+    p = tmp_path / "free.lcmlog"
+    synth.write_step_log(str(p), onset_k=10**6, fp_numeric_k=100)  # contact never starts
+    s = analysis.analyse(str(p))
+    assert s["contact"]["occurred"] is False and s["contact"]["onset_s"] is None
+    assert s["methods"]["direct_numeric"]["false_positives"] == 1
+    assert s["methods"]["direct_ekf"]["false_positives"] == 0
+    assert analysis.validate_summary(s) == []

@@ -1,0 +1,153 @@
+"""The `reflex` command: up, scenario run|suite, report, replay, spy, bench-latency."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .paths import REPO
+
+
+def _add_run_args(p, with_out=True):
+    if with_out:
+        p.add_argument("--out", required=True, help="output directory (run.lcmlog, summary.json, logs)")
+    p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--no-isolate", action="store_true",
+                   help="use the current namespace and LCM_DEFAULT_URL instead of a private namespace")
+    p.add_argument("--echo", action="store_true", help="show the services' output (prefixed)")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="reflex", description="reflex tooling: launch, scenarios, analysis, "
+                                 "replay, lcm-spy (issue 6). Service executables come from $REFLEX_BIN "
+                                 "(default <repo>/build/bin).")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    up = sub.add_parser("up", help="start the services, each as its own process")
+    up.add_argument("launch", nargs="?", default=str(REPO / "config" / "launch" / "sim.yaml"),
+                    help="launch file (config/launch/*.yaml; default sim.yaml)")
+    up.add_argument("--isolated", action="store_true", help="run inside a private network namespace")
+    up.add_argument("--lcm-url", help="LCM URL (default: launch file, then LCM_DEFAULT_URL)")
+    up.add_argument("--var", action="append", default=[], metavar="K=V", help="launch-file variable ${K}")
+    up.add_argument("--log-dir", help="also write each process's output to DIR/NAME.log")
+
+    sc = sub.add_parser("scenario", help="run one scenario or the suite")
+    ssub = sc.add_subparsers(dest="scmd", required=True)
+    run = ssub.add_parser("run", help="run one scenario through the whole pipeline and analyse its log")
+    run.add_argument("name", help="scenario name (config/scenarios/NAME.yaml) or a path")
+    _add_run_args(run)
+    run.add_argument("--seed", type=int)
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
+    run.add_argument("--svc-set", action="append", default=[], metavar="SERVICE:KEY=VALUE",
+                     help="override passed to one service (e.g. detector:primary_method=mo_k135)")
+    run.add_argument("--detector-config", help="detector config YAML (thresholds)")
+    run.add_argument("--fault", action="append", default=[],
+                     help="kill:SERVICE[@T] | flood:CHANNEL[@T][:RATE] | nan:imu[@T] | drop:imu[@T][:MS]")
+    run.add_argument("--spy", action="store_true", help="start lcm-spy inside the run's namespace")
+    run.add_argument("--report", action="store_true", help="also write the figures (reflex report)")
+
+    su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md")
+    _add_run_args(su)
+    su.add_argument("--seeds", type=int, default=1, help="seeds per scenario (1, 2, ...)")
+    su.add_argument("--scenarios", help="comma-separated contact scenarios (default: all four)")
+    su.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    su.add_argument("--factor", type=float, default=2.0, help="threshold safety factor (paper: 2)")
+    su.add_argument("--no-figures", action="store_true")
+
+    rp = sub.add_parser("report", help="analysis and PNG figures of any recorded log")
+    rp.add_argument("log")
+    rp.add_argument("--out", help="output directory (default: the log's directory)")
+    rp.add_argument("--calib-log", help="calibration log for the IMU before/after figure (Fig. 7)")
+    rp.add_argument("--calib-yaml", help="calibrated robot YAML (the 'after' model)")
+    rp.add_argument("--scenario", default="")
+    rp.add_argument("--thresholds", help="YAML with thresholds: {method: [fx, fy, mz]} to apply offline")
+
+    rl = sub.add_parser("replay", help="replay a log's measurement channels into fresh services")
+    rl.add_argument("log")
+    rl.add_argument("--out", help="output directory (default: LOG_DIR/replay)")
+    rl.add_argument("--speed", type=float, action="append",
+                    help="lcm-logplayer speed (repeatable; default 1 and 5)")
+    rl.add_argument("--detector-config", help="detector config (e.g. new thresholds to tune offline)")
+    rl.add_argument("--no-isolate", action="store_true")
+
+    sp = sub.add_parser("spy", help="lcm-spy with the project's types")
+    sp.add_argument("--attach", metavar="RUN", help="run directory of an isolated run (its netns.pid)")
+    sp.add_argument("--lcm-url")
+
+    bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
+    bl.add_argument("--seconds", type=float, default=60.0)
+    bl.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from . import netns
+
+    if args.cmd == "up":
+        from .up import main_up
+
+        return main_up(args)
+
+    if args.cmd == "scenario":
+        if not args.no_isolate and not netns.in_netns():
+            netns.reexec_isolated()
+        from . import scenario
+
+        if args.scmd == "run":
+            svc = {}
+            for s in args.svc_set:
+                name, _, kv = s.partition(":")
+                svc.setdefault(name, []).append(kv)
+            summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set, mode=args.mode,
+                                         faults=args.fault, spy=args.spy, detector_config=args.detector_config,
+                                         svc_sets=svc, echo=args.echo)
+            from .analysis import one_screen
+
+            print(one_screen(summ))
+            if summ.get("faults"):
+                print("faults:", json.dumps(summ["faults"], indent=1, default=str))
+            print(f"summary: {Path(args.out) / 'summary.json'}   log: {Path(args.out) / 'run.lcmlog'}")
+            if args.report:
+                from .report import figures
+
+                for f in figures(str(Path(args.out) / "run.lcmlog"), args.out, summ):
+                    print("figure:", f)
+            return 0 if summ["run"]["exit_status"] == 0 else 1
+        from .suite import run_suite
+
+        names = args.scenarios.split(",") if args.scenarios else None
+        res = run_suite(args.out, seeds=args.seeds, mode=args.mode, scenarios=names, sets=args.set,
+                        factor=args.factor, figures_on=not args.no_figures, echo=args.echo)
+        return 0 if res["ok"] else 1
+
+    if args.cmd == "report":
+        from .report import main_report
+
+        return main_report(args)
+
+    if args.cmd == "replay":
+        if not args.no_isolate and not netns.in_netns():
+            netns.reexec_isolated()
+        from .replay import main_replay
+
+        return main_replay(args)
+
+    if args.cmd == "spy":
+        from .spy import main_spy
+
+        return main_spy(args.attach, args.lcm_url)
+
+    if args.cmd == "bench-latency":
+        if not netns.in_netns():
+            netns.reexec_isolated()
+        from .bench_latency import main as bench
+
+        return bench(["--seconds", str(args.seconds), "--out", args.out])
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,241 @@
+"""Fault drills for `reflex scenario run --fault SPEC` (issue 6, section 7).
+
+SPEC:
+  kill:SERVICE[@T]          SIGKILL estimator|detector|safety at sample time T [s] (default 1.0)
+  flood:CHANNEL[@T][:RATE]  from T, publish malformed and foreign messages on CHANNEL at RATE [1/s]
+                            (default 2000) until the end of the run
+  nan:imu[@T]               publish an IMU sample with NaN values for the current sample at T
+  drop:imu[@T][:MS]         asks the bridge to drop MS ms (default 20) of IMU samples from T
+                            (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms)
+The sample clock is the newest REFLEX_JOINTS utime seen on the bus.
+"""
+from __future__ import annotations
+
+import math
+import os
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .paths import ensure_types
+
+KILLABLE = ("estimator", "detector", "safety", "bridge")
+
+
+@dataclass
+class Fault:
+    kind: str
+    target: str
+    at_s: float = 1.0
+    arg: float | None = None
+    fired_us: int | None = None
+    wall_fired: float | None = None
+    sent: int = 0
+    notes: list = field(default_factory=list)
+
+    @property
+    def spec(self):
+        s = f"{self.kind}:{self.target}@{self.at_s:g}"
+        return s + (f":{self.arg:g}" if self.arg is not None else "")
+
+
+def parse_faults(specs) -> list[Fault]:
+    out = []
+    for spec in specs or ():
+        kind, _, rest = spec.partition(":")
+        if kind not in ("kill", "flood", "nan", "drop") or not rest:
+            raise SystemExit(f"reflex: --fault {spec!r}: expected kill:SERVICE[@T], flood:CHANNEL[@T][:RATE], "
+                             "nan:imu[@T] or drop:imu[@T][:MS]")
+        target, at, arg = rest, 1.0, None
+        if "@" in rest:
+            target, _, tail = rest.partition("@")
+            at_s, _, a = tail.partition(":")
+            at = float(at_s)
+            arg = float(a) if a else None
+        elif kind in ("flood", "drop") and rest.count(":") == 1:
+            target, _, a = rest.partition(":")
+            arg = float(a)
+        if kind == "kill" and target not in KILLABLE:
+            raise SystemExit(f"reflex: --fault {spec!r}: service must be one of {KILLABLE}")
+        if kind == "flood":
+            target = target if target.startswith("REFLEX_") else "REFLEX_" + target.upper()
+        if kind in ("nan", "drop") and target != "imu":
+            raise SystemExit(f"reflex: --fault {spec!r}: only the imu stream is supported")
+        out.append(Fault(kind, target, at, arg))
+    return out
+
+
+def bridge_sets(faults: list[Fault]) -> list[str]:
+    """Bridge-side faults passed as scenario overrides."""
+    sets = []
+    for f in faults:
+        if f.kind == "drop":
+            sets += [f"sim.faults.imu_drop_start_s={f.at_s}", f"sim.faults.imu_drop_ms={f.arg or 20}"]
+    return sets
+
+
+class FaultPlan:
+    def __init__(self, faults: list[Fault], url: str | None):
+        self.faults = faults
+        self.url = url
+        self.latest_us = None
+        self.latest_seq = None
+        self._stop = threading.Event()
+        self.threads = []
+        self.lc = None
+
+    # sample clock --------------------------------------------------------------------------
+    def start(self, launcher):
+        if not self.faults:
+            return
+        import lcm
+
+        self.lc = lcm.LCM(self.url) if self.url else lcm.LCM()
+        # utime and seq are the first fields after the 8-byte fingerprint: no full decode per sample
+        self.lc.subscribe("REFLEX_JOINTS", self._on_joints)
+        th = threading.Thread(target=self._spin, daemon=True)
+        th.start()
+        self.threads.append(th)
+
+    def _on_joints(self, ch, data):
+        if len(data) >= 24:
+            self.latest_us, self.latest_seq = struct.unpack_from(">qq", data, 8)
+
+    def _spin(self):
+        while not self._stop.is_set():
+            try:
+                self.lc.handle_timeout(50)
+            except Exception:
+                time.sleep(0.005)
+
+    def sample_time_s(self):
+        return None if self.latest_us is None else self.latest_us / 1e6
+
+    # firing ----------------------------------------------------------------------------------
+    def tick(self, launcher):
+        if self.latest_us is None:
+            return
+        for f in self.faults:
+            if f.fired_us is not None or self.latest_us < f.at_s * 1e6:
+                continue
+            f.fired_us = int(self.latest_us)
+            f.wall_fired = time.monotonic()
+            if f.kind == "kill":
+                launcher.say("fault", f"SIGKILL {f.target} at sample time {f.fired_us / 1e6:.3f} s")
+                launcher.kill(f.target)
+            elif f.kind == "flood":
+                launcher.say("fault", f"flooding {f.target} from {f.fired_us / 1e6:.3f} s")
+                th = threading.Thread(target=self._flood, args=(f,), daemon=True)
+                th.start()
+                self.threads.append(th)
+            elif f.kind == "nan":
+                self._nan(f)
+                launcher.say("fault", f"NaN IMU sample injected at {f.fired_us / 1e6:.3f} s")
+            elif f.kind == "drop":
+                launcher.say("fault", f"bridge drops IMU samples from {f.at_s:.3f} s")
+
+    def _flood(self, f: Fault):
+        """Malformed (random bytes, truncated) and foreign (another type) messages, at a fixed rate."""
+        import lcm
+
+        t = ensure_types()
+        lc = lcm.LCM(self.url) if self.url else lcm.LCM()
+        rng = np.random.default_rng(1234)
+        rate = f.arg or 2000.0
+        foreign = t.status_t()
+        foreign.service = "intruder"
+        foreign.detail = "foreign message"
+        good = {"REFLEX_JOINTS": t.joints_t(), "REFLEX_IMU": t.imu_t(), "REFLEX_STATE": t.state_t(),
+                "REFLEX_WRENCH": t.wrench_t(), "REFLEX_SAFETY": t.safety_cmd_t()}.get(f.target)
+        if good is not None and hasattr(good, "n_states"):
+            good.n_states = 0
+        period = 1.0 / rate
+        nxt = time.monotonic()
+        i = 0
+        while not self._stop.is_set():
+            kind = i % 3
+            if kind == 0:
+                data = rng.integers(0, 256, int(rng.integers(1, 200)), dtype=np.uint8).tobytes()
+            elif kind == 1:
+                data = foreign.encode()
+            else:
+                full = good.encode() if good is not None else foreign.encode()
+                data = full[: max(1, len(full) // 2)]
+            try:
+                lc.publish(f.target, data)
+                f.sent += 1
+            except Exception:
+                pass
+            i += 1
+            nxt += period
+            d = nxt - time.monotonic()
+            if d > 0:
+                time.sleep(d)
+            elif d < -0.1:
+                nxt = time.monotonic()
+
+    def _nan(self, f: Fault):
+        import lcm
+
+        t = ensure_types()
+        lc = lcm.LCM(self.url) if self.url else lcm.LCM()
+        m = t.imu_t()
+        m.utime = int(self.latest_us) + 1000
+        m.seq = int(self.latest_seq or 0) + 1
+        m.publish_mono_us = int(time.monotonic() * 1e6)
+        m.f_S_mps2 = [math.nan, 0.0, 9.81]
+        m.omega_S_radps = [math.nan, 0.0, 0.0]
+        lc.publish("REFLEX_IMU", m.encode())
+        f.sent += 1
+
+    def stop(self):
+        self._stop.set()
+        for th in self.threads:
+            th.join(timeout=1)
+
+    def report(self):
+        return [{"spec": f.spec, "fired_s": None if f.fired_us is None else f.fired_us / 1e6, "sent": f.sent}
+                for f in self.faults]
+
+    # evaluation from the log -------------------------------------------------------------------
+    def evaluate(self, summary: dict, log_path: str) -> list[dict]:
+        from . import analysis
+        from .logread import read_log
+
+        log = read_log(log_path)
+        out = []
+        for f in self.faults:
+            r = {"spec": f.spec, "fired_s": None if f.fired_us is None else f.fired_us / 1e6}
+            exits = summary["run"]["exits"]
+            if f.kind == "kill" and f.fired_us is not None:
+                rest = analysis.rest_time(log.truth, f.fired_us)
+                r["rest_s"] = None if rest is None else rest / 1e6
+                r["rest_after_kill_ms"] = None if rest is None else (rest - f.fired_us) / 1e3
+                sf = log.safety
+                after = np.nonzero((sf["utime"] >= f.fired_us) & (sf["mode"] != 0))[0] if len(sf["seq"]) else []
+                r["safety_stop"] = sf["reason"][after[0]] if len(after) else None
+                r["bridge_status"] = [s for s in log.status_states.get("bridge", []) if s[0] >= f.fired_us - 1000]
+                r["bridge_status"] = [{"utime": u, "state": st, "detail": d} for u, st, d in r["bridge_status"]]
+                r["others_alive_to_end"] = {n: e for n, e in exits.items() if n != f.target}
+            elif f.kind == "flood":
+                r["sent"] = f.sent
+                r["counted_in_status"] = {svc: {k: v for k, v in st["counters"].items()
+                                                if any(w in k for w in ("malformed", "drop", "foreign", "bad", "reject"))}
+                                          for svc, st in log.status.items()}
+                r["service_exits"] = exits
+                r["detected_direct_ekf"] = summary["methods"]["direct_ekf"]["detected"]
+            elif f.kind == "nan":
+                r["reaction"] = summary["reaction"]
+                r["estimator_status"] = log.status.get("estimator", {}).get("counters")
+            elif f.kind == "drop":
+                st = log.state
+                r["imu_gap_samples"] = analysis.seq_gaps(log.imu["seq"])
+                r["state_gaps"] = analysis.seq_gaps(st["seq"])
+                r["imu_not_fresh_samples"] = int(np.sum(st["imu_fresh"] == 0)) if len(st["seq"]) else None
+                r["estimator_status"] = log.status.get("estimator", {}).get("counters")
+            r["log_gaps"] = summary["log"]["gaps"]
+            out.append(r)
+        return out

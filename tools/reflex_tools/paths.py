@@ -1,0 +1,116 @@
+"""Where things are: the repo, the service executables, the LCM tools and the generated types."""
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import sys
+from pathlib import Path
+
+REPO = Path(os.environ.get("REFLEX_REPO", Path(__file__).resolve().parents[2]))
+
+CHANNELS = {
+    "joints": "REFLEX_JOINTS",
+    "imu": "REFLEX_IMU",
+    "state": "REFLEX_STATE",
+    "wrench": "REFLEX_WRENCH",
+    "contact": "REFLEX_CONTACT",
+    "safety": "REFLEX_SAFETY",
+    "truth": "REFLEX_TRUTH",
+    "status": "REFLEX_STATUS",
+    "reset": "REFLEX_RESET",
+}
+ISOLATED_URL = "udpm://239.255.76.67:7667?ttl=0"
+SERVICES = ("bridge", "estimator", "detector", "safety", "calib")
+
+
+def bin_dir() -> Path:
+    """Service executables: $REFLEX_BIN, default <repo>/build/bin."""
+    return Path(os.environ.get("REFLEX_BIN", REPO / "build" / "bin"))
+
+
+def service_exe(name: str) -> Path:
+    return bin_dir() / f"reflex-{name}"
+
+
+def have_services(names=("bridge", "estimator", "detector", "safety")) -> list[str]:
+    """Names of the services whose executable is missing."""
+    return [n for n in names if not os.access(service_exe(n), os.X_OK)]
+
+
+def venv_bin() -> Path:
+    """The directory of the running interpreter's scripts (the .venv's bin)."""
+    return Path(sys.executable).parent
+
+
+def lcm_tool(name: str) -> str:
+    """An LCM command-line tool (lcm-logger, lcm-logplayer, lcm-spy) from the lcm wheel."""
+    try:
+        import lcm  # noqa: WPS433
+
+        cand = Path(lcm.LCM_BIN_DIR) / name
+        if os.access(cand, os.X_OK):
+            return str(cand.resolve())
+    except Exception:  # pragma: no cover - wheel layout differs
+        pass
+    for cand in (venv_bin() / name, REPO / ".venv" / "bin" / name):
+        if os.access(cand, os.X_OK):
+            return str(cand)
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f"{name} not found (the lcm wheel in .venv provides it; run tools/setup.sh)")
+    return found
+
+
+def lcmgen_dirs() -> list[Path]:
+    env = os.environ.get("REFLEX_LCMGEN")
+    dirs = [Path(env)] if env else []
+    dirs.append(bin_dir().parent / "lcmgen")
+    dirs += [REPO / "build" / "lcmgen", REPO / "build-tools" / "lcmgen"]
+    return dirs
+
+
+def ensure_types():
+    """Imports the lcm-gen generated package `reflex` (build/lcmgen is put on .venv's path by setup.sh;
+    fall back to the build dirs so the tools also work from a fresh build dir)."""
+    try:
+        import reflex  # noqa: F401
+        from reflex import joints_t  # noqa: F401
+
+        return reflex
+    except ImportError:
+        pass
+    for d in lcmgen_dirs():
+        if (d / "reflex" / "joints_t.py").exists():
+            sys.path.insert(0, str(d))
+            sys.modules.pop("reflex", None)
+            import reflex  # noqa: F811
+
+            return reflex
+    raise ImportError("generated LCM types (package reflex) not found: build the project (make build)")
+
+
+def java_classpath() -> str:
+    """CLASSPATH for lcm-spy: lcm.jar (and its chart libraries) plus the project's types jar."""
+    jars = []
+    for d in lcmgen_dirs():
+        j = d.parent / "share" / "java" / "reflex_lcmtypes.jar"
+        if j.exists():
+            jars.append(str(j))
+            break
+    try:
+        import lcm
+
+        share = Path(lcm.__file__).resolve().parent.parent / "share" / "java"
+    except Exception:  # pragma: no cover
+        share = Path(glob.glob(str(REPO / ".venv/lib/python3*/site-packages/share/java"))[0])
+    jars += sorted(glob.glob(str(share / "*.jar")))
+    return ":".join(jars)
+
+
+def types_jar() -> Path | None:
+    for d in lcmgen_dirs():
+        j = d.parent / "share" / "java" / "reflex_lcmtypes.jar"
+        if j.exists():
+            return j
+    return None

@@ -1,0 +1,217 @@
+"""`reflex scenario run` and `reflex scenario suite`: the whole pipeline as separate processes over
+LCM udpm (inside a private network namespace), every channel recorded with lcm-logger, then the
+analysis of the recorded log (analysis.py) into summary.json."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from . import analysis
+from .faults import FaultPlan, bridge_sets, parse_faults
+from .launch import Launcher, ProcSpec
+from .netns import in_netns, isolated_url, write_pidfile
+from .paths import REPO, have_services, lcm_tool, service_exe
+
+CONTACT_SCENARIOS = ["platform_collision", "link1_collision", "link2_collision", "chain_clamping"]
+CONTACT_FREE = "contact_free_rectangle"
+# recv_buf_size: the logger must not drop while the lockstep pipeline runs many times real time
+LOGGER_URL_OPTS = "recv_buf_size=16777216"
+
+
+def scenario_path(name: str) -> Path:
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    cand = REPO / "config" / "scenarios" / f"{name}.yaml"
+    if not cand.exists():
+        have = sorted(x.stem for x in (REPO / "config" / "scenarios").glob("*.yaml"))
+        raise SystemExit(f"reflex: unknown scenario '{name}' (no {cand}); have: {', '.join(have) or 'none'}")
+    return cand
+
+
+def scenario_duration(path: Path, sets=()) -> float | None:
+    """The scenario's duration [s] if the file (or a --set) says it (for the progress bar)."""
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except Exception:
+        return None
+    for s in sets:
+        k, _, v = s.partition("=")
+        if k in ("duration_s", "trajectory.duration_s"):
+            try:
+                return float(v)
+            except ValueError:
+                pass
+    for key in ("duration_s",):
+        if isinstance(doc.get(key), (int, float)):
+            return float(doc[key])
+    traj = doc.get("trajectory") or {}
+    if isinstance(traj, dict) and isinstance(traj.get("duration_s"), (int, float)):
+        return float(traj["duration_s"])
+    return None
+
+
+def scenario_seed(path: Path, seed):
+    if seed is not None:
+        return int(seed)
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+        return int(doc.get("seed")) if doc.get("seed") is not None else None
+    except Exception:
+        return None
+
+
+def with_url_opts(url: str, opts: str) -> str:
+    return url + ("&" if "?" in url else "?") + opts
+
+
+class Progress:
+    def __init__(self, total_s, stream=sys.stderr, enabled=True):
+        self.total = total_s
+        self.stream = stream
+        self.enabled = enabled
+        self.tty = stream.isatty()
+        self.last_print = -1.0
+        self.last_frac_step = -1
+
+    def update(self, t_s):
+        if not self.enabled or t_s is None:
+            return
+        now = time.monotonic()
+        if self.tty:
+            if now - self.last_print < 0.1:
+                return
+            self.last_print = now
+            if self.total:
+                f = min(1.0, t_s / self.total)
+                bar = "#" * int(30 * f) + "." * (30 - int(30 * f))
+                self.stream.write(f"\r[{bar}] {t_s:6.2f}/{self.total:.2f} s sample time ")
+            else:
+                self.stream.write(f"\r{t_s:8.3f} s sample time ")
+            self.stream.flush()
+        else:
+            step = int(4 * t_s / self.total) if self.total else int(t_s)
+            if step != self.last_frac_step:
+                self.last_frac_step = step
+                self.stream.write(f"progress: {t_s:.2f} s sample time\n")
+                self.stream.flush()
+
+    def done(self):
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
+                log_url: str) -> list[ProcSpec]:
+    missing = have_services()
+    if missing:
+        raise SystemExit(f"reflex: missing service executables {missing} in {service_exe('x').parent} "
+                         "(build them: make build, or set REFLEX_BIN)")
+
+    def extra(svc):
+        args = []
+        for s in svc_sets.get(svc, []):
+            args += ["--set", s]
+        return args
+
+    bridge_args = ["--scenario", str(scen), "--mode", mode]
+    if seed is not None:
+        bridge_args += ["--set", f"seed={seed}"]
+    for s in sets:
+        bridge_args += ["--set", s]
+    det_args = ["--config", str(detector_config)] if detector_config else []
+    specs = [
+        ProcSpec("logger", "lcm-logger", ["-f", "-q", "--flush-interval=50", f"--lcm-url={log_url}",
+                                          str(out / "run.lcmlog")], ready="delay:0.3"),
+        ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + extra("safety")),
+        ProcSpec("detector", str(service_exe("detector")), det_args + extra("detector")),
+        ProcSpec("estimator", str(service_exe("estimator")), extra("estimator")),
+    ]
+    if spy:
+        from .spy import spy_spec
+
+        specs.append(spy_spec())
+    specs.append(ProcSpec("bridge", str(service_exe("bridge")), bridge_args + extra("bridge"),
+                          ready="none", ends_run=True))
+    return specs
+
+
+def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
+                 spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
+                 echo: bool = False, thresholds_override=None, max_wall_s: float | None = None) -> dict:
+    """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
+    and returns its summary (also written to out/summary.json)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scen = scenario_path(name)
+    seed = scenario_seed(scen, seed)
+    url = isolated_url() if in_netns() else os.environ.get("LCM_DEFAULT_URL")
+    if not url:
+        raise SystemExit("reflex scenario run: not isolated and no LCM_DEFAULT_URL set")
+    write_pidfile(out / "netns.pid")
+    sets = list(sets) + bridge_sets(parse_faults(faults))
+    specs = build_specs(scen, out, mode, seed, sets, detector_config, svc_sets or {}, spy,
+                        with_url_opts(url, LOGGER_URL_OPTS))
+    for s in specs:
+        s.quiet = not echo and s.name != "spy"
+    plan = FaultPlan(parse_faults(faults), url)
+    dur = scenario_duration(scen, sets)
+    bar = Progress(dur, enabled=progress)
+    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3,
+                        out=sys.stderr if not echo else sys.stdout)
+    t_bridge = {}
+    orig_start_one = launcher.start_one
+
+    def start_one(spec, i):
+        p = orig_start_one(spec, i)
+        if spec.name == "bridge":
+            t_bridge["start"] = time.monotonic()
+            plan.start(launcher)
+        return p
+
+    launcher.start_one = start_one
+    limit = max_wall_s or ((dur or 30.0) * (3.0 if mode == "realtime" else 2.0) + 60.0)
+
+    def until():
+        if "start" in t_bridge and time.monotonic() - t_bridge["start"] > limit:
+            launcher.say("reflex", f"error: the run did not end within {limit:.0f} s of wall time")
+            launcher.failed = f"timeout after {limit:.0f} s wall time"
+            return True
+        return False
+
+    def tick():
+        t_s = plan.sample_time_s()
+        if t_s is None and launcher.watch:
+            us = [m.utime for m in launcher.watch.seen.values()]
+            t_s = max(us) / 1e6 if us else None
+        bar.update(t_s)
+        plan.tick(launcher)
+
+    rc = launcher.run(until=until, on_tick=tick)
+    t_end = time.monotonic()
+    bar.done()
+    plan.stop()
+    wall = t_end - t_bridge["start"] if "start" in t_bridge else None
+    bridge = launcher.procs.get("bridge")
+    if bridge is not None and bridge.returncode is not None and "start" in t_bridge:
+        wall = (launcher.end_time or t_end) - t_bridge["start"]
+    log_path = out / "run.lcmlog"
+    if not log_path.exists():
+        raise SystemExit(f"reflex: no log written ({launcher.failed or 'logger failed'}); see {out}/logger.log")
+    summary = analysis.analyse(str(log_path), scenario=scen.stem, seed=seed, mode=mode, wall_s=wall,
+                               thresholds=thresholds_override)
+    summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(),
+                      "commands": {s.name: [s.command] + s.args for s in specs},
+                      "sets": list(sets)}
+    summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}
+    if plan.faults:
+        summary["faults"] = plan.evaluate(summary, str(log_path))
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
