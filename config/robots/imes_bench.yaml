@@ -14,7 +14,7 @@ com: {s1_m: 0.29, s2_m: 0.311}
 mass: {m1_kg: 2.272, I1_kgm2: 0.064, m2_kg: 0.75, I2_kgm2: 0.024, mP_kg: 0.642, IP_kgm2: 0.0037}
 dynamics:
   # theta1..theta5 [kg m^2, kg m^2, kg m^2, kg, kg m^2] (definitions in testbench.md)
-  inertial: [0.6045, 0.0965, 0.1357, 0.642, 0.0037]
+  inertial: [0.605333, 0.096541, 0.135664, 0.642, 0.0037]
   friction:   # per chain [viscous active Nms/rad, viscous passive Nms/rad, Coulomb active Nm, Coulomb passive Nm]
     - [0.00165, 0.0983, 0.565, 0.0]
     - [0.00076, 0.2236, 0.645, 0.0381]

@@ -1,6 +1,16 @@
 # Pure C++17 + Eigen: the robot model and every algorithm. No LCM, no MuJoCo, no YAML.
+# reflex_model: robot description, kinematics, dynamics (everything else builds on it).
+add_library(reflex_model STATIC src/robot_config.cpp src/model.cpp)
+target_include_directories(reflex_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(reflex_model PUBLIC Eigen3::Eigen)
+
+# reflex_core: the algorithms (EKF, MO, direct method, detector, safety, trajectories, sensors).
 file(GLOB REFLEX_CORE_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(reflex_core STATIC ${REFLEX_CORE_SRC})
-target_include_directories(reflex_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(reflex_core PUBLIC Eigen3::Eigen)
-target_compile_options(reflex_core PRIVATE -O2)
+list(REMOVE_ITEM REFLEX_CORE_SRC ${CMAKE_CURRENT_SOURCE_DIR}/src/robot_config.cpp
+                                 ${CMAKE_CURRENT_SOURCE_DIR}/src/model.cpp)
+if(REFLEX_CORE_SRC)
+  add_library(reflex_core STATIC ${REFLEX_CORE_SRC})
+else()
+  add_library(reflex_core INTERFACE)
+endif()
+target_link_libraries(reflex_core PUBLIC reflex_model)

@@ -122,7 +122,7 @@ core::RobotConfig read_robot(Reader& r) {
         cfg.dynamics.friction[i] = {v[0], v[1], v[2], v[3]};
       }
     }
-    d.get("friction", th);  // marks the key as read (parsed above)
+    d.mark_used("friction");
     d.get("coulomb_smoothing_radps", cfg.dynamics.coulomb_smoothing_radps);
     d.check_positive("coulomb_smoothing_radps", cfg.dynamics.coulomb_smoothing_radps);
     d.get<3>("gravity_mps2", cfg.dynamics.gravity_mps2);

@@ -63,6 +63,9 @@ class Reader {
   // Sequence of mappings under key (empty if absent).
   std::vector<Reader> children(const std::string& key);
 
+  // Marks a key as read when it was parsed by hand through node().
+  void mark_used(const std::string& key) { used_.insert(key); }
+
   // Rejects every key that was not read.
   void finish() const;
 
