@@ -32,6 +32,9 @@ class ProcSpec:
     ends_run: bool = False       # exit 0 of this process ends the launch normally (the bridge in a scenario)
     quiet: bool = False          # do not echo output (still kept in the per-process log file)
 
+    def __post_init__(self):
+        self.service = self.service or self.name
+
 
 class LaunchError(RuntimeError):
     pass

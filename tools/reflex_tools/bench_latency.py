@@ -1,0 +1,137 @@
+"""Pipeline latency benchmark (issue 6, section 8; a benchmark, not a test).
+
+Realtime mode, udpm inside a private namespace: from the bridge's publish of sample k
+(joints_t.publish_mono_us) to the safety command answering k arriving back (three hops -
+estimator, detector, safety - and the answer). The answer's arrival is taken at a listener on the
+bus (the bridge's own receive time is not logged), CLOCK_MONOTONIC on both sides (one host).
+Also from the log: publish-to-publish per hop (joints -> state -> wrench -> safety).
+Reports p50 / p99 / max in us over >= --seconds of samples and the share answered within 1 ms.
+
+    .venv/bin/python -m reflex_tools.bench_latency [--seconds 60] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import struct
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import percentiles
+from .netns import in_netns, isolated_url, reexec_isolated
+from .paths import REPO
+
+
+class AnswerListener:
+    """Receive time of every safety command (answers_seq -> CLOCK_MONOTONIC us at arrival)."""
+
+    def __init__(self, url):
+        import lcm
+
+        self.lc = lcm.LCM(url)
+        self.recv = {}
+        self._stop = False
+        self.lc.subscribe("REFLEX_SAFETY", self._on)
+        self.th = threading.Thread(target=self._spin, daemon=True)
+        self.th.start()
+
+    def _on(self, ch, data):
+        now = time.clock_gettime_ns(time.CLOCK_MONOTONIC) // 1000
+        if len(data) >= 32:
+            _, _, answers = struct.unpack_from(">qqq", data, 8)
+            self.recv.setdefault(answers, now)
+
+    def _spin(self):
+        while not self._stop:
+            self.lc.handle_timeout(20)
+
+    def take(self):
+        r, self.recv = self.recv, {}
+        return r
+
+    def close(self):
+        self._stop = True
+        self.th.join(timeout=1)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bench_latency", description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="sample time to pool (>= 60 s)")
+    ap.add_argument("--scenario", default="contact_free_rectangle")
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
+    a = ap.parse_args(argv)
+    if not in_netns():
+        cmd = [str(REPO / "tools" / "netns-run"), sys.executable, "-m", "reflex_tools.bench_latency"] + \
+              (argv if argv is not None else sys.argv[1:])
+        os.execv(cmd[0], cmd)
+    from .logread import read_log
+    from .scenario import run_scenario
+
+    out = Path(a.out)
+    url = isolated_url()
+    rtt, hop_js, hop_sw, hop_wc, p2p = [], [], [], [], []
+    overruns = []
+    total_s = 0.0
+    i = 0
+    t0 = time.monotonic()
+    while total_s < a.seconds:
+        d = out / f"run{i}"
+        lis = AnswerListener(url)
+        s = run_scenario(a.scenario, d, sets=a.set, mode="realtime", progress=False)
+        recv = lis.take()
+        lis.close()
+        log = read_log(str(d / "run.lcmlog"))
+        jm = dict(zip(log.joints["seq"].tolist(), log.joints["mono"].tolist()))
+        sm = dict(zip(log.state["seq"].tolist(), log.state["mono"].tolist()))
+        wm = dict(zip(log.wrench_mono["seq"].tolist(), log.wrench_mono["mono"].tolist()))
+        cm = dict(zip(log.safety["seq"].tolist(), log.safety["mono"].tolist()))
+        for k, t_recv in recv.items():
+            if k in jm:
+                rtt.append(t_recv - jm[k])
+        for k, tj in jm.items():
+            if k in sm:
+                hop_js.append(sm[k] - tj)
+            if k in sm and k in wm:
+                hop_sw.append(wm[k] - sm[k])
+            if k in wm and k in cm:
+                hop_wc.append(cm[k] - wm[k])
+            if k in cm:
+                p2p.append(cm[k] - tj)
+        total_s += s["duration_s"]
+        b = s["log"]["status"].get("bridge", {})
+        overruns.append(b.get("counters", {}).get("overruns"))
+        print(f"run {i}: {s['duration_s']:.1f} s sample time, {len(recv)} answers received, "
+              f"unanswered {len(jm) - len(set(recv) & set(jm))}", flush=True)
+        i += 1
+    res = {
+        "sample_time_s": total_s, "runs": i, "wall_s": time.monotonic() - t0,
+        "publish_to_answer_arrival_us": percentiles(rtt),
+        "publish_to_safety_publish_us": percentiles(p2p),
+        "hop_joints_to_state_us": percentiles(hop_js),
+        "hop_state_to_wrench_us": percentiles(hop_sw),
+        "hop_wrench_to_safety_us": percentiles(hop_wc),
+        "goal_p99_us": 300.0,
+    }
+    r = res["publish_to_answer_arrival_us"]
+    res["meets_goal"] = bool(r and r["p99_us"] <= 300.0)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "latency.json").write_text(json.dumps(res, indent=2) + "\n")
+    print(f"pipeline latency over {total_s:.1f} s of samples ({r['n'] if r else 0} answers), realtime, udpm, isolated:")
+    for k in ("publish_to_answer_arrival_us", "publish_to_safety_publish_us", "hop_joints_to_state_us",
+              "hop_state_to_wrench_us", "hop_wrench_to_safety_us"):
+        v = res[k]
+        if v:
+            print(f"  {k:<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  max {v['max_us']:8.0f} us  "
+                  f"within 1 ms {100 * v['within_1ms']:.2f} %")
+    print(f"goal p99 <= 300 us: {'met' if res['meets_goal'] else 'NOT met'}; results {out / 'latency.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""`reflex replay LOG`: plays the measurement channels of a recorded log (REFLEX_JOINTS, REFLEX_IMU, and
+REFLEX_TRUTH for the analysis) with lcm-logplayer into freshly started estimator, detector and safety
+services inside a private namespace, records their outputs and compares them with the recorded ones:
+same detection events at the same sample times, wrenches within 1e-9.
+
+lcm-logplayer has no lockstep: it plays at the recorded pace times --speed (a lockstep run was
+recorded faster than real time, so speed 1 already replays it at that pace). Equality needs
+event-driven services that pair inputs by utime; the speeds at which it holds are reported.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import analysis
+from .launch import Launcher, ProcSpec
+from .logread import read_log
+from .netns import in_netns, isolated_url, write_pidfile
+from .paths import have_services, service_exe
+from .scenario import LOGGER_URL_OPTS, with_url_opts
+
+INPUTS = "^REFLEX_(JOINTS|IMU|TRUTH)$"
+TOL = 1e-9
+
+
+def recorded_commands(log_path: Path) -> dict:
+    s = log_path.parent / "summary.json"
+    if s.exists():
+        try:
+            return json.loads(s.read_text()).get("run", {}).get("commands", {})
+        except Exception:
+            return {}
+    return {}
+
+
+def compare(orig, rep) -> dict:
+    """Differences between the outputs of two logs (orig, rep: logread.Log)."""
+    res = {"methods": {}, "ok": True}
+    worst = 0.0
+    n_common_min = None
+    for name, a in orig.methods.items():
+        b = rep.methods.get(name)
+        if b is None:
+            res["methods"][name] = {"missing_in_replay": True}
+            res["ok"] = False
+            continue
+        common, ia, ib = np.intersect1d(a.seq, b.seq, return_indices=True)
+        d = float(np.nanmax(np.abs(a.wrench[ia] - b.wrench[ib]))) if len(common) else float("inf")
+        nan_mismatch = int(np.sum(np.isnan(a.wrench[ia]) != np.isnan(b.wrench[ib])))
+        res["methods"][name] = {"max_abs_diff": d, "samples_orig": int(len(a.seq)),
+                                "samples_replay": int(len(b.seq)), "common": int(len(common)),
+                                "nan_mismatch": nan_mismatch}
+        worst = max(worst, d)
+        n_common_min = len(common) if n_common_min is None else min(n_common_min, len(common))
+        if d > TOL or nan_mismatch or len(common) != len(a.seq):
+            res["ok"] = False
+    res["max_wrench_diff"] = worst
+    # state estimate
+    sa, sb = orig.state, rep.state
+    common, ia, ib = np.intersect1d(sa["seq"], sb["seq"], return_indices=True)
+    if len(common):
+        res["max_xdd_ekf_diff"] = float(np.nanmax(np.abs(sa["xdd_ekf"][ia] - sb["xdd_ekf"][ib])))
+    res["state_samples"] = {"orig": int(len(sa["seq"])), "replay": int(len(sb["seq"])), "common": int(len(common))}
+    # detection events: (method, sample) of every contact event
+    ev_a = sorted((c["method"], c["seq"]) for c in orig.contacts)
+    ev_b = sorted((c["method"], c["seq"]) for c in rep.contacts)
+    res["events_orig"] = ev_a
+    res["events_replay"] = ev_b
+    res["events_equal"] = ev_a == ev_b
+    # safety commands: mode per answered sample
+    fa, fb = orig.safety, rep.safety
+    common, ia, ib = np.intersect1d(fa["seq"], fb["seq"], return_indices=True)
+    res["safety_mode_mismatch"] = int(np.sum(fa["mode"][ia] != fb["mode"][ib])) if len(common) else None
+    res["safety_samples"] = {"orig": int(len(fa["seq"])), "replay": int(len(fb["seq"])), "common": int(len(common))}
+    if not res["events_equal"] or res["safety_mode_mismatch"]:
+        res["ok"] = False
+    if res["safety_samples"]["common"] != res["safety_samples"]["orig"]:
+        res["ok"] = False
+    return res
+
+
+def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, echo=False) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    url = isolated_url() if in_netns() else None
+    if url is None:
+        raise SystemExit("reflex replay: must run isolated (default) or inside tools/netns-run")
+    write_pidfile(out / "netns.pid")
+    cmds = recorded_commands(log_path)
+
+    def args_of(svc, drop=()):
+        c = cmds.get(svc)
+        return list(c[1:]) if c else []
+
+    det_args = args_of("detector")
+    if detector_config:
+        det_args = ["--config", str(detector_config)]
+    safety_args = args_of("safety") or ["--mode", "lockstep"]
+    rec = out / "replay.lcmlog"
+    specs = [
+        ProcSpec("logger", "lcm-logger", ["-f", "-q", "--flush-interval=50",
+                                          f"--lcm-url={with_url_opts(url, LOGGER_URL_OPTS)}", str(rec)],
+                 ready="delay:0.3", quiet=True),
+        ProcSpec("safety", str(service_exe("safety")), safety_args, quiet=not echo),
+        ProcSpec("detector", str(service_exe("detector")), det_args, quiet=not echo),
+        ProcSpec("estimator", str(service_exe("estimator")), args_of("estimator"), quiet=not echo),
+        ProcSpec("player", "lcm-logplayer", ["-s", f"{speed:g}", "-e", INPUTS, f"--lcm-url={url}", str(log_path)],
+                 ready="none", ends_run=True, quiet=not echo),
+    ]
+    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3, out=sys.stderr)
+    launcher.linger_s = 0.5
+    t0 = time.monotonic()
+    rc = launcher.run()
+    wall = time.monotonic() - t0
+    return {"speed": speed, "exit_status": rc, "failure": launcher.failed, "wall_s": wall, "log": str(rec)}
+
+
+def main_replay(args) -> int:
+    missing = have_services(("estimator", "detector", "safety"))
+    if missing:
+        print(f"reflex replay: missing service executables {missing}", file=sys.stderr)
+        return 2
+    log_path = Path(args.log).resolve()
+    out = Path(args.out) if args.out else log_path.parent / "replay"
+    speeds = args.speed or [1.0, 5.0]
+    res = replay_speeds(log_path, out, speeds, detector_config=args.detector_config)
+    print(format_result(res))
+    print(f"replay results: {out / 'replay.json'}")
+    return 0 if res["all_equal"] or args.detector_config else 1
+
+
+def replay_speeds(log_path: Path, out: Path, speeds, detector_config=None) -> dict:
+    orig = read_log(str(log_path))
+    results = []
+    for sp in speeds:
+        d = out / f"speed_{sp:g}"
+        r = replay_once(log_path, d, sp, detector_config=detector_config)
+        rep = read_log(r["log"])
+        cmp_ = compare(orig, rep)
+        r["compare"] = cmp_
+        r["equal"] = cmp_["ok"] and r["exit_status"] == 0
+        summ = analysis.analyse(rep, scenario=f"replay x{sp:g}")
+        r["detections"] = {m: v["detect_s"] for m, v in summ["methods"].items() if v.get("present", True)}
+        results.append(r)
+    res = {"log": str(log_path), "results": results,
+           "equal_at_speeds": [r["speed"] for r in results if r["equal"]],
+           "all_equal": all(r["equal"] for r in results)}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "replay.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
+    return res
+
+
+def format_result(res: dict) -> str:
+    lines = [f"replay of {res['log']}"]
+    for r in res["results"]:
+        c = r["compare"]
+        lines.append(f"  speed {r['speed']:g}: {'EQUAL' if r['equal'] else 'DIFFERENT'}  max |Δwrench| "
+                     f"{c['max_wrench_diff']:.3g}  events {len(c['events_replay'])}/{len(c['events_orig'])} "
+                     f"{'same' if c['events_equal'] else 'differ'}  safety samples "
+                     f"{c['safety_samples']['replay']}/{c['safety_samples']['orig']}  wall {r['wall_s']:.1f} s"
+                     + (f"  ({r['failure']})" if r["failure"] else ""))
+    lines.append(f"equality holds at speeds: {res['equal_at_speeds'] or 'none'}")
+    return "\n".join(lines)

@@ -1,0 +1,237 @@
+"""`reflex report LOG`: the analysis of any recorded log plus PNG figures (matplotlib, Agg):
+- accel.png:  estimated vs true platform acceleration, EKF and numerical baseline (paper Fig. 4 / 8);
+- forces.png: each method's external-wrench estimate vs the ground truth (eq. 2), with the thresholds
+              and detection instants (paper Fig. 5 / 10), zoomed on the contact;
+- imu_calib.png: modelled vs measured IMU signals before and after calibration (paper Fig. 7), when a
+              calibration log (and the calibrated robot YAML) is given.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import analysis
+from .logread import read_log
+from .paths import REPO
+
+AXES = ["x", "y", "phi"]
+ACC_UNITS = ["m/s²", "m/s²", "rad/s²"]
+F_LABELS = ["f_ext,x [N]", "f_ext,y [N]", "m_ext,z [Nm]"]
+METHOD_STYLE = {
+    "direct_ekf": dict(color="C3", lw=1.4, label="direct (EKF, IMU)"),
+    "direct_numeric": dict(color="C1", lw=0.9, label="direct (numeric)"),
+    "mo_k20": dict(color="C4", lw=0.8, ls="--", label="MO k=20"),
+    "mo_k100": dict(color="C5", lw=0.8, ls="--", label="MO k=100"),
+    "mo_k135": dict(color="C0", lw=1.3, label="MO k=135"),
+    "mo_k200": dict(color="C6", lw=0.8, ls="--", label="MO k=200"),
+    "mo_k500": dict(color="C8", lw=0.8, ls="--", label="MO k=500"),
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fig_accel(log, out: Path, title: str = "") -> Path | None:
+    st, tr = log.state, log.truth
+    if not len(st["seq"]) or not len(tr["seq"]):
+        return None
+    common, i_s, i_t = np.intersect1d(st["seq"], tr["seq"], return_indices=True)
+    t = tr["utime"][i_t] / 1e6
+    y = tr["xdd"].reshape(-1, 3)[i_t]
+    ekf = st["xdd_ekf"].reshape(-1, 3)[i_s]
+    num = st["xdd_numeric"].reshape(-1, 3)[i_s]
+    plt = _plt()
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    for i, ax in enumerate(axs):
+        n_e, s_e = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), ekf[:, i:i + 1].repeat(3, 1))
+        n_n, s_n = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), num[:, i:i + 1].repeat(3, 1))
+        ax.plot(t, num[:, i], color="C1", lw=0.7, alpha=0.8,
+                label=f"Num (NRMSE {n_n[0]:.3f}, SNR {s_n[0]:.1f} dB)" if n_n[0] is not None else "Num")
+        ax.plot(t, ekf[:, i], color="C3", lw=1.0,
+                label=f"EKF (NRMSE {n_e[0]:.4f}, SNR {s_e[0]:.1f} dB)" if n_e[0] is not None else "EKF")
+        ax.plot(t, y[:, i], color="k", lw=1.0, ls="--", label="true")
+        ax.set_ylabel(f"ẍ_{AXES[i]} [{ACC_UNITS[i]}]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axs[-1].set_xlabel("sample time [s]")
+    axs[0].set_title(title or "Platform acceleration: EKF (IMU + encoders) vs numerical differentiation "
+                     "(paper Fig. 4/8)")
+    fig.tight_layout()
+    p = out / "accel.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def fig_forces(log, summary: dict, out: Path, title: str = "", window_ms=(-40.0, 120.0)) -> Path | None:
+    tr = log.truth
+    if not log.methods:
+        return None
+    plt = _plt()
+    onset = summary["contact"]["onset_s"]
+    fig, axs = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    t_tr = tr["utime"] / 1e6 if len(tr["seq"]) else np.zeros(0)
+    if onset is not None:
+        lo, hi = onset + window_ms[0] / 1e3, onset + window_ms[1] / 1e3
+    else:
+        lo, hi = -np.inf, np.inf
+    for i, ax in enumerate(axs):
+        if len(t_tr):
+            sel = (t_tr >= lo) & (t_tr <= hi)
+            ax.plot(t_tr[sel], tr["wext"].reshape(-1, 3)[sel, i], color="k", lw=1.6, label="true (projected, eq. 2)")
+        for name in analysis.METHODS:
+            ser = log.methods.get(name)
+            if ser is None:
+                continue
+            t = ser.utime / 1e6
+            sel = (t >= lo) & (t <= hi)
+            ax.plot(t[sel], ser.wrench[sel, i], **METHOD_STYLE[name])
+        for name, color in (("direct_ekf", "C3"), ("mo_k135", "C0")):
+            thr = summary["methods"].get(name, {}).get("threshold", [None] * 3)[i]
+            if thr is not None:
+                ax.axhline(thr, color=color, ls=":", lw=1)
+                ax.axhline(-thr, color=color, ls=":", lw=1)
+        ax.set_ylabel(F_LABELS[i])
+        ax.grid(alpha=0.3)
+    for name, color in (("direct_ekf", "C3"), ("mo_k135", "C0"), ("oracle", "k")):
+        d = summary["methods"].get(name, {}).get("detect_s")
+        if d is not None:
+            for ax in axs:
+                ax.axvline(d, color=color, ls="-.", lw=0.9)
+            lat = summary["methods"][name]["latency_ms"]
+            axs[0].annotate(f"{name} {lat:.0f} ms", (d, 1.0), xycoords=("data", "axes fraction"),
+                            fontsize=7, color=color, rotation=90, va="top", ha="right")
+    if onset is not None:
+        for ax in axs:
+            ax.axvline(onset, color="grey", lw=0.8)
+    axs[0].legend(loc="upper left", fontsize=7, ncol=2)
+    axs[-1].set_xlabel("sample time [s]  (grey: contact onset; dash-dot: detection; dotted: thresholds)")
+    axs[0].set_title(title or f"External wrench estimates vs ground truth: {summary.get('scenario', '')} "
+                     "(paper Fig. 5/10)")
+    fig.tight_layout()
+    p = out / "forces.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+# ---- IMU model (eqs. 8-9) for the calibration figure --------------------------------------------
+def _rot_xyz(deg):
+    a, b, c = np.radians(deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
+    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
+    return rx @ ry @ rz
+
+
+def imu_model(x, xd, xdd, p_S_E, euler_xyz_deg, g=(0.0, 0.0, -9.81)):
+    """Modelled specific force and angular rate in S (eqs. 8-9, no bias) of a planar platform
+    with pose x = (x, y, phi): a_S = a_E + alpha x r + omega x (omega x r), f = a_S - g."""
+    R_ES = _rot_xyz(euler_xyz_deg)
+    p = np.asarray(p_S_E, float)
+    n = len(x)
+    f = np.zeros((n, 3))
+    w = np.zeros((n, 3))
+    for k in range(n):
+        phi, phid, phidd = x[k, 2], xd[k, 2], xdd[k, 2]
+        c, s = math.cos(phi), math.sin(phi)
+        R0E = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        r = R0E @ p
+        om = np.array([0, 0, phid])
+        al = np.array([0, 0, phidd])
+        a = np.array([xdd[k, 0], xdd[k, 1], 0.0]) + np.cross(al, r) + np.cross(om, np.cross(om, r))
+        R0S = R0E @ R_ES
+        f[k] = R0S.T @ (a - np.asarray(g))
+        w[k] = R0S.T @ om
+    return f, w
+
+
+def fig_calib(calib_log: str, before_yaml: str, after_yaml: str | None, out: Path) -> Path | None:
+    log = read_log(calib_log)
+    if not len(log.imu["seq"]):
+        return None
+    before = yaml.safe_load(Path(before_yaml).read_text())["imu"]
+    after = yaml.safe_load(Path(after_yaml).read_text())["imu"] if after_yaml else None
+    if len(log.truth["seq"]):
+        src = log.truth
+        kin = (src["x"].reshape(-1, 3), src["xd"].reshape(-1, 3), src["xdd"].reshape(-1, 3))
+        kseq, kut = src["seq"], src["utime"]
+    else:
+        st = log.state
+        raise SystemExit("reflex report: a calibration log without REFLEX_TRUTH needs the state's pose "
+                         "(not implemented for real logs yet)") if not len(st["seq"]) else None
+    # IMU utime = sample time it measured at: pair by utime
+    common, i_i, i_k = np.intersect1d(log.imu["utime"], kut, return_indices=True)
+    meas_f = log.imu["f"].reshape(-1, 3)[i_i]
+    meas_w = log.imu["omega"].reshape(-1, 3)[i_i]
+    x, xd, xdd = (a[i_k] for a in kin)
+    t = common / 1e6
+    models = [("before", before)] + ([("after", after)] if after else [])
+    plt = _plt()
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    rows = [(0, "f_S,x [m/s²]", meas_f, 0), (1, "f_S,y [m/s²]", meas_f, 1), (2, "ω_S,z [rad/s]", meas_w, 2)]
+    for ax, (row, label, meas, col) in zip(axs, rows):
+        ax.plot(t, meas[:, col], color="0.5", lw=0.7, label="measured")
+        for (name, m), color in zip(models, ("C1", "C2")):
+            f, w = imu_model(x, xd, xdd, m["position_m"], m["euler_xyz_deg"])
+            mod = (f if row < 2 else w)[:, col]
+            n, s = analysis.nrmse_snr(meas[:, col:col + 1].repeat(3, 1), mod[:, None].repeat(3, 1))
+            ax.plot(t, mod, color=color, lw=1.0, label=f"modelled {name} (NRMSE {n[0]:.3f}, SNR {s[0]:.1f} dB)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axs[-1].set_xlabel("sample time [s]")
+    axs[0].set_title("IMU: measured vs modelled before/after calibration (paper Fig. 7)")
+    fig.tight_layout()
+    p = out / "imu_calib.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def figures(log_path: str, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
+            title_prefix: str = "") -> list[Path]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = read_log(log_path)
+    if summary is None:
+        summary = analysis.analyse(log)
+    made = []
+    scen = summary.get("scenario", "")
+    for p in (fig_accel(log, out, f"{title_prefix}{scen}: platform acceleration, EKF vs numeric vs truth "
+                                  "(paper Fig. 4/8)"),
+              fig_forces(log, summary, out)):
+        if p:
+            made.append(p)
+    if calib_log:
+        p = fig_calib(calib_log, str(REPO / "config" / "robots" / "imes_bench.yaml"), calib_yaml, out)
+        if p:
+            made.append(p)
+    return made
+
+
+def main_report(args) -> int:
+    out = Path(args.out) if args.out else Path(args.log).resolve().parent
+    out.mkdir(parents=True, exist_ok=True)
+    thr = None
+    if args.thresholds:
+        doc = yaml.safe_load(Path(args.thresholds).read_text()) or {}
+        thr = doc.get("thresholds", doc)
+    summ = analysis.analyse(args.log, scenario=args.scenario or Path(args.log).resolve().parent.name,
+                            thresholds=thr)
+    (out / "report_summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+    print(analysis.one_screen(summ))
+    for p in figures(args.log, out, summ, calib_log=args.calib_log, calib_yaml=args.calib_yaml):
+        print("figure:", p)
+    print("summary:", out / "report_summary.json")
+    return 0

@@ -1,0 +1,322 @@
+"""`reflex scenario suite`: contact_free_rectangle first, thresholds from it (factor 2 per method,
+paper V-C), then the four contact scenarios with those thresholds; DIR/report.md with the paper's
+tables beside ours."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import analysis
+from .paths import REPO
+from .scenario import CONTACT_FREE, CONTACT_SCENARIOS, run_scenario
+
+MO = ["mo_k20", "mo_k100", "mo_k135", "mo_k200", "mo_k500"]
+TABLE_COLS = MO + ["direct_ekf", "direct_numeric", "oracle"]
+COL_HEAD = {"mo_k20": "MO k=20", "mo_k100": "MO k=100", "mo_k135": "MO k=135", "mo_k200": "MO k=200",
+            "mo_k500": "MO k=500", "direct_ekf": "direct (IMU, EKF)", "direct_numeric": "direct (numeric)",
+            "oracle": "oracle (true wrench)"}
+# Paper Table II (real bench): thresholds and detection durations [ms]; None = not detected ("-").
+PAPER_THR = {"mo_k20": (13, 0.8), "mo_k100": (22, 2), "mo_k135": (29, 2.6), "mo_k200": (43, 3.8),
+             "mo_k500": (108, 9.2), "direct_ekf": (29, 2.2)}
+PAPER_T2 = {
+    "platform_collision": {"mo_k20": 12, "mo_k100": 6, "mo_k135": 6, "mo_k200": 6, "mo_k500": 6, "direct_ekf": 3},
+    "link1_collision": {"mo_k20": 14, "mo_k100": 10, "mo_k135": 10, "mo_k200": 11, "mo_k500": None, "direct_ekf": 6},
+    "link2_collision": {"mo_k20": 34, "mo_k100": 24, "mo_k135": 25, "mo_k200": None, "mo_k500": None,
+                        "direct_ekf": 17},
+    "chain_clamping": {"mo_k20": 41, "mo_k100": 41, "mo_k135": 47, "mo_k200": None, "mo_k500": None,
+                       "direct_ekf": 39},
+}
+PAPER_SIM = {"platform_collision": 1}   # paper IV-C: platform collision detected after 1 ms (simulation)
+PAPER_T3 = {"platform_collision": 50, "link1_collision": 40, "link2_collision": 32, "chain_clamping": 17}
+ROW_NAME = {"platform_collision": "Platform collision", "link1_collision": "First-link collision",
+            "link2_collision": "Second-link collision", "chain_clamping": "Chain clamping"}
+ISO_MIN, ISO_MAX = 110.0, 420.0          # [N] ISO/TS 15066 transient/quasi-static range cited by the paper
+ISO_UPPER_LIMB = (110.0, 210.0)          # [N] upper limbs, quasi-static
+
+
+def _fmt(v, p=0, dash="–"):
+    if v is None:
+        return dash
+    return f"{v:.{p}f}"
+
+
+def _mean(vals):
+    vals = [v for v in vals if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def write_detector_config(thresholds: dict, path: Path, base: Path | None = None):
+    """A detector config with the derived thresholds on top of config/detector.yaml."""
+    base = base or (REPO / "config" / "detector.yaml")
+    doc = {}
+    if base.exists():
+        doc = yaml.safe_load(base.read_text()) or {}
+    doc["thresholds"] = {m: [round(float(v), 6) for v in t] for m, t in thresholds.items()}
+    path.write_text("# thresholds derived by `reflex scenario suite` from contact_free_rectangle (factor "
+                    "applied)\n" + yaml.safe_dump(doc, sort_keys=False))
+
+
+def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
+              figures_on: bool = True, echo: bool = False, log=print) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    seed_list = [None] if seeds <= 1 else list(range(1, seeds + 1))
+    scenarios = scenarios or CONTACT_SCENARIOS
+    runs = {"free": [], "contact": {}}
+    # 1. contact-free run(s) -> thresholds
+    thr_all = {}
+    for seed in seed_list:
+        d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
+        log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets, mode=mode, echo=echo)
+        runs["free"].append((d, s))
+        th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
+        for m, v in th.items():
+            thr_all[m] = list(np.maximum(thr_all.get(m, [0.0, 0.0, 0.0]), v))
+    if not thr_all:
+        raise SystemExit("reflex suite: the contact-free run recorded no wrench estimates (REFLEX_WRENCH)")
+    thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
+    det_cfg = out / "detector_thresholds.yaml"
+    write_detector_config(thr_all, det_cfg)
+    (out / "thresholds.json").write_text(json.dumps(thr_all, indent=2) + "\n")
+    log("thresholds (factor %.1f): " % factor + ", ".join(f"{m} {v[0]:.1f}/{v[1]:.1f} N {v[2]:.2f} Nm"
+                                                          for m, v in thr_all.items()))
+    # 2. contact scenarios with those thresholds
+    for name in scenarios:
+        for seed in seed_list:
+            d = out / (name + ("" if seed is None else f"_s{seed}"))
+            log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
+            s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo)
+            runs["contact"].setdefault(name, []).append((d, s))
+            log(analysis.one_screen(s))
+    # 3. figures and report
+    figs = {}
+    if figures_on:
+        from .report import figures
+
+        for d, s in runs["free"][:1] + [v[0] for v in runs["contact"].values()]:
+            try:
+                figs[s["scenario"]] = [p.relative_to(out) for p in figures(str(d / "run.lcmlog"), d, s)]
+            except Exception as e:  # a figure must never lose the report
+                log(f"figure for {d} failed: {e}")
+    md, checks = report_md(runs, thr_all, factor, figs, mode, time.monotonic() - t0)
+    (out / "report.md").write_text(md)
+    summary = {"thresholds": thr_all, "checks": checks,
+               "runs": {"free": [str(d) for d, _ in runs["free"]],
+                        "contact": {k: [str(d) for d, _ in v] for k, v in runs["contact"].items()}}}
+    (out / "suite.json").write_text(json.dumps(summary, indent=2) + "\n")
+    ok = all(s["run"]["exit_status"] == 0 for _, s in runs["free"]) and all(
+        s["run"]["exit_status"] == 0 for v in runs["contact"].values() for _, s in v)
+    return {"ok": ok, "report": out / "report.md", "markdown": md, "checks": checks, "runs": runs,
+            "thresholds": thr_all}
+
+
+def report_md(runs, thr, factor, figs, mode, wall_s):
+    L = []
+    checks = {}
+    free = [s for _, s in runs["free"]]
+    contact = runs["contact"]
+    L.append("# reflex scenario suite: contact detection on the simulated 3-RRR bench\n")
+    L.append(f"Mode {mode}; {len(free)} contact-free run(s), {sum(len(v) for v in contact.values())} contact "
+             f"run(s); suite wall time {wall_s:.0f} s. Every number below is computed from the recorded "
+             "LCM logs by `reflex_tools.analysis` (ground truth on REFLEX_TRUTH, estimates on REFLEX_STATE "
+             "/ REFLEX_WRENCH, reactions on REFLEX_SAFETY). Paper figures in parentheses; the paper's "
+             "Table II is from the real bench, our runs are the simulation.\n")
+    L.append(f"Thresholds: {factor:g} × the largest |estimate| per axis in `contact_free_rectangle` "
+             "(paper V-C: safety factor 2). Detection duration Δt_det = first sample whose estimate "
+             "crosses a threshold − first ground-truth sample with contact force > 0.\n")
+
+    # Table II
+    L.append("## Table II: detection duration Δt_det [ms]\n")
+    L.append("| | " + " | ".join(COL_HEAD[c] for c in TABLE_COLS) + " |")
+    L.append("|---" * (len(TABLE_COLS) + 1) + "|")
+
+    def thr_cell(c, i):
+        ours = thr.get(c if c != "oracle" else "direct_ekf", [None] * 3)
+        v = ours[0 if i == 0 else 2] if ours else None
+        if i == 0 and ours:
+            v = max(ours[0], ours[1])
+        paper = PAPER_THR.get(c)
+        pv = None if paper is None else paper[0 if i == 0 else 1]
+        s = _fmt(v, 1 if i == 0 else 2)
+        return s + (f" ({pv:g})" if pv is not None else "")
+
+    L.append("| Threshold force [N] (max of x, y) | " + " | ".join(thr_cell(c, 0) for c in TABLE_COLS) + " |")
+    L.append("| Threshold moment [Nm] | " + " | ".join(thr_cell(c, 1) for c in TABLE_COLS) + " |")
+    lat = {}
+    for name, lst in contact.items():
+        row = []
+        for c in TABLE_COLS:
+            vals = [s["methods"].get(c, {}).get("latency_ms") for _, s in lst]
+            det = [s["methods"].get(c, {}).get("detected") for _, s in lst]
+            v = _mean(vals)
+            lat[(name, c)] = v
+            cell = _fmt(v, 0 if len(lst) == 1 else 1)
+            if len(lst) > 1 and v is not None and not all(det):
+                cell += f" ({sum(bool(x) for x in det)}/{len(det)} det.)"
+            p = PAPER_T2.get(name, {})
+            if c in p:
+                cell += f" ({_fmt(p[c])})"
+            if c == "direct_ekf" and name in PAPER_SIM:
+                cell += f" [sim {PAPER_SIM[name]}]"
+            row.append(cell)
+        L.append(f"| {ROW_NAME.get(name, name)} | " + " | ".join(row) + " |")
+    L.append("\n“–”: not detected. Oracle: the true projected wrench (eq. 2) against the direct_ekf "
+             "threshold, the physical limit of any method with these thresholds.\n")
+
+    # Table III
+    L.append("## Table III: reduction of direct_ekf against mo_k135\n")
+    L.append("| | " + " | ".join(ROW_NAME.get(n, n) for n in contact) + " |")
+    L.append("|---" * (len(contact) + 1) + "|")
+    mo = [lat.get((n, "mo_k135")) for n in contact]
+    dr = [lat.get((n, "direct_ekf")) for n in contact]
+    p3 = [PAPER_T2.get(n, {}) for n in contact]
+    L.append("| Δt_det,MO k=135 [ms] | " + " | ".join(f"{_fmt(a)} ({_fmt(p.get('mo_k135'))})"
+                                                     for a, p in zip(mo, p3)) + " |")
+    L.append("| Δt_det,IMU [ms] | " + " | ".join(f"{_fmt(a)} ({_fmt(p.get('direct_ekf'))})"
+                                                for a, p in zip(dr, p3)) + " |")
+    red = []
+    for n, a, b in zip(contact, mo, dr):
+        if a is not None and b is not None and a > 0:
+            r = 100.0 * (a - b) / a
+        elif a is None and b is not None:
+            r = 100.0   # MO did not detect at all
+        else:
+            r = None
+        red.append(r)
+        checks[f"faster_than_mo_k135:{n}"] = (b is not None) and (a is None or b < a)
+        checks[f"reduction_ge_paper:{n}"] = (r is not None and r >= PAPER_T3.get(n, 0))
+    L.append("| **Reduction [%]** | " + " | ".join(
+        f"**{_fmt(r)}** ({PAPER_T3.get(n, '–')})" for n, r in zip(contact, red)) + " |")
+    L.append("\nA reduction of 100 % means the MO did not detect the contact at all.\n")
+
+    # Estimation
+    L.append("## Estimation of the platform acceleration (contact-free rectangle)\n")
+    L.append("NRMSE = RMSE / range of the true signal; SNR = 10 log10(Σy² / Σ(y−ŷ)²); axes x, y, φ. "
+             "Paper (simulation, IV-C): EKF NRMSE < 0.012 and SNR ≥ 25 dB; numeric 0.09 and 8 dB.\n")
+    L.append("| estimator | NRMSE x | NRMSE y | NRMSE φ | SNR x [dB] | SNR y [dB] | SNR φ [dB] | paper | meets paper |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    for key, label, paper in (("ekf", "EKF (IMU + encoders)", "< 0.012 / ≥ 25 dB"),
+                              ("numeric", "numeric (2× diff + 20 Hz low-pass)", "0.09 / 8 dB")):
+        n = [_mean([s["estimation"][key]["nrmse"][i] for s in free]) for i in range(3)]
+        sn = [_mean([s["estimation"][key]["snr_db"][i] for s in free]) for i in range(3)]
+        if key == "ekf":
+            meets = all(v is not None and v < 0.012 for v in n[:2]) and all(v is not None and v >= 25 for v in sn[:2])
+            checks["ekf_nrmse_lt_0.012_snr_ge_25"] = meets
+            m = "yes (x, y)" if meets else "no"
+        else:
+            m = "–"
+        L.append(f"| {label} | " + " | ".join(_fmt(v, 4) for v in n) + " | " +
+                 " | ".join(_fmt(v, 1) for v in sn) + f" | {paper} | {m} |")
+    L.append("\nThe paper states its figures for the translational axes (Fig. 4 shows x and y).\n")
+
+    # False positives
+    L.append("## False positives\n")
+    L.append("| run | " + " | ".join(COL_HEAD[c] for c in TABLE_COLS) + " |")
+    L.append("|---" * (len(TABLE_COLS) + 1) + "|")
+    for s in free:
+        L.append(f"| {s['scenario']} seed {s['seed']} ({s['duration_s']:.1f} s) | " +
+                 " | ".join(str(s["methods"].get(c, {}).get("false_positives", "–")) for c in TABLE_COLS) + " |")
+    for name, lst in contact.items():
+        L.append(f"| {name} (before onset) | " + " | ".join(
+            str(sum(s["methods"].get(c, {}).get("false_positives", 0) for _, s in lst)) for c in TABLE_COLS) + " |")
+    L.append("\nThe contact-free run is the one the thresholds come from, so its own count is zero by "
+             "construction unless the services' thresholds differ from the derived ones; the contact "
+             "runs before onset are independent data.\n")
+    checks["no_false_positives_direct_ekf"] = all(
+        s["methods"]["direct_ekf"]["false_positives"] == 0 for v in contact.values() for _, s in v)
+
+    # Peak force vs ISO/TS 15066
+    L.append("## Contact force vs ISO/TS 15066\n")
+    L.append(f"ISO/TS 15066 (cited by the paper): permitted transient and quasi-static contact forces "
+             f"{ISO_MIN:.0f}–{ISO_MAX:.0f} N depending on the body region; upper limbs quasi-static "
+             f"{ISO_UPPER_LIMB[0]:.0f}–{ISO_UPPER_LIMB[1]:.0f} N. Peak = largest true contact force of the run "
+             "(reaction by the primary method, direct_ekf). Force at detection = true contact force at the "
+             "sample each method detects (what the reaction could start from with that method).\n")
+    L.append("| scenario | peak force [N] | below 110 N | reaction | stop after detection [ms] | "
+             + " | ".join(f"F at det. {COL_HEAD[c]} [N]" for c in ("direct_ekf", "direct_numeric", "mo_k135",
+                                                                   "mo_k20", "oracle")) + " |")
+    L.append("|---" * 10 + "|")
+    for name, lst in contact.items():
+        d, s = lst[0]
+        peak = _mean([x["contact"]["peak_force_n"] for _, x in lst])
+        r = s["reaction"]
+        cells = []
+        for c in ("direct_ekf", "direct_numeric", "mo_k135", "mo_k20", "oracle"):
+            cells.append(_fmt(_mean([force_at(dd, x, c) for dd, x in lst]), 1))
+        checks[f"peak_below_iso_min:{name}"] = peak is not None and peak < ISO_MIN
+        L.append(f"| {name} | {_fmt(peak, 1)} | {'yes' if peak is not None and peak < ISO_MIN else 'no'} | "
+                 f"{r['mode'] or '–'} → {r.get('final_mode') or '–'} | {_fmt(r.get('stop_ms'), 0)} | "
+                 + " | ".join(cells) + " |")
+    L.append("")
+
+    # Isolation / classification
+    L.append("## Isolation and classification (primary method's contact event vs ground truth)\n")
+    L.append("| scenario | truth body | predicted body | confidence | truth class | predicted class | correct |")
+    L.append("|---|---|---|---|---|---|---|")
+    n_iso = n_iso_ok = n_cls = n_cls_ok = 0
+    for name, lst in contact.items():
+        for _, s in lst:
+            i = s["isolation"]
+            if i["truth"] is not None:
+                n_iso += 1
+                n_iso_ok += bool(i.get("correct"))
+            if i.get("class_truth") is not None:
+                n_cls += 1
+                n_cls_ok += bool(i.get("class_correct"))
+            L.append(f"| {name} | {i['truth'] or '–'} | {i['predicted'] or '–'} | {_fmt(i.get('body_confidence'), 2)} | "
+                     f"{i.get('class_truth') or '–'} | {i.get('class_predicted') or '–'} | "
+                     f"{'body ' + ('yes' if i.get('correct') else 'no')}, class {'yes' if i.get('class_correct') else 'no'} |")
+    L.append(f"\nIsolation accuracy {n_iso_ok}/{n_iso}; classification accuracy {n_cls_ok}/{n_cls}. "
+             "(The paper does not isolate or classify; its earlier work isolates with the MO.)\n")
+    checks["isolation_all_correct"] = n_iso > 0 and n_iso_ok == n_iso
+
+    # Pipeline
+    L.append("## Pipeline\n")
+    L.append("| run | samples | sample time [s] | wall [s] | real-time factor | joints→safety publish p50 / p99 [µs] | log gaps |")
+    L.append("|---|---|---|---|---|---|---|")
+    for d, s in runs["free"] + [x for v in contact.values() for x in v]:
+        p = s["pipeline"]
+        lt = p.get("publish_to_safety_us") or {}
+        gaps = sum(s["log"]["gaps"].values())
+        L.append(f"| {d.name} | {s['samples']} | {s['duration_s']:.2f} | {_fmt(p['wall_s'], 1)} | "
+                 f"{_fmt(p['realtime_factor'], 1)} | {_fmt(lt.get('p50_us'))} / {_fmt(lt.get('p99_us'))} | {gaps} |")
+    L.append("")
+
+    # Figures
+    if figs:
+        L.append("## Figures\n")
+        L.append("Ours beside the paper's: accel.png ↔ paper Fig. 4 (simulation) / Fig. 8 (bench); "
+                 "forces.png ↔ paper Fig. 5 (simulation) / Fig. 10 (bench).\n")
+        for scen, lst in figs.items():
+            for p in lst:
+                L.append(f"- {scen}: [{p}]({p})")
+        L.append("")
+    L.append("## Checks\n")
+    for k, v in checks.items():
+        L.append(f"- {'PASS' if v else 'FAIL'} {k}")
+    return "\n".join(L) + "\n", checks
+
+
+def force_at(d: Path, s: dict, method: str):
+    """True contact force [N] at the sample a method detects (from the run's log)."""
+    t = s["methods"].get(method, {}).get("detect_s")
+    if t is None:
+        return None
+    cache = getattr(force_at, "_cache", {})
+    force_at._cache = cache
+    key = str(d)
+    if key not in cache:
+        from .logread import read_log
+
+        lg = read_log(str(d / "run.lcmlog"))
+        cache[key] = (lg.truth["utime"], lg.truth["force"])
+    u, f = cache[key]
+    i = np.searchsorted(u, int(round(t * 1e6)))
+    return float(f[i]) if i < len(f) else None
