@@ -1,0 +1,3 @@
+add_executable(test_common test_lcmtypes.cpp test_runtime.cpp)
+target_link_libraries(test_common PRIVATE reflex_service reflex_catch_main)
+catch_discover_tests(test_common)
