@@ -75,6 +75,10 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("spy", help="lcm-spy with the project's types")
     sp.add_argument("--attach", metavar="RUN", help="run directory of an isolated run (its netns.pid)")
     sp.add_argument("--lcm-url")
+    sp.add_argument("--check", metavar="DIR", help="headless check: Xvfb + lcm-spy against a scenario run "
+                    "(isolated); writes DIR/spy_check.json and DIR/spy.png")
+    sp.add_argument("--scenario", default="platform_collision", help="scenario for --check")
+    sp.add_argument("--mode", default="realtime", choices=["lockstep", "realtime"], help="mode for --check")
 
     bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
     bl.add_argument("--seconds", type=float, default=60.0)
@@ -136,6 +140,15 @@ def main(argv=None) -> int:
         return main_replay(args)
 
     if args.cmd == "spy":
+        if args.check:
+            if not netns.in_netns():
+                netns.reexec_isolated()
+            from .spy import spy_check
+
+            res = spy_check(Path(args.check), scenario=args.scenario, mode=args.mode)
+            (Path(args.check) / "spy_check.json").write_text(json.dumps(res, indent=2) + "\n")
+            print(json.dumps(res, indent=2))
+            return 0 if not res["missing_types"] and not res["unknown_rows"] else 1
         from .spy import main_spy
 
         return main_spy(args.attach, args.lcm_url)

@@ -41,6 +41,12 @@ def _plt():
     return plt
 
 
+def _metrics(n, s):
+    ns = "-" if n is None else f"{n:.4f}"
+    ss = "-" if s is None else f"{s:.1f}"
+    return f"NRMSE {ns}, SNR {ss} dB"
+
+
 def fig_accel(log, out: Path, title: str = "") -> Path | None:
     st, tr = log.state, log.truth
     if not len(st["seq"]) or not len(tr["seq"]):
@@ -55,10 +61,8 @@ def fig_accel(log, out: Path, title: str = "") -> Path | None:
     for i, ax in enumerate(axs):
         n_e, s_e = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), ekf[:, i:i + 1].repeat(3, 1))
         n_n, s_n = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), num[:, i:i + 1].repeat(3, 1))
-        ax.plot(t, num[:, i], color="C1", lw=0.7, alpha=0.8,
-                label=f"Num (NRMSE {n_n[0]:.3f}, SNR {s_n[0]:.1f} dB)" if n_n[0] is not None else "Num")
-        ax.plot(t, ekf[:, i], color="C3", lw=1.0,
-                label=f"EKF (NRMSE {n_e[0]:.4f}, SNR {s_e[0]:.1f} dB)" if n_e[0] is not None else "EKF")
+        ax.plot(t, num[:, i], color="C1", lw=0.7, alpha=0.8, label=f"Num ({_metrics(n_n[0], s_n[0])})")
+        ax.plot(t, ekf[:, i], color="C3", lw=1.0, label=f"EKF ({_metrics(n_e[0], s_e[0])})")
         ax.plot(t, y[:, i], color="k", lw=1.0, ls="--", label="true")
         ax.set_ylabel(f"ẍ_{AXES[i]} [{ACC_UNITS[i]}]")
         ax.grid(alpha=0.3)
@@ -186,7 +190,7 @@ def fig_calib(calib_log: str, before_yaml: str, after_yaml: str | None, out: Pat
             f, w = imu_model(x, xd, xdd, m["position_m"], m["euler_xyz_deg"])
             mod = (f if row < 2 else w)[:, col]
             n, s = analysis.nrmse_snr(meas[:, col:col + 1].repeat(3, 1), mod[:, None].repeat(3, 1))
-            ax.plot(t, mod, color=color, lw=1.0, label=f"modelled {name} (NRMSE {n[0]:.3f}, SNR {s[0]:.1f} dB)")
+            ax.plot(t, mod, color=color, lw=1.0, label=f"modelled {name} ({_metrics(n[0], s[0])})")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")

@@ -28,9 +28,10 @@ def scenario_path(name: str) -> Path:
     p = Path(name)
     if p.suffix in (".yaml", ".yml") and p.exists():
         return p
-    cand = REPO / "config" / "scenarios" / f"{name}.yaml"
+    sdir = Path(os.environ.get("REFLEX_SCENARIO_DIR", REPO / "config" / "scenarios"))
+    cand = sdir / f"{name}.yaml"
     if not cand.exists():
-        have = sorted(x.stem for x in (REPO / "config" / "scenarios").glob("*.yaml"))
+        have = sorted(x.stem for x in sdir.glob("*.yaml"))
         raise SystemExit(f"reflex: unknown scenario '{name}' (no {cand}); have: {', '.join(have) or 'none'}")
     return cand
 
@@ -65,6 +66,15 @@ def scenario_seed(path: Path, seed):
         return int(doc.get("seed")) if doc.get("seed") is not None else None
     except Exception:
         return None
+
+
+def udp_errors() -> dict:
+    """This namespace's UDP counters (kernel drops show as RcvbufErrors / InErrors)."""
+    try:
+        lines = [l.split() for l in open("/proc/net/snmp") if l.startswith("Udp:")]
+        return {k: int(v) for k, v in zip(lines[0][1:], lines[1][1:])}
+    except Exception:
+        return {}
 
 
 def with_url_opts(url: str, opts: str) -> str:
@@ -194,7 +204,9 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
         bar.update(t_s)
         plan.tick(launcher)
 
+    udp0 = udp_errors()
     rc = launcher.run(until=until, on_tick=tick)
+    udp1 = udp_errors()
     t_end = time.monotonic()
     bar.done()
     plan.stop()
@@ -210,6 +222,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(),
                       "commands": {s.name: [s.command] + s.args for s in specs},
                       "sets": list(sets)}
+    summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
+                                   if k in udp1}
     summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))

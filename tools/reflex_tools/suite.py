@@ -138,10 +138,10 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     L.append("|---" * (len(TABLE_COLS) + 1) + "|")
 
     def thr_cell(c, i):
-        ours = thr.get(c if c != "oracle" else "direct_ekf", [None] * 3)
-        v = ours[0 if i == 0 else 2] if ours else None
-        if i == 0 and ours:
-            v = max(ours[0], ours[1])
+        ours = thr.get(c if c != "oracle" else "direct_ekf")
+        v = None
+        if ours:
+            v = max(ours[0], ours[1]) if i == 0 else ours[2]
         paper = PAPER_THR.get(c)
         pv = None if paper is None else paper[0 if i == 0 else 1]
         s = _fmt(v, 1 if i == 0 else 2)
