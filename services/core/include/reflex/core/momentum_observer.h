@@ -12,6 +12,8 @@
 // this keeps the time constant 1/k exactly at any gain and any (variable) sample time.
 #pragma once
 
+#include <cmath>
+
 #include "reflex/core/model.h"
 
 namespace reflex::core {
@@ -19,7 +21,8 @@ namespace reflex::core {
 class MomentumObserver {
  public:
   // gain_per_s: k of K_o = k I [1/s], > 0. max_dt_s: a larger sample gap restarts the observer.
-  explicit MomentumObserver(double gain_per_s = 135.0, double max_dt_s = 0.05)
+  MomentumObserver() = default;
+  explicit MomentumObserver(double gain_per_s, double max_dt_s = 0.05)
       : k_(gain_per_s), max_dt_s_(max_dt_s) {}
 
   double gain() const { return k_; }
@@ -49,8 +52,8 @@ class MomentumObserver {
   const Vec3& estimate() const { return F_hat_; }
 
  private:
-  double k_;
-  double max_dt_s_;
+  double k_ = 135.0;        // [1/s]
+  double max_dt_s_ = 0.05;  // [s]
   bool initialised_ = false;
   double t_prev_s_ = 0.0;
   double dt_cached_ = -1.0;

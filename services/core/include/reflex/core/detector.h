@@ -1,0 +1,127 @@
+// Contact detector: a fixed bank of methods run side by side on every state sample,
+//   0 direct_ekf      eq. (5) with xdd from the EKF
+//   1 direct_numeric  eq. (5) with xdd from the numerical baseline
+//   2.. mo_k<gain>    momentum observers, eq. (3), one per gain (default 20, 100, 135, 200, 500)
+// thresholds per method (contact when any |component| exceeds), contact episodes per method
+// (one event on the first exceeding sample), isolation and classification on each event.
+// Set up once; step() never allocates.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "reflex/core/isolation.h"
+#include "reflex/core/model.h"
+#include "reflex/core/momentum_observer.h"
+
+namespace reflex::core {
+
+constexpr int kMaxMoGains = 8;
+constexpr int kMaxMethods = 2 + kMaxMoGains;
+constexpr int kMethodDirectEkf = 0;
+constexpr int kMethodDirectNumeric = 1;
+
+struct DetectorConfig {
+  // [1/s] MO bank gains K_o = k I, each > 0, at most kMaxMoGains, distinct names (Table II).
+  std::vector<double> mo_gains_per_s{20.0, 100.0, 135.0, 200.0, 500.0};
+  // Method whose events carry `primary` (the safety service reacts to it).
+  std::string primary_method = "direct_ekf";
+  // [N, N, Nm] per method; every method of the bank needs one, each component > 0.
+  // Shipped defaults: see config/detector.yaml (paper sim 7.5 N / 0.5 Nm for direct_ekf,
+  // Table II for the MO until derived from a contact-free sim log).
+  std::map<std::string, Vec3> thresholds{
+      {"direct_ekf", Vec3(7.5, 7.5, 0.5)},   {"direct_numeric", Vec3(29.0, 29.0, 2.2)},
+      {"mo_k20", Vec3(13.0, 13.0, 0.8)},     {"mo_k100", Vec3(22.0, 22.0, 2.0)},
+      {"mo_k135", Vec3(29.0, 29.0, 2.6)},    {"mo_k200", Vec3(43.0, 43.0, 3.8)},
+      {"mo_k500", Vec3(108.0, 108.0, 9.2)}};
+  // [s] a contact episode of a method ends after this long with no component exceeding, > 0.
+  double episode_clear_s = 0.2;
+  // [s] a larger gap between samples restarts the MO bank, > 0.
+  double max_dt_s = 0.05;
+  IsolationConfig isolation{};
+  ClassifierConfig classification{};
+};
+
+// "mo_k20" for 20, "mo_k12.5" for 12.5.
+std::string mo_method_name(double gain_per_s);
+// All method names of the bank in index order.
+std::vector<std::string> method_names(const DetectorConfig& cfg);
+// Throws std::invalid_argument naming the key, the expected and the actual value.
+void validate_detector_config(const DetectorConfig& cfg);
+// Full YAML text of a detector config (the format config/detector.yaml uses); core stays
+// yaml-free, the service writes it with reflex::config::write_file_atomic.
+std::string detector_config_yaml(const DetectorConfig& cfg, const std::string& comment = "");
+
+struct DetectorInput {
+  std::int64_t utime_us = 0;  // [us] sample time
+  Vec3 x_E = Vec3::Zero();        // [m, m, rad] from forward kinematics
+  Vec3 xd_E = Vec3::Zero();       // [m/s, m/s, rad/s] from differential kinematics
+  Vec3 xdd_ekf = Vec3::Zero();    // [m/s^2, m/s^2, rad/s^2]
+  Vec3 xdd_numeric = Vec3::Zero();
+  Vec3 tau_m_Nm = Vec3::Zero();   // [Nm] motor torques, joint side
+};
+
+struct MethodOutput {
+  Vec3 wrench = Vec3::Zero();      // [N, N, Nm] F^_ext,x
+  Vec3 threshold = Vec3::Zero();   // [N, N, Nm]
+  std::array<bool, 3> exceeded{};  // |wrench[i]| > threshold[i]
+  int axis = -1;                   // first exceeding axis or -1
+  bool event = false;              // first exceeding sample of a contact episode
+  bool in_episode = false;
+};
+
+enum class DetectorStatus : int {
+  kOk = 0,
+  kNonFinite = 1,   // input had NaN/Inf: wrenches NaN, no events, MO bank restarted
+  kKinematics = 2,  // pose not reachable: wrenches NaN, no events, MO bank restarted
+  kTimeOrder = 3,   // utime not increasing: sample ignored, outputs unchanged
+};
+
+struct DetectorOutput {
+  DetectorStatus status = DetectorStatus::kOk;
+  int n_methods = 0;
+  std::array<MethodOutput, kMaxMethods> m{};
+  int n_events = 0;               // methods with event == true this sample
+  IsolationResult isolation{};    // valid when n_events > 0 (from the direct_ekf wrench)
+  ClassResult classification{};   // valid when n_events > 0
+};
+
+class Detector {
+ public:
+  // cfg must pass validate_detector_config (checked again here: throws std::invalid_argument).
+  Detector(const Model& model, const DetectorConfig& cfg);
+
+  int num_methods() const { return n_methods_; }
+  const std::string& method_name(int i) const { return names_[i]; }
+  int method_index(const std::string& name) const;  // -1 if absent
+  int primary_index() const { return primary_; }
+  const DetectorConfig& config() const { return cfg_; }
+
+  // One state sample. Writes out (preallocated by the caller). No allocation, no exceptions.
+  DetectorStatus step(const DetectorInput& in, DetectorOutput& out);
+  // Forget history (episodes, observers, classifier).
+  void reset();
+
+  const Workspace& workspace() const { return ws_; }
+
+ private:
+  const Model& model_;
+  DetectorConfig cfg_;
+  int n_methods_ = 0;
+  int primary_ = 0;
+  std::vector<std::string> names_;
+  std::array<Vec3, kMaxMethods> thr_{};
+  std::array<MomentumObserver, kMaxMoGains> mo_{};
+  std::array<bool, kMaxMethods> in_episode_{};
+  std::array<double, kMaxMethods> last_exceed_s_{};
+  Isolator isolator_;
+  ContactClassifier classifier_;
+  Workspace ws_;
+  bool have_time_ = false;
+  std::int64_t last_utime_us_ = 0;
+};
+
+}  // namespace reflex::core

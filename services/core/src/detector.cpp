@@ -1,0 +1,226 @@
+#include "reflex/core/detector.h"
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "reflex/core/direct_method.h"
+#include "reflex/core/thresholds.h"
+
+namespace reflex::core {
+
+std::string mo_method_name(double k) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "mo_k%g", k);
+  return buf;
+}
+
+std::vector<std::string> method_names(const DetectorConfig& cfg) {
+  std::vector<std::string> n{"direct_ekf", "direct_numeric"};
+  for (double k : cfg.mo_gains_per_s) n.push_back(mo_method_name(k));
+  return n;
+}
+
+namespace {
+[[noreturn]] void bad(const std::string& key, const std::string& expected, const std::string& actual) {
+  throw std::invalid_argument("detector config: key '" + key + "': expected " + expected +
+                              ", got " + actual);
+}
+std::string num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+void positive(const std::string& key, double v) {
+  if (!(v > 0.0) || !std::isfinite(v)) bad(key, "a finite number > 0", num(v));
+}
+void nonneg(const std::string& key, double v) {
+  if (!(v >= 0.0) || !std::isfinite(v)) bad(key, "a finite number >= 0", num(v));
+}
+}  // namespace
+
+void validate_detector_config(const DetectorConfig& c) {
+  if (c.mo_gains_per_s.size() > static_cast<std::size_t>(kMaxMoGains))
+    bad("mo_gains_per_s", "at most " + std::to_string(kMaxMoGains) + " gains",
+        std::to_string(c.mo_gains_per_s.size()));
+  for (double k : c.mo_gains_per_s) positive("mo_gains_per_s", k);
+  const auto names = method_names(c);
+  std::set<std::string> uniq(names.begin(), names.end());
+  if (uniq.size() != names.size()) bad("mo_gains_per_s", "distinct gains", "a repeated gain");
+  if (!uniq.count(c.primary_method))
+    bad("primary_method", "one of the bank's methods (direct_ekf, direct_numeric, mo_k<gain>)",
+        "'" + c.primary_method + "'");
+  for (const auto& n : names) {
+    auto it = c.thresholds.find(n);
+    if (it == c.thresholds.end()) bad("thresholds." + n, "[fx N, fy N, mz Nm]", "missing");
+    for (int i = 0; i < 3; ++i) positive("thresholds." + n, it->second[i]);
+  }
+  for (const auto& [n, t] : c.thresholds)
+    if (!uniq.count(n)) bad("thresholds." + n, "a method of the bank", "unknown method '" + n + "'");
+  positive("episode_clear_s", c.episode_clear_s);
+  positive("max_dt_s", c.max_dt_s);
+  const auto& is = c.isolation;
+  positive("isolation.noise_fraction", is.noise_fraction);
+  if (is.noise_fraction > 1.0) bad("isolation.noise_fraction", "a number in (0, 1]", num(is.noise_fraction));
+  positive("isolation.platform_max_radius_m", is.platform_max_radius_m);
+  nonneg("isolation.friction_coefficient", is.friction_coefficient);
+  nonneg("isolation.link_margin_m", is.link_margin_m);
+  nonneg("isolation.complexity_penalty", is.complexity_penalty);
+  nonneg("isolation.infeasible_penalty", is.infeasible_penalty);
+  positive("isolation.unknown_cost", is.unknown_cost);
+  const auto& cl = c.classification;
+  positive("classification.onset_fraction", cl.onset_fraction);
+  if (cl.onset_fraction >= 1.0)
+    bad("classification.onset_fraction", "a number in (0, 1)", num(cl.onset_fraction));
+  positive("classification.rise_split_s", cl.rise_split_s);
+  positive("classification.rise_scale_s", cl.rise_scale_s);
+  nonneg("classification.speed_split_mps", cl.speed_split_mps);
+  positive("classification.speed_scale_mps", cl.speed_scale_mps);
+  nonneg("classification.speed_weight", cl.speed_weight);
+}
+
+std::string detector_config_yaml(const DetectorConfig& c, const std::string& comment) {
+  std::ostringstream os;
+  if (!comment.empty()) {
+    std::istringstream lines(comment);
+    std::string line;
+    while (std::getline(lines, line)) os << "# " << line << "\n";
+  }
+  os << "# reflex-detector configuration (services/core/include/reflex/core/detector.h)\n";
+  os << "primary_method: " << c.primary_method << "  # method whose events the safety service reacts to\n";
+  os << "mo_gains_per_s: [";
+  for (std::size_t i = 0; i < c.mo_gains_per_s.size(); ++i)
+    os << (i ? ", " : "") << num(c.mo_gains_per_s[i]);
+  os << "]  # [1/s] momentum-observer bank, eq. (3)\n";
+  os << "episode_clear_s: " << num(c.episode_clear_s) << "  # [s] below threshold this long ends a contact episode\n";
+  os << "max_dt_s: " << num(c.max_dt_s) << "  # [s] larger sample gap restarts the observers\n";
+  os << thresholds_yaml(c.thresholds);
+  const auto& is = c.isolation;
+  os << "isolation:\n"
+     << "  noise_fraction: " << num(is.noise_fraction) << "  # [-] noise = fraction * direct_ekf threshold\n"
+     << "  platform_max_radius_m: " << num(is.platform_max_radius_m) << "  # [m]\n"
+     << "  friction_coefficient: " << num(is.friction_coefficient) << "  # [-]\n"
+     << "  link_margin_m: " << num(is.link_margin_m) << "  # [m]\n"
+     << "  complexity_penalty: " << num(is.complexity_penalty) << "  # [-] per free parameter\n"
+     << "  infeasible_penalty: " << num(is.infeasible_penalty) << "  # [-]\n"
+     << "  unknown_cost: " << num(is.unknown_cost) << "  # [-]\n";
+  const auto& cl = c.classification;
+  os << "classification:\n"
+     << "  onset_fraction: " << num(cl.onset_fraction) << "  # [-] of the threshold\n"
+     << "  rise_split_s: " << num(cl.rise_split_s) << "  # [s]\n"
+     << "  rise_scale_s: " << num(cl.rise_scale_s) << "  # [s]\n"
+     << "  speed_split_mps: " << num(cl.speed_split_mps) << "  # [m/s]\n"
+     << "  speed_scale_mps: " << num(cl.speed_scale_mps) << "  # [m/s]\n"
+     << "  speed_weight: " << num(cl.speed_weight) << "  # [-]\n";
+  return os.str();
+}
+
+namespace {
+Vec3 primary_noise(const DetectorConfig& c) {
+  validate_detector_config(c);
+  return c.isolation.noise_fraction * c.thresholds.at("direct_ekf");
+}
+}  // namespace
+
+Detector::Detector(const Model& model, const DetectorConfig& cfg)
+    : model_(model),
+      cfg_(cfg),
+      isolator_(model, cfg.isolation, primary_noise(cfg)),
+      classifier_(cfg.classification) {
+  names_ = method_names(cfg_);
+  n_methods_ = static_cast<int>(names_.size());
+  for (int i = 0; i < n_methods_; ++i) thr_[i] = cfg_.thresholds.at(names_[i]);
+  for (std::size_t g = 0; g < cfg_.mo_gains_per_s.size(); ++g)
+    mo_[g] = MomentumObserver(cfg_.mo_gains_per_s[g], cfg_.max_dt_s);
+  primary_ = method_index(cfg_.primary_method);
+  reset();
+}
+
+int Detector::method_index(const std::string& name) const {
+  for (int i = 0; i < n_methods_; ++i)
+    if (names_[i] == name) return i;
+  return -1;
+}
+
+void Detector::reset() {
+  for (auto& o : mo_) o.reset();
+  in_episode_.fill(false);
+  last_exceed_s_.fill(0.0);
+  classifier_.reset();
+  have_time_ = false;
+}
+
+DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
+  out.n_methods = n_methods_;
+  out.n_events = 0;
+  if (have_time_ && in.utime_us <= last_utime_us_) {
+    out.status = DetectorStatus::kTimeOrder;
+    for (int i = 0; i < n_methods_; ++i) out.m[i].event = false;
+    return out.status;
+  }
+  const double t_s = 1e-6 * static_cast<double>(in.utime_us);
+  const bool finite = in.x_E.allFinite() && in.xd_E.allFinite() && in.xdd_ekf.allFinite() &&
+                      in.xdd_numeric.allFinite() && in.tau_m_Nm.allFinite();
+  DetectorStatus st = DetectorStatus::kOk;
+  if (!finite) {
+    st = DetectorStatus::kNonFinite;
+  } else if (!model_.kinematics(in.x_E, in.xd_E, ws_)) {
+    st = DetectorStatus::kKinematics;
+  }
+  have_time_ = true;
+  last_utime_us_ = in.utime_us;
+  if (st != DetectorStatus::kOk) {
+    // No estimate this sample: NaN wrenches (downstream fails safe), observers restart.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < n_methods_; ++i) {
+      MethodOutput& m = out.m[i];
+      m.wrench.setConstant(nan);
+      m.threshold = thr_[i];
+      m.exceeded.fill(true);
+      m.axis = 0;
+      m.event = false;
+      m.in_episode = in_episode_[i];
+    }
+    for (auto& o : mo_) o.reset();
+    out.status = st;
+    return st;
+  }
+
+  model_.dynamics(ws_);
+  const Vec3 F_m = model_.motor_wrench(ws_, in.tau_m_Nm);
+  out.m[kMethodDirectEkf].wrench = direct_wrench(model_, ws_, in.xdd_ekf, in.tau_m_Nm);
+  out.m[kMethodDirectNumeric].wrench = direct_wrench(model_, ws_, in.xdd_numeric, in.tau_m_Nm);
+  for (int g = 0; g + 2 < n_methods_; ++g) out.m[2 + g].wrench = mo_[g].step(t_s, ws_, F_m);
+
+  for (int i = 0; i < n_methods_; ++i) {
+    MethodOutput& m = out.m[i];
+    m.threshold = thr_[i];
+    m.axis = exceeds(m.wrench, thr_[i], m.exceeded);
+    m.event = false;
+    if (m.axis >= 0) {
+      if (!in_episode_[i]) {
+        m.event = true;
+        ++out.n_events;
+      }
+      in_episode_[i] = true;
+      last_exceed_s_[i] = t_s;
+    } else if (in_episode_[i] && t_s - last_exceed_s_[i] >= cfg_.episode_clear_s) {
+      in_episode_[i] = false;
+    }
+    m.in_episode = in_episode_[i];
+  }
+
+  const Vec3& Fd = out.m[kMethodDirectEkf].wrench;
+  classifier_.push(t_s, Fd.cwiseAbs().cwiseQuotient(thr_[kMethodDirectEkf]).maxCoeff());
+  if (out.n_events > 0) {
+    isolator_.isolate(ws_, Fd, out.isolation);
+    out.classification = classifier_.classify(t_s, in.xd_E);
+  }
+  out.status = DetectorStatus::kOk;
+  return out.status;
+}
+
+}  // namespace reflex::core
