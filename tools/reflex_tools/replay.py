@@ -21,7 +21,7 @@ from .launch import Launcher, ProcSpec
 from .logread import read_log
 from .netns import in_netns, isolated_url, write_pidfile
 from .paths import have_services, service_exe
-from .scenario import LOGGER_URL_OPTS, with_url_opts
+from .scenario import LOGGER_URL_OPTS, logger_spec, with_url_opts
 
 INPUTS = "^REFLEX_(JOINTS|IMU|TRUTH)$"
 TOL = 1e-9
@@ -101,9 +101,7 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
     safety_args = args_of("safety") or ["--mode", "lockstep"]
     rec = out / "replay.lcmlog"
     specs = [
-        ProcSpec("logger", "lcm-logger", ["-f", "-q", "--flush-interval=50",
-                                          f"--lcm-url={with_url_opts(url, LOGGER_URL_OPTS)}", str(rec)],
-                 ready="delay:0.3", quiet=True),
+        logger_spec(rec, with_url_opts(url, LOGGER_URL_OPTS)),
         ProcSpec("safety", str(service_exe("safety")), safety_args, quiet=not echo),
         ProcSpec("detector", str(service_exe("detector")), det_args, quiet=not echo),
         ProcSpec("estimator", str(service_exe("estimator")), args_of("estimator"), quiet=not echo),

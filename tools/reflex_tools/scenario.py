@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import threading
 import time
@@ -118,6 +119,26 @@ class Progress:
             self.stream.flush()
 
 
+def logger_spec(path: Path, url: str) -> ProcSpec:
+    """lcm-logger for every channel. LCM drops a subscription's messages beyond its queue capacity
+    when the handler thread does not get the CPU (seen here under load: whole bursts missing from
+    the log with no kernel UDP drops), so the logger runs at real-time priority where allowed."""
+    args = ["-f", "-q", "--flush-interval=50", f"--lcm-url={url}", str(path)]
+    chrt = shutil.which("chrt")
+    if chrt and os.environ.get("REFLEX_LOGGER_RT", "1") == "1" and _rt_allowed(chrt):
+        return ProcSpec("logger", chrt, ["-f", "10", lcm_tool("lcm-logger")] + args, ready="delay:0.3")
+    return ProcSpec("logger", "lcm-logger", args, ready="delay:0.3")
+
+
+def _rt_allowed(chrt) -> bool:
+    import subprocess
+
+    try:
+        return subprocess.run([chrt, "-f", "10", "true"], capture_output=True, timeout=5).returncode == 0
+    except Exception:
+        return False
+
+
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
                 log_url: str) -> list[ProcSpec]:
     missing = have_services()
@@ -137,9 +158,7 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
     for s in sets:
         bridge_args += ["--set", s]
     det_args = ["--config", str(detector_config)] if detector_config else []
-    specs = [
-        ProcSpec("logger", "lcm-logger", ["-f", "-q", "--flush-interval=50", f"--lcm-url={log_url}",
-                                          str(out / "run.lcmlog")], ready="delay:0.3"),
+    specs = [logger_spec(out / "run.lcmlog", log_url),
         ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + extra("safety")),
         ProcSpec("detector", str(service_exe("detector")), det_args + extra("detector")),
         ProcSpec("estimator", str(service_exe("estimator")), extra("estimator")),
