@@ -1,4 +1,16 @@
-# reflex-calib (Ceres): added by the calibration work.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  include(${CMAKE_CURRENT_SOURCE_DIR}/calib.cmake OPTIONAL)
-endif()
+# reflex-calib (Ceres): IMU mounting calibration, dynamics identification, thresholds.
+# reflex_calib holds the algorithms and the CLI (tests run it in-process); the executable is a
+# one-line main.
+add_library(reflex_calib STATIC
+  src/signal.cpp
+  src/log_data.cpp
+  src/trajectory.cpp
+  src/imu_calib.cpp
+  src/dyn_ident.cpp
+  src/cli.cpp)
+target_include_directories(reflex_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(reflex_calib PUBLIC reflex_core reflex_config reflex_lcmtypes lcm Ceres::ceres)
+target_compile_options(reflex_calib PRIVATE -O2)
+
+add_executable(reflex-calib src/main.cpp)
+target_link_libraries(reflex-calib PRIVATE reflex_calib)

@@ -1,0 +1,53 @@
+// Recorded LCM logs as arrays for offline calibration. Only the channels the calibration needs
+// are decoded; malformed messages are counted and skipped, never fatal.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "reflex/core/robot_config.h"
+
+namespace reflex::calib {
+
+// Every bad-input condition (missing channel, too short, not exciting, unwritable output) is a
+// CalibError with a message naming what is missing; the CLI prints it and exits != 0.
+class CalibError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr const char* kJointsChannel = "REFLEX_JOINTS";
+inline constexpr const char* kImuChannel = "REFLEX_IMU";
+
+struct JointSample {
+  std::int64_t utime = 0;  // [us] sample time
+  core::Vec3 q_a_rad = core::Vec3::Zero();
+  core::Vec3 qd_a_radps = core::Vec3::Zero();
+  core::Vec3 tau_m_Nm = core::Vec3::Zero();
+};
+
+struct ImuSample {
+  std::int64_t utime = 0;  // [us] time the IMU measured at
+  core::Vec3 f_S_mps2 = core::Vec3::Zero();
+  core::Vec3 omega_S_radps = core::Vec3::Zero();
+};
+
+struct LogData {
+  std::string path;
+  std::vector<JointSample> joints;  // sorted by utime, duplicates removed
+  std::vector<ImuSample> imu;       // sorted by utime, duplicates removed
+  std::size_t n_malformed = 0;      // messages on the wanted channels that failed to decode
+  std::size_t n_events = 0;         // all events in the file
+};
+
+// Reads REFLEX_JOINTS and REFLEX_IMU from an LCM log file. Throws CalibError if the file cannot
+// be opened. Missing channels give empty vectors (the calibration names what it lacks).
+LogData read_log(const std::string& path);
+
+// Keeps the samples with utime in [t_first + start_s, t_first + start_s + duration_s]
+// (duration_s <= 0: to the end); t_first is the first joint sample.
+void crop_log(LogData& log, double start_s, double duration_s);
+
+}  // namespace reflex::calib

@@ -1,0 +1,37 @@
+// Platform trajectory from the encoders for offline calibration: the active-joint angles are
+// low-passed without phase lag (forward-backward Butterworth), differentiated, and mapped to the
+// platform by forward kinematics (pose), differential kinematics (xd = J_x_qa qd_a) and its time
+// derivative (xdd = J_x_qa (qdd_a - Jd_qa_x xd)). Non-causal, which is allowed offline.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reflex/calib/log_data.h"
+#include "reflex/core/model.h"
+
+namespace reflex::calib {
+
+struct TrajectoryOptions {
+  double cutoff_hz = 30.0;  // [Hz] low-pass cutoff of the zero-phase filter, (0, fs/2)
+  int order = 4;            // Butterworth order per pass (2, 4, 6, 8); zero-phase doubles it
+  double max_jitter = 0.05; // [-] largest allowed |dt - median dt| / median dt between joint samples
+  bool filter_torque = true;  // also low-pass tau_m with the same filter (identification)
+};
+
+struct PlatformTrajectory {
+  std::int64_t t0_us = 0;  // [us] utime of sample 0
+  double h_s = 1e-3;       // [s] sample period (uniform grid)
+  std::vector<core::Vec3> q_a, qd_a, qdd_a;  // filtered joint angles and derivatives [rad, /s, /s^2]
+  std::vector<core::Vec3> tau_m_Nm;          // (filtered) measured motor torques
+  std::vector<core::Vec3> x, xd, xdd;        // platform pose, velocity, acceleration (world 0)
+  std::size_t size() const { return x.size(); }
+  double time_s(std::size_t i) const { return static_cast<double>(i) * h_s; }
+};
+
+// Throws CalibError on non-uniform sampling or a failed forward kinematics (naming the sample).
+PlatformTrajectory platform_trajectory(const core::Model& model,
+                                       const std::vector<JointSample>& joints,
+                                       const TrajectoryOptions& opt);
+
+}  // namespace reflex::calib

@@ -1,0 +1,237 @@
+#include "reflex/calib/cli.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "reflex/calib/dyn_ident.h"
+#include "reflex/calib/imu_calib.h"
+#include "reflex/calib/log_data.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/core/model.h"
+#include "reflex/core/thresholds.h"
+#include "reflex/wrench_t.hpp"
+
+namespace reflex::calib {
+
+namespace {
+
+const char* kUsage =
+    "reflex-calib: offline calibration from recorded LCM logs (Ceres).\n"
+    "\n"
+    "usage:\n"
+    "  reflex-calib imu --log LOG --robot ROBOT.yaml --out IMU.yaml [--bias] [--time-offset]\n"
+    "               [--robust] [--start S] [--duration S] [--cutoff HZ] [--quiet]\n"
+    "      IMU mounting (E)p_S and intrinsic xyz Euler angles by paper eq. (10) from\n"
+    "      REFLEX_JOINTS + REFLEX_IMU; writes `imu: {position_m, euler_xyz_deg}`. The height\n"
+    "      p_z is not observable for the planar robot and is kept from ROBOT.yaml.\n"
+    "      --bias: also fit gyro/accel bias; --time-offset: also fit the IMU delay;\n"
+    "      --robust: Huber loss.\n"
+    "  reflex-calib dynamics --log LOG --robot ROBOT.yaml --out DYN.yaml [--start S]\n"
+    "               [--duration S] [--cutoff HZ] [--holdout F] [--quiet]\n"
+    "      theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
+    "      writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
+    "  reflex-calib thresholds --log LOG [--factor 2] --out FILE\n"
+    "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
+    "      axis x factor; writes the detector config's `thresholds:` key.\n"
+    "\n"
+    "Exit status 0 on success; 1 if the input cannot be calibrated (missing channel, too short,\n"
+    "not exciting enough, unwritable output; no output file is written); 2 on usage errors.\n";
+
+struct Args {
+  std::string cmd, log, robot, out;
+  bool bias = false, time_offset = false, robust = false, quiet = false;
+  double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
+};
+
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+double to_number(const std::string& flag, const std::string& v) {
+  try {
+    std::size_t pos = 0;
+    const double d = std::stod(v, &pos);
+    if (pos != v.size() || !std::isfinite(d)) throw std::invalid_argument(v);
+    return d;
+  } catch (const std::exception&) {
+    throw UsageError(flag + ": expected a number, got '" + v + "'");
+  }
+}
+
+Args parse(int argc, const char* const* argv) {
+  Args a;
+  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics or thresholds)");
+  a.cmd = argv[1];
+  const std::map<std::string, std::set<std::string>> allowed = {
+      {"imu",
+       {"--log", "--robot", "--out", "--bias", "--time-offset", "--robust", "--start",
+        "--duration", "--cutoff", "--quiet"}},
+      {"dynamics",
+       {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout", "--quiet"}},
+      {"thresholds", {"--log", "--out", "--factor", "--quiet"}}};
+  const auto it = allowed.find(a.cmd);
+  if (it == allowed.end()) throw UsageError("unknown subcommand '" + a.cmd + "'");
+  for (int i = 2; i < argc; ++i) {
+    const std::string f = argv[i];
+    if (!it->second.count(f)) throw UsageError(a.cmd + ": unknown flag '" + f + "'");
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw UsageError(f + ": missing value");
+      return argv[++i];
+    };
+    if (f == "--log") a.log = value();
+    else if (f == "--robot") a.robot = value();
+    else if (f == "--out") a.out = value();
+    else if (f == "--bias") a.bias = true;
+    else if (f == "--time-offset") a.time_offset = true;
+    else if (f == "--robust") a.robust = true;
+    else if (f == "--quiet") a.quiet = true;
+    else if (f == "--start") a.start_s = to_number(f, value());
+    else if (f == "--duration") a.duration_s = to_number(f, value());
+    else if (f == "--cutoff") a.cutoff_hz = to_number(f, value());
+    else if (f == "--holdout") a.holdout = to_number(f, value());
+    else if (f == "--factor") a.factor = to_number(f, value());
+  }
+  if (a.log.empty()) throw UsageError(a.cmd + ": --log LOG is required");
+  if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+  if (a.cmd != "thresholds" && a.robot.empty())
+    throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
+  if (a.start_s < 0 || a.duration_s < 0) throw UsageError("--start/--duration must be >= 0");
+  if (!(a.holdout > 0.0 && a.holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
+  if (!(a.factor > 0.0)) throw UsageError("--factor must be > 0");
+  return a;
+}
+
+// Fail before the (long) computation if the output cannot be written: the folder must exist and
+// be writable. The final write is still atomic (write_file_atomic).
+void check_writable(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  if (::access(dir.c_str(), W_OK) != 0)
+    throw CalibError("output '" + path + "' cannot be written: folder '" + dir +
+                     "' does not exist or is not writable");
+}
+
+std::string header(const Args& a) {
+  return "# reflex-calib " + a.cmd + " from log " + a.log + "\n";
+}
+
+int run_imu(const Args& a, std::ostream& out) {
+  const core::RobotConfig cfg = config::load_robot(a.robot);
+  const core::Model model(cfg);
+  LogData log = read_log(a.log);
+  crop_log(log, a.start_s, a.duration_s);
+  ImuCalibOptions opt;
+  opt.trajectory.cutoff_hz = a.cutoff_hz;
+  opt.estimate_bias = a.bias;
+  opt.estimate_time_offset = a.time_offset;
+  opt.robust = a.robust;
+  if (!a.quiet)
+    out << "reflex-calib imu: " << log.joints.size() << " joint and " << log.imu.size()
+        << " IMU samples (" << log.n_malformed << " malformed skipped); start from p = ["
+        << cfg.imu.position_m.transpose() << "] m, euler = [" << cfg.imu.euler_xyz_deg.transpose()
+        << "] deg\n";
+  const ImuCalibResult r = calibrate_imu(model, log, cfg.imu, opt, a.quiet ? nullptr : &out);
+  print_report(r, opt, out);
+  std::ostringstream extra;
+  extra << header(a);
+  if (a.bias)
+    extra << "# gyro bias [rad/s] " << r.gyro_bias_radps.transpose() << "; accel bias [m/s^2] "
+          << r.accel_bias_mps2.transpose() << " (not part of the robot file)\n";
+  if (a.time_offset)
+    extra << "# IMU time offset " << r.time_offset_s * 1e3 << " ms (not part of the robot file)\n";
+  config::write_file_atomic(a.out, extra.str() + config::imu_yaml(r.mounting));
+  out << "wrote " << a.out << "\n";
+  return 0;
+}
+
+int run_dynamics(const Args& a, std::ostream& out) {
+  const core::RobotConfig cfg = config::load_robot(a.robot);
+  const core::Model model(cfg);
+  LogData log = read_log(a.log);
+  crop_log(log, a.start_s, a.duration_s);
+  DynIdentOptions opt;
+  opt.trajectory.cutoff_hz = a.cutoff_hz;
+  opt.holdout_fraction = a.holdout;
+  if (!a.quiet)
+    out << "reflex-calib dynamics: " << log.joints.size() << " joint samples ("
+        << log.n_malformed << " malformed skipped)\n";
+  const DynIdentResult r = identify_dynamics(model, log, opt, a.quiet ? nullptr : &out);
+  print_report(r, out);
+  config::write_file_atomic(a.out, header(a) + config::dynamics_yaml(r.dynamics));
+  out << "wrote " << a.out << "\n";
+  return 0;
+}
+
+int run_thresholds(const Args& a, std::ostream& out) {
+  lcm::LogFile file(a.log, "r");
+  if (!file.good()) throw CalibError("cannot open LCM log '" + a.log + "'");
+  core::ThresholdAccumulator acc;
+  std::size_t n_msgs = 0, n_bad = 0;
+  while (const lcm::LogEvent* ev = file.readNextEvent()) {
+    if (ev->channel != "REFLEX_WRENCH") continue;
+    reflex::wrench_t m;
+    if (m.decode(ev->data, 0, ev->datalen) < 0) {
+      ++n_bad;
+      continue;
+    }
+    ++n_msgs;
+    for (const auto& e : m.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
+  }
+  if (n_msgs == 0)
+    throw CalibError("log '" + a.log +
+                     "' has no REFLEX_WRENCH messages (wrench_t): record the detector's output "
+                     "during a contact-free run");
+  const auto th = acc.thresholds(a.factor);
+  if (th.empty()) throw CalibError("REFLEX_WRENCH messages carry no method estimates");
+  std::ostringstream c;
+  c << "reflex-calib thresholds from log " << a.log << ": " << n_msgs
+    << " samples, factor " << a.factor << " x max |estimate|";
+  const std::string text = core::thresholds_yaml(th, c.str());
+  out << "thresholds from " << n_msgs << " REFLEX_WRENCH samples (" << n_bad << " malformed, "
+      << acc.rejected() << " non-finite estimates skipped):\n"
+      << text;
+  config::write_file_atomic(a.out, text);
+  out << "wrote " << a.out << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+      out << kUsage;
+      return 0;
+    }
+  Args a;
+  try {
+    a = parse(argc, argv);
+  } catch (const UsageError& e) {
+    err << "reflex-calib: " << e.what() << "\n\n" << kUsage;
+    return 2;
+  }
+  try {
+    check_writable(a.out);
+    if (a.cmd == "imu") return run_imu(a, out);
+    if (a.cmd == "dynamics") return run_dynamics(a, out);
+    return run_thresholds(a, out);
+  } catch (const CalibError& e) {
+    err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";
+  } catch (const config::ConfigError& e) {
+    err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";
+  } catch (const std::exception& e) {
+    err << "reflex-calib " << a.cmd << ": error: " << e.what() << "; no output written\n";
+  }
+  return 1;
+}
+
+}  // namespace reflex::calib

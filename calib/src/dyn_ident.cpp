@@ -1,0 +1,240 @@
+#include "reflex/calib/dyn_ident.h"
+
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <limits>
+#include <sstream>
+
+#include <ceres/ceres.h>
+#include <Eigen/Eigenvalues>
+
+namespace reflex::calib {
+
+namespace {
+
+using core::Mat3P;
+using core::Vec3;
+using core::VecP;
+using Clock = std::chrono::steady_clock;
+constexpr int kP = core::kNumParams;
+
+// r = Y theta - y for one sample: linear, so the Jacobian is Y itself.
+class TorqueResidual : public ceres::SizedCostFunction<3, kP> {
+ public:
+  TorqueResidual(const Mat3P& Y, const Vec3& y) : Y_(Y), y_(y) {}
+  bool Evaluate(double const* const* p, double* r, double** J) const override {
+    const Eigen::Map<const VecP> th(p[0]);
+    Eigen::Map<Vec3> res(r);
+    res = Y_ * th - y_;
+    if (J && J[0]) {
+      Eigen::Map<Eigen::Matrix<double, 3, kP, Eigen::RowMajor>> jac(J[0]);
+      jac = Y_;
+    }
+    return true;
+  }
+
+ private:
+  Mat3P Y_;
+  Vec3 y_;
+};
+
+class Progress : public ceres::IterationCallback {
+ public:
+  explicit Progress(std::ostream* os) : os_(os) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (os_)
+      *os_ << "  iter " << std::setw(3) << s.iteration << "  cost " << std::scientific
+           << std::setprecision(6) << s.cost << "  |grad| " << std::setprecision(2)
+           << s.gradient_max_norm << std::defaultfloat << "\n";
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  std::ostream* os_;
+};
+
+const char* kNames[kP] = {"th1",
+                          "th2",
+                          "th3",
+                          "th4",
+                          "th5",
+                          "chain1.viscous_active",
+                          "chain1.viscous_passive",
+                          "chain1.coulomb_active",
+                          "chain1.coulomb_passive",
+                          "chain2.viscous_active",
+                          "chain2.viscous_passive",
+                          "chain2.coulomb_active",
+                          "chain2.coulomb_passive",
+                          "chain3.viscous_active",
+                          "chain3.viscous_passive",
+                          "chain3.coulomb_active",
+                          "chain3.coulomb_passive"};
+
+}  // namespace
+
+const char* param_name(int i) { return i >= 0 && i < kP ? kNames[i] : "?"; }
+
+DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
+                                 const DynIdentOptions& opt, std::ostream* progress) {
+  const auto t_start = Clock::now();
+  if (log.joints.empty())
+    throw CalibError("log '" + log.path + "' has no " + kJointsChannel +
+                     " messages (joints_t with q_a, qd_a, tau_m): nothing to identify from");
+  const PlatformTrajectory tr = platform_trajectory(model, log.joints, opt.trajectory);
+  const std::size_t n = tr.size();
+  const std::size_t trim = static_cast<std::size_t>(std::lround(opt.trim_s / tr.h_s));
+  if (n <= 2 * trim + 2)
+    throw CalibError("log too short: " + std::to_string(n) + " joint samples");
+  const std::size_t usable = n - 2 * trim;
+  const std::size_t n_val = static_cast<std::size_t>(opt.holdout_fraction * usable);
+  const std::size_t n_train = usable - n_val;
+  if (static_cast<double>(n_train) * tr.h_s < opt.min_duration_s) {
+    std::ostringstream s;
+    s << "log too short: " << n * tr.h_s << " s of " << kJointsChannel << " leave "
+      << n_train * tr.h_s << " s for identification after trimming " << opt.trim_s
+      << " s per end and holding out " << opt.holdout_fraction * 100
+      << " % for validation; at least " << opt.min_duration_s << " s are needed";
+    throw CalibError(s.str());
+  }
+
+  // Regressor rows and targets y = tau_m - J_x_qa^T g_x for all usable samples.
+  std::vector<Mat3P> Y(usable);
+  std::vector<Vec3> y(usable), tau_raw(usable);
+  core::Workspace ws;
+  for (std::size_t k = 0; k < usable; ++k) {
+    const std::size_t i = trim + k;
+    if (!model.kinematics(tr.x[i], tr.xd[i], ws))
+      throw CalibError("kinematics failed at joint sample " + std::to_string(i));
+    model.dynamics(ws);
+    model.regressor_tau(ws, tr.xdd[i], Y[k]);
+    const Vec3 tau_g = model.motor_torque(ws, ws.g_x);
+    y[k] = tr.tau_m_Nm[i] - tau_g;
+    tau_raw[k] = log.joints[i].tau_m_Nm - tau_g;
+  }
+
+  // Conditioning of the identification part (normal matrix, columns normalised).
+  Eigen::Matrix<double, kP, kP> G = Eigen::Matrix<double, kP, kP>::Zero();
+  for (std::size_t k = 0; k < n_train; ++k) G.noalias() += Y[k].transpose() * Y[k];
+  DynIdentResult out;
+  {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kP, kP>> es(G);
+    const auto ev = es.eigenvalues();
+    out.condition_raw = ev[0] > 0 ? std::sqrt(ev[kP - 1] / ev[0])
+                                  : std::numeric_limits<double>::infinity();
+    VecP d;
+    for (int j = 0; j < kP; ++j) d[j] = G(j, j) > 0 ? 1.0 / std::sqrt(G(j, j)) : 0.0;
+    const Eigen::Matrix<double, kP, kP> Gs = d.asDiagonal() * G * d.asDiagonal();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kP, kP>> ess(Gs);
+    const auto evs = ess.eigenvalues();
+    out.condition_scaled = evs[0] > 0 ? std::sqrt(evs[kP - 1] / evs[0])
+                                      : std::numeric_limits<double>::infinity();
+    std::string zero_cols;
+    for (int j = 0; j < kP; ++j)
+      if (G(j, j) <= 1e-12 * G.diagonal().maxCoeff()) zero_cols += std::string(" ") + kNames[j];
+    if (!zero_cols.empty() || !(out.condition_scaled <= opt.max_condition)) {
+      // Name the parameters that make up the weakest direction.
+      const auto v = ess.eigenvectors().col(0);
+      std::ostringstream s;
+      s << "motion not exciting enough: regressor "
+        << (zero_cols.empty() ? "ill-conditioned" : "rank-deficient") << " (condition number "
+        << out.condition_scaled << " after column scaling, limit " << opt.max_condition << ")";
+      if (!zero_cols.empty()) s << "; parameters without any excitation:" << zero_cols;
+      s << "; weakest direction mostly";
+      for (int j = 0; j < kP; ++j)
+        if (std::abs(v[j]) > 0.3) s << " " << kNames[j] << " (" << std::setprecision(2) << v[j]
+                                    << ")";
+      s << "; use an excitation trajectory that moves all joints in both directions";
+      throw CalibError(s.str());
+    }
+  }
+
+  // Unconstrained LS start, clipped into the bounds; then bounded LS with Ceres.
+  VecP b = VecP::Zero();
+  for (std::size_t k = 0; k < n_train; ++k) b.noalias() += Y[k].transpose() * y[k];
+  VecP th = G.ldlt().solve(b).cwiseMax(0.0);
+  ceres::Problem problem;
+  for (std::size_t k = 0; k < n_train; ++k)
+    problem.AddResidualBlock(new TorqueResidual(Y[k], y[k]), nullptr, th.data());
+  for (int j = 0; j < kP; ++j) problem.SetParameterLowerBound(th.data(), j, 0.0);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = opt.max_iterations;
+  so.function_tolerance = 1e-16;
+  so.gradient_tolerance = 1e-16;
+  so.parameter_tolerance = 1e-14;
+  so.num_threads = 2;
+  Progress cb(progress);
+  so.callbacks.push_back(&cb);
+  ceres::Solver::Summary summary;
+  const auto t_solve = Clock::now();
+  ceres::Solve(so, &problem, &summary);
+  out.solve_time_s = std::chrono::duration<double>(Clock::now() - t_solve).count();
+  out.iterations = static_cast<int>(summary.iterations.size()) - 1;
+  if (!summary.IsSolutionUsable())
+    throw CalibError("dynamics identification did not converge: " + summary.message);
+  out.theta = th;
+
+  // Covariance sigma^2 (Y^T Y)^-1 with the residual variance; G is well conditioned here.
+  const double s2 = 2.0 * summary.final_cost / std::max(1.0, 3.0 * n_train - kP);
+  const Eigen::Matrix<double, kP, kP> C = G.ldlt().solve(Eigen::Matrix<double, kP, kP>::Identity());
+  for (int j = 0; j < kP; ++j) {
+    out.std_theta[j] = std::sqrt(std::max(0.0, C(j, j) * s2));
+    out.rel_std_theta[j] = th[j] != 0.0 ? out.std_theta[j] / std::abs(th[j])
+                                        : std::numeric_limits<double>::infinity();
+    out.at_bound[j] = th[j] <= 1e-12;
+  }
+  out.dynamics = model.dynamics_params();
+  out.dynamics.set_theta(th);
+
+  // Torque fit: identification part and held-out part, against the measured torques.
+  auto fq = [&](std::size_t k0, std::size_t k1, std::array<FitQuality, 3>& q) {
+    for (int j = 0; j < 3; ++j) {
+      std::vector<double> meas, mod;
+      for (std::size_t k = k0; k < k1; ++k) {
+        meas.push_back(tau_raw[k][j]);
+        mod.push_back((Y[k] * th)[j]);
+      }
+      q[j] = fit_quality(meas, mod);
+    }
+  };
+  fq(0, n_train, out.train);
+  fq(n_train, usable, out.validation);
+  out.validation_nrmse_mean =
+      (out.validation[0].nrmse + out.validation[1].nrmse + out.validation[2].nrmse) / 3.0;
+  out.n_train = n_train;
+  out.n_validation = n_val;
+  out.total_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  return out;
+}
+
+void print_report(const DynIdentResult& r, std::ostream& os) {
+  os << "Dynamics identification from " << r.n_train << " samples, validated on " << r.n_validation
+     << " held-out samples\n";
+  os << "  regressor condition number " << std::scientific << std::setprecision(3)
+     << r.condition_raw << " (raw), " << r.condition_scaled << " (columns normalised)\n"
+     << std::defaultfloat;
+  os << "  parameter                        value        std      rel std\n";
+  for (int j = 0; j < kP; ++j) {
+    os << "  " << std::left << std::setw(26) << kNames[j] << std::right << std::setw(13)
+       << std::setprecision(6) << r.theta[j] << std::setw(11) << std::setprecision(2)
+       << std::scientific << r.std_theta[j] << std::fixed << std::setw(10);
+    if (std::isfinite(r.rel_std_theta[j]))
+      os << std::setprecision(2) << r.rel_std_theta[j] * 100 << " %";
+    else
+      os << "-";
+    if (r.at_bound[j]) os << "  (at bound 0)";
+    os << std::defaultfloat << "\n";
+  }
+  os << "  torque NRMSE per joint  identification part   validation part\n";
+  for (int j = 0; j < 3; ++j)
+    os << "    joint " << j + 1 << std::fixed << std::setprecision(4) << std::setw(22)
+       << r.train[j].nrmse << std::setw(18) << r.validation[j].nrmse << "\n";
+  os << "  validation NRMSE (mean) " << r.validation_nrmse_mean << "\n";
+  os << "  solver: " << r.iterations << " iterations, " << std::setprecision(3) << r.solve_time_s
+     << " s; total " << r.total_time_s << " s\n"
+     << std::defaultfloat;
+}
+
+}  // namespace reflex::calib

@@ -1,0 +1,166 @@
+// reflex-calib command line: success writes a loadable fragment; every bad-input class (missing
+// channel, short log, non-exciting motion, unwritable output) exits != 0, names what is missing
+// and writes nothing.
+#include <catch2/catch.hpp>
+
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "reflex/calib/cli.h"
+#include "synth.h"
+
+using namespace reflex;
+using namespace reflex::calib;
+
+namespace {
+
+bool exists(const std::string& p) {
+  struct stat st;
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+struct Run {
+  int rc;
+  std::string out, err;
+};
+
+Run cli(std::vector<std::string> args) {
+  args.insert(args.begin(), "reflex-calib");
+  std::vector<const char*> argv;
+  for (const auto& a : args) argv.push_back(a.c_str());
+  std::ostringstream out, err;
+  const int rc = run_cli(static_cast<int>(argv.size()), argv.data(), out, err);
+  return {rc, out.str(), err.str()};
+}
+
+std::string robot_file() {
+  const std::string p = test::tmp_path("robot.yaml");
+  std::ofstream(p) << "name: calib_test\nimu:\n  position_m: [0, 0, -0.097]\n";
+  return p;
+}
+
+std::string log_file(const std::string& name, const test::SynthOptions& so) {
+  const std::string p = test::tmp_path(name);
+  test::write_synthetic_log(p, test::robot_with_imu({75, 54, -97}, {2.2, 3.1, 2.8}), so);
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("cli: --help and usage errors", "[cli]") {
+  CHECK(cli({"--help"}).rc == 0);
+  CHECK(cli({"imu", "--help"}).out.find("reflex-calib imu") != std::string::npos);
+  CHECK(cli({}).rc == 2);
+  CHECK(cli({"bogus"}).rc == 2);
+  CHECK(cli({"imu", "--log", "x.lcm", "--out", "y.yaml"}).rc == 2);  // no --robot
+  CHECK(cli({"imu", "--log", "x", "--robot", "r", "--out", "y", "--nope"}).rc == 2);
+}
+
+TEST_CASE("cli: imu and dynamics write loadable fragments", "[cli]") {
+  test::SynthOptions so;
+  so.duration_s = 8.0;
+  const std::string log = log_file("ok.lcm", so), robot = robot_file();
+  const std::string out_imu = test::tmp_path("imu.yaml"), out_dyn = test::tmp_path("dyn.yaml");
+  Run r = cli({"imu", "--log", log, "--robot", robot, "--out", out_imu, "--quiet"});
+  INFO(r.out << r.err);
+  REQUIRE(r.rc == 0);
+  YAML::Node n = YAML::LoadFile(out_imu);
+  CHECK(n["imu"]["position_m"][0].as<double>() == Approx(0.075).margin(1e-6));
+  CHECK(n["imu"]["position_m"][1].as<double>() == Approx(0.054).margin(1e-6));
+  CHECK(n["imu"]["position_m"][2].as<double>() == Approx(-0.097).margin(1e-12));
+  CHECK(n["imu"]["euler_xyz_deg"][2].as<double>() == Approx(2.8).margin(1e-5));
+  r = cli({"dynamics", "--log", log, "--robot", robot, "--out", out_dyn, "--quiet"});
+  INFO(r.out << r.err);
+  REQUIRE(r.rc == 0);
+  n = YAML::LoadFile(out_dyn);
+  CHECK(n["dynamics"]["inertial"].size() == 5);
+  CHECK(n["dynamics"]["friction"].size() == 3);
+  CHECK(n["dynamics"]["friction"][1][1].as<double>() == Approx(0.2236).epsilon(1e-5));
+  for (const auto& p : {log, robot, out_imu, out_dyn}) std::remove(p.c_str());
+}
+
+TEST_CASE("cli bad input: missing channel", "[cli][bad]") {
+  test::SynthOptions so;
+  so.duration_s = 6.0;
+  so.write_imu = false;
+  const std::string log = log_file("noimu.lcm", so), robot = robot_file();
+  const std::string out = test::tmp_path("missing.yaml");
+  Run r = cli({"imu", "--log", log, "--robot", robot, "--out", out});
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("REFLEX_IMU") != std::string::npos);
+  CHECK_FALSE(exists(out));
+  so.write_imu = true;
+  so.write_joints = false;
+  const std::string log2 = log_file("nojoints.lcm", so);
+  for (const char* cmd : {"imu", "dynamics"}) {
+    r = cli({cmd, "--log", log2, "--robot", robot, "--out", out});
+    CHECK(r.rc == 1);
+    CHECK(r.err.find("REFLEX_JOINTS") != std::string::npos);
+    CHECK_FALSE(exists(out));
+  }
+  r = cli({"thresholds", "--log", log2, "--out", out});
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("REFLEX_WRENCH") != std::string::npos);
+  CHECK_FALSE(exists(out));
+  r = cli({"imu", "--log", test::tmp_path("does_not_exist.lcm"), "--robot", robot, "--out", out});
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("cannot open") != std::string::npos);
+  for (const auto& p : {log, log2, robot}) std::remove(p.c_str());
+}
+
+TEST_CASE("cli bad input: short log", "[cli][bad]") {
+  test::SynthOptions so;
+  so.duration_s = 1.0;
+  const std::string log = log_file("short.lcm", so), robot = robot_file();
+  const std::string out = test::tmp_path("short.yaml");
+  for (const char* cmd : {"imu", "dynamics"}) {
+    const Run r = cli({cmd, "--log", log, "--robot", robot, "--out", out});
+    INFO(r.err);
+    CHECK(r.rc == 1);
+    CHECK(r.err.find("too short") != std::string::npos);
+    CHECK_FALSE(exists(out));
+  }
+  for (const auto& p : {log, robot}) std::remove(p.c_str());
+}
+
+TEST_CASE("cli bad input: motion not exciting enough", "[cli][bad]") {
+  const std::string robot = robot_file(), out = test::tmp_path("flat.yaml");
+  test::SynthOptions so;
+  so.duration_s = 6.0;
+  so.phi_scale = 0.0;  // pure translation: the lever arm is invisible
+  const std::string log = log_file("norot.lcm", so);
+  Run r = cli({"imu", "--log", log, "--robot", robot, "--out", out});
+  INFO(r.err);
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("not exciting enough") != std::string::npos);
+  CHECK(r.err.find("(E)p_S") != std::string::npos);
+  CHECK_FALSE(exists(out));
+  so.motion_scale = 0.0;  // at rest: regressor rank-deficient
+  so.phi_scale = 1.0;
+  const std::string log2 = log_file("rest.lcm", so);
+  r = cli({"dynamics", "--log", log2, "--robot", robot, "--out", out});
+  INFO(r.err);
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("not exciting enough") != std::string::npos);
+  CHECK_FALSE(exists(out));
+  for (const auto& p : {log, log2, robot}) std::remove(p.c_str());
+}
+
+TEST_CASE("cli bad input: unwritable output", "[cli][bad]") {
+  test::SynthOptions so;
+  so.duration_s = 6.0;
+  const std::string log = log_file("okw.lcm", so), robot = robot_file();
+  const std::string out = test::tmp_path("no_such_dir") + "/imu.yaml";
+  for (const char* cmd : {"imu", "dynamics"}) {
+    const Run r = cli({cmd, "--log", log, "--robot", robot, "--out", out});
+    CHECK(r.rc == 1);
+    CHECK(r.err.find("cannot be written") != std::string::npos);
+    CHECK_FALSE(exists(out));
+  }
+  for (const auto& p : {log, robot}) std::remove(p.c_str());
+}
