@@ -1,0 +1,202 @@
+// EKF of paper Sec. III-B (Algorithm 1). See ekf.h.
+#include "reflex/core/ekf.h"
+
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+
+#include "reflex/core/imu_model.h"
+
+namespace reflex::core {
+
+namespace ix = ekf_index;
+namespace iy = ekf_output;
+
+template <int NX>
+Ekf<NX>::Ekf(const EkfConfig& cfg, const ImuMountingConfig& mounting, const Vec3& g_0_mps2)
+    : cfg_(cfg),
+      p_S_E_m_(mounting.position_m),
+      euler_S_E_rad_(mounting.euler_xyz_deg * kDegToRad),
+      g_0_mps2_(g_0_mps2) {
+  // Constant-acceleration transition, eq. (6); biases are random walks (identity).
+  const double T = cfg.sample_time_s;
+  A_.setIdentity();
+  A_.template block<3, 3>(ix::kPose, ix::kVel) = T * Mat3::Identity();
+  A_.template block<3, 3>(ix::kPose, ix::kAcc) = 0.5 * T * T * Mat3::Identity();
+  A_.template block<3, 3>(ix::kVel, ix::kAcc) = T * Mat3::Identity();
+
+  VecX q = VecX::Zero(), p0 = VecX::Constant(cfg.p0);
+  q.template segment<3>(ix::kPose) = cfg.q_pose;
+  q.template segment<3>(ix::kVel) = cfg.q_vel;
+  q.template segment<3>(ix::kAcc) = cfg.q_acc;
+  if constexpr (kBias) {
+    q.template segment<3>(ix::kBiasAcc).setConstant(cfg.q_bias_acc);
+    q.template segment<3>(ix::kBiasGyro).setConstant(cfg.q_bias_gyro);
+    p0.template segment<3>(ix::kBiasAcc).setConstant(cfg.p0_bias_acc);
+    p0.template segment<3>(ix::kBiasGyro).setConstant(cfg.p0_bias_gyro);
+  }
+  Q_ = q.asDiagonal();
+  P0_ = p0.asDiagonal();
+  R_.template segment<3>(iy::kPose) = cfg.r_pose;
+  R_.template segment<3>(iy::kGyro) = cfg.r_gyro;
+  R_.template segment<3>(iy::kAcc) = cfg.r_acc;
+  R_S_E_ = rotation_xyz_intrinsic<double>(euler_S_E_rad_[0], euler_S_E_rad_[1], euler_S_E_rad_[2])
+               .transpose();
+}
+
+template <int NX>
+void Ekf<NX>::init(const Vec3& x_E, const Vec3& xd_E, State& s) const {
+  s.x.setZero();
+  s.x.template segment<3>(ix::kPose) = x_E;
+  s.x.template segment<3>(ix::kVel) = xd_E;
+  s.P = P0_;
+}
+
+template <int NX>
+void Ekf<NX>::predict(State& s, int n_steps) const {
+  for (int k = 0; k < n_steps; ++k) {
+    // f is linear, so A_k = A (lines 1-2). A is sparse; the dense fixed-size product is still
+    // well within the 1 kHz budget and keeps the code obvious.
+    s.x = A_ * s.x;
+    s.P = A_ * s.P * A_.transpose() + Q_;
+  }
+}
+
+template <int NX>
+void Ekf<NX>::output(const VecX& x, VecY& y) const {
+  Vec3 omega_S, f_S;
+  imu_output<double>(x.template segment<3>(ix::kPose), x.template segment<3>(ix::kVel),
+                     x.template segment<3>(ix::kAcc), p_S_E_m_, euler_S_E_rad_, g_0_mps2_,
+                     omega_S, f_S);
+  y.template segment<3>(iy::kPose) = x.template segment<3>(ix::kPose);
+  y.template segment<3>(iy::kGyro) = omega_S;
+  y.template segment<3>(iy::kAcc) = f_S;
+  if constexpr (kBias) {
+    y.template segment<3>(iy::kGyro) += x.template segment<3>(ix::kBiasGyro);
+    y.template segment<3>(iy::kAcc) += x.template segment<3>(ix::kBiasAcc);
+  }
+}
+
+template <int NX>
+void Ekf<NX>::output_jacobian(const VecX& x, MatYX& C) const {
+  // Derivatives of eqs. (8)-(9) as written in imu_model.h:
+  //   a_E = E_R_0 (a_0 - g_0) + wd e_z x p + w^2 (-p_xy),  f_S = S_R_E a_E,  omega_S = S_R_E e_z w
+  C.setZero();
+  C.template block<3, 3>(iy::kPose, ix::kPose).setIdentity();
+  const double phi = x[ix::kPose + kPhi];
+  const double w = x[ix::kVel + kPhi];
+  const double c = std::cos(phi), s = std::sin(phi);
+  const double ax0 = x[ix::kAcc + kX] - g_0_mps2_[0];
+  const double ay0 = x[ix::kAcc + kY] - g_0_mps2_[1];
+  const double px = p_S_E_m_[0], py = p_S_E_m_[1];
+
+  // Gyro: d omega_S / d phid = S_R_E e_z.
+  C.template block<3, 1>(iy::kGyro, ix::kVel + kPhi) = R_S_E_.col(2);
+
+  // Accelerometer, derivatives of a_E (third row constant), then rotated into S.
+  const Vec3 da_dphi(-s * ax0 + c * ay0, -c * ax0 - s * ay0, 0.0);
+  const Vec3 da_dxdd(c, -s, 0.0);
+  const Vec3 da_dydd(s, c, 0.0);
+  const Vec3 da_dw(-2.0 * w * px, -2.0 * w * py, 0.0);
+  const Vec3 da_dwd(-py, px, 0.0);
+  C.template block<3, 1>(iy::kAcc, ix::kPose + kPhi) = R_S_E_ * da_dphi;
+  C.template block<3, 1>(iy::kAcc, ix::kVel + kPhi) = R_S_E_ * da_dw;
+  C.template block<3, 1>(iy::kAcc, ix::kAcc + kX) = R_S_E_ * da_dxdd;
+  C.template block<3, 1>(iy::kAcc, ix::kAcc + kY) = R_S_E_ * da_dydd;
+  C.template block<3, 1>(iy::kAcc, ix::kAcc + kPhi) = R_S_E_ * da_dwd;
+
+  if constexpr (kBias) {
+    C.template block<3, 3>(iy::kGyro, ix::kBiasGyro).setIdentity();
+    C.template block<3, 3>(iy::kAcc, ix::kBiasAcc).setIdentity();
+  }
+}
+
+template <int NX>
+template <int NYS>
+bool Ekf<NX>::update_rows(State& s, const std::array<int, NYS>& rows, const VecY& y) const {
+  VecY y_pred;
+  MatYX C_full;
+  output(s.x, y_pred);          // line 4
+  output_jacobian(s.x, C_full); // line 5
+  Eigen::Matrix<double, NYS, NX> C;
+  Eigen::Matrix<double, NYS, 1> innov, r;
+  for (int i = 0; i < NYS; ++i) {
+    C.row(i) = C_full.row(rows[i]);
+    innov[i] = y[rows[i]] - y_pred[rows[i]];
+    r[i] = R_[rows[i]];
+  }
+  const Eigen::Matrix<double, NYS, NX> CP = C * s.P;
+  Eigen::Matrix<double, NYS, NYS> S = CP * C.transpose();
+  S.diagonal() += r;
+  // Line 6 without the inverse: K^T = S^-1 (C P), S symmetric positive definite -> Cholesky.
+  const Eigen::LLT<Eigen::Matrix<double, NYS, NYS>> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::Matrix<double, NX, NYS> K = llt.solve(CP).transpose();
+  if (!K.allFinite()) return false;
+  s.x += K * innov;  // line 8
+  if (cfg_.joseph_form) {
+    // P = (I - K C) P (I - K C)^T + K R K^T: positive semi-definite for any gain.
+    MatX IKC = -K * C;
+    IKC.diagonal().array() += 1.0;
+    s.P = IKC * s.P * IKC.transpose() + K * r.asDiagonal() * K.transpose();
+  } else {
+    s.P -= K * CP;  // line 7
+  }
+  s.P = 0.5 * (s.P + s.P.transpose()).eval();
+  return true;
+}
+
+template <int NX>
+bool Ekf<NX>::update(State& s, const EkfMeasurement& m) const {
+  VecY y;
+  y.template segment<3>(iy::kPose) = m.x_E;
+  y.template segment<3>(iy::kGyro) = m.omega_S_radps;
+  y.template segment<3>(iy::kAcc) = m.f_S_mps2;
+  if (m.has_pose && m.has_imu) {
+    static constexpr std::array<int, 9> rows{0, 1, 2, 3, 4, 5, 6, 7, 8};
+    return update_rows<9>(s, rows, y);
+  }
+  if (m.has_pose) {
+    static constexpr std::array<int, 3> rows{0, 1, 2};
+    return update_rows<3>(s, rows, y);
+  }
+  if (m.has_imu) {
+    static constexpr std::array<int, 6> rows{3, 4, 5, 6, 7, 8};
+    return update_rows<6>(s, rows, y);
+  }
+  return false;
+}
+
+template <int NX>
+double Ekf<NX>::observability(const VecX& x, bool& observable) const {
+  // Gram matrix O^T O = sum_i (M A^i)^T (M A^i) with M = R^-1/2 C; its eigenvalues are the
+  // squared singular values of O, so the tall O (9 NX x NX) is never formed.
+  MatYX M;
+  output_jacobian(x, M);
+  for (int i = 0; i < kNy; ++i) M.row(i) /= std::sqrt(R_[i]);
+  MatX G = MatX::Zero();
+  for (int i = 0; i < NX; ++i) {
+    G.noalias() += M.transpose() * M;
+    M = (M * A_).eval();
+  }
+  // Column normalisation (unit-free): G_n = D^-1 G D^-1, D = sqrt(diag G).
+  VecX d = G.diagonal().cwiseSqrt();
+  for (int i = 0; i < NX; ++i) {
+    if (!(d[i] > 0.0)) {  // a state no output sees at all
+      observable = false;
+      return 0.0;
+    }
+  }
+  VecX dinv = d.cwiseInverse();
+  G = dinv.asDiagonal() * G * dinv.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<MatX> es(G, Eigen::EigenvaluesOnly);
+  const double lmin = es.eigenvalues()[0];
+  const double sv = lmin > 0.0 ? std::sqrt(lmin) : 0.0;
+  observable = sv > cfg_.observability_tol;
+  return sv;
+}
+
+template class Ekf<9>;
+template class Ekf<15>;
+
+}  // namespace reflex::core

@@ -1,0 +1,79 @@
+// Synthetic end-to-end check of the estimator core (stand-in for the sim-log acceptance): the
+// robot's kinematics evaluated analytically along a rectangle-like trajectory at 1.41 m/s and
+// 12.44 m/s^2, encoder and IMU samples with the bench's specs, the estimator run on them, and
+// NRMSE / SNR of the EKF and of the numerical baseline.
+#include <cstdio>
+
+#include <catch2/catch.hpp>
+
+#include "synth.h"
+
+using namespace reflex::core;
+
+namespace {
+
+struct Case {
+  const char* name;
+  bool bias_states;
+  bool spec_bias;
+  int delay;
+};
+
+synth::Run run_case(const Case& c, EstimatorConfig cfg = {}) {
+  const RobotConfig robot = RobotConfig::imes_bench();
+  cfg.ekf.bias_states = c.bias_states;
+  cfg.imu_delay_ms = c.delay;
+  Estimator est(robot, cfg);
+  synth::SensorSpec spec = c.spec_bias ? synth::SensorSpec::spec_bias() : synth::SensorSpec{};
+  spec.imu_delay_samples = c.delay;
+  return synth::simulate(est, robot, spec, 3.2);
+}
+
+void print(const char* what, const synth::Figures& f) {
+  std::printf("  %-28s NRMSE x %.4f y %.4f phi %.4f | SNR x %5.1f y %5.1f phi %5.1f dB\n", what,
+              f.nrmse[0], f.nrmse[1], f.nrmse[2], f.snr_db[0], f.snr_db[1], f.snr_db[2]);
+}
+
+}  // namespace
+
+TEST_CASE("synthetic rectangle: trajectory reaches the paper's speed and acceleration") {
+  synth::Rectangle r;
+  double vmax = 0, amax = 0;
+  for (int k = 0; k < 3000; ++k) {
+    const auto s = r.at(k * 1e-3);
+    vmax = std::max(vmax, s.xd.head<2>().norm());
+    amax = std::max(amax, s.xdd.head<2>().norm());
+  }
+  CHECK(vmax == Approx(1.41).epsilon(0.02));
+  CHECK(amax == Approx(12.44).epsilon(0.02));
+}
+
+TEST_CASE("synthetic rectangle: EKF meets the paper's figures, numeric baseline does not") {
+  const Case cases[] = {
+      {"paper EKF, no bias, delay 0", false, false, 0},
+      {"paper EKF, spec bias, delay 0", false, true, 0},
+      {"bias states, no bias, delay 0", true, false, 0},
+      {"bias states, spec bias, delay 0", true, true, 0},
+      {"paper EKF, no bias, delay 3", false, false, 3},
+      {"paper EKF, spec bias, delay 3", false, true, 3},
+      {"bias states, no bias, delay 3", true, false, 3},
+      {"bias states, spec bias, delay 3", true, true, 3},
+  };
+  synth::Figures ekf[8], num[8];
+  for (int i = 0; i < 8; ++i) {
+    const synth::Run run = run_case(cases[i]);
+    ekf[i] = synth::figures(run, false);
+    num[i] = synth::figures(run, true);
+    std::printf("%s\n", cases[i].name);
+    print("EKF", ekf[i]);
+    print("numeric baseline (20 Hz)", num[i]);
+  }
+  // The paper's acceptance (Fig. 4) with the paper's filter on unbiased data.
+  for (int a = 0; a < 2; ++a) {
+    CHECK(ekf[0].nrmse[a] < 0.012);
+    CHECK(ekf[0].snr_db[a] >= 25.0);
+    // The baseline is far worse (paper: 0.09 / 8 dB).
+    CHECK(num[0].nrmse[a] > 3.0 * ekf[0].nrmse[a]);
+    CHECK(num[0].snr_db[a] < ekf[0].snr_db[a] - 10.0);
+  }
+}
