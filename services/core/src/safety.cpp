@@ -45,7 +45,8 @@ std::string vec(const Vec3& v) {
   std::snprintf(buf, sizeof buf, "[%.3g, %.3g, %.3g]", v[0], v[1], v[2]);
   return buf;
 }
-bool is_fault_state(int s) { return s == kStatusStale || s == kStatusFault || s == kStatusStopped; }
+// STOPPED is not a fault: the bridge reports it while it follows a reaction / HOLD.
+bool is_fault_state(int s) { return s == kStatusStale || s == kStatusFault; }
 const char* status_name(int s) {
   switch (s) {
     case kStatusOk: return "OK";

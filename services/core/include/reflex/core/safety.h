@@ -4,8 +4,7 @@
 //                                      \--any fault--------> REACTING (STOP) --> HOLD
 //   HOLD (and REACTING) are latched: only an accepted operator reset returns to RUN; a reset is
 //   refused (with the reason) while the primary method still exceeds its threshold in the newest
-//   wrench, while the reaction is still running, while an upstream service is STALE / FAULT /
-//   STOPPED, or while the newest wrench is non-finite or stale. It never resumes by itself.
+//   wrench, while the reaction is still running, while an upstream service is STALE / FAULT, or while the newest wrench is non-finite or stale. It never resumes by itself.
 //
 // Reactions per contact class (config): collision -> stop | retract, clamping -> release | stop |
 // retract. RETRACT / RELEASE carry direction d and distance D with the displacement
@@ -19,8 +18,8 @@
 // Fail-safe (each trips a latched STOP with the reason): the wrench stream stale in sample time
 // (newest joints utime - newest wrench utime > stale_sample_us) or in wall time (the pending
 // joints sample unanswered after stale_wall_us: it is then answered with STOP), answers_seq or
-// joints seq gaps > max_seq_gap, non-finite wrench values, an upstream service STALE / FAULT /
-// STOPPED. Until the first wrench arrives (STARTING) a missing answer is HOLD without latching.
+// joints seq gaps > max_seq_gap, non-finite wrench values, an upstream service STALE / FAULT
+// (STOPPED is not a fault: the bridge reports it while following a reaction). Until the first wrench arrives (STARTING) a missing answer is HOLD without latching.
 #pragma once
 
 #include <array>
@@ -47,12 +46,14 @@ struct SafetyConfig {
   double retract_rotation_rad = 0.02;  // [rad] rotational retract displacement, 0..0.5
   double release_distance_m = 0.03;    // [m] translational release displacement, 0..0.2
   double release_rotation_rad = 0.05;  // [rad] rotational release displacement, 0..0.5
-  double reaction_duration_s = 0.3;    // [s] sample time the reaction is commanded before HOLD, > 0
+  // [s] sample time the reaction is commanded before HOLD, 0.001..10; longer than the bridge's
+  // retract / release move (a mode change to HOLD brakes whatever motion is left).
+  double reaction_duration_s = 1.0;
   std::int64_t stale_sample_us = 5000;            // [us] joints-vs-wrench sample-time lag, > 0
   std::int64_t stale_wall_realtime_us = 5000;     // [us] wall timeout per sample, --mode realtime
   std::int64_t stale_wall_lockstep_us = 500000;   // [us] wall timeout per sample, --mode lockstep
   int max_seq_gap = 2;                 // [samples] missing samples tolerated in a row, >= 0
-  // Services whose STALE / FAULT / STOPPED status trips the stop.
+  // Services whose STALE / FAULT status trips the stop.
   std::vector<std::string> upstream_services{"bridge", "estimator", "detector"};
 };
 // Throws std::invalid_argument naming key, expected and actual value.

@@ -1,0 +1,169 @@
+#include "detector_node.h"
+
+#include <cmath>
+#include <cstring>
+
+namespace reflex::detector {
+
+DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
+                           const core::DetectorConfig& cfg)
+    : lcm_(lcm), det_(model, cfg), status_(lcm, "detector") {
+  c_samples = status_.add_counter("samples");
+  c_malformed = status_.add_counter("malformed");
+  c_nonfinite = status_.add_counter("nonfinite_input");
+  c_kinematics = status_.add_counter("kinematics_fail");
+  c_out_of_order = status_.add_counter("out_of_order");
+  c_seq_gaps = status_.add_counter("seq_gaps");
+  c_events = status_.add_counter("contact_events");
+  c_upstream_flags = status_.add_counter("state_flags");
+  c_encode_fail = status_.add_counter("encode_fail");
+
+  const int n = det_.num_methods();
+  wrench_msg_.n_methods = static_cast<std::int16_t>(n);
+  wrench_msg_.methods.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    auto& e = wrench_msg_.methods[static_cast<std::size_t>(i)];
+    e.method = det_.method_name(i);
+    for (int a = 0; a < 3; ++a) {
+      e.wrench[a] = 0.0;
+      e.threshold[a] = 0.0;
+      e.exceeded[a] = false;
+    }
+  }
+  wrench_msg_.utime = wrench_msg_.seq = wrench_msg_.answers_seq = wrench_msg_.publish_mono_us = 0;
+  buf_.resize(static_cast<std::size_t>(wrench_msg_.getEncodedSize()) + 64);
+  status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
+  lcm_.subscribe(service::channel::kState, &DetectorNode::on_state, this);
+  lcm_.subscribe(service::channel::kStatus, &DetectorNode::on_status, this);
+}
+
+void DetectorNode::on_state(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::state_t s;
+  if (!service::decode(rbuf, s)) {
+    status_.inc(c_malformed);
+    return;
+  }
+  process(s);
+}
+
+void DetectorNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::status_t st;
+  if (!service::decode(rbuf, st)) {
+    status_.inc(c_malformed);
+    return;
+  }
+  if (st.service != "estimator") return;
+  if (st.state != estimator_state_ || st.detail != estimator_detail_) {
+    estimator_state_ = st.state;
+    estimator_detail_ = st.detail;
+    update_state();
+  }
+}
+
+void DetectorNode::update_state() {
+  if (estimator_state_ == reflex::status_t::STALE || estimator_state_ == reflex::status_t::FAULT) {
+    status_.set_state(reflex::status_t::STALE,
+                      std::string("upstream estimator ") +
+                          (estimator_state_ == reflex::status_t::STALE ? "STALE" : "FAULT") +
+                          ": " + estimator_detail_);
+  } else if (!have_state_) {
+    status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
+  } else if (last_status_ == core::DetectorStatus::kNonFinite) {
+    status_.set_state(reflex::status_t::FAULT,
+                      "non-finite state at seq " + std::to_string(last_bad_seq_));
+  } else if (last_status_ == core::DetectorStatus::kKinematics) {
+    status_.set_state(reflex::status_t::FAULT,
+                      "pose not reachable at seq " + std::to_string(last_bad_seq_));
+  } else {
+    status_.set_state(reflex::status_t::OK, "");
+  }
+}
+
+void DetectorNode::process(const reflex::state_t& s) {
+  const std::int64_t t0 = service::mono_us();
+  if (have_state_ && s.seq <= last_state_seq_) {
+    status_.inc(c_out_of_order);
+    return;
+  }
+  if (have_state_ && s.seq != last_state_seq_ + 1) status_.inc(c_seq_gaps);
+  if (s.flags != 0) status_.inc(c_upstream_flags);
+  for (int a = 0; a < 3; ++a) {
+    in_.x_E[a] = s.x_E[a];
+    in_.xd_E[a] = s.xd_E[a];
+    in_.xdd_ekf[a] = s.xdd_ekf[a];
+    in_.xdd_numeric[a] = s.xdd_numeric[a];
+    in_.tau_m_Nm[a] = s.tau_m_Nm[a];
+  }
+  in_.utime_us = s.utime;
+  const core::DetectorStatus st = det_.step(in_, out_);
+  if (st == core::DetectorStatus::kTimeOrder) {
+    status_.inc(c_out_of_order);
+    return;
+  }
+  have_state_ = true;
+  last_state_seq_ = s.seq;
+  status_.inc(c_samples);
+  status_.set_utime(s.utime);
+  if (st == core::DetectorStatus::kNonFinite) status_.inc(c_nonfinite);
+  if (st == core::DetectorStatus::kKinematics) status_.inc(c_kinematics);
+  if (st != core::DetectorStatus::kOk) last_bad_seq_ = s.answers_seq;
+  const bool changed = st != last_status_ || status_.state() == reflex::status_t::STARTING;
+  last_status_ = st;
+  if (changed) update_state();
+
+  // Events first (the safety service then knows the class when it answers this sample).
+  if (out_.n_events > 0)
+    for (int i = 0; i < out_.n_methods; ++i)
+      if (out_.m[i].event) publish_event(s, i);
+  publish_wrench(s);
+  status_.cycle_time(static_cast<double>(service::mono_us() - t0));
+}
+
+void DetectorNode::publish_wrench(const reflex::state_t& s) {
+  reflex::wrench_t& w = wrench_msg_;
+  w.utime = s.utime;
+  w.seq = wrench_seq_++;
+  w.answers_seq = s.answers_seq;
+  for (int i = 0; i < out_.n_methods; ++i) {
+    auto& e = w.methods[static_cast<std::size_t>(i)];
+    const core::MethodOutput& m = out_.m[i];
+    for (int a = 0; a < 3; ++a) {
+      e.wrench[a] = m.wrench[a];
+      e.threshold[a] = m.threshold[a];
+      e.exceeded[a] = m.exceeded[a];
+    }
+  }
+  w.publish_mono_us = service::mono_us();
+  const int len = w.encode(buf_.data(), 0, static_cast<int>(buf_.size()));
+  if (len < 0) {
+    status_.inc(c_encode_fail);
+    return;
+  }
+  lcm_.publish(service::channel::kWrench, buf_.data(), static_cast<unsigned>(len));
+}
+
+void DetectorNode::publish_event(const reflex::state_t& s, int i) {
+  status_.inc(c_events);
+  const core::MethodOutput& m = out_.m[i];
+  reflex::contact_t c;
+  c.utime = s.utime;
+  c.seq = contact_seq_++;
+  c.answers_seq = s.answers_seq;
+  c.method = det_.method_name(i);
+  c.primary = i == det_.primary_index();
+  c.axis = static_cast<std::int8_t>(m.axis < 0 ? 0 : m.axis);
+  for (int a = 0; a < 3; ++a) {
+    c.wrench[a] = m.wrench[a];
+    c.threshold[a] = m.threshold[a];
+  }
+  c.body = core::body_name(out_.isolation);
+  c.body_confidence = out_.isolation.confidence;
+  c.contact_class = core::class_name(out_.classification.cls);
+  c.class_confidence = out_.classification.confidence;
+  c.publish_mono_us = service::mono_us();
+  lcm_.publish(service::channel::kContact, &c);
+}
+
+void DetectorNode::tick(std::int64_t now_mono_us) { status_.maybe_publish(now_mono_us); }
+
+}  // namespace reflex::detector

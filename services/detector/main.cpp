@@ -1,0 +1,184 @@
+// reflex-detector: contact detection on REFLEX_STATE (direct method eq. 5, MO bank eq. 3),
+// publishing REFLEX_WRENCH / REFLEX_CONTACT / REFLEX_STATUS; and the offline mode
+//   reflex-detector derive-thresholds --log LOG --out FILE [--factor 2] [--skip-s 0.2]
+// that derives the thresholds from a contact-free LCM log's REFLEX_WRENCH (paper V-C).
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <sstream>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "detector_node.h"
+#include "detector_yaml.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/core/thresholds.h"
+
+namespace {
+
+const char* kProg = "reflex-detector";
+
+// Paths relative to the repository root are allowed.
+std::string resolve(const std::string& p) {
+  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
+  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
+  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+}
+
+double parse_double(const std::string& flag, const std::string& v) {
+  char* end = nullptr;
+  const double d = std::strtod(v.c_str(), &end);
+  if (v.empty() || end == v.c_str() || *end != '\0') {
+    std::cerr << kProg << ": flag --" << flag << ": expected a number, got '" << v << "'\n";
+    std::exit(2);
+  }
+  return d;
+}
+
+int derive_thresholds(const reflex::service::CommonFlags& f, const std::string& config_path) {
+  using namespace reflex;
+  const std::string log = service::flag_value(f, "log");
+  const std::string out = service::flag_value(f, "out");
+  const double factor = parse_double("factor", service::flag_value(f, "factor", "2"));
+  const double skip_s = parse_double("skip-s", service::flag_value(f, "skip-s", "0.2"));
+  if (log.empty() || out.empty()) {
+    std::cerr << kProg << ": derive-thresholds needs --log LOG and --out FILE\n";
+    return 2;
+  }
+  if (!(factor > 0.0) || !(skip_s >= 0.0)) {
+    std::cerr << kProg << ": --factor must be > 0 and --skip-s >= 0\n";
+    return 2;
+  }
+  core::DetectorConfig cfg;
+  try {
+    cfg = detector::load_detector_config(config_path, f.sets);
+  } catch (const config::ConfigError& e) {
+    std::cerr << kProg << ": config error: " << e.what() << "\n";
+    return 2;
+  }
+  lcm::LogFile lf(log, "r");
+  if (!lf.good()) {
+    std::cerr << kProg << ": cannot read LCM log '" << log << "'\n";
+    return 1;
+  }
+  core::ThresholdAccumulator acc;
+  std::int64_t first_utime = -1, n_msgs = 0, n_bad = 0, n_skipped = 0;
+  for (const lcm::LogEvent* ev = lf.readNextEvent(); ev; ev = lf.readNextEvent()) {
+    if (ev->channel != service::channel::kWrench) continue;
+    reflex::wrench_t w;
+    bool ok = false;
+    try {
+      ok = w.decode(ev->data, 0, ev->datalen) >= 0;
+    } catch (...) {
+      ok = false;
+    }
+    if (!ok) {
+      ++n_bad;
+      continue;
+    }
+    if (first_utime < 0) first_utime = w.utime;
+    if (static_cast<double>(w.utime - first_utime) < skip_s * 1e6) {
+      ++n_skipped;
+      continue;
+    }
+    ++n_msgs;
+    for (const auto& e : w.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
+  }
+  const auto names = core::method_names(cfg);
+  const auto thr = acc.thresholds(factor);
+  const auto mx = acc.max_abs();
+  std::ostringstream note;
+  note << "thresholds derived by `reflex-detector derive-thresholds` from " << log << "\n"
+       << "(" << n_msgs << " REFLEX_WRENCH samples after skipping the first " << skip_s
+       << " s; factor " << factor << " times the largest |estimate| per axis, paper V-C)";
+  std::printf("%-16s %12s %12s %12s   %10s %10s %10s\n", "method", "max|fx| N", "max|fy| N",
+              "max|mz| Nm", "thr fx", "thr fy", "thr mz");
+  for (const auto& n : names) {
+    auto it = thr.find(n);
+    if (it == thr.end() || acc.samples(n) == 0) {
+      std::cerr << kProg << ": method '" << n << "' has no samples in " << log << "\n";
+      return 1;
+    }
+    core::Vec3 t = it->second;
+    for (int a = 0; a < 3; ++a)
+      if (!(t[a] > 1e-6)) t[a] = 1e-6;  // keep the config valid on an axis never excited
+    cfg.thresholds[n] = t;
+    const core::Vec3& m = mx.at(n);
+    std::printf("%-16s %12.4g %12.4g %12.4g   %10.4g %10.4g %10.4g\n", n.c_str(), m[0], m[1], m[2],
+                t[0], t[1], t[2]);
+  }
+  if (n_bad || acc.rejected())
+    std::printf("ignored: %lld undecodable messages, %zu non-finite estimates\n",
+                static_cast<long long>(n_bad), acc.rejected());
+  try {
+    core::validate_detector_config(cfg);
+    config::write_file_atomic(out, core::detector_config_yaml(cfg, note.str()));
+  } catch (const std::exception& e) {
+    std::cerr << kProg << ": " << e.what() << "\n";
+    return 1;
+  }
+  std::printf("wrote %s\n", out.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace reflex;
+  service::CommonFlags f = service::parse_flags(
+      argc, argv, kProg,
+      "Contact detection for the planar 3-RRR (paper eqs. 3 and 5): subscribes REFLEX_STATE and\n"
+      "REFLEX_STATUS; publishes REFLEX_WRENCH (every method, every sample), REFLEX_CONTACT (first\n"
+      "exceeding sample per method and contact episode, with isolation and class) and\n"
+      "REFLEX_STATUS (service \"detector\"). Config errors exit 2.\n\n"
+      "Sub-command:\n"
+      "  derive-thresholds --log LOG --out FILE [--factor 2] [--skip-s 0.2]\n"
+      "      thresholds = factor * max |estimate| per axis of each method in a contact-free log's\n"
+      "      REFLEX_WRENCH; writes a complete detector config (the --config one with new thresholds).\n"
+      "Defaults: --robot config/robots/imes_bench.yaml, --config config/detector.yaml.",
+      {{"log", "LOG", "derive-thresholds: LCM log to read"},
+       {"out", "FILE", "derive-thresholds: detector config to write"},
+       {"factor", "F", "derive-thresholds: safety factor (default 2)"},
+       {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"}});
+  const std::string sub = service::flag_value(f, "");
+  const std::string config_path =
+      resolve(f.config_path.empty() ? "config/detector.yaml" : f.config_path);
+  if (sub == "derive-thresholds") return derive_thresholds(f, config_path);
+  if (!sub.empty()) {
+    std::cerr << kProg << ": unknown sub-command '" << sub << "' (see --help)\n";
+    return 2;
+  }
+
+  core::RobotConfig robot;
+  core::DetectorConfig cfg;
+  try {
+    robot = config::load_robot(
+        resolve(f.robot_path.empty() ? "config/robots/imes_bench.yaml" : f.robot_path));
+    cfg = detector::load_detector_config(config_path, f.sets);
+  } catch (const config::ConfigError& e) {
+    std::cerr << kProg << ": config error: " << e.what() << "\n";
+    return 2;
+  }
+  const core::Model model(robot);
+  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  detector::DetectorNode node(*lcm, model, cfg);
+  service::install_signal_handlers();
+  const std::int64_t t_start = service::mono_us();
+  node.status().publish();
+  while (!service::stop_requested()) {
+    if (!service::poll(*lcm, 10000)) {
+      std::cerr << kProg << ": LCM error\n";
+      node.status().set_state(reflex::status_t::FAULT, "LCM error");
+      node.status().publish();
+      return 1;
+    }
+    const std::int64_t now = service::mono_us();
+    node.tick(now);
+    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
+  }
+  node.status().set_state(reflex::status_t::STOPPED, "stopped");
+  node.status().publish();
+  return 0;
+}
