@@ -229,7 +229,8 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         thr = np.broadcast_to(thr_row, ser.wrench.shape) if name in thresholds else ser.threshold
         ex = crossings(ser.wrench, thr)
         det_us, fp = detect(ser.utime, ex, onset_us)
-        peak_est = np.nanmax(np.abs(ser.wrench), axis=0) if len(ser.wrench) else np.zeros(3)
+        settled = ser.utime - ser.utime[0] >= 0.2e6
+        peak_est = np.nanmax(np.abs(ser.wrench[settled]), axis=0) if settled.any() else np.zeros(3)
         methods[name] = {
             "detected": det_us is not None,
             "detect_s": to_s(det_us),
@@ -335,16 +336,20 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
     }
 
 
-def derive_thresholds(log: Log | str, factor: float = 2.0, methods=None) -> dict:
+def derive_thresholds(log: Log | str, factor: float = 2.0, methods=None, skip_s: float = 0.2) -> dict:
     """Thresholds per method from a contact-free log: the largest |estimate| per axis times the
-    safety factor (paper V-C: "a safety factor of 2 to the maximum estimated external forces")."""
+    safety factor (paper V-C: "a safety factor of 2 to the maximum estimated external forces").
+    The first skip_s of sample time (start-up, filters settling at rest) is left out, as
+    `reflex-detector derive-thresholds --skip-s` does."""
     if isinstance(log, str):
         log = read_log(log)
     out = {}
     for name, ser in log.methods.items():
         if methods and name not in methods:
             continue
-        w = ser.wrench[np.all(np.isfinite(ser.wrench), axis=1)]
+        u0 = ser.utime[0] if len(ser.utime) else 0
+        keep = (ser.utime - u0 >= skip_s * 1e6) & np.all(np.isfinite(ser.wrench), axis=1)
+        w = ser.wrench[keep]
         if len(w):
             out[name] = [float(factor * v) for v in np.max(np.abs(w), axis=0)]
     return out
