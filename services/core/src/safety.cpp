@@ -99,6 +99,7 @@ void SafetyMachine::trip(const std::string& why, std::int64_t utime_us) {
   } else {
     reason_ = why;
   }
+  fault_ = true;
   state_ = SafetyState::kReacting;
   reaction_mode_ = SafetyMode::kStop;
   direction_.setZero();
@@ -129,6 +130,7 @@ void SafetyMachine::react(const ContactInput& c) {
     distance_ = Vec3(cfg_.release_distance_m, cfg_.release_distance_m, cfg_.release_rotation_rad);
   }
   reaction_mode_ = mode;
+  fault_ = false;
   state_ = SafetyState::kReacting;
   reaction_start_utime_ = c.utime_us;
   reaction_start_set_ = true;
@@ -323,6 +325,7 @@ bool SafetyMachine::on_reset(const std::string& operator_name, const std::string
   reset_msg_ = "reset by '" + operator_name + "' accepted (" + why + "), was: " + reason_;
   reason_.clear();
   state_ = SafetyState::kRun;
+  fault_ = false;
   reaction_start_set_ = false;
   return true;
 }

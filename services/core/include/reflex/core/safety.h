@@ -113,6 +113,8 @@ class SafetyMachine {
   SafetyState state() const { return state_; }
   bool latched() const { return state_ == SafetyState::kReacting || state_ == SafetyState::kHold; }
   const std::string& reason() const { return reason_; }             // of the current state
+  // The latch came from a fail-safe trip (not from a contact reaction).
+  bool fault_latched() const { return latched() && fault_; }
   const std::string& last_reset_result() const { return reset_msg_; }
 
   struct Counters {
@@ -138,6 +140,7 @@ class SafetyMachine {
   Vec3 distance_ = Vec3::Zero();
   std::int64_t reaction_start_utime_ = 0;
   bool reaction_start_set_ = false;
+  bool fault_ = false;
   std::string reason_;
   std::string reset_msg_;
   const std::string empty_;

@@ -1,0 +1,68 @@
+// reflex-safety: latched safety reaction (RUN -> reaction per contact class -> HOLD until an
+// operator reset) and fail-safe watchdog; one safety_cmd_t per sample on REFLEX_SAFETY.
+#include <unistd.h>
+
+#include <iostream>
+
+#include "reflex/status_t.hpp"
+#include "safety_node.h"
+#include "safety_yaml.h"
+
+namespace {
+const char* kProg = "reflex-safety";
+std::string resolve(const std::string& p) {
+  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
+  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
+  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace reflex;
+  service::CommonFlags f = service::parse_flags(
+      argc, argv, kProg,
+      "Safety reaction for the 3-RRR: subscribes REFLEX_JOINTS, REFLEX_WRENCH, REFLEX_CONTACT,\n"
+      "REFLEX_STATUS, REFLEX_RESET; publishes one safety_cmd_t per sample on REFLEX_SAFETY\n"
+      "(answers_seq = joints seq) and REFLEX_STATUS (service \"safety\"). A primary contact\n"
+      "event triggers stop / retract (collision) or release (clamping), then a latched HOLD until\n"
+      "a reset_t on REFLEX_RESET (refused while the detector still sees contact). Stale or\n"
+      "gapped streams, non-finite values and upstream STALE/FAULT stop and latch.\n"
+      "Default --config config/safety.yaml. Config errors exit 2.",
+      {{"mode", "lockstep|realtime", "wall-clock watchdog per sample: lockstep (default) uses "
+                                     "stale_wall_lockstep_us, realtime stale_wall_realtime_us"}});
+  const std::string mode = service::flag_value(f, "mode", "lockstep");
+  if (mode != "lockstep" && mode != "realtime") {
+    std::cerr << kProg << ": flag --mode: expected lockstep or realtime, got '" << mode << "'\n";
+    return 2;
+  }
+  if (!service::flag_value(f, "").empty()) {
+    std::cerr << kProg << ": unexpected argument '" << service::flag_value(f, "") << "'\n";
+    return 2;
+  }
+  core::SafetyConfig cfg;
+  try {
+    cfg = safety::load_safety_config(resolve(f.config_path.empty() ? "config/safety.yaml"
+                                                                   : f.config_path),
+                                     f.sets);
+  } catch (const config::ConfigError& e) {
+    std::cerr << kProg << ": config error: " << e.what() << "\n";
+    return 2;
+  }
+  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  safety::SafetyNode node(*lcm, cfg, mode == "lockstep");
+  service::install_signal_handlers();
+  const std::int64_t t_start = service::mono_us();
+  node.status().publish();
+  while (!service::stop_requested()) {
+    // Short poll: the per-sample wall watchdog needs sub-millisecond ticks in realtime mode.
+    if (!service::poll(*lcm, mode == "realtime" ? 200 : 1000)) {
+      std::cerr << kProg << ": LCM error\n";
+      return 1;
+    }
+    const std::int64_t now = service::mono_us();
+    node.tick(now);
+    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
+  }
+  node.status().publish();
+  return 0;
+}

@@ -1,0 +1,180 @@
+#include "safety_node.h"
+
+#include <cmath>
+
+#include "reflex/contact_t.hpp"
+#include "reflex/joints_t.hpp"
+#include "reflex/reset_t.hpp"
+#include "reflex/status_t.hpp"
+#include "reflex/wrench_t.hpp"
+
+namespace reflex::safety {
+
+SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep)
+    : lcm_(lcm), sm_(cfg, lockstep), primary_(cfg.primary_method), status_(lcm, "safety") {
+  c_malformed_ = status_.add_counter("malformed");
+  for (const char* n : {"wrenches", "joints", "contacts", "commands", "resets_accepted",
+                        "resets_refused", "trips_stale", "trips_seq_gap", "trips_nonfinite",
+                        "trips_upstream", "timeouts_answered", "reactions", "out_of_order"})
+    c_.push_back(status_.add_counter(n));
+  msg_.utime = msg_.seq = msg_.answers_seq = msg_.publish_mono_us = 0;
+  msg_.mode = reflex::safety_cmd_t::HOLD;
+  msg_.latched = false;
+  for (int i = 0; i < 3; ++i) msg_.direction[i] = msg_.distance[i] = 0.0;
+  msg_.reason.reserve(512);
+  buf_.resize(2048);
+  status_.set_state(reflex::status_t::STARTING, "waiting for the detector's first wrench");
+  lcm_.subscribe(service::channel::kJoints, &SafetyNode::on_joints, this);
+  lcm_.subscribe(service::channel::kWrench, &SafetyNode::on_wrench, this);
+  lcm_.subscribe(service::channel::kContact, &SafetyNode::on_contact, this);
+  lcm_.subscribe(service::channel::kStatus, &SafetyNode::on_status, this);
+  lcm_.subscribe(service::channel::kReset, &SafetyNode::on_reset, this);
+}
+
+void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::joints_t j;
+  if (!service::decode(rbuf, j)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  sm_.on_joints(j.seq, j.utime, service::mono_us());
+  update_status();
+}
+
+void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::wrench_t w;
+  if (!service::decode(rbuf, w)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  const int n = static_cast<int>(w.methods.size());
+  if (primary_idx_ < 0 || primary_idx_ >= n || w.methods[primary_idx_].method != primary_) {
+    primary_idx_ = -1;
+    for (int i = 0; i < n; ++i)
+      if (w.methods[i].method == primary_) primary_idx_ = i;
+  }
+  win_.answers_seq = w.answers_seq;
+  win_.utime_us = w.utime;
+  win_.has_primary = primary_idx_ >= 0;
+  win_.all_finite = true;
+  for (const auto& e : w.methods)
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(e.wrench[a]) || !std::isfinite(e.threshold[a])) win_.all_finite = false;
+  win_.primary_exceeded = false;
+  if (win_.has_primary) {
+    const auto& e = w.methods[primary_idx_];
+    for (int a = 0; a < 3; ++a) {
+      win_.primary_wrench[a] = e.wrench[a];
+      win_.primary_threshold[a] = e.threshold[a];
+      // The flag or the numbers: either one says contact.
+      if (e.exceeded[a] || !(std::abs(e.wrench[a]) <= e.threshold[a])) win_.primary_exceeded = true;
+    }
+  }
+  sm_.on_wrench(win_, service::mono_us(), cmd_);
+  publish(cmd_);
+  status_.set_utime(w.utime);
+  update_status();
+}
+
+void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::contact_t c;
+  if (!service::decode(rbuf, c)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  core::ContactInput in;
+  in.primary = c.primary && c.method == primary_;
+  in.answers_seq = c.answers_seq;
+  in.utime_us = c.utime;
+  in.cls = c.contact_class == "clamping" ? core::ContactClass::kClamping
+                                         : core::ContactClass::kCollision;
+  for (int a = 0; a < 3; ++a) {
+    in.wrench[a] = c.wrench[a];
+    in.threshold[a] = c.threshold[a];
+  }
+  sm_.on_contact(in);
+  update_status();
+}
+
+void SafetyNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::status_t s;
+  if (!service::decode(rbuf, s)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  if (s.service == "safety") return;
+  sm_.on_status(s.service, s.state, s.detail);
+  update_status();
+}
+
+void SafetyNode::on_reset(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  reflex::reset_t r;
+  if (!service::decode(rbuf, r)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  sm_.on_reset(r.operator_name, r.reason);
+  update_status();
+  // The reset's outcome goes out now, refused or not, with its reason.
+  status_.set_state(status_.state(), sm_.last_reset_result());
+  status_.publish();
+}
+
+void SafetyNode::publish(const core::SafetyCommand& c) {
+  msg_.utime = c.utime_us;
+  msg_.seq = seq_++;
+  msg_.answers_seq = c.answers_seq;
+  msg_.mode = static_cast<std::int8_t>(c.mode);
+  msg_.latched = c.latched;
+  for (int i = 0; i < 3; ++i) {
+    msg_.direction[i] = c.direction[i];
+    msg_.distance[i] = c.distance[i];
+  }
+  if (c.reason && msg_.reason != *c.reason) msg_.reason = *c.reason;
+  msg_.publish_mono_us = service::mono_us();
+  int need = msg_.getEncodedSize();
+  if (need > static_cast<int>(buf_.size())) buf_.resize(static_cast<std::size_t>(need) * 2);
+  const int len = msg_.encode(buf_.data(), 0, static_cast<int>(buf_.size()));
+  if (len >= 0) lcm_.publish(service::channel::kSafety, buf_.data(), static_cast<unsigned>(len));
+}
+
+void SafetyNode::update_status() {
+  const auto& n = sm_.counters();
+  const std::int64_t v[] = {n.wrenches,        n.joints,        n.contacts,       n.commands,
+                            n.resets_accepted, n.resets_refused, n.trips_stale,   n.trips_seq_gap,
+                            n.trips_nonfinite, n.trips_upstream, n.timeouts_answered, n.reactions,
+                            n.out_of_order};
+  for (std::size_t i = 0; i < c_.size(); ++i) status_.set_counter(c_[i], v[i]);
+  if (sm_.state() == shown_state_ && sm_.fault_latched() == shown_fault_) return;
+  shown_state_ = sm_.state();
+  shown_fault_ = sm_.fault_latched();
+  switch (shown_state_) {
+    case core::SafetyState::kStarting:
+      status_.set_state(reflex::status_t::STARTING, "waiting for the detector's first wrench");
+      break;
+    case core::SafetyState::kRun:
+      status_.set_state(reflex::status_t::OK, "RUN");
+      break;
+    case core::SafetyState::kReacting:
+    case core::SafetyState::kHold:
+      status_.set_state(shown_fault_ ? reflex::status_t::FAULT : reflex::status_t::STOPPED,
+                        std::string(core::safety_state_name(shown_state_)) + " (latched): " +
+                            sm_.reason());
+      break;
+  }
+}
+
+void SafetyNode::tick(std::int64_t now) {
+  if (sm_.check_timeout(now, cmd_)) {
+    publish(cmd_);
+    update_status();
+  }
+  status_.maybe_publish(now);
+}
+
+}  // namespace reflex::safety

@@ -1,0 +1,57 @@
+// The safety process's LCM adapter around core::SafetyMachine. Subscribes REFLEX_JOINTS (the
+// pending sample k), REFLEX_WRENCH, REFLEX_CONTACT, REFLEX_STATUS, REFLEX_RESET; publishes one
+// safety_cmd_t per wrench sample on REFLEX_SAFETY (answers_seq = the joints seq; the bridge's
+// lockstep waits on it), a STOP for a pending sample whose wrench does not come in time, and
+// REFLEX_STATUS (service "safety": state, reason, counters). No heap allocation per sample.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "reflex/core/safety.h"
+#include "reflex/safety_cmd_t.hpp"
+#include "reflex/service/runtime.h"
+
+namespace reflex::safety {
+
+class SafetyNode {
+ public:
+  SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep);
+
+  void on_joints(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_contact(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_status(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_reset(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  // Watchdog and status; call from the poll loop at least every millisecond.
+  void tick(std::int64_t now_mono_us);
+
+  const core::SafetyMachine& machine() const { return sm_; }
+  service::StatusPublisher& status() { return status_; }
+  std::int64_t malformed() const { return malformed_; }
+
+ private:
+  void publish(const core::SafetyCommand& c);
+  void update_status();
+
+  lcm::LCM& lcm_;
+  core::SafetyMachine sm_;
+  std::string primary_;
+  service::StatusPublisher status_;
+  reflex::safety_cmd_t msg_;
+  core::SafetyCommand cmd_;
+  core::WrenchInput win_;
+  std::vector<std::uint8_t> buf_;
+  std::int64_t seq_ = 0;
+  int primary_idx_ = -1;  // cached index of the primary method in wrench_t.methods
+  std::int64_t malformed_ = 0;
+  int c_malformed_ = 0;
+  std::vector<int> c_;  // status counter slots mirroring SafetyMachine::Counters
+  core::SafetyState shown_state_ = core::SafetyState::kStarting;
+  bool shown_fault_ = false;
+};
+
+}  // namespace reflex::safety

@@ -1,0 +1,50 @@
+#include "safety_yaml.h"
+
+#include <stdexcept>
+
+namespace reflex::safety {
+
+core::SafetyConfig read_safety_config(config::Reader& r) {
+  core::SafetyConfig c;
+  r.get("primary_method", c.primary_method);
+  r.get("collision_reaction", c.collision_reaction);
+  r.check_one_of("collision_reaction", c.collision_reaction, {"stop", "retract"});
+  r.get("clamping_reaction", c.clamping_reaction);
+  r.check_one_of("clamping_reaction", c.clamping_reaction, {"release", "retract", "stop"});
+  r.get("retract_distance_m", c.retract_distance_m);
+  r.check_range("retract_distance_m", c.retract_distance_m, 0.0, 0.2);
+  r.get("retract_rotation_rad", c.retract_rotation_rad);
+  r.check_range("retract_rotation_rad", c.retract_rotation_rad, 0.0, 0.5);
+  r.get("release_distance_m", c.release_distance_m);
+  r.check_range("release_distance_m", c.release_distance_m, 0.0, 0.2);
+  r.get("release_rotation_rad", c.release_rotation_rad);
+  r.check_range("release_rotation_rad", c.release_rotation_rad, 0.0, 0.5);
+  r.get("reaction_duration_s", c.reaction_duration_s);
+  r.check_range("reaction_duration_s", c.reaction_duration_s, 1e-3, 10.0);
+  r.get("stale_sample_us", c.stale_sample_us);
+  r.check_range("stale_sample_us", static_cast<double>(c.stale_sample_us), 1.0, 1e7);
+  r.get("stale_wall_realtime_us", c.stale_wall_realtime_us);
+  r.check_range("stale_wall_realtime_us", static_cast<double>(c.stale_wall_realtime_us), 1.0, 1e7);
+  r.get("stale_wall_lockstep_us", c.stale_wall_lockstep_us);
+  r.check_range("stale_wall_lockstep_us", static_cast<double>(c.stale_wall_lockstep_us), 1.0, 6e7);
+  r.get("max_seq_gap", c.max_seq_gap);
+  r.check_range("max_seq_gap", c.max_seq_gap, 0, 1000);
+  r.get("upstream_services", c.upstream_services);
+  r.finish();
+  try {
+    core::validate_safety_config(c);
+  } catch (const std::invalid_argument& e) {
+    throw config::ConfigError(r.file() + ": " + e.what());
+  }
+  return c;
+}
+
+core::SafetyConfig load_safety_config(const std::string& path, const std::vector<std::string>& sets) {
+  YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(path);
+  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  for (const auto& s : sets) config::apply_override(root, s, "--set");
+  config::Reader r(root, path.empty() ? "(defaults)" : path);
+  return read_safety_config(r);
+}
+
+}  // namespace reflex::safety

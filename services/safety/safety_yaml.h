@@ -1,0 +1,17 @@
+// Safety configuration from YAML (config/safety.yaml) on top of core::SafetyConfig's defaults,
+// strict, validated. Start-up only; throws config::ConfigError.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reflex/config/yaml_reader.h"
+#include "reflex/core/safety.h"
+
+namespace reflex::safety {
+
+core::SafetyConfig load_safety_config(const std::string& path,
+                                      const std::vector<std::string>& sets = {});
+core::SafetyConfig read_safety_config(config::Reader& r);
+
+}  // namespace reflex::safety
