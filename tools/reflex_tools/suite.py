@@ -88,7 +88,13 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     log("thresholds (factor %.1f): " % factor + ", ".join(f"{m} {v[0]:.1f}/{v[1]:.1f} N {v[2]:.2f} Nm"
                                                           for m, v in thr_all.items()))
     # 2. contact scenarios with those thresholds
-    for name in scenarios:
+    import os
+
+    sdir = Path(os.environ.get("REFLEX_SCENARIO_DIR", REPO / "config" / "scenarios"))
+    missing = [n for n in scenarios if not (sdir / f"{n}.yaml").exists() and not Path(n).exists()]
+    for n in missing:
+        log(f"!! scenario {n} not available ({sdir / (n + '.yaml')} missing): left out of the report")
+    for name in [n for n in scenarios if n not in missing]:
         for seed in seed_list:
             d = out / (name + ("" if seed is None else f"_s{seed}"))
             log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
@@ -106,12 +112,15 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
             except Exception as e:  # a figure must never lose the report
                 log(f"figure for {d} failed: {e}")
     md, checks = report_md(runs, thr_all, factor, figs, mode, time.monotonic() - t0)
+    if missing:
+        md += "\n## Not run\n\n" + "\n".join(f"- {n}: no scenario file" for n in missing) + "\n"
+        checks.update({f"scenario_available:{n}": False for n in missing})
     (out / "report.md").write_text(md)
     summary = {"thresholds": thr_all, "checks": checks,
                "runs": {"free": [str(d) for d, _ in runs["free"]],
                         "contact": {k: [str(d) for d, _ in v] for k, v in runs["contact"].items()}}}
     (out / "suite.json").write_text(json.dumps(summary, indent=2) + "\n")
-    ok = all(s["run"]["exit_status"] == 0 for _, s in runs["free"]) and all(
+    ok = not missing and all(s["run"]["exit_status"] == 0 for _, s in runs["free"]) and all(
         s["run"]["exit_status"] == 0 for v in runs["contact"].values() for _, s in v)
     return {"ok": ok, "report": out / "report.md", "markdown": md, "checks": checks, "runs": runs,
             "thresholds": thr_all}
