@@ -20,10 +20,8 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .analysis import percentiles
-from .netns import in_netns, isolated_url, reexec_isolated
+from .netns import in_netns, isolated_url
 from .paths import REPO
 
 
@@ -75,6 +73,9 @@ def main(argv=None) -> int:
 
     out = Path(a.out)
     url = isolated_url()
+    if not a.set and a.scenario == "contact_free_rectangle":
+        # one long run: the rectangle lapped for the whole benchmark (about 1.9 s per lap)
+        a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
     rtt, hop_js, hop_sw, hop_wc, p2p = [], [], [], [], []
     overruns = []
     total_s = 0.0
