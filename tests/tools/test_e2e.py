@@ -5,7 +5,7 @@ import pytest
 
 from reflex_tools import analysis
 
-from helpers import reflex, summary
+from tools_helpers import reflex, summary
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ crashes nothing and detection still works; NaN in the IMU stream -> a stop with 
 burst drop -> the estimator predicts through it and reports the gap."""
 import pytest
 
-from helpers import reflex, summary
+from tools_helpers import reflex, summary
 
 REST_MS_MAX = 500.0   # [ms] from the kill to rest: staleness (<= 10 ms) + a stop from full speed
 

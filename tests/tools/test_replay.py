@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from helpers import reflex, summary
+from tools_helpers import reflex, summary
 
 
 def test_replay_reproduces_lockstep_run(need_services, tmp_path):

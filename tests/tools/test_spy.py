@@ -8,7 +8,7 @@ import pytest
 
 from reflex_tools import paths
 
-from helpers import reflex
+from tools_helpers import reflex
 
 
 def test_spy_decodes_every_type(need_services, tmp_path):

@@ -2,7 +2,7 @@
 with the paper's tables beside ours."""
 import json
 
-from helpers import reflex
+from tools_helpers import reflex
 
 
 def test_reduced_suite(need_services, tmp_path):
