@@ -3,7 +3,8 @@
 
 #include <cmath>
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <Eigen/SVD>
 
 #include "reflex/core/imu_model.h"
 
@@ -169,31 +170,34 @@ bool Ekf<NX>::update(State& s, const EkfMeasurement& m) const {
 
 template <int NX>
 double Ekf<NX>::observability(const VecX& x, bool& observable) const {
-  // Gram matrix O^T O = sum_i (M A^i)^T (M A^i) with M = R^-1/2 C; its eigenvalues are the
-  // squared singular values of O, so the tall O (9 NX x NX) is never formed.
+  // O = [M; M A; ...; M A^(NX-1)] with M = R^-1/2 C (outputs in units of their noise) and the
+  // states scaled to one sample period (x, T xd, T^2 xdd, T^2 b_acc, T b_gyro: all in output
+  // units), so the singular values compare like with like. Returned: sigma_min / sigma_max.
+  // The SVD works on O itself; the Gram matrix O^T O would square the condition number.
+  const double T = cfg_.sample_time_s;
+  VecX scale = VecX::Ones();
+  scale.template segment<3>(ix::kVel).setConstant(1.0 / T);
+  scale.template segment<3>(ix::kAcc).setConstant(1.0 / (T * T));
+  if constexpr (kBias) {
+    scale.template segment<3>(ix::kBiasAcc).setConstant(1.0 / (T * T));
+    scale.template segment<3>(ix::kBiasGyro).setConstant(1.0 / T);
+  }
   MatYX M;
   output_jacobian(x, M);
   for (int i = 0; i < kNy; ++i) M.row(i) /= std::sqrt(R_[i]);
-  MatX G = MatX::Zero();
+  Eigen::Matrix<double, kNy * NX, NX> O;
   for (int i = 0; i < NX; ++i) {
-    G.noalias() += M.transpose() * M;
+    O.template block<kNy, NX>(kNy * i, 0) = M * scale.asDiagonal();
     M = (M * A_).eval();
   }
-  // Column normalisation (unit-free): G_n = D^-1 G D^-1, D = sqrt(diag G).
-  VecX d = G.diagonal().cwiseSqrt();
-  for (int i = 0; i < NX; ++i) {
-    if (!(d[i] > 0.0)) {  // a state no output sees at all
-      observable = false;
-      return 0.0;
-    }
-  }
-  VecX dinv = d.cwiseInverse();
-  G = dinv.asDiagonal() * G * dinv.asDiagonal();
-  Eigen::SelfAdjointEigenSolver<MatX> es(G, Eigen::EigenvaluesOnly);
-  const double lmin = es.eigenvalues()[0];
-  const double sv = lmin > 0.0 ? std::sqrt(lmin) : 0.0;
-  observable = sv > cfg_.observability_tol;
-  return sv;
+  // Householder QR first (O = Q R, same singular values as the square R), then an SVD of R.
+  const Eigen::HouseholderQR<Eigen::Matrix<double, kNy * NX, NX>> qr(O);
+  const MatX Rq = qr.matrixQR().template topRows<NX>().template triangularView<Eigen::Upper>();
+  const Eigen::JacobiSVD<MatX> svd(Rq);
+  const auto& sv = svd.singularValues();
+  const double ratio = sv[0] > 0.0 ? sv[NX - 1] / sv[0] : 0.0;
+  observable = ratio > cfg_.observability_tol;
+  return ratio;
 }
 
 template class Ekf<9>;

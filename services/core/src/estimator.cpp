@@ -129,6 +129,8 @@ bool Estimator::process_joints(const JointSample& s, StateEstimate& out) {
   };
   if (!s.q_a_rad.allFinite() || !s.qd_a_radps.allFinite() || !s.tau_m_Nm.allFinite()) {
     ++counters_.nonfinite;
+    // Not a seq gap later on; the filter still predicts over its time (last_utime_ unchanged).
+    if (!have_last_ || s.seq > last_seq_) last_seq_ = s.seq;
     return reject(kFlagNonFinite);
   }
   if (have_last_ && s.utime_us <= last_utime_) {

@@ -44,9 +44,10 @@ struct EkfConfig {
   bool joseph_form = true;
 
   // Local observability (paper III-B): Kalman rank criterion of (A, C_k) every this many
-  // samples (>= 1); the singular-value threshold on the normalised observability matrix.
+  // samples (>= 1); rank threshold on sigma_min / sigma_max of the normalised observability
+  // matrix (numerical rank of a matrix with ~1e2 rows: ~1e-14; 1e-12 leaves margin).
   int observability_period = 10;               // [samples], >= 1
-  double observability_tol = 1e-9;             // [-] smallest normalised singular value, > 0
+  double observability_tol = 1e-12;            // [-] sigma_min / sigma_max threshold, in (0, 1)
 };
 
 // Indices into the state vector.
@@ -105,8 +106,8 @@ class Ekf {
   const VecY& measurement_noise() const { return R_; }
 
   // Kalman rank criterion of (A, C(x)) (paper III-B): observability matrix O = [C; CA; ...;
-  // C A^(NX-1)] with rows scaled by R^-1/2 and columns scaled to unit norm. Returns the smallest
-  // singular value of that matrix; observable = (min_sv > cfg.observability_tol).
+  // C A^(NX-1)] with rows scaled by R^-1/2 and states scaled to one sample period. Returns
+  // sigma_min / sigma_max of that matrix; observable = (ratio > cfg.observability_tol).
   double observability(const VecX& x, bool& observable) const;
 
   const EkfConfig& config() const { return cfg_; }

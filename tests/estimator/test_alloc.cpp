@@ -1,0 +1,80 @@
+// No heap allocation in the per-sample path: global operator new is replaced by a counting one,
+// and the counter is read around add_imu + process_joints after warm-up, for the paper's filter
+// and the 15-state one, with a 3-sample IMU delay (re-filtering) and observability every sample.
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include <catch2/catch.hpp>
+
+#include "synth.h"
+
+namespace {
+std::atomic<long> g_allocs{0};
+}
+
+void* operator new(std::size_t n) {
+  ++g_allocs;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void* operator new(std::size_t n, std::align_val_t a) {
+  ++g_allocs;
+  if (void* p = std::aligned_alloc(static_cast<std::size_t>(a), (n + static_cast<std::size_t>(a) - 1) / static_cast<std::size_t>(a) * static_cast<std::size_t>(a))) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+
+using namespace reflex::core;
+
+TEST_CASE("counting operator new works (the check can fail)") {
+  const long before = g_allocs.load();
+  auto* v = new std::vector<double>(100);
+  delete v;
+  CHECK(g_allocs.load() - before >= 2);
+}
+
+TEST_CASE("no heap allocation per sample in the estimator") {
+  for (bool bias : {false, true}) {
+    const RobotConfig robot = RobotConfig::imes_bench();
+    EstimatorConfig cfg;
+    cfg.ekf.bias_states = bias;
+    cfg.ekf.observability_period = 1;
+    Estimator est(robot, cfg);
+    synth::SensorSpec spec;
+    spec.imu_delay_samples = 3;
+    // Pre-generate the inputs (allocates), then count only inside the per-sample calls.
+    Estimator gen(robot, cfg);
+    const synth::Run warm = synth::simulate(gen, robot, spec, 0.05);
+    (void)warm;
+    std::vector<JointSample> js(600);
+    std::vector<ImuSample> im(600);
+    Vec9 q;
+    for (int k = 0; k < 600; ++k) {
+      const auto ts = synth::Rectangle{}.at(k * 1e-3);
+      est.model().inverse_kinematics(ts.x, q);
+      js[k].utime_us = im[k].utime_us = k * 1000;
+      js[k].seq = im[k].seq = k;
+      js[k].q_a_rad = Vec3(q[0], q[3], q[6]);
+      imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                         robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2,
+                         im[k].omega_S_radps, im[k].f_S_mps2);
+    }
+    StateEstimate out;
+    long allocs = 0;
+    for (int k = 0; k < 600; ++k) {
+      const long before = g_allocs.load();
+      if (k >= 3) est.add_imu(im[k - 3]);
+      est.process_joints(js[k], out);
+      allocs += g_allocs.load() - before;
+    }
+    INFO("bias states " << bias);
+    CHECK(allocs == 0);
+    CHECK(est.counters().refilter_steps > 0);
+  }
+}
