@@ -1,0 +1,147 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "reflex/core/detector.h"
+#include "synth.h"
+
+using namespace reflex::core;
+
+namespace {
+struct Run {
+  Model model{RobotConfig::imes_bench()};
+  Workspace ws;
+  DetectorConfig cfg;
+  std::unique_ptr<Detector> det;
+  DetectorOutput out;
+  explicit Run(const DetectorConfig& c = {}) : cfg(c) { det = std::make_unique<Detector>(model, cfg); }
+  DetectorStatus step(int k, const Vec3& F) {
+    return det->step(synth::input(model, ws, 1000LL * k, synth::traj(k * 1e-3), F), out);
+  }
+};
+}  // namespace
+
+TEST_CASE("detector: method bank names and primary", "[detector]") {
+  Run r;
+  REQUIRE(r.det->num_methods() == 7);
+  REQUIRE(r.det->method_name(0) == "direct_ekf");
+  REQUIRE(r.det->method_name(1) == "direct_numeric");
+  REQUIRE(r.det->method_name(2) == "mo_k20");
+  REQUIRE(r.det->method_name(4) == "mo_k135");
+  REQUIRE(r.det->method_name(6) == "mo_k500");
+  REQUIRE(r.det->primary_index() == 0);
+  REQUIRE(mo_method_name(12.5) == "mo_k12.5");
+}
+
+TEST_CASE("detector: config validation names the key", "[detector]") {
+  DetectorConfig c;
+  c.thresholds.erase("mo_k135");
+  REQUIRE_THROWS_WITH(validate_detector_config(c), Catch::Contains("thresholds.mo_k135"));
+  c = DetectorConfig{};
+  c.primary_method = "mo_k7";
+  REQUIRE_THROWS_WITH(validate_detector_config(c), Catch::Contains("primary_method"));
+  c = DetectorConfig{};
+  c.thresholds["direct_ekf"][2] = 0.0;
+  REQUIRE_THROWS_WITH(validate_detector_config(c), Catch::Contains("thresholds.direct_ekf"));
+  REQUIRE_NOTHROW(validate_detector_config(DetectorConfig{}));
+}
+
+TEST_CASE("detector: step force, direct method at once, each MO after its first-order lag",
+          "[detector]") {
+  Run r;
+  const int k_step = 300;
+  const Vec3 F(60.0, 0.0, 0.0);
+  std::array<int, kMaxMethods> first{};
+  first.fill(-1);
+  for (int k = 0; k < k_step + 400; ++k) {
+    REQUIRE(r.step(k, k >= k_step ? F : Vec3::Zero()) == DetectorStatus::kOk);
+    for (int i = 0; i < r.det->num_methods(); ++i) {
+      if (k < k_step) REQUIRE(!r.out.m[i].event);
+      if (r.out.m[i].event) {
+        REQUIRE(first[i] < 0);  // one event per episode
+        first[i] = k;
+        REQUIRE(r.out.m[i].axis == 0);
+      }
+    }
+  }
+  REQUIRE(first[kMethodDirectEkf] == k_step);
+  REQUIRE(first[kMethodDirectNumeric] == k_step);
+  // MO: |F^| = F (1 - exp(-k t)) crosses thr at t* = -ln(1 - thr/F) / k (trapezoid: -0.5 ms).
+  const double gains[] = {20, 100, 135, 200};
+  const double thr[] = {13, 22, 29, 43};
+  for (int g = 0; g < 4; ++g) {
+    CAPTURE(gains[g]);
+    const double t_star = -std::log(1.0 - thr[g] / F[0]) / gains[g] - 0.5e-3;
+    const double t_det = (first[2 + g] - k_step) * 1e-3;
+    REQUIRE(t_det >= t_star - 1e-4);
+    REQUIRE(t_det <= t_star + 1.0e-3 + 1e-4);
+  }
+  REQUIRE(first[6] == -1);  // mo_k500: threshold 108 N > 60 N, never
+}
+
+TEST_CASE("detector: contact episodes re-arm after episode_clear_s below threshold", "[detector]") {
+  DetectorConfig c;
+  c.episode_clear_s = 0.05;
+  Run r(c);
+  int events = 0;
+  for (int k = 0; k < 600; ++k) {
+    // Two 20 ms pulses 30 ms apart (one episode), then one more 200 ms later (a second episode).
+    const bool on = (k >= 100 && k < 120) || (k >= 150 && k < 170) || (k >= 400 && k < 420);
+    r.step(k, on ? Vec3(0.0, 20.0, 0.0) : Vec3::Zero());
+    if (r.out.m[kMethodDirectEkf].event) {
+      ++events;
+      REQUIRE((k == 100 || k == 400));
+      REQUIRE(r.out.m[kMethodDirectEkf].axis == 1);
+    }
+  }
+  REQUIRE(events == 2);
+}
+
+TEST_CASE("detector: isolation and class ride on the event", "[detector]") {
+  Run r;
+  const int k_step = 250;
+  // A force on link 2 of chain 2 at 0.3 m from B_2, normal to the link: J^T f (eq. 2).
+  bool seen = false;
+  for (int k = 0; k < k_step + 5; ++k) {
+    Vec3 F = Vec3::Zero();
+    if (k >= k_step) {
+      const synth::State s = synth::traj(k * 1e-3);
+      REQUIRE(r.model.kinematics(s.x, s.xd, r.ws));
+      const BodyRef b{BodyRef::kLink2, 1};
+      const double th = r.ws.beta[1] + 1.5707963;
+      const Mat3 J = r.model.contact_jacobian(r.ws, b, Vec2(0.3, 0.0));
+      F = J.transpose() * Vec3(50.0 * std::cos(th), 50.0 * std::sin(th), 0.0);
+    }
+    r.step(k, F);
+    if (r.out.m[kMethodDirectEkf].event) {
+      seen = true;
+      REQUIRE(std::string(body_name(r.out.isolation)) == "chain2_link2");
+      REQUIRE(r.out.classification.cls == ContactClass::kCollision);
+    }
+  }
+  REQUIRE(seen);
+}
+
+TEST_CASE("detector: non-finite input and unreachable pose give NaN wrenches, no events",
+          "[detector]") {
+  Run r;
+  for (int k = 0; k < 50; ++k) r.step(k, Vec3::Zero());
+  DetectorInput in = synth::input(r.model, r.ws, 50000, synth::traj(0.05), Vec3::Zero());
+  in.xdd_ekf[1] = NAN;
+  REQUIRE(r.det->step(in, r.out) == DetectorStatus::kNonFinite);
+  for (int i = 0; i < r.out.n_methods; ++i) {
+    REQUIRE(std::isnan(r.out.m[i].wrench[0]));
+    REQUIRE(!r.out.m[i].event);
+  }
+  REQUIRE(r.out.n_events == 0);
+  in = synth::input(r.model, r.ws, 51000, synth::traj(0.051), Vec3::Zero());
+  in.x_E = Vec3(3.0, 0.0, 0.0);  // far outside the workspace
+  REQUIRE(r.det->step(in, r.out) == DetectorStatus::kKinematics);
+  REQUIRE(std::isnan(r.out.m[2].wrench[2]));
+  // Same utime again: ignored.
+  REQUIRE(r.det->step(in, r.out) == DetectorStatus::kTimeOrder);
+  // Recovers; the MO bank restarted (first sample after the restart returns zero).
+  REQUIRE(r.step(52, Vec3::Zero()) == DetectorStatus::kOk);
+  REQUIRE(r.out.m[2].wrench.norm() == 0.0);
+  REQUIRE(r.out.m[0].wrench.norm() < 1e-6);
+}

@@ -1,0 +1,186 @@
+// Service-level test of the detector process's node over memq:// (in-process LCM).
+#include <catch2/catch.hpp>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "detector_node.h"
+#include "detector_yaml.h"
+#include "reflex/config/robot_yaml.h"
+#include "synth.h"
+
+using namespace reflex;
+using core::Vec3;
+
+namespace {
+struct Sink {
+  std::vector<reflex::wrench_t> wrenches;
+  std::vector<reflex::contact_t> contacts;
+  std::vector<std::string> order;  // channel of each message in arrival order
+  void on_wrench(const lcm::ReceiveBuffer*, const std::string& ch, const reflex::wrench_t* m) {
+    wrenches.push_back(*m);
+    order.push_back(ch);
+  }
+  void on_contact(const lcm::ReceiveBuffer*, const std::string& ch, const reflex::contact_t* m) {
+    contacts.push_back(*m);
+    order.push_back(ch);
+  }
+};
+
+reflex::state_t make_state(const core::Model& m, core::Workspace& ws, int k, const Vec3& F) {
+  const synth::State s = synth::traj(k * 1e-3);
+  const Vec3 tau = synth::motor_torque(m, ws, s, F);
+  reflex::state_t st{};
+  st.utime = 1000LL * k;
+  st.seq = k;
+  st.answers_seq = 1000 + k;  // the joints seq, distinct from the estimator's own counter
+  st.imu_seq = k;
+  st.publish_mono_us = 0;
+  for (int a = 0; a < 3; ++a) {
+    st.x_E[a] = s.x[a];
+    st.xd_E[a] = s.xd[a];
+    st.xdd_ekf[a] = s.xdd[a];
+    st.xdd_numeric[a] = s.xdd[a];
+    st.tau_m_Nm[a] = tau[a];
+  }
+  st.n_states = 9;
+  st.p_diag.assign(9, 0.01);
+  st.fk_status = 0;
+  st.observable = true;
+  st.obs_min_sv = 1.0;
+  st.imu_fresh = true;
+  st.flags = 0;
+  return st;
+}
+
+void drain(lcm::LCM& l) {
+  while (l.handleTimeout(0) > 0) {
+  }
+}
+}  // namespace
+
+TEST_CASE("detector node over memq: a wrench per state, contact before wrench, bad input counted",
+          "[detector][service]") {
+  lcm::LCM l("memq://");
+  REQUIRE(l.good());
+  const core::Model model(core::RobotConfig::imes_bench());
+  core::Workspace ws;
+  detector::DetectorNode node(l, model, core::DetectorConfig{});
+  Sink sink;
+  l.subscribe(service::channel::kWrench, &Sink::on_wrench, &sink);
+  l.subscribe(service::channel::kContact, &Sink::on_contact, &sink);
+
+  const int k_step = 200, n = 260;
+  for (int k = 0; k < n; ++k) {
+    const reflex::state_t st = make_state(model, ws, k, k >= k_step ? Vec3(0.0, -40.0, 0.0) : Vec3::Zero());
+    l.publish(service::channel::kState, &st);
+    drain(l);
+  }
+  REQUIRE(sink.wrenches.size() == static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const auto& w = sink.wrenches[k];
+    REQUIRE(w.answers_seq == 1000 + k);
+    REQUIRE(w.utime == 1000LL * k);
+    REQUIRE(w.n_methods == 7);
+    REQUIRE(w.methods[0].method == "direct_ekf");
+    REQUIRE(w.methods[4].method == "mo_k135");
+    REQUIRE(w.methods[0].threshold[0] == 7.5);
+    REQUIRE(w.methods[0].exceeded[1] == (k >= k_step));
+  }
+  REQUIRE(sink.wrenches[k_step].methods[0].wrench[1] == Approx(-40.0).margin(1e-6));
+  REQUIRE(!sink.contacts.empty());
+  const auto& c = sink.contacts.front();
+  REQUIRE(c.method == "direct_ekf");
+  REQUIRE(c.primary);
+  REQUIRE(c.answers_seq == 1000 + k_step);
+  REQUIRE(c.utime == 1000LL * k_step);
+  REQUIRE(c.axis == 1);
+  REQUIRE(c.wrench[1] == Approx(-40.0).margin(1e-6));
+  REQUIRE(c.threshold[1] == 7.5);
+  REQUIRE((c.contact_class == "collision" || c.contact_class == "clamping"));
+  REQUIRE(c.body != "");
+  for (const auto& e : sink.contacts)
+    if (e.method != "direct_ekf") REQUIRE(!e.primary);
+  // The contact of sample k_step went out before that sample's wrench.
+  std::size_t i_contact = 0, i_wrench = 0;
+  for (std::size_t i = 0, nw = 0; i < sink.order.size(); ++i) {
+    if (sink.order[i] == service::channel::kWrench && nw++ == static_cast<std::size_t>(k_step)) i_wrench = i;
+    if (sink.order[i] == service::channel::kContact && i_contact == 0) i_contact = i;
+  }
+  REQUIRE(i_contact < i_wrench);
+
+  // Malformed bytes: counted, nothing published, no crash.
+  const std::size_t nw = sink.wrenches.size();
+  const char junk[] = "not an lcm message";
+  l.publish(service::channel::kState, junk, sizeof junk);
+  drain(l);
+  REQUIRE(node.counter(node.c_malformed) == 1);
+  REQUIRE(sink.wrenches.size() == nw);
+
+  // Non-finite state: answered with NaN wrenches (the safety service fails safe on them).
+  reflex::state_t bad = make_state(model, ws, n, Vec3::Zero());
+  bad.xd_E[0] = NAN;
+  l.publish(service::channel::kState, &bad);
+  drain(l);
+  REQUIRE(node.counter(node.c_nonfinite) == 1);
+  REQUIRE(sink.wrenches.size() == nw + 1);
+  REQUIRE(std::isnan(sink.wrenches.back().methods[0].wrench[0]));
+  REQUIRE(sink.wrenches.back().answers_seq == 1000 + n);
+  REQUIRE(node.status().state() == +reflex::status_t::FAULT);
+
+  // A repeated seq is dropped (out of order).
+  l.publish(service::channel::kState, &bad);
+  drain(l);
+  REQUIRE(node.counter(node.c_out_of_order) == 1);
+  REQUIRE(sink.wrenches.size() == nw + 1);
+}
+
+TEST_CASE("detector node: the estimator's STALE status makes the detector STALE", "[detector][service]") {
+  lcm::LCM l("memq://");
+  const core::Model model(core::RobotConfig::imes_bench());
+  detector::DetectorNode node(l, model, core::DetectorConfig{});
+  reflex::status_t s{};
+  s.service = "estimator";
+  s.state = reflex::status_t::STALE;
+  s.detail = "no joints for 10 ms";
+  s.n_counters = 0;
+  l.publish(service::channel::kStatus, &s);
+  drain(l);
+  REQUIRE(node.status().state() == +reflex::status_t::STALE);
+  REQUIRE(node.status().msg().detail.find("estimator") != std::string::npos);
+}
+
+TEST_CASE("detector config YAML: shipped file loads, unknown keys and bad values are rejected",
+          "[detector][config]") {
+  const std::string root = REFLEX_SOURCE_DIR;
+  const core::DetectorConfig c = detector::load_detector_config(root + "/config/detector.yaml");
+  REQUIRE(c.thresholds.at("direct_ekf") == Vec3(7.5, 7.5, 0.5));
+  REQUIRE(c.mo_gains_per_s.size() == 5);
+  REQUIRE_THROWS_WITH(detector::load_detector_config(root + "/config/detector.yaml", {"bogus=1"}),
+                      Catch::Contains("bogus"));
+  REQUIRE_THROWS_WITH(
+      detector::load_detector_config(root + "/config/detector.yaml", {"thresholds.mo_k135=[1, 2]"}),
+      Catch::Contains("thresholds.mo_k135"));
+  // A file's thresholds must name bank methods: the shipped file names mo_k100 .. mo_k500.
+  REQUIRE_THROWS_WITH(
+      detector::load_detector_config(root + "/config/detector.yaml", {"mo_gains_per_s=[20, 50]"}),
+      Catch::Contains("thresholds.mo_k"));
+  // Defaults only: the defaults of methods not in the bank are dropped, new ones required.
+  REQUIRE_THROWS_WITH(detector::load_detector_config("", {"mo_gains_per_s=[20, 50]"}),
+                      Catch::Contains("thresholds.mo_k50"));
+  const core::DetectorConfig c2 = detector::load_detector_config(
+      "", {"mo_gains_per_s=[20, 50]", "thresholds.mo_k50=[20, 20, 1]"});
+  REQUIRE(c2.thresholds.count("mo_k500") == 0);
+  REQUIRE(c2.thresholds.at("mo_k50") == Vec3(20, 20, 1));
+  // The writer's text reads back to the same config.
+  const std::string tmp = std::string("/tmp/reflex_test_detector_") + std::to_string(::getpid()) + ".yaml";
+  config::write_file_atomic(tmp, core::detector_config_yaml(c2, "round trip"));
+  const core::DetectorConfig c3 = detector::load_detector_config(tmp);
+  std::remove(tmp.c_str());
+  REQUIRE(c3.thresholds == c2.thresholds);
+  REQUIRE(c3.mo_gains_per_s == c2.mo_gains_per_s);
+  REQUIRE(c3.isolation.platform_max_radius_m == c2.isolation.platform_max_radius_m);
+}

@@ -1,0 +1,165 @@
+// Service-level test of the safety process's node over memq:// (in-process LCM).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "reflex/contact_t.hpp"
+#include "reflex/joints_t.hpp"
+#include "reflex/reset_t.hpp"
+#include "reflex/status_t.hpp"
+#include "reflex/wrench_t.hpp"
+#include "safety_node.h"
+#include "safety_yaml.h"
+
+using namespace reflex;
+
+namespace {
+struct Sink {
+  std::vector<reflex::safety_cmd_t> cmds;
+  std::vector<reflex::status_t> status;
+  void on_cmd(const lcm::ReceiveBuffer*, const std::string&, const reflex::safety_cmd_t* m) {
+    cmds.push_back(*m);
+  }
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const reflex::status_t* m) {
+    if (m->service == "safety") status.push_back(*m);
+  }
+};
+
+void drain(lcm::LCM& l) {
+  while (l.handleTimeout(0) > 0) {
+  }
+}
+
+reflex::joints_t joints(std::int64_t k) {
+  reflex::joints_t j{};
+  j.utime = 1000 * k;
+  j.seq = k;
+  return j;
+}
+
+reflex::wrench_t wrench(std::int64_t k, double fx) {
+  reflex::wrench_t w{};
+  w.utime = 1000 * k;
+  w.seq = k + 77;
+  w.answers_seq = k;
+  const char* names[] = {"direct_ekf", "direct_numeric", "mo_k135"};
+  for (const char* n : names) {
+    reflex::wrench_entry_t e{};
+    e.method = n;
+    e.wrench[0] = fx;
+    e.threshold[0] = 7.5;
+    e.threshold[1] = 7.5;
+    e.threshold[2] = 0.5;
+    e.exceeded[0] = std::abs(fx) > 7.5;
+    w.methods.push_back(e);
+  }
+  w.n_methods = static_cast<std::int16_t>(w.methods.size());
+  return w;
+}
+}  // namespace
+
+TEST_CASE("safety node over memq: one answer per sample, contact reaction, refused reset, timeout",
+          "[safety][service]") {
+  lcm::LCM l("memq://");
+  REQUIRE(l.good());
+  core::SafetyConfig cfg;
+  cfg.reaction_duration_s = 0.01;
+  cfg.stale_wall_lockstep_us = 20000;  // short, so the test need not wait long
+  safety::SafetyNode node(l, cfg, /*lockstep=*/true);
+  Sink sink;
+  l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
+  l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
+
+  std::int64_t k = 0;
+  auto step = [&](double fx) {
+    const auto j = joints(k);
+    l.publish(service::channel::kJoints, &j);
+    const auto w = wrench(k, fx);
+    l.publish(service::channel::kWrench, &w);
+    drain(l);
+    ++k;
+  };
+  for (int i = 0; i < 20; ++i) step(1.0);
+  REQUIRE(sink.cmds.size() == 20);
+  for (int i = 0; i < 20; ++i) {
+    REQUIRE(sink.cmds[i].answers_seq == i);
+    REQUIRE(sink.cmds[i].utime == 1000 * i);
+    REQUIRE(sink.cmds[i].mode == +reflex::safety_cmd_t::RUN);
+    REQUIRE(!sink.cmds[i].latched);
+  }
+  // Contact event (clamping) before the wrench of the sample.
+  reflex::contact_t c{};
+  c.utime = 1000 * k;
+  c.answers_seq = k;
+  c.method = "direct_ekf";
+  c.primary = true;
+  c.axis = 0;
+  c.wrench[0] = 12.0;
+  c.threshold[0] = 7.5;
+  c.threshold[1] = 7.5;
+  c.threshold[2] = 0.5;
+  c.body = "chain1_link2";
+  c.contact_class = "clamping";
+  l.publish(service::channel::kContact, &c);
+  step(12.0);
+  REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::RELEASE);
+  REQUIRE(sink.cmds.back().latched);
+  REQUIRE(sink.cmds.back().direction[0] == Approx(1.0));
+  for (int i = 0; i < 15; ++i) step(12.0);
+  REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::HOLD);
+  // Reset while the detector still sees contact: refused, the reason on the status channel.
+  reflex::reset_t r{};
+  r.operator_name = "tester";
+  r.reason = "try";
+  l.publish(service::channel::kReset, &r);
+  drain(l);
+  REQUIRE(node.machine().state() == core::SafetyState::kHold);
+  REQUIRE(!sink.status.empty());
+  REQUIRE(sink.status.back().detail.find("refused") != std::string::npos);
+  REQUIRE(sink.status.back().detail.find("still sees contact") != std::string::npos);
+  step(0.0);
+  l.publish(service::channel::kReset, &r);
+  drain(l);
+  REQUIRE(node.machine().state() == core::SafetyState::kRun);
+  REQUIRE(sink.status.back().detail.find("accepted") != std::string::npos);
+  step(0.0);
+  REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::RUN);
+
+  // Joints sample without a wrench: answered with STOP after the wall timeout.
+  const std::size_t n_before = sink.cmds.size();
+  const auto j = joints(k);
+  l.publish(service::channel::kJoints, &j);
+  drain(l);
+  node.tick(service::mono_us());
+  drain(l);
+  REQUIRE(sink.cmds.size() == n_before);
+  const std::int64_t t0 = service::mono_us();
+  while (service::mono_us() - t0 < 25000) {
+  }
+  node.tick(service::mono_us());
+  drain(l);
+  REQUIRE(sink.cmds.size() == n_before + 1);
+  REQUIRE(sink.cmds.back().answers_seq == k);
+  REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+  REQUIRE(sink.cmds.back().latched);
+  REQUIRE(node.status().state() == +reflex::status_t::FAULT);
+
+  // Malformed input is counted, never fatal.
+  const char junk[] = "junk";
+  l.publish(service::channel::kWrench, junk, sizeof junk);
+  l.publish(service::channel::kReset, junk, sizeof junk);
+  drain(l);
+  REQUIRE(node.malformed() == 2);
+}
+
+TEST_CASE("safety config YAML: shipped file loads; errors name the key", "[safety][config]") {
+  const std::string root = REFLEX_SOURCE_DIR;
+  const core::SafetyConfig c = safety::load_safety_config(root + "/config/safety.yaml");
+  REQUIRE(c.primary_method == "direct_ekf");
+  REQUIRE(c.stale_sample_us == 5000);
+  REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"clamping_reaction=wiggle"}),
+                      Catch::Contains("clamping_reaction"));
+  REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"nope=1"}),
+                      Catch::Contains("nope"));
+}
