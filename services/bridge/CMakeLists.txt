@@ -1,0 +1,15 @@
+# reflex-bridge: MuJoCo 2.2 simulation of the bench (the only place MuJoCo is used).
+# Debian's mujoco target lists /usr/include/libqhull_r/, which does not exist here: drop it.
+get_target_property(_mj_inc mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
+list(FILTER _mj_inc EXCLUDE REGEX "qhull")
+set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_mj_inc}")
+add_library(reflex_bridge STATIC scenario.cpp sim.cpp motion.cpp bridge.cpp)
+target_include_directories(reflex_bridge PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(reflex_bridge PUBLIC reflex_core reflex_config reflex_service reflex_lcmtypes
+                      mujoco::mujoco)
+target_compile_options(reflex_bridge PRIVATE -O2)
+
+add_executable(reflex-bridge main.cpp)
+target_link_libraries(reflex-bridge PRIVATE reflex_bridge)
+get_filename_component(_repo "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
+target_compile_definitions(reflex-bridge PRIVATE REFLEX_SOURCE_DIR="${_repo}")

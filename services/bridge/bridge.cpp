@@ -1,0 +1,321 @@
+#include "bridge.h"
+
+#include <time.h>
+
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <stdexcept>
+
+namespace reflex::bridge {
+
+using core::kDegToRad;
+using reflex::safety_cmd_t;
+using reflex::status_t;
+
+core::RobotConfig simulated_model_config(const core::RobotConfig& robot) {
+  core::RobotConfig c = robot;
+  c.dynamics.inertial = core::minimal_inertial(robot.mass, robot.com, robot.chains[0].l1_m);
+  return c;
+}
+
+std::unique_ptr<core::Trajectory> make_trajectory(const ScenarioConfig& sc, const core::Model& model) {
+  const TrajectoryConfig& t = sc.trajectory;
+  std::unique_ptr<core::Trajectory> traj;
+  core::MotionLimits lim = t.limits;
+  if (t.type == "rectangle") {
+    const Vec2 c = t.center_m, h = 0.5 * t.size_m;
+    const double sx[4] = {-1, 1, 1, -1}, sy[4] = {-1, -1, 1, 1};
+    std::vector<Vec3> wp;
+    for (int i = 0; i < 4; ++i)
+      wp.emplace_back(c[0] + sx[i] * h[0], c[1] + sy[i] * h[1], t.corner_phi_deg[i] * kDegToRad);
+    traj = std::make_unique<core::WaypointTrajectory>(wp, lim, true, t.laps, t.dwell_s, t.start_dwell_s);
+  } else if (t.type == "p2p" || t.type == "hold") {
+    if (sc.approach_speed_mps > 0.0) lim.max_speed_mps = sc.approach_speed_mps;
+    std::vector<Vec3> wp;
+    const std::size_t n = t.type == "hold" ? 3 : t.waypoints.size();
+    for (std::size_t i = 0; i + 2 < n; i += 3) {
+      wp.emplace_back(t.waypoints[i], t.waypoints[i + 1], t.waypoints[i + 2] * kDegToRad);
+    }
+    traj = std::make_unique<core::WaypointTrajectory>(wp, lim, false, 1, t.dwell_s, t.start_dwell_s);
+  } else {
+    traj = std::make_unique<core::FourierTrajectory>(t.fourier, lim);
+  }
+  const std::string why = core::check_trajectory(model, *traj);
+  if (!why.empty())
+    throw std::runtime_error(sc.file + ": trajectory (" + t.type + ") refused: " + why);
+  return traj;
+}
+
+Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
+    : opt_(opt),
+      lcm_(lcm),
+      model_(simulated_model_config(opt.robot)),
+      traj_(make_trajectory(opt.scenario, model_)),
+      ctrl_(model_, opt.scenario.controller),
+      enc_(opt.scenario.sim.encoder, core::derive_seed(opt.scenario.seed, 1)),
+      torque_(opt.scenario.sim.torque, core::derive_seed(opt.scenario.seed, 2)),
+      imu_(opt.scenario.sim.imu.noise, core::derive_seed(opt.scenario.seed, 3)),
+      imu_delay_(opt.scenario.sim.imu.delay_ms),
+      status_(lcm, "bridge") {
+  const ScenarioConfig& sc = opt_.scenario;
+  sim_ = std::make_unique<Sim>(opt_.robot, sc.sim, sc.obstacle, traj_->start());
+  motion_ = std::make_unique<Motion>(model_, *traj_, sc.reaction);
+  c_samples_ = status_.add_counter("samples");
+  c_cmds_ = status_.add_counter("safety_cmds");
+  c_malformed_ = status_.add_counter("malformed_msgs");
+  c_bad_ = status_.add_counter("rejected_cmds");
+  c_late_ = status_.add_counter("late_answers");
+  c_missing_ = status_.add_counter("missing_answers");
+  c_watchdog_ = status_.add_counter("watchdog_stops");
+  c_saturated_ = status_.add_counter("torque_saturated");
+  c_contact_samples_ = status_.add_counter("contact_samples");
+  lcm_.subscribe(service::channel::kSafety, &Bridge::on_safety, this);
+  truth_msg_.bodies.reserve(kNumBodies);
+}
+
+void Bridge::set_state(std::int8_t st, const std::string& detail) { status_.set_state(st, detail); }
+
+const char* Bridge::validate(const safety_cmd_t& c) const {
+  if (c.mode < safety_cmd_t::RUN || c.mode > safety_cmd_t::HOLD) return "unknown mode";
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(c.direction[i]) || !std::isfinite(c.distance[i])) return "non-finite value";
+  if (c.mode == safety_cmd_t::RETRACT || c.mode == safety_cmd_t::RELEASE) {
+    const double n = std::sqrt(c.direction[0] * c.direction[0] + c.direction[1] * c.direction[1] +
+                               c.direction[2] * c.direction[2]);
+    if (n < 0.9 || n > 1.1) return "direction is not a unit vector";
+    for (int i = 0; i < 3; ++i)
+      if (c.distance[i] < 0.0 || c.distance[i] > opt_.scenario.reaction.max_distance[i])
+        return "distance out of range";
+  }
+  return nullptr;
+}
+
+void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  safety_cmd_t c;
+  if (!service::decode(rbuf, c)) {
+    status_.inc(c_malformed_);
+    return;
+  }
+  status_.inc(c_cmds_);
+  const double t_next = (k_ + 1) * 1e-3;  // the command takes effect at the next sample
+  if (opt_.lockstep) {
+    if (c.answers_seq != k_) {
+      status_.inc(c_late_);
+      return;
+    }
+    if (answered_) return;  // duplicate answer
+    answered_ = true;
+  }
+  if (const char* why = validate(c)) {
+    status_.inc(c_bad_);
+    motion_->command(kModeFault, Vec3::Zero(), t_next);
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "rejected safety command (seq %lld, answers %lld): %s; stopping",
+                  static_cast<long long>(c.seq), static_cast<long long>(c.answers_seq), why);
+    set_state(status_t::FAULT, buf);
+    return;
+  }
+  last_valid_cmd_t_ = k_ * 1e-3;
+  last_answered_seq_ = c.answers_seq;
+  const int prev_mode = motion_->mode();
+  Vec3 delta;
+  for (int i = 0; i < 3; ++i) delta[i] = c.direction[i] * c.distance[i];
+  motion_->command(c.mode, delta, t_next);
+  if (motion_->mode() != prev_mode) {
+    static const char* names[] = {"RUN", "STOP", "RETRACT", "RELEASE", "HOLD"};
+    if (c.mode == safety_cmd_t::RUN) {
+      set_state(status_t::OK, "running " + opt_.scenario.name + ": resumed on RUN");
+    } else {
+      set_state(status_t::STOPPED, std::string(names[c.mode]) + " by safety (answers seq " +
+                                       std::to_string(c.answers_seq) + "): " + c.reason);
+    }
+  }
+}
+
+void Bridge::publish_truth(std::int64_t k, const SampleTruth& tr) {
+  reflex::truth_t& m = truth_msg_;
+  m.utime = k * 1000;
+  m.seq = k;
+  for (int i = 0; i < 3; ++i) {
+    m.x_E[i] = tr.x[i];
+    m.xd_E[i] = tr.xd[i];
+    m.xdd_E[i] = tr.xdd[i];
+    m.q_a_rad[i] = tr.q_a[i];
+    m.tau_m_Nm[i] = tr.tau_m[i];
+  }
+  // Eq. (2): F_ext,x = sum_c J_{x_C,x}^T [f_c; 0] at the touching points.
+  Vec3 F = Vec3::Zero();
+  if (tr.n_contacts > 0 && model_.kinematics(tr.x, tr.xd, ws_truth_)) {
+    for (int c = 0; c < tr.n_contacts; ++c) {
+      const ContactInfo& ci = tr.contacts[c];
+      const core::BodyRef b = body_ref(ci.body);
+      Vec2 origin;
+      double ang;
+      if (b.kind == core::BodyRef::kPlatform) {
+        origin = tr.x.head<2>();
+        ang = tr.x[2];
+      } else if (b.kind == core::BodyRef::kLink1) {
+        origin = opt_.robot.chains[b.chain].base_m;
+        ang = ws_truth_.alpha[b.chain];
+      } else {
+        origin = ws_truth_.B[b.chain];
+        ang = ws_truth_.beta[b.chain];
+      }
+      const double cs = std::cos(ang), sn = std::sin(ang);
+      const Vec2 d = ci.point_m - origin;
+      const Vec2 p_body(cs * d.x() + sn * d.y(), -sn * d.x() + cs * d.y());
+      const core::Mat3 J = model_.contact_jacobian(ws_truth_, b, p_body);
+      F += J.transpose() * Vec3(ci.force_N[0], ci.force_N[1], 0.0);
+    }
+  }
+  for (int i = 0; i < 3; ++i) m.wrench_ext_x[i] = F[i];
+  m.contact_force_n = tr.contact_force_n;
+  m.bodies.resize(0);
+  for (int b = 0; b < kNumBodies; ++b)
+    if (tr.body_mask & (1u << b)) m.bodies.emplace_back(body_name(b));
+  m.n_bodies = static_cast<std::int16_t>(m.bodies.size());
+  m.loop_closure_err_m = tr.loop_closure_err_m;
+  m.publish_mono_us = service::mono_us();
+  lcm_.publish(service::channel::kTruth, &m);
+}
+
+void Bridge::sample(std::int64_t k) {
+  const double t = k * 1e-3;
+  Vec3 x, xd, tau;
+  sim_->platform_state(x, xd);
+  motion_->reference(t, ref_);
+  const core::ControlStatus cs = ctrl_.compute(x, xd, ref_, ws_, tau);
+  if (cs == core::ControlStatus::kSaturated) status_.inc(c_saturated_);
+  sim_->step(tau, truth_);
+  if (truth_.n_contacts > 0) status_.inc(c_contact_samples_);
+
+  // Measurements of sample k.
+  const Vec3 q = enc_.measure(truth_.q_a);
+  const Vec3 qd = k == 0 ? Vec3::Zero() : Vec3((q - q_prev_) / 1e-3);
+  q_prev_ = q;
+  const Vec3 tau_meas = torque_.measure(truth_.tau_m);
+  ImuSample s;
+  s.k = k;
+  imu_.measure(truth_.f_S, truth_.omega_S, s.f, s.w);
+  imu_delay_.push(s);
+
+  // Publication order: IMU, joints, truth (design: the IMU of the sample precedes its joints).
+  ImuSample out;
+  if (imu_delay_.delayed(out)) {
+    imu_msg_.utime = out.k * 1000;
+    imu_msg_.seq = out.k;
+    for (int i = 0; i < 3; ++i) {
+      imu_msg_.f_S_mps2[i] = out.f[i];
+      imu_msg_.omega_S_radps[i] = out.w[i];
+    }
+    imu_msg_.publish_mono_us = service::mono_us();
+    lcm_.publish(service::channel::kImu, &imu_msg_);
+  }
+  joints_msg_.utime = k * 1000;
+  joints_msg_.seq = k;
+  for (int i = 0; i < 3; ++i) {
+    joints_msg_.q_a_rad[i] = q[i];
+    joints_msg_.qd_a_radps[i] = qd[i];
+    joints_msg_.tau_m_Nm[i] = tau_meas[i];
+  }
+  joints_msg_.publish_mono_us = service::mono_us();
+  lcm_.publish(service::channel::kJoints, &joints_msg_);
+  publish_truth(k, truth_);
+  status_.inc(c_samples_);
+  status_.set_utime(k * 1000);
+}
+
+int Bridge::run() {
+  const ScenarioConfig& sc = opt_.scenario;
+  const std::int64_t n_samples = static_cast<std::int64_t>(std::llround(sc.duration_s * 1000.0));
+  const std::int64_t wall0 = service::mono_us();
+  std::int64_t last_answer_wall = wall0;
+  bool answers_missing = false;
+  set_state(status_t::OK, "running " + sc.name + (opt_.lockstep ? " (lockstep)" : " (realtime)"));
+  status_.publish();
+  timespec next{};
+  clock_gettime(CLOCK_MONOTONIC, &next);
+  for (k_ = 0; k_ < n_samples; ++k_) {
+    if (service::stop_requested()) break;
+    const std::int64_t c0 = service::mono_us();
+    if (opt_.max_runtime_s > 0 && c0 - wall0 > opt_.max_runtime_s * 1e6) break;
+    answered_ = false;
+    sample(k_);
+    status_.cycle_time(static_cast<double>(service::mono_us() - c0));
+
+    if (opt_.lockstep) {
+      const double wait_ms = answers_missing ? sc.lockstep.missing_wait_ms : sc.lockstep.first_wait_ms;
+      const std::int64_t deadline = service::mono_us() + static_cast<std::int64_t>(wait_ms * 1000.0);
+      for (;;) {
+        const std::int64_t now = service::mono_us();
+        if (answered_ || now >= deadline) break;
+        if (!service::poll(lcm_, deadline - now)) break;
+      }
+      const std::int64_t now = service::mono_us();
+      if (answered_) {
+        last_answer_wall = now;
+        answers_missing = false;
+      } else {
+        status_.inc(c_missing_);
+        answers_missing = true;
+        if (now - last_answer_wall > sc.lockstep.total_timeout_s * 1e6) {
+          char buf[256];
+          std::snprintf(buf, sizeof buf,
+                        "lockstep: no answer on %s (safety_cmd_t with answers_seq=%lld) for %.1f s "
+                        "of wall time; ending the run",
+                        service::channel::kSafety, static_cast<long long>(k_),
+                        sc.lockstep.total_timeout_s);
+          std::cerr << opt_.program << ": " << buf << "\n";
+          set_state(status_t::FAULT, buf);
+          status_.publish();
+          return 1;
+        }
+      }
+    } else {
+      // Realtime: handle traffic until the next 1 ms deadline, then sleep to it exactly.
+      next.tv_nsec += 1000000;
+      if (next.tv_nsec >= 1000000000) {
+        next.tv_nsec -= 1000000000;
+        ++next.tv_sec;
+      }
+      const std::int64_t deadline =
+          static_cast<std::int64_t>(next.tv_sec) * 1000000 + next.tv_nsec / 1000;
+      std::int64_t now = service::mono_us();
+      if (now > deadline) {
+        status_.overrun();
+        if (now - deadline > 10000) {  // far behind: re-anchor instead of bursting
+          clock_gettime(CLOCK_MONOTONIC, &next);
+        }
+      }
+      while ((now = service::mono_us()) < deadline - 150)
+        if (!service::poll(lcm_, deadline - 150 - now)) break;
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+      while (lcm_.handleTimeout(0) > 0) {
+      }
+    }
+
+    // Robot-side watchdog in sample time.
+    const double t_next = (k_ + 1) * 1e-3;
+    if (motion_->moving() && motion_->mode() != kModeWatchdog &&
+        t_next - last_valid_cmd_t_ > sc.watchdog_ms * 1e-3 + 1e-9) {
+      motion_->command(kModeWatchdog, Vec3::Zero(), t_next);
+      status_.inc(c_watchdog_);
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "watchdog: no valid safety command for %.0f ms of sample time (last answered "
+                    "seq %lld); stopping",
+                    sc.watchdog_ms, static_cast<long long>(last_answered_seq_));
+      set_state(status_t::STOPPED, buf);
+    }
+    if (motion_->note()[0] != '\0' && status_.msg().detail.find(motion_->note()) == std::string::npos)
+      set_state(status_.state(), status_.msg().detail + "; " + motion_->note());
+    status_.maybe_publish(service::mono_us());
+  }
+  set_state(status_.state() == status_t::OK ? status_t::STOPPED : status_.state(),
+            status_.msg().detail + " | run ended at sample " + std::to_string(k_));
+  status_.publish();
+  return 0;
+}
+
+}  // namespace reflex::bridge

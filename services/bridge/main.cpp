@@ -1,0 +1,68 @@
+// reflex-bridge: the simulated IMES 3-RRR bench (MuJoCo 2.2) as the robot for the pipeline.
+#include <unistd.h>
+
+#include <iostream>
+
+#include "bridge.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/config/yaml_reader.h"
+
+namespace {
+
+// Paths relative to the repository root are allowed (scenario files name robot files so).
+std::string resolve(const std::string& p) {
+  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
+  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
+  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace reflex;
+  const std::string prog = "reflex-bridge";
+  service::CommonFlags f = service::parse_flags(
+      argc, argv, prog,
+      "Simulated 3-RRR test bench (MuJoCo 2.2): publishes REFLEX_IMU, REFLEX_JOINTS, REFLEX_TRUTH,\n"
+      "REFLEX_STATUS per 1 ms sample and follows REFLEX_SAFETY. Ends after the scenario's duration_s\n"
+      "of sample time (exit 0); a lockstep answer timeout exits 1; config errors exit 2.",
+      {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required"},
+       {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: 1 kHz"}});
+  const std::string scen = service::flag_value(f, "scenario");
+  const std::string mode = service::flag_value(f, "mode", "lockstep");
+  if (scen.empty()) {
+    std::cerr << prog << ": --scenario FILE is required (see --help)\n";
+    return 2;
+  }
+  if (mode != "lockstep" && mode != "realtime") {
+    std::cerr << prog << ": --mode: expected lockstep or realtime, got '" << mode << "'\n";
+    return 2;
+  }
+  for (const auto& e : f.extra)
+    if (e.first.empty()) {
+      std::cerr << prog << ": unexpected argument '" << e.second << "' (see --help)\n";
+      return 2;
+    }
+  bridge::BridgeOptions opt;
+  opt.lockstep = mode == "lockstep";
+  opt.max_runtime_s = f.max_runtime_s;
+  try {
+    opt.scenario = bridge::load_scenario(resolve(scen), f.sets);
+    std::string robot = !f.robot_path.empty() ? f.robot_path
+                        : !opt.scenario.robot.empty() ? opt.scenario.robot
+                                                      : "config/robots/imes_bench_sim.yaml";
+    opt.robot = config::load_robot(resolve(robot));
+  } catch (const config::ConfigError& e) {
+    std::cerr << prog << ": config error: " << e.what() << "\n";
+    return 2;
+  }
+  service::install_signal_handlers();
+  auto lcm = service::make_lcm(f.lcm_url, prog);
+  try {
+    bridge::Bridge b(opt, *lcm);
+    return b.run();
+  } catch (const std::exception& e) {
+    std::cerr << prog << ": " << e.what() << "\n";
+    return 2;
+  }
+}

@@ -1,0 +1,254 @@
+#include "scenario.h"
+
+#include <cmath>
+
+#include "reflex/config/yaml_reader.h"
+
+namespace reflex::bridge {
+
+using config::Reader;
+using core::kDegToRad;
+
+namespace {
+
+void read_limits(Reader& r, core::MotionLimits& m) {
+  double rate_dps = m.max_rate_radps / kDegToRad, acc_dps2 = m.max_angacc_radps2 / kDegToRad;
+  r.get("max_speed_mps", m.max_speed_mps);
+  r.get("max_accel_mps2", m.max_accel_mps2);
+  r.get("max_rate_dps", rate_dps);
+  r.get("max_angacc_dps2", acc_dps2);
+  r.check_positive("max_speed_mps", m.max_speed_mps);
+  r.check_positive("max_accel_mps2", m.max_accel_mps2);
+  r.check_positive("max_rate_dps", rate_dps);
+  r.check_positive("max_angacc_dps2", acc_dps2);
+  m.max_rate_radps = rate_dps * kDegToRad;
+  m.max_angacc_radps2 = acc_dps2 * kDegToRad;
+}
+
+void read_imu(Reader r, SimImuConfig& c) {
+  r.get("position_m", c.position_m);
+  r.get("euler_xyz_deg", c.euler_xyz_deg);
+  r.get("delay_ms", c.delay_ms);
+  r.check_range("delay_ms", c.delay_ms, 0, 50);
+  r.check_range("position_m", c.position_m.norm(), 0.0, 1.0);
+  for (int i = 0; i < 3; ++i) r.check_range("euler_xyz_deg", c.euler_xyz_deg[i], -90.0, 90.0);
+  core::ImuNoiseConfig& n = c.noise;
+  double acc_ug = n.accel_noise_density / core::kStandardGravity * 1e6;
+  double gyro_dps = n.gyro_noise_density / kDegToRad;
+  double bacc_g = n.accel_bias_max / core::kStandardGravity;
+  double bgyro_dps = n.gyro_bias_max / kDegToRad;
+  double gres_dps = n.gyro_resolution / kDegToRad;
+  r.get("accel_noise_ug_per_rthz", acc_ug);
+  r.get("gyro_noise_dps_per_rthz", gyro_dps);
+  r.get("accel_bias_max_g", bacc_g);
+  r.get("gyro_bias_max_dps", bgyro_dps);
+  r.get("accel_resolution_mps2", n.accel_resolution);
+  r.get("gyro_resolution_dps", gres_dps);
+  r.get("noise_bandwidth_hz", n.noise_bandwidth_hz);
+  r.check_nonnegative("accel_noise_ug_per_rthz", acc_ug);
+  r.check_nonnegative("gyro_noise_dps_per_rthz", gyro_dps);
+  r.check_range("accel_bias_max_g", bacc_g, 0.0, 1.0);
+  r.check_range("gyro_bias_max_dps", bgyro_dps, 0.0, 100.0);
+  r.check_nonnegative("accel_resolution_mps2", n.accel_resolution);
+  r.check_nonnegative("gyro_resolution_dps", gres_dps);
+  r.check_range("noise_bandwidth_hz", n.noise_bandwidth_hz, 1.0, 10000.0);
+  n.accel_noise_density = acc_ug * 1e-6 * core::kStandardGravity;
+  n.gyro_noise_density = gyro_dps * kDegToRad;
+  n.accel_bias_max = bacc_g * core::kStandardGravity;
+  n.gyro_bias_max = bgyro_dps * kDegToRad;
+  n.gyro_resolution = gres_dps * kDegToRad;
+  r.finish();
+}
+
+void read_sim(Reader r, SimConfig& s) {
+  r.get("substeps", s.substeps);
+  r.check_range("substeps", s.substeps, 1, 20);
+  r.get("eq_timeconst_s", s.eq_timeconst_s);
+  r.check_positive("eq_timeconst_s", s.eq_timeconst_s);
+  r.get("eq_dampratio", s.eq_dampratio);
+  r.check_positive("eq_dampratio", s.eq_dampratio);
+  r.get("eq_solimp", s.eq_solimp);
+  for (int i = 0; i < 2; ++i) r.check_range("eq_solimp", s.eq_solimp[i], 0.0001, 0.99999);
+  r.get("friction_timeconst_s", s.friction_timeconst_s);
+  r.check_positive("friction_timeconst_s", s.friction_timeconst_s);
+  r.get("coulomb_model", s.coulomb_model);
+  r.check_one_of("coulomb_model", s.coulomb_model, {"tanh", "frictionloss"});
+  {
+    Reader e = r.child("encoder");
+    double noise_deg = s.encoder.noise_rad / kDegToRad, res_deg = s.encoder.resolution_rad / kDegToRad;
+    e.get("noise_deg", noise_deg);
+    e.get("resolution_deg", res_deg);
+    e.check_nonnegative("noise_deg", noise_deg);
+    e.check_nonnegative("resolution_deg", res_deg);
+    s.encoder.noise_rad = noise_deg * kDegToRad;
+    s.encoder.resolution_rad = res_deg * kDegToRad;
+    e.finish();
+  }
+  r.get("torque_noise_Nm", s.torque.noise_Nm);
+  r.check_nonnegative("torque_noise_Nm", s.torque.noise_Nm);
+  read_imu(r.child("imu"), s.imu);
+  {
+    Reader g = r.child("geometry");
+    g.get("platform_radius_m", s.geometry.platform_radius_m);
+    g.get("link1_radius_m", s.geometry.link1_radius_m);
+    g.get("link2_radius_m", s.geometry.link2_radius_m);
+    g.check_range("platform_radius_m", s.geometry.platform_radius_m, 0.01, 0.5);
+    g.check_range("link1_radius_m", s.geometry.link1_radius_m, 0.001, 0.2);
+    g.check_range("link2_radius_m", s.geometry.link2_radius_m, 0.001, 0.2);
+    g.finish();
+  }
+  r.finish();
+}
+
+void read_trajectory(Reader r, TrajectoryConfig& t) {
+  r.get("type", t.type);
+  r.check_one_of("type", t.type, {"rectangle", "p2p", "fourier", "hold"});
+  read_limits(r, t.limits);
+  r.get("start_dwell_s", t.start_dwell_s);
+  r.check_range("start_dwell_s", t.start_dwell_s, 0.0, 100.0);
+  r.get("center_m", t.center_m);
+  r.get("size_m", t.size_m);
+  r.check_range("size_m", t.size_m.minCoeff(), 0.0, 1.0);
+  r.get("corner_phi_deg", t.corner_phi_deg);
+  if (t.corner_phi_deg.size() != 4)
+    r.fail("corner_phi_deg", "a list of 4 angles [deg]",
+           "a list of " + std::to_string(t.corner_phi_deg.size()));
+  r.get("laps", t.laps);
+  r.check_range("laps", t.laps, 1, 1000);
+  r.get("dwell_s", t.dwell_s);
+  r.check_range("dwell_s", t.dwell_s, 0.0, 100.0);
+  r.get("waypoints", t.waypoints);
+  if (t.waypoints.size() < 3 || t.waypoints.size() % 3 != 0)
+    r.fail("waypoints", "a flat list [x m, y m, phi deg, ...] of 3 per point, at least one point",
+           "a list of " + std::to_string(t.waypoints.size()));
+  {
+    Reader f = r.child("fourier");
+    core::FourierConfig& c = t.fourier;
+    Vec2 center(c.center[0], c.center[1]);
+    double center_phi_deg = c.center[2] / kDegToRad;
+    Vec3 amp_deg(c.amplitude[0], c.amplitude[1], c.amplitude[2] / kDegToRad);
+    std::int64_t seed = static_cast<std::int64_t>(c.seed);
+    f.get("center_m", center);
+    f.get("center_phi_deg", center_phi_deg);
+    f.get("amplitude_m_m_deg", amp_deg);
+    f.get("base_frequency_hz", c.base_frequency_hz);
+    f.get("harmonics", c.harmonics);
+    f.get("duration_s", c.duration_s);
+    f.get("ramp_s", c.ramp_s);
+    f.get("seed", seed);
+    f.check_range("base_frequency_hz", c.base_frequency_hz, 0.01, 10.0);
+    f.check_range("harmonics", c.harmonics, 1, 20);
+    f.check_positive("ramp_s", c.ramp_s);
+    if (!(c.duration_s > 2.0 * c.ramp_s))
+      f.fail("duration_s", "> 2 ramp_s = " + std::to_string(2.0 * c.ramp_s), std::to_string(c.duration_s));
+    for (int i = 0; i < 3; ++i) f.check_nonnegative("amplitude_m_m_deg", amp_deg[i]);
+    c.center = Vec3(center[0], center[1], center_phi_deg * kDegToRad);
+    c.amplitude = Vec3(amp_deg[0], amp_deg[1], amp_deg[2] * kDegToRad);
+    c.seed = static_cast<std::uint64_t>(seed);
+    f.finish();
+  }
+  r.finish();
+}
+
+}  // namespace
+
+ScenarioConfig load_scenario(const std::string& path, const std::vector<std::string>& sets) {
+  YAML::Node root = config::load_file(path);
+  for (const auto& s : sets) config::apply_override(root, s, "--set");
+  ScenarioConfig c;
+  c.file = path;
+  {
+    const auto slash = path.find_last_of('/');
+    std::string stem = path.substr(slash == std::string::npos ? 0 : slash + 1);
+    const auto dot = stem.rfind('.');
+    c.name = dot == std::string::npos ? stem : stem.substr(0, dot);
+  }
+  Reader r(root, path);
+  std::int64_t seed = static_cast<std::int64_t>(c.seed);
+  r.get("seed", seed);
+  r.check_nonnegative("seed", static_cast<double>(seed));
+  c.seed = static_cast<std::uint64_t>(seed);
+  r.get("duration_s", c.duration_s);
+  r.check_range("duration_s", c.duration_s, 0.001, 3600.0);
+  r.get("robot", c.robot);
+  r.get("approach_speed_mps", c.approach_speed_mps);
+  r.check_range("approach_speed_mps", c.approach_speed_mps, 0.0, 3.0);
+  r.get("watchdog_ms", c.watchdog_ms);
+  r.check_range("watchdog_ms", c.watchdog_ms, 1.0, 10000.0);
+  read_sim(r.child("sim"), c.sim);
+  read_trajectory(r.child("trajectory"), c.trajectory);
+  {
+    Reader o = r.child("obstacle");
+    ObstacleConfig& ob = c.obstacle;
+    o.get("enabled", ob.enabled);
+    o.get("shape", ob.shape);
+    o.check_one_of("shape", ob.shape, {"cylinder"});
+    o.get("position_m", ob.position_m);
+    o.get("radius_m", ob.radius_m);
+    o.get("stiffness_N_per_m", ob.stiffness_N_per_m);
+    o.get("damping_Ns_per_m", ob.damping_Ns_per_m);
+    o.get("friction_coeff", ob.friction_coeff);
+    o.get("friction_velocity_mps", ob.friction_velocity_mps);
+    o.check_range("radius_m", ob.radius_m, 0.001, 0.5);
+    o.check_range("stiffness_N_per_m", ob.stiffness_N_per_m, 1.0, 1e7);
+    o.check_range("damping_Ns_per_m", ob.damping_Ns_per_m, 0.0, 1e5);
+    o.check_range("friction_coeff", ob.friction_coeff, 0.0, 2.0);
+    o.check_positive("friction_velocity_mps", ob.friction_velocity_mps);
+    o.finish();
+  }
+  {
+    Reader re = r.child("reaction");
+    ReactionConfig& rc = c.reaction;
+    double angdec_dps2 = rc.max_angdecel_radps2 / kDegToRad;
+    re.get("max_decel_mps2", rc.max_decel_mps2);
+    re.get("max_angdecel_dps2", angdec_dps2);
+    re.check_range("max_decel_mps2", rc.max_decel_mps2, 0.1, 1000.0);
+    re.check_range("max_angdecel_dps2", angdec_dps2, 1.0, 1e5);
+    rc.max_angdecel_radps2 = angdec_dps2 * kDegToRad;
+    Reader mv = re.child("move");
+    read_limits(mv, rc.move);
+    mv.finish();
+    Vec3 maxd(rc.max_distance[0], rc.max_distance[1], rc.max_distance[2] / kDegToRad);
+    re.get("max_distance_m_m_deg", maxd);
+    for (int i = 0; i < 3; ++i) re.check_nonnegative("max_distance_m_m_deg", maxd[i]);
+    rc.max_distance = Vec3(maxd[0], maxd[1], maxd[2] * kDegToRad);
+    re.finish();
+  }
+  {
+    Reader ct = r.child("controller");
+    core::ControllerConfig& cc = c.controller;
+    Vec3 f_hz, zeta;
+    for (int i = 0; i < 3; ++i) {
+      const double w = std::sqrt(cc.kp[i]);
+      f_hz[i] = w / (2.0 * 3.14159265358979323846);
+      zeta[i] = cc.kd[i] / (2.0 * w);
+    }
+    ct.get("bandwidth_hz", f_hz);
+    ct.get("damping_ratio", zeta);
+    ct.get("max_torque_Nm", cc.max_torque_Nm);
+    ct.get("friction_compensation", cc.friction_compensation);
+    for (int i = 0; i < 3; ++i) {
+      ct.check_range("bandwidth_hz", f_hz[i], 0.1, 100.0);
+      ct.check_range("damping_ratio", zeta[i], 0.05, 5.0);
+      const double w = 2.0 * 3.14159265358979323846 * f_hz[i];
+      cc.kp[i] = w * w;
+      cc.kd[i] = 2.0 * zeta[i] * w;
+    }
+    ct.check_positive("max_torque_Nm", cc.max_torque_Nm);
+    ct.finish();
+  }
+  {
+    Reader l = r.child("lockstep");
+    l.get("first_wait_ms", c.lockstep.first_wait_ms);
+    l.get("missing_wait_ms", c.lockstep.missing_wait_ms);
+    l.get("total_timeout_s", c.lockstep.total_timeout_s);
+    l.check_range("first_wait_ms", c.lockstep.first_wait_ms, 0.01, 60000.0);
+    l.check_range("missing_wait_ms", c.lockstep.missing_wait_ms, 0.0, 1000.0);
+    l.check_range("total_timeout_s", c.lockstep.total_timeout_s, 0.01, 3600.0);
+    l.finish();
+  }
+  r.finish();
+  return c;
+}
+
+}  // namespace reflex::bridge

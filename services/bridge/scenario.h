@@ -1,0 +1,117 @@
+// Scenario configuration of the sim bridge (config/scenarios/*.yaml): plain structs with defaults,
+// read strictly on top of them (unknown keys rejected, errors name file/key/expected/actual).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "reflex/core/controller.h"
+#include "reflex/core/robot_config.h"
+#include "reflex/core/sensor_model.h"
+#include "reflex/core/trajectory.h"
+
+namespace reflex::bridge {
+
+using core::Vec2;
+using core::Vec3;
+
+// The pylon of the paper's Fig. 9: a vertical cylinder fixed to the base, touching the robot in
+// the plane. Contact is a spring-damper in N/m (MuJoCo's soft contacts give acceleration-unit
+// stiffness that depends on the effective mass, so the bridge computes the force itself).
+// Default stiffness 75 N/mm: ISO/TS 15066 (Annex A body model) spring constant of the hand and
+// fingers; its arm regions range 30..40 N/mm (forearm/upper arm), the skull 150 N/mm.
+struct ObstacleConfig {
+  bool enabled = false;
+  std::string shape = "cylinder";     // only "cylinder" (a circle in the motion plane)
+  Vec2 position_m{0.5, 0.0};          // [m] axis in world x-y
+  double radius_m = 0.04;             // [m] > 0
+  double stiffness_N_per_m = 75000.0; // [N/m] > 0 (ISO/TS 15066 hand: 75 N/mm)
+  double damping_Ns_per_m = 100.0;    // [N s/m] >= 0 (damping ratio ~0.2 for a few kg)
+  double friction_coeff = 0.0;        // [-] tangential Coulomb coefficient, 0..2
+  double friction_velocity_mps = 0.05;// [m/s] tanh smoothing of the friction, > 0
+};
+
+// Contact geometry of the robot bodies (radii in the plane; lengths come from the robot file).
+struct BodyGeometryConfig {
+  double platform_radius_m = 0.13;  // [m] > joint radius: the platform disc
+  double link1_radius_m = 0.025;    // [m] capsule radius of link 1, > 0
+  double link2_radius_m = 0.02;     // [m] capsule radius of link 2, > 0
+};
+
+struct SimImuConfig {
+  Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of testbench.md
+  Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E
+  int delay_ms = 0;                        // [ms] transport delay, 0..50 (bench: 3-4)
+  core::ImuNoiseConfig noise{};
+};
+
+struct SimConfig {
+  // Stiff loop closure (measured on the fast rectangle: < 0.001 mm position error, and joint
+  // velocities of chains 2, 3 within ~1e-4 rad/s of the model's, which keeps the smoothed
+  // Coulomb term consistent near zero speed). refsafe is off, so timeconst < 2 dt is allowed.
+  int substeps = 10;                     // MuJoCo steps per 1 ms sample, 1..20
+  double eq_timeconst_s = 2e-4;          // [s] solref time constant of the loop-closure constraints, > 0
+  double eq_dampratio = 1.0;             // [-] solref damping ratio, > 0
+  Vec3 eq_solimp{0.9999, 0.9999, 0.001}; // solimp d0, dwidth, width
+  double friction_timeconst_s = 2e-4;    // [s] solref of the joint frictionloss constraints, > 0
+  // Coulomb friction at q_i1, q_i2: "tanh" applies the robot file's law c tanh(qd / eps) as a
+  // joint force (what the core model assumes: model-consistent); "frictionloss" uses MuJoCo's
+  // dry-friction constraint (true stick-slip; differs from the model near zero joint speed).
+  std::string coulomb_model = "tanh";
+  core::EncoderConfig encoder{};
+  core::TorqueSensorConfig torque{};
+  SimImuConfig imu{};
+  BodyGeometryConfig geometry{};
+};
+
+struct TrajectoryConfig {
+  std::string type = "rectangle";  // rectangle | p2p | fourier | hold
+  core::MotionLimits limits{};     // max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2
+  double start_dwell_s = 0.2;      // [s] rest at the start (estimators settle), >= 0
+  // rectangle: centre, size, platform angle at each of the 4 corners, laps, dwell per corner
+  Vec2 center_m{0.0, 0.0};
+  Vec2 size_m{0.4, 0.4};
+  std::vector<double> corner_phi_deg{0.0, 0.0, 0.0, 0.0};
+  int laps = 2;
+  double dwell_s = 0.0;
+  // p2p: flat list of waypoints [x m, y m, phi deg, ...] starting with the start pose
+  std::vector<double> waypoints{0.0, 0.0, 0.0, 0.1, 0.0, 0.0};
+  // fourier
+  core::FourierConfig fourier{};
+};
+
+struct ReactionConfig {
+  double max_decel_mps2 = 20.0;        // [m/s^2] stop deceleration, > 0
+  double max_angdecel_radps2 = 100.0;  // [rad/s^2] > 0
+  core::MotionLimits move{0.2, 2.0, 0.5, 5.0};  // retract / release / resume moves
+  Vec3 max_distance{0.2, 0.2, 0.5};    // [m, m, rad] largest accepted retract/release component
+};
+
+struct LockstepConfig {
+  double first_wait_ms = 200.0;   // [ms] wall wait for an answer while answers arrive, > 0
+  double missing_wait_ms = 1.0;   // [ms] wall wait per sample once answers are missing, > 0
+  double total_timeout_s = 3.0;   // [s] no answer at all for this long ends the run (exit 1), > 0
+};
+
+struct ScenarioConfig {
+  std::string file;                // where it was read from
+  std::string name;                // file stem
+  std::uint64_t seed = 1;
+  double duration_s = 10.0;        // [s] sample time; the bridge exits 0 after it
+  std::string robot;               // robot file ("" -> default / --robot)
+  double approach_speed_mps = 0.0; // [m/s] if > 0 the p2p speed limit (contact scenarios)
+  SimConfig sim{};
+  TrajectoryConfig trajectory{};
+  ObstacleConfig obstacle{};
+  ReactionConfig reaction{};
+  core::ControllerConfig controller{};
+  double watchdog_ms = 10.0;       // [ms] of sample time without a valid command -> stop, > 0
+  LockstepConfig lockstep{};
+};
+
+// Reads the scenario file, applies --set overrides (dotted.key=value) and validates.
+// Throws config::ConfigError naming file, key, expected and actual.
+ScenarioConfig load_scenario(const std::string& path, const std::vector<std::string>& sets);
+
+}  // namespace reflex::bridge

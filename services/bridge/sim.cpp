@@ -1,0 +1,348 @@
+#include "sim.h"
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <iomanip>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+
+#include "reflex/core/imu_model.h"
+
+namespace reflex::bridge {
+
+using core::kNumChains;
+
+namespace {
+
+Vec2 e(double t) { return Vec2(std::cos(t), std::sin(t)); }
+Vec2 perp(const Vec2& v) { return Vec2(-v.y(), v.x()); }
+Vec2 rot(double t, const Vec2& v) {
+  const double c = std::cos(t), s = std::sin(t);
+  return Vec2(c * v.x() - s * v.y(), s * v.x() + c * v.y());
+}
+
+struct Fmt {
+  std::ostringstream os;
+  Fmt() { os << std::setprecision(17); }
+};
+
+std::string quat_z(double t) {
+  std::ostringstream os;
+  os << std::setprecision(17) << std::cos(0.5 * t) << " 0 0 " << std::sin(0.5 * t);
+  return os.str();
+}
+
+}  // namespace
+
+const char* body_name(int b) {
+  static const char* names[kNumBodies] = {"platform",     "chain1_link1", "chain1_link2",
+                                          "chain2_link1", "chain2_link2", "chain3_link1",
+                                          "chain3_link2"};
+  return (b >= 0 && b < kNumBodies) ? names[b] : "unknown";
+}
+
+core::BodyRef body_ref(int b) {
+  core::BodyRef r;
+  if (b == 0) return r;
+  r.chain = (b - 1) / 2;
+  r.kind = ((b - 1) % 2 == 0) ? core::BodyRef::kLink1 : core::BodyRef::kLink2;
+  return r;
+}
+
+std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
+                      const ObstacleConfig& obstacle, const Vec3& x_ref) {
+  core::Model model(robot);
+  core::Vec9 q;
+  if (model.inverse_kinematics(x_ref, q) != core::IkStatus::kOk)
+    throw std::runtime_error("make_mjcf: reference pose unreachable");
+  const core::MassConfig& M = robot.mass;
+  const core::ComConfig& com = robot.com;
+  const SimImuConfig& imu = sim.imu;
+  const double dt = 1e-3 / sim.substeps;
+  std::ostringstream x;
+  x << std::setprecision(17);
+  x << "<mujoco model=\"" << robot.name << "\">\n"
+    << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
+    << "  <option timestep=\"" << dt << "\" integrator=\"Euler\" solver=\"Newton\" iterations=\"30\""
+    << " tolerance=\"1e-10\" gravity=\"" << robot.dynamics.gravity_mps2[0] << " "
+    << robot.dynamics.gravity_mps2[1] << " " << robot.dynamics.gravity_mps2[2] << "\">\n"
+    << "    <flag refsafe=\"disable\" contact=\"disable\"/>\n"
+    << "  </option>\n"
+    << "  <default>\n"
+    << "    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.7 0.7 0.75 1\"/>\n"
+    << "    <joint type=\"hinge\" axis=\"0 0 1\" solreffriction=\"" << sim.friction_timeconst_s
+    << " 1\"/>\n"
+    << "  </default>\n"
+    << "  <worldbody>\n";
+  if (obstacle.enabled)
+    x << "    <geom name=\"obstacle\" type=\"cylinder\" pos=\"" << obstacle.position_m[0] << " "
+      << obstacle.position_m[1] << " 0\" size=\"" << obstacle.radius_m
+      << " 0.1\" rgba=\"1 0.5 0 1\"/>\n";
+  for (int i = 0; i < kNumChains; ++i) {
+    const core::ChainConfig& ch = robot.chains[i];
+    const core::ChainFriction& f = robot.dynamics.friction[i];
+    const double q1 = q[3 * i], q2 = q[3 * i + 1], q3 = q[3 * i + 2];
+    const bool fl = sim.coulomb_model == "frictionloss";
+    const int n = i + 1;
+    x << "    <body name=\"chain" << n << "_link1\" pos=\"" << ch.base_m[0] << " " << ch.base_m[1]
+      << " 0\" quat=\"" << quat_z(ch.base_angle_rad + q1) << "\">\n"
+      << "      <joint name=\"q" << n << "1\" ref=\"" << q1 << "\" damping=\"" << f.viscous_active_Nms
+      << "\" frictionloss=\"" << (fl ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
+      << "      <inertial pos=\"" << com.s1_m << " 0 0\" mass=\"" << M.m1_kg << "\" diaginertia=\""
+      << M.I1_kgm2 << " " << M.I1_kgm2 << " " << M.I1_kgm2 << "\"/>\n"
+      << "      <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l1_m << " 0 0\" size=\""
+      << sim.geometry.link1_radius_m << "\"/>\n"
+      << "      <body name=\"chain" << n << "_link2\" pos=\"" << ch.l1_m << " 0 0\" quat=\""
+      << quat_z(q2) << "\">\n"
+      << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\""
+      << f.viscous_passive_Nms << "\" frictionloss=\"" << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n"
+      << "        <inertial pos=\"" << com.s2_m << " 0 0\" mass=\"" << M.m2_kg << "\" diaginertia=\""
+      << M.I2_kgm2 << " " << M.I2_kgm2 << " " << M.I2_kgm2 << "\"/>\n"
+      << "        <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l2_m << " 0 0\" size=\""
+      << sim.geometry.link2_radius_m << "\"/>\n";
+    if (i == 0) {
+      // Platform frame E, placed so that its joint at c_1 sits on link 2's end.
+      const Vec2 c1 = model.platform_joint(0);
+      const Vec2 pos = Vec2(ch.l2_m, 0.0) - rot(q3, c1);
+      const Eigen::Matrix3d R_E_S = core::rotation_xyz_intrinsic<double>(
+          imu.euler_xyz_deg[0] * core::kDegToRad, imu.euler_xyz_deg[1] * core::kDegToRad,
+          imu.euler_xyz_deg[2] * core::kDegToRad);
+      const Eigen::Quaterniond qs(R_E_S);
+      x << "        <body name=\"platform\" pos=\"" << pos[0] << " " << pos[1] << " 0\" quat=\""
+        << quat_z(q3) << "\">\n"
+        << "          <joint name=\"q13\" pos=\"" << c1[0] << " " << c1[1] << " 0\" ref=\"" << q3
+        << "\"/>\n"
+        << "          <inertial pos=\"0 0 0\" mass=\"" << M.mP_kg << "\" diaginertia=\"" << M.IP_kgm2
+        << " " << M.IP_kgm2 << " " << M.IP_kgm2 << "\"/>\n"
+        << "          <geom type=\"cylinder\" size=\"" << sim.geometry.platform_radius_m
+        << " 0.01\" rgba=\"0.3 0.5 0.9 1\"/>\n"
+        << "          <site name=\"imu\" pos=\"" << imu.position_m[0] << " " << imu.position_m[1]
+        << " " << imu.position_m[2] << "\" quat=\"" << qs.w() << " " << qs.x() << " " << qs.y()
+        << " " << qs.z() << "\"/>\n"
+        << "        </body>\n";
+    }
+    x << "      </body>\n    </body>\n";
+  }
+  x << "  </worldbody>\n  <equality>\n";
+  for (int i = 1; i < kNumChains; ++i) {
+    const Vec2 c = model.platform_joint(i);
+    x << "    <connect body1=\"platform\" body2=\"chain" << i + 1 << "_link2\" anchor=\"" << c[0]
+      << " " << c[1] << " 0\" solref=\"" << sim.eq_timeconst_s << " " << sim.eq_dampratio
+      << "\" solimp=\"" << sim.eq_solimp[0] << " " << sim.eq_solimp[1] << " " << sim.eq_solimp[2]
+      << "\"/>\n";
+  }
+  x << "  </equality>\n  <actuator>\n";
+  for (int i = 1; i <= kNumChains; ++i)
+    x << "    <motor name=\"motor" << i << "\" joint=\"q" << i << "1\" gear=\"1\"/>\n";
+  x << "  </actuator>\n  <sensor>\n"
+    << "    <accelerometer name=\"imu_acc\" site=\"imu\"/>\n"
+    << "    <gyro name=\"imu_gyro\" site=\"imu\"/>\n"
+    << "  </sensor>\n</mujoco>\n";
+  return x.str();
+}
+
+Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
+         const Vec3& x0)
+    : robot_(robot), sim_(sim), obstacle_(obstacle) {
+  xml_ = make_mjcf(robot, sim, obstacle, x0);
+  auto vfs = std::make_unique<mjVFS>();
+  mj_defaultVFS(vfs.get());
+  const char* fname = "reflex_bench.xml";
+  if (mj_makeEmptyFileVFS(vfs.get(), fname, static_cast<int>(xml_.size())) != 0)
+    throw std::runtime_error("MuJoCo VFS: cannot allocate the model file");
+  const int idx = mj_findFileVFS(vfs.get(), fname);
+  std::memcpy(vfs->filedata[idx], xml_.data(), xml_.size());
+  char err[1000] = "";
+  m_ = mj_loadXML(fname, vfs.get(), err, sizeof err);
+  mj_deleteVFS(vfs.get());
+  if (!m_) throw std::runtime_error(std::string("MuJoCo rejected the generated MJCF: ") + err);
+  d_ = mj_makeData(m_);
+  tanh_coulomb_ = sim.coulomb_model == "tanh";
+  for (int i = 0; i < kNumChains; ++i) {
+    const std::string n = std::to_string(i + 1);
+    const int j1 = mj_name2id(m_, mjOBJ_JOINT, ("q" + n + "1").c_str());
+    const int j2 = mj_name2id(m_, mjOBJ_JOINT, ("q" + n + "2").c_str());
+    jq1_[i] = m_->jnt_qposadr[j1];
+    jq2_[i] = m_->jnt_qposadr[j2];
+  }
+  jq13_ = m_->jnt_qposadr[mj_name2id(m_, mjOBJ_JOINT, "q13")];
+  for (int b = 0; b < kNumBodies; ++b) body_id_[b] = mj_name2id(m_, mjOBJ_BODY, body_name(b));
+  sens_acc_ = m_->sensor_adr[mj_name2id(m_, mjOBJ_SENSOR, "imu_acc")];
+  sens_gyro_ = m_->sensor_adr[mj_name2id(m_, mjOBJ_SENSOR, "imu_gyro")];
+  // Hinge joints only: qpos and qvel addresses coincide. qpos0 = the assembled pose x0.
+  mj_resetData(m_, d_);
+  mj_forward(m_, d_);
+}
+
+Sim::~Sim() {
+  if (d_) mj_deleteData(d_);
+  if (m_) mj_deleteModel(m_);
+}
+
+double Sim::time_s() const { return d_->time; }
+
+void Sim::kinematics(Kin& k) const {
+  const double* qp = d_->qpos;
+  const double* qv = d_->qvel;
+  for (int i = 0; i < kNumChains; ++i) {
+    const core::ChainConfig& ch = robot_.chains[i];
+    k.alpha[i] = ch.base_angle_rad + qp[jq1_[i]];
+    k.beta[i] = k.alpha[i] + qp[jq2_[i]];
+    k.alphad[i] = qv[jq1_[i]];
+    k.betad[i] = k.alphad[i] + qv[jq2_[i]];
+    k.B[i] = ch.base_m + ch.l1_m * e(k.alpha[i]);
+    k.C[i] = k.B[i] + ch.l2_m * e(k.beta[i]);
+  }
+  const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
+  // Absolute angles add up to phi + 2 pi n: wrap to (-pi, pi] like the core model.
+  const double phi = std::remainder(k.beta[0] + qp[jq13_], 2.0 * 3.14159265358979323846);
+  const double phid = k.betad[0] + qv[jq13_];
+  const Vec2 Rc = rot(phi, c1);
+  const Vec2 p = k.C[0] - Rc;
+  const core::ChainConfig& ch = robot_.chains[0];
+  const Vec2 pd = ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
+                  ch.l2_m * k.betad[0] * perp(e(k.beta[0])) - phid * perp(Rc);
+  k.x = Vec3(p[0], p[1], phi);
+  k.xd = Vec3(pd[0], pd[1], phid);
+}
+
+void Sim::platform_state(Vec3& x, Vec3& xd) const {
+  Kin k;
+  kinematics(k);
+  x = k.x;
+  xd = k.xd;
+}
+
+void Sim::contacts(const Kin& k, SampleTruth* truth) {
+  if (!obstacle_.enabled) return;
+  const Vec2 o = obstacle_.position_m;
+  const BodyGeometryConfig& g = sim_.geometry;
+  const Vec2 p(k.x[0], k.x[1]);
+  for (int b = 0; b < kNumBodies; ++b) {
+    // Closest point Q on the body's core (segment or centre) to the obstacle axis.
+    Vec2 Q;
+    double r_body;
+    if (b == 0) {
+      Q = p;
+      r_body = g.platform_radius_m;
+    } else {
+      const int i = (b - 1) / 2;
+      const bool link1 = (b - 1) % 2 == 0;
+      const Vec2 P0 = link1 ? robot_.chains[i].base_m : k.B[i];
+      const Vec2 P1 = link1 ? k.B[i] : k.C[i];
+      const Vec2 d = P1 - P0;
+      const double t = std::clamp((o - P0).dot(d) / d.squaredNorm(), 0.0, 1.0);
+      Q = P0 + t * d;
+      r_body = link1 ? g.link1_radius_m : g.link2_radius_m;
+    }
+    const Vec2 dq = Q - o;
+    const double dist = dq.norm();
+    const double pen = obstacle_.radius_m + r_body - dist;
+    if (pen <= 0.0 || dist < 1e-12) continue;
+    const Vec2 n = dq / dist;  // from the obstacle towards the body
+    const Vec2 Pc = Q - r_body * n;
+    // Velocity of the body point at Pc.
+    Vec2 v;
+    if (b == 0) {
+      v = Vec2(k.xd[0], k.xd[1]) + k.xd[2] * perp(Pc - p);
+    } else {
+      const int i = (b - 1) / 2;
+      const Vec2 A = robot_.chains[i].base_m;
+      if ((b - 1) % 2 == 0) v = k.alphad[i] * perp(Pc - A);
+      else v = k.alphad[i] * perp(k.B[i] - A) + k.betad[i] * perp(Pc - k.B[i]);
+    }
+    const double fn = std::max(0.0, obstacle_.stiffness_N_per_m * pen -
+                                        obstacle_.damping_Ns_per_m * v.dot(n));
+    const Vec2 t = perp(n);
+    const double ft =
+        -obstacle_.friction_coeff * fn * std::tanh(v.dot(t) / obstacle_.friction_velocity_mps);
+    const Vec2 F = fn * n + ft * t;
+    const mjtNum force[3] = {F[0], F[1], 0.0}, torque[3] = {0.0, 0.0, 0.0};
+    const mjtNum point[3] = {Pc[0], Pc[1], 0.0};
+    mj_applyFT(m_, d_, force, torque, point, body_id_[b], d_->qfrc_applied);
+    if (truth && fn > 0.0) {
+      ContactInfo& c = truth->contacts[truth->n_contacts++];
+      c.body = b;
+      c.point_m = Pc;
+      c.force_N = F;
+      c.penetration_m = pen;
+      truth->body_mask |= 1u << b;
+      truth->contact_force_n += F.norm();
+    }
+  }
+}
+
+void Sim::step(const Vec3& tau, SampleTruth& truth) {
+  for (int s = 0; s < sim_.substeps; ++s) {
+    mj_step1(m_, d_);
+    Kin k;
+    kinematics(k);
+    mju_zero(d_->qfrc_applied, m_->nv);
+    if (s == 0) {
+      truth.n_contacts = 0;
+      truth.body_mask = 0;
+      truth.contact_force_n = 0.0;
+    }
+    contacts(k, s == 0 ? &truth : nullptr);
+    if (tanh_coulomb_) {
+      // tau = -c tanh(qd / eps) is stiff near qd = 0 (slope c / eps): its linear part goes into
+      // the joint damping, which MuJoCo's Euler integrator treats implicitly, the rest is applied
+      // as a force; the force at the step start (and so qacc) is exactly the robot file's law.
+      const double eps = robot_.dynamics.coulomb_smoothing_radps;
+      for (int i = 0; i < kNumChains; ++i) {
+        const core::ChainFriction& f = robot_.dynamics.friction[i];
+        const int adr[2] = {jq1_[i], jq2_[i]};
+        const double c[2] = {f.coulomb_active_Nm, f.coulomb_passive_Nm};
+        const double b[2] = {f.viscous_active_Nms, f.viscous_passive_Nms};
+        for (int j = 0; j < 2; ++j) {
+          const double qd = d_->qvel[adr[j]];
+          const double th = std::tanh(qd / eps);
+          const double slope = c[j] * (1.0 - th * th) / eps;
+          m_->dof_damping[adr[j]] = b[j] + slope;
+          d_->qfrc_applied[adr[j]] += -c[j] * th + slope * qd;
+        }
+      }
+    }
+    for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau[i];
+    if (s == 0)
+      for (int i = 0; i < kNumChains; ++i) {
+        truth.q_a[i] = d_->qpos[jq1_[i]];
+        truth.qd_a[i] = d_->qvel[jq1_[i]];
+      }
+    mj_step2(m_, d_);
+    if (s != 0) continue;
+    // Truth at the sample start: qacc and the acceleration sensors belong to that state.
+    const double* qa = d_->qacc;
+    const core::ChainConfig& ch = robot_.chains[0];
+    const double a1 = qa[jq1_[0]], b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
+    const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
+    const Vec2 Rc = rot(k.x[2], c1);
+    const Vec2 ea = e(k.alpha[0]), eb = e(k.beta[0]);
+    const Vec2 pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
+                     ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) -
+                     (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+    truth.x = k.x;
+    truth.xd = k.xd;
+    truth.xdd = Vec3(pdd[0], pdd[1], ph);
+    truth.tau_m = tau;
+    for (int j = 0; j < 3; ++j) {
+      truth.f_S[j] = d_->sensordata[sens_acc_ + j];
+      truth.omega_S[j] = d_->sensordata[sens_gyro_ + j];
+    }
+    double err = 0.0;
+    for (int i = 1; i < kNumChains; ++i) {
+      const Vec2 c = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[i]);
+      const Vec2 Cp = Vec2(k.x[0], k.x[1]) + rot(k.x[2], c);
+      err = std::max(err, (k.C[i] - Cp).norm());
+    }
+    truth.loop_closure_err_m = err;
+  }
+}
+
+}  // namespace reflex::bridge

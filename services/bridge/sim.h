@@ -1,0 +1,96 @@
+// MuJoCo 2.2 model of the 3-RRR bench, generated from the robot description (so the two cannot
+// drift), and one simulation step per 1 ms sample with the bench's ground truth.
+//
+// Tree: chain i link 1 (hinge q_i1 at A_i) -> link 2 (hinge q_i2 at B_i); the platform is a child
+// of chain 1's link 2 (hinge q_13 at C_1); chains 2 and 3 close their loops with `connect`
+// equality constraints at C_2, C_3. The XML is written in the assembled configuration at x_ref
+// with joint `ref` = the IK angles there, so qpos holds the joint angles of model.h's convention.
+// Contacts with the obstacle are computed in the plane by the bridge (spring-damper in N/m) and
+// applied with mj_applyFT; MuJoCo's own collision detection is off for every geom.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "reflex/core/model.h"
+#include "scenario.h"
+
+struct mjModel_;
+struct mjData_;
+
+namespace reflex::bridge {
+
+// Robot bodies as contact candidates; the index is also the bit in SampleTruth::body_mask.
+// 0 platform, 1 + 2 i + (j - 1) for chain i (0..2) link j (1..2).
+constexpr int kNumBodies = 7;
+const char* body_name(int body);  // "platform", "chain<i>_link<j>" (i, j from 1)
+core::BodyRef body_ref(int body);
+
+struct ContactInfo {
+  int body = 0;
+  Vec2 point_m = Vec2::Zero();  // [m] contact point on the body surface, world
+  Vec2 force_N = Vec2::Zero();  // [N] force on the robot body, world
+  double penetration_m = 0.0;   // [m]
+};
+
+struct SampleTruth {
+  Vec3 x = Vec3::Zero(), xd = Vec3::Zero(), xdd = Vec3::Zero();  // platform, world
+  Vec3 q_a = Vec3::Zero();     // [rad] true active joint angles
+  Vec3 qd_a = Vec3::Zero();    // [rad/s]
+  Vec3 tau_m = Vec3::Zero();   // [Nm] applied motor torques
+  Vec3 f_S = Vec3::Zero();     // [m/s^2] MuJoCo accelerometer at the IMU site (noise-free)
+  Vec3 omega_S = Vec3::Zero(); // [rad/s] MuJoCo gyro
+  std::array<ContactInfo, kNumBodies> contacts{};
+  int n_contacts = 0;
+  std::uint32_t body_mask = 0;
+  double contact_force_n = 0.0;  // [N] sum of force magnitudes
+  double loop_closure_err_m = 0.0;
+};
+
+// MJCF text of the robot at the assembled pose x_ref (exposed for tests).
+std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
+                      const ObstacleConfig& obstacle, const Vec3& x_ref);
+
+class Sim {
+ public:
+  // Throws std::runtime_error (start-up only) if the pose is unreachable or MuJoCo rejects the XML.
+  Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
+      const Vec3& x0);
+  ~Sim();
+  Sim(const Sim&) = delete;
+  Sim& operator=(const Sim&) = delete;
+
+  // Platform pose/velocity of the current state (chain 1's kinematics, exact).
+  void platform_state(Vec3& x, Vec3& xd) const;
+  // One 1 ms sample with tau held: truth is the state at the start of the sample with the
+  // accelerations, sensor readings and contact forces that tau produces there.
+  void step(const Vec3& tau_m_Nm, SampleTruth& truth);
+  double time_s() const;
+  const std::string& xml() const { return xml_; }
+  mjModel_* mj_model() const { return m_; }
+  mjData_* mj_data() const { return d_; }
+
+ private:
+  struct Kin {
+    std::array<double, 3> alpha{}, beta{}, alphad{}, betad{};
+    std::array<Vec2, 3> B{}, C{};
+    Vec3 x, xd;
+  };
+  void kinematics(Kin& k) const;
+  void contacts(const Kin& k, SampleTruth* truth);
+
+  core::RobotConfig robot_;
+  SimConfig sim_;
+  ObstacleConfig obstacle_;
+  std::string xml_;
+  mjModel_* m_ = nullptr;
+  mjData_* d_ = nullptr;
+  std::array<int, 3> jq1_{}, jq2_{};  // qpos/qvel addresses of q_i1, q_i2
+  int jq13_ = 0;
+  std::array<int, kNumBodies> body_id_{};
+  int sens_acc_ = 0, sens_gyro_ = 0;
+  bool tanh_coulomb_ = true;
+};
+
+}  // namespace reflex::bridge

@@ -1,0 +1,38 @@
+// bench-bridge: the bridge alone in lockstep with a minimal echo peer over udpm (run it inside
+// tools/netns-run): prints the real-time factor (sample time / wall time). Goal >= 20x.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "echo_peer.h"
+
+int main(int argc, char** argv) {
+  const char* url = std::getenv("LCM_DEFAULT_URL");
+  if (!url || std::string(url).find("udpm") != 0 || !std::getenv("REFLEX_IN_NETNS")) {
+    std::fprintf(stderr, "bench-bridge: run inside tools/netns-run (udpm in a private namespace)\n");
+    return 2;
+  }
+  const std::string scen = argc > 1 ? argv[1] : std::string(REFLEX_SOURCE_DIR) +
+                                                    "/config/scenarios/contact_free_rectangle.yaml";
+  const double dur = 4.0;
+  std::vector<double> rtf;
+  for (int rep = 0; rep < 3; ++rep) {
+    reflex::bridge_test::EchoPeer peer;
+    peer.record = false;
+    auto r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
+                       "duration_s=" + std::to_string(dur)});
+    if (r.exit_code != 0) {
+      std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
+      return 1;
+    }
+    rtf.push_back(dur / r.wall_s);
+    std::printf("run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n", rep,
+                dur * 1000, r.wall_s, static_cast<long long>(r.answered), dur / r.wall_s);
+  }
+  std::sort(rtf.begin(), rtf.end());
+  std::printf("bench-bridge: median real-time factor %.1fx (lockstep, udpm, echo peer; goal >= 20x)\n",
+              rtf[1]);
+  return 0;
+}

@@ -1,0 +1,132 @@
+// Test helper: runs reflex-bridge as a child process and stands in for the pipeline as its
+// safety peer over the real LCM transport (inside tools/netns-run): answers every REFLEX_JOINTS
+// sample k with a safety_cmd_t answering k (RUN unless a hook says otherwise) and records what
+// the bridge publishes.
+#pragma once
+
+#include <lcm/lcm-cpp.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "reflex/imu_t.hpp"
+#include "reflex/joints_t.hpp"
+#include "reflex/safety_cmd_t.hpp"
+#include "reflex/status_t.hpp"
+#include "reflex/truth_t.hpp"
+
+namespace reflex::bridge_test {
+
+struct RunResult {
+  int exit_code = -1;
+  std::string stderr_text;
+  std::vector<reflex::truth_t> truth;
+  std::vector<reflex::status_t> status;
+  std::vector<std::string> imu_raw, joints_raw;  // encoded bytes, in arrival order
+  std::int64_t answered = 0;
+  double wall_s = 0.0;
+};
+
+class EchoPeer {
+ public:
+  // Return false to leave sample k unanswered; may edit the command.
+  std::function<bool(std::int64_t k, reflex::safety_cmd_t& cmd)> hook;
+  // Called after answering sample k (e.g. to publish garbage).
+  std::function<void(std::int64_t k, lcm::LCM& lcm)> after;
+  bool record = true;
+
+  explicit EchoPeer(const std::string& url = "") : lcm_(url) {
+    lcm_.subscribe("REFLEX_JOINTS", &EchoPeer::on_joints, this);
+    lcm_.subscribe("REFLEX_IMU", &EchoPeer::on_imu, this);
+    lcm_.subscribe("REFLEX_TRUTH", &EchoPeer::on_truth, this);
+    lcm_.subscribe("REFLEX_STATUS", &EchoPeer::on_status, this);
+  }
+  bool good() const { return lcm_.good(); }
+
+  RunResult run(const std::vector<std::string>& args, double wall_limit_s = 120.0) {
+    res_ = RunResult();
+    char errpath[] = "/tmp/reflex_bridge_stderr_XXXXXX";
+    const int errfd = mkstemp(errpath);
+    const auto t0 = now_s();
+    const pid_t pid = fork();
+    if (pid == 0) {
+      dup2(errfd, 2);
+      std::vector<char*> av;
+      for (const auto& a : args) av.push_back(const_cast<char*>(a.c_str()));
+      av.push_back(nullptr);
+      execv(av[0], av.data());
+      _exit(127);
+    }
+    int st = 0;
+    for (;;) {
+      lcm_.handleTimeout(5);
+      const pid_t w = waitpid(pid, &st, WNOHANG);
+      if (w == pid) break;
+      if (now_s() - t0 > wall_limit_s) {
+        kill(pid, SIGKILL);
+        waitpid(pid, &st, 0);
+        break;
+      }
+    }
+    while (lcm_.handleTimeout(20) > 0) {
+    }
+    res_.wall_s = now_s() - t0;
+    res_.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    close(errfd);
+    std::ifstream f(errpath);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    res_.stderr_text = ss.str();
+    unlink(errpath);
+    return res_;
+  }
+
+  lcm::LCM& lcm() { return lcm_; }
+
+ private:
+  static double now_s() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+  }
+  void on_joints(const lcm::ReceiveBuffer* rb, const std::string&) {
+    reflex::joints_t j;
+    if (j.decode(rb->data, 0, rb->data_size) < 0) return;
+    if (record) res_.joints_raw.emplace_back(static_cast<const char*>(rb->data), rb->data_size);
+    reflex::safety_cmd_t c{};
+    c.utime = j.utime;
+    c.seq = seq_++;
+    c.answers_seq = j.seq;
+    c.publish_mono_us = 0;
+    c.mode = reflex::safety_cmd_t::RUN;
+    c.latched = false;
+    for (int i = 0; i < 3; ++i) c.direction[i] = c.distance[i] = 0.0;
+    if (hook && !hook(j.seq, c)) return;
+    lcm_.publish("REFLEX_SAFETY", &c);
+    ++res_.answered;
+    if (after) after(j.seq, lcm_);
+  }
+  void on_imu(const lcm::ReceiveBuffer* rb, const std::string&) {
+    if (record) res_.imu_raw.emplace_back(static_cast<const char*>(rb->data), rb->data_size);
+  }
+  void on_truth(const lcm::ReceiveBuffer* rb, const std::string&) {
+    reflex::truth_t t;
+    if (t.decode(rb->data, 0, rb->data_size) >= 0) res_.truth.push_back(t);
+  }
+  void on_status(const lcm::ReceiveBuffer* rb, const std::string&) {
+    reflex::status_t s;
+    if (s.decode(rb->data, 0, rb->data_size) >= 0) res_.status.push_back(s);
+  }
+  lcm::LCM lcm_;
+  RunResult res_;
+  std::int64_t seq_ = 0;
+};
+
+}  // namespace reflex::bridge_test

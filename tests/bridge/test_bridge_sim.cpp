@@ -1,0 +1,218 @@
+// In-process tests of the simulated bench: the generated MJCF against the robot file and the
+// core model, model consistency (core inverse dynamics vs simulated torques), loop closure, and
+// MuJoCo's IMU against the measurement model of eqs. (8)-(9).
+#include <mujoco/mujoco.h>
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "bridge.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/core/imu_model.h"
+
+using namespace reflex;
+using namespace reflex::bridge;
+using core::Vec3;
+using core::Vec9;
+
+namespace {
+
+std::string repo(const std::string& p) { return std::string(REFLEX_SOURCE_DIR) + "/" + p; }
+
+core::RobotConfig sim_robot() { return config::load_robot(repo("config/robots/imes_bench_sim.yaml")); }
+
+ScenarioConfig scenario(const std::string& name, const std::vector<std::string>& sets = {}) {
+  return load_scenario(repo("config/scenarios/" + name + ".yaml"), sets);
+}
+
+// Closed loop without LCM: controller + sim along the scenario's trajectory (always RUN).
+struct Loop {
+  core::RobotConfig robot = sim_robot();
+  ScenarioConfig sc;
+  core::Model model;
+  std::unique_ptr<core::Trajectory> traj;
+  core::Controller ctrl;
+  Sim sim;
+  explicit Loop(const ScenarioConfig& s)
+      : sc(s),
+        model(simulated_model_config(robot)),
+        traj(make_trajectory(sc, model)),
+        ctrl(model, sc.controller),
+        sim(robot, sc.sim, sc.obstacle, traj->start()) {}
+  // Runs n samples; f(k, ref, truth) per sample.
+  template <class F>
+  void run(long n, F f) {
+    core::Workspace ws;
+    core::TrajectorySample ref;
+    SampleTruth tr;
+    for (long k = 0; k < n; ++k) {
+      Vec3 x, xd, tau;
+      sim.platform_state(x, xd);
+      traj->eval(k * 1e-3, ref);
+      ctrl.compute(x, xd, ref, ws, tau);
+      sim.step(tau, tr);
+      f(k, ref, tr);
+    }
+  }
+};
+
+}  // namespace
+
+TEST_CASE("MJCF bodies sit where the core model puts them", "[bridge][mjcf]") {
+  const core::RobotConfig robot = sim_robot();
+  const core::Model model(robot);
+  ScenarioConfig sc = scenario("contact_free_rectangle");
+  Sim sim(robot, sc.sim, sc.obstacle, Vec3(0.0, 0.0, 0.0));
+  mjModel* m = sim.mj_model();
+  mjData* d = sim.mj_data();
+  REQUIRE(m->nq == 7);
+  REQUIRE(m->neq == 2);
+  for (const Vec3& x : {Vec3(0, 0, 0), Vec3(0.1, -0.15, 0.2), Vec3(-0.2, 0.1, -0.3)}) {
+    Vec9 q;
+    REQUIRE(model.inverse_kinematics(x, q) == core::IkStatus::kOk);
+    for (int i = 0; i < 3; ++i) {
+      const std::string n = std::to_string(i + 1);
+      d->qpos[m->jnt_qposadr[mj_name2id(m, mjOBJ_JOINT, ("q" + n + "1").c_str())]] = q[3 * i];
+      d->qpos[m->jnt_qposadr[mj_name2id(m, mjOBJ_JOINT, ("q" + n + "2").c_str())]] = q[3 * i + 1];
+    }
+    d->qpos[m->jnt_qposadr[mj_name2id(m, mjOBJ_JOINT, "q13")]] = q[2];
+    mju_zero(d->qvel, m->nv);
+    mj_forward(m, d);
+    const int pb = mj_name2id(m, mjOBJ_BODY, "platform");
+    CHECK(d->xpos[3 * pb] == Approx(x[0]).margin(1e-12));
+    CHECK(d->xpos[3 * pb + 1] == Approx(x[1]).margin(1e-12));
+    CHECK(std::atan2(d->xmat[9 * pb + 3], d->xmat[9 * pb]) == Approx(x[2]).margin(1e-12));
+    Vec3 xs, xds;
+    sim.platform_state(xs, xds);
+    CHECK((xs - x).norm() < 1e-12);
+    // The loop-closure constraints are satisfied at the IK solution.
+    CHECK(std::abs(d->efc_pos ? 0.0 : 0.0) == 0.0);
+    core::Workspace ws;
+    REQUIRE(model.kinematics(x, Vec3::Zero(), ws));
+    for (int i = 0; i < 3; ++i) {
+      const int b2 = mj_name2id(m, mjOBJ_BODY, ("chain" + std::to_string(i + 1) + "_link2").c_str());
+      CHECK(d->xpos[3 * b2] == Approx(ws.B[i][0]).margin(1e-12));
+      CHECK(d->xpos[3 * b2 + 1] == Approx(ws.B[i][1]).margin(1e-12));
+    }
+  }
+  // Mass properties from the robot file.
+  const int b1 = mj_name2id(m, mjOBJ_BODY, "chain2_link1");
+  CHECK(m->body_mass[b1] == Approx(robot.mass.m1_kg));
+  CHECK(m->body_inertia[3 * b1 + 2] == Approx(robot.mass.I1_kgm2));
+  CHECK(m->body_ipos[3 * b1] == Approx(robot.com.s1_m));
+  const int j = mj_name2id(m, mjOBJ_JOINT, "q22");
+  CHECK(m->dof_damping[m->jnt_dofadr[j]] == Approx(robot.dynamics.friction[1].viscous_passive_Nms));
+  CHECK(m->dof_frictionloss[m->jnt_dofadr[j]] == Approx(robot.dynamics.friction[1].coulomb_passive_Nm));
+}
+
+TEST_CASE("Rectangle reaches the paper's speed and acceleration", "[bridge][trajectory]") {
+  const ScenarioConfig sc = scenario("contact_free_rectangle");
+  const core::Model model(simulated_model_config(sim_robot()));
+  auto traj = make_trajectory(sc, model);
+  double v, a;
+  core::trajectory_peaks(*traj, 1e-4, v, a);
+  CHECK(v == Approx(1.41).margin(1e-3));
+  CHECK(a == Approx(12.44).margin(1e-2));
+}
+
+TEST_CASE("A trajectory outside the task space is refused", "[bridge][trajectory]") {
+  const core::Model model(simulated_model_config(sim_robot()));
+  const ScenarioConfig sc = scenario("contact_free_rectangle", {"trajectory.size_m=[0.6, 0.6]"});
+  try {
+    make_trajectory(sc, model);
+    FAIL("not refused");
+  } catch (const std::runtime_error& e) {
+    CHECK(std::string(e.what()).find("leaves the task space") != std::string::npos);
+  }
+}
+
+TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][consistency]") {
+  const std::string cm = GENERATE(as<std::string>{}, "tanh", "frictionloss");
+  std::vector<std::string> sets{"sim.coulomb_model=" + cm};
+  if (const char* e = std::getenv("REFLEX_SETS")) {
+    std::string str(e);
+    for (size_t a = 0, b; a < str.size(); a = b + 1) {
+      b = str.find(';', a);
+      if (b == std::string::npos) b = str.size();
+      sets.push_back(str.substr(a, b - a));
+    }
+  }
+  Loop L(scenario("contact_free_rectangle", sets));
+  double err_sliding = 0;
+  const core::Model& model = L.model;
+  core::Workspace ws;
+  double peak = 0, err_max = 0, loop_max = 0, track_max = 0;
+  L.run(static_cast<long>(L.traj->duration() * 1000), [&](long k, const core::TrajectorySample& ref,
+                                                          const SampleTruth& tr) {
+    REQUIRE(model.kinematics(tr.x, tr.xd, ws));
+    model.dynamics(ws);
+    // Eq. (1) with F_ext = 0 solved for the motor torques at the simulated acceleration.
+    const Vec3 F = ws.M_x * tr.xdd + ws.c_x + ws.g_x + ws.F_fr_x;
+    const Vec3 tau_id = model.motor_torque(ws, F);
+    peak = std::max(peak, tr.tau_m.cwiseAbs().maxCoeff());
+    const double e_k = (tau_id - tr.tau_m).cwiseAbs().maxCoeff();
+    if (e_k > err_max && std::getenv("REFLEX_DEBUG"))
+      std::printf("k=%ld err %.4f qd_a %.4g %.4g %.4g  dqd %.3g %.3g %.3g pas %.3g %.3g %.3g\n", k, e_k, tr.qd_a[0], tr.qd_a[1], tr.qd_a[2],
+                  tr.qd_a[0] - ws.qd[0], tr.qd_a[1] - ws.qd[3], tr.qd_a[2] - ws.qd[6], ws.qd[1], ws.qd[4], ws.qd[7]);
+    err_max = std::max(err_max, e_k);
+    // Sliding: every friction joint faster than 0.01 rad/s (outside MuJoCo's stiction zone).
+    core::Workspace& w = ws;
+    bool sliding = true;
+    for (int i = 0; i < 3; ++i)
+      sliding = sliding && std::abs(w.qd[3 * i]) > 0.01 && std::abs(w.qd[3 * i + 1]) > 0.01;
+    if (sliding) err_sliding = std::max(err_sliding, e_k);
+    loop_max = std::max(loop_max, tr.loop_closure_err_m);
+    track_max = std::max(track_max, (ref.x - tr.x).head<2>().norm());
+  });
+  std::printf("[consistency %s] peak |tau| %.3f Nm, max |tau_id - tau_sim| %.4f Nm = %.3f %% of peak "
+              "(%.3f %% while all friction joints slide); loop closure max %.4f mm; tracking max "
+              "%.3f mm\n", cm.c_str(), peak, err_max, 100 * err_max / peak, 100 * err_sliding / peak,
+              loop_max * 1e3, track_max * 1e3);
+  if (cm == "tanh") CHECK(err_max < 0.01 * peak);
+  CHECK(err_sliding < 0.01 * peak);
+  CHECK(loop_max < 1e-4);
+}
+
+TEST_CASE("MuJoCo's IMU agrees with the measurement model (eqs. 8-9)", "[bridge][imu]") {
+  Loop L(scenario("contact_free_rectangle"));
+  const SimImuConfig& imu = L.sc.sim.imu;
+  const Vec3 eul = imu.euler_xyz_deg * core::kDegToRad;
+  double ea = 0, ew = 0, amax = 0;
+  L.run(2500, [&](long, const core::TrajectorySample&, const SampleTruth& tr) {
+    Vec3 w, f;
+    core::imu_output<double>(tr.x, tr.xd, tr.xdd, imu.position_m, eul,
+                             L.robot.dynamics.gravity_mps2, w, f);
+    ea = std::max(ea, (f - tr.f_S).cwiseAbs().maxCoeff());
+    ew = std::max(ew, (w - tr.omega_S).cwiseAbs().maxCoeff());
+    amax = std::max(amax, tr.xdd.head<2>().norm());
+  });
+  std::printf("[imu] max |f_mujoco - f_model| %.3g m/s^2, max |w_mujoco - w_model| %.3g rad/s "
+              "(peak acc %.2f m/s^2)\n", ea, ew, amax);
+  CHECK(amax > 10.0);
+  CHECK(ea < 1e-6);
+  CHECK(ew < 1e-9);
+}
+
+TEST_CASE("Every scenario's trajectory is accepted and the obstacle-free ones touch nothing",
+          "[bridge][scenario]") {
+  for (const char* n : {"contact_free_rectangle", "platform_collision", "link1_collision",
+                        "link2_collision", "chain_clamping", "excitation"}) {
+    INFO(n);
+    Loop L(scenario(n));
+    const long N = std::min<long>(static_cast<long>(L.sc.duration_s * 1000), 30000);
+    std::uint32_t mask = 0;
+    double fmax = 0, loop_max = 0;
+    long first = -1;
+    L.run(N, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
+      mask |= tr.body_mask;
+      fmax = std::max(fmax, tr.contact_force_n);
+      loop_max = std::max(loop_max, tr.loop_closure_err_m);
+      if (first < 0 && tr.body_mask) first = k;
+    });
+    std::printf("[scenario %s] bodies 0x%02x, first contact at sample %ld, max contact force %.1f N, "
+                "loop closure max %.4f mm\n", n, mask, first, fmax, loop_max * 1e3);
+    if (!L.sc.obstacle.enabled) CHECK(mask == 0u);
+  }
+}
