@@ -227,10 +227,11 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
     if (r.at_bound[j]) os << "  (at bound 0)";
     os << std::defaultfloat << "\n";
   }
-  os << "  torque NRMSE per joint  identification part   validation part\n";
+  os << "  torque fit per joint   NRMSE identification  validation   RMSE validation [Nm]\n";
   for (int j = 0; j < 3; ++j)
     os << "    joint " << j + 1 << std::fixed << std::setprecision(4) << std::setw(22)
-       << r.train[j].nrmse << std::setw(18) << r.validation[j].nrmse << "\n";
+       << r.train[j].nrmse << std::setw(13) << r.validation[j].nrmse << std::setw(17)
+       << r.validation[j].rmse << "\n";
   os << "  validation NRMSE (mean) " << r.validation_nrmse_mean << "\n";
   os << "  solver: " << r.iterations << " iterations, " << std::setprecision(3) << r.solve_time_s
      << " s; total " << r.total_time_s << " s\n"

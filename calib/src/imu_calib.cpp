@@ -256,11 +256,12 @@ ImuCalibResult calibrate_imu(const core::Model& model, const LogData& log,
       << " s are needed";
     throw CalibError(s.str());
   }
-  if (!(a_max > 0.0) || !(w_max > 0.0))
-    throw CalibError("IMU signals are all zero on " + std::string(kImuChannel));
+  if (!(a_max > 0.0))
+    throw CalibError("accelerometer signals on " + std::string(kImuChannel) +
+                     " are all zero (not even gravity): IMU not connected?");
   for (auto& r : res) {
     r.inv_a = 1.0 / a_max;  // eq. (10): a_max, omega_max from the measured data
-    r.inv_w = 1.0 / w_max;
+    r.inv_w = w_max > 0.0 ? 1.0 / w_max : 1.0;  // no rotation: the excitation gate below reports
   }
 
   // Excitation gates on the encoder-side motion inside the fitted window.

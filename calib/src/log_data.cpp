@@ -33,7 +33,7 @@ LogData read_log(const std::string& path) {
   while (const lcm::LogEvent* ev = file.readNextEvent()) {
     ++out.n_events;
     if (ev->channel == kJointsChannel) {
-      reflex::joints_t m{};
+      reflex::joints_t m;  // not value-initialised: see CMakeLists (strict aliasing)
       if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.q_a_rad) ||
           !finite3(m.qd_a_radps) || !finite3(m.tau_m_Nm)) {
         ++out.n_malformed;
@@ -48,7 +48,7 @@ LogData read_log(const std::string& path) {
       }
       out.joints.push_back(s);
     } else if (ev->channel == kImuChannel) {
-      reflex::imu_t m{};
+      reflex::imu_t m;
       if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.f_S_mps2) ||
           !finite3(m.omega_S_radps)) {
         ++out.n_malformed;

@@ -30,6 +30,7 @@ struct SynthOptions {
   double rate_hz = 1000.0;
   double motion_scale = 1.0;  // scales all amplitudes (0: robot at rest at home)
   double phi_scale = 1.0;     // scales the rotation amplitudes only (0: pure translation)
+  double freq_scale = 1.0;    // scales all frequencies (excitation for identification)
   bool noise = false;
   double encoder_noise_rad = 4e-4 * core::kDegToRad;
   double encoder_res_rad = 1.2e-5 * core::kDegToRad;
@@ -53,7 +54,7 @@ inline void pose(double t, const SynthOptions& o, Vec3& x, Vec3& xd, Vec3& xdd) 
   xdd.setZero();
   for (const Term& tm : terms) {
     const double a = tm.amp * o.motion_scale * (tm.axis == 2 ? o.phi_scale : 1.0);
-    const double w = 2.0 * M_PI * tm.f_hz;
+    const double w = 2.0 * M_PI * tm.f_hz * o.freq_scale;
     x[tm.axis] += a * std::sin(w * t + tm.ph);
     xd[tm.axis] += a * w * std::cos(w * t + tm.ph);
     xdd[tm.axis] += -a * w * w * std::sin(w * t + tm.ph);

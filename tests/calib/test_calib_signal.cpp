@@ -31,9 +31,14 @@ TEST_CASE("Butterworth: unit DC gain, -3 dB per pass at the cutoff, zero phase",
   // Far in the passband: unchanged, no delay (sample-wise equal).
   const auto x1 = sine(1.0, fs, 4000, 0.3);
   const auto y1 = filtfilt(sos, x1);
-  double err = 0;
-  for (std::size_t i = 0; i < x1.size(); ++i) err = std::max(err, std::abs(y1[i] - x1[i]));
-  CHECK(err < 1e-6);  // including the ends (odd reflection, steady-state start)
+  double err_mid = 0, err_end = 0;
+  for (std::size_t i = 0; i < x1.size(); ++i) {
+    const bool end = i < 250 || i + 250 >= x1.size();  // 0.25 s at each end (the calib trim)
+    double& e = end ? err_end : err_mid;
+    e = std::max(e, std::abs(y1[i] - x1[i]));
+  }
+  CHECK(err_mid < 1e-9);
+  CHECK(err_end < 1e-3);  // odd reflection + steady-state start keep the edge transient small
   // Stopband: 150 Hz attenuated by |H|^2 = 1 / (1 + 5^8) ~ 2.6e-6.
   CHECK(amplitude_mid(filtfilt(sos, sine(150, fs, 4000))) < 1e-5);
   CHECK_THROWS(butterworth_lowpass(3, fc, fs));

@@ -16,7 +16,10 @@ struct TrajectoryOptions {
   double cutoff_hz = 30.0;  // [Hz] low-pass cutoff of the zero-phase filter, (0, fs/2)
   int order = 4;            // Butterworth order per pass (2, 4, 6, 8); zero-phase doubles it
   double max_jitter = 0.05; // [-] largest allowed |dt - median dt| / median dt between joint samples
-  bool filter_torque = true;  // also low-pass tau_m with the same filter (identification)
+  // Also low-pass tau_m? Off: the Coulomb terms make tau_m step at velocity reversals, and a
+  // filtered torque no longer matches the unfiltered regressor there. The LS averages the
+  // torque noise instead.
+  bool filter_torque = false;
 };
 
 struct PlatformTrajectory {
