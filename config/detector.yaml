@@ -1,22 +1,26 @@
 # reflex-detector configuration (core::DetectorConfig, services/core/include/reflex/core/detector.h).
-# Thresholds: PROVISIONAL figures from the paper until derived from a contact-free sim log with
-#   reflex-detector derive-thresholds --log LOG --out config/detector.yaml --factor 2
-#   direct_ekf      7.5 N / 0.5 Nm   paper IV-C (simulation, set from the contact-free run)
-#   direct_numeric  29 N / 2.2 Nm    paper Table II's direct (IMU) figures as a placeholder
-#                                    (the paper gives none for the numerical baseline)
-#   mo_k20..mo_k500                  paper Table II (real bench, factor 2 on a contact-free run)
+# Thresholds: derived from the simulation with factor 2 (paper V-C), reproducible by
+#   reflex scenario run contact_free_rectangle --seed S --set duration_s=8 --set trajectory.laps=4 \
+#     --detector-config CONFIG_WITH_HUGE_THRESHOLDS --out DIR          (S = 11..15, no reaction)
+#   reflex-detector derive-thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
+# 5 x 7.8 s contact-free rectangle runs (1.41 m/s, 12.44 m/s^2), largest |estimate| per axis x 2,
+# rounded up to 3 digits. Largest contact-free |estimate| [N, N, Nm]: direct_ekf 6.79/5.95/0.478,
+# mo_k135 11.9/10.5/1.18 (paper Table II, real bench: direct 29/2.2, mo_k135 29/2.6; the paper's
+# simulation 7.5 N / 0.5 Nm).
 primary_method: direct_ekf        # method whose events the safety service reacts to
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode
 max_dt_s: 0.05                    # [s] larger sample gap restarts the observers
+coulomb_smoothing_radps: 0.03     # [rad/s] Coulomb tanh(qd/eps) of the detector's model (0: the robot
+                                  # file's 0.001); ~3x the encoder-difference rate noise, see detector.h
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
-  direct_ekf: [7.5, 7.5, 0.5]
-  direct_numeric: [29, 29, 2.2]
-  mo_k20: [13, 13, 0.8]
-  mo_k100: [22, 22, 2]
-  mo_k135: [29, 29, 2.6]
-  mo_k200: [43, 43, 3.8]
-  mo_k500: [108, 108, 9.2]
+  direct_ekf: [13.6, 11.9, 0.957]
+  direct_numeric: [32, 25.7, 1.92]
+  mo_k20: [5.97, 5.13, 0.485]
+  mo_k100: [18.5, 16.6, 1.77]
+  mo_k135: [23.8, 21.1, 2.37]
+  mo_k200: [33.8, 29.7, 3.47]
+  mo_k500: [76.7, 68.8, 8.2]
 isolation:
   noise_fraction: 0.25            # [-] per-axis noise used to weight the fit = fraction * direct_ekf threshold
   platform_max_radius_m: 0.16     # [m] largest line-of-action distance from the platform origin

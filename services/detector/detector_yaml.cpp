@@ -11,6 +11,7 @@ core::DetectorConfig read_detector_config(config::Reader& r) {
   r.get("mo_gains_per_s", c.mo_gains_per_s);
   r.get("episode_clear_s", c.episode_clear_s);
   r.get("max_dt_s", c.max_dt_s);
+  r.get("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
 
   // thresholds: per-method entries override the defaults; defaults of methods that are not in
   // the (possibly reconfigured) bank are dropped, entries from the file must name bank methods.

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <sstream>
+#include <vector>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -58,13 +59,22 @@ int derive_thresholds(const reflex::service::CommonFlags& f, const std::string& 
     std::cerr << kProg << ": config error: " << e.what() << "\n";
     return 2;
   }
-  lcm::LogFile lf(log, "r");
-  if (!lf.good()) {
-    std::cerr << kProg << ": cannot read LCM log '" << log << "'\n";
-    return 1;
+  // --log A,B,C: several contact-free logs (e.g. seeds) into one accumulator.
+  std::vector<std::string> logs;
+  {
+    std::stringstream ss(log);
+    std::string item;
+    while (std::getline(ss, item, ',')) if (!item.empty()) logs.push_back(item);
   }
   core::ThresholdAccumulator acc;
-  std::int64_t first_utime = -1, n_msgs = 0, n_bad = 0, n_skipped = 0;
+  std::int64_t n_msgs = 0, n_bad = 0, n_skipped = 0;
+  for (const std::string& path : logs) {
+  lcm::LogFile lf(path, "r");
+  if (!lf.good()) {
+    std::cerr << kProg << ": cannot read LCM log '" << path << "'\n";
+    return 1;
+  }
+  std::int64_t first_utime = -1;
   for (const lcm::LogEvent* ev = lf.readNextEvent(); ev; ev = lf.readNextEvent()) {
     if (ev->channel != service::channel::kWrench) continue;
     reflex::wrench_t w;
@@ -86,13 +96,14 @@ int derive_thresholds(const reflex::service::CommonFlags& f, const std::string& 
     ++n_msgs;
     for (const auto& e : w.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
   }
+  }
   const auto names = core::method_names(cfg);
   const auto thr = acc.thresholds(factor);
   const auto mx = acc.max_abs();
   std::ostringstream note;
   note << "thresholds derived by `reflex-detector derive-thresholds` from " << log << "\n"
        << "(" << n_msgs << " REFLEX_WRENCH samples after skipping the first " << skip_s
-       << " s; factor " << factor << " times the largest |estimate| per axis, paper V-C)";
+       << " s of each log; factor " << factor << " times the largest |estimate| per axis, paper V-C)";
   std::printf("%-16s %12s %12s %12s   %10s %10s %10s\n", "method", "max|fx| N", "max|fy| N",
               "max|mz| Nm", "thr fx", "thr fy", "thr mz");
   for (const auto& n : names) {
@@ -138,7 +149,7 @@ int main(int argc, char** argv) {
       "      thresholds = factor * max |estimate| per axis of each method in a contact-free log's\n"
       "      REFLEX_WRENCH; writes a complete detector config (the --config one with new thresholds).\n"
       "Defaults: --robot config/robots/imes_bench.yaml, --config config/detector.yaml.",
-      {{"log", "LOG", "derive-thresholds: LCM log to read"},
+      {{"log", "LOG[,LOG..]", "derive-thresholds: contact-free LCM log(s) to read"},
        {"out", "FILE", "derive-thresholds: detector config to write"},
        {"factor", "F", "derive-thresholds: safety factor (default 2)"},
        {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"}});

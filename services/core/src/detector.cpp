@@ -62,6 +62,7 @@ void validate_detector_config(const DetectorConfig& c) {
     if (!uniq.count(n)) bad("thresholds." + n, "a method of the bank", "unknown method '" + n + "'");
   positive("episode_clear_s", c.episode_clear_s);
   positive("max_dt_s", c.max_dt_s);
+  nonneg("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
   const auto& is = c.isolation;
   positive("isolation.noise_fraction", is.noise_fraction);
   if (is.noise_fraction > 1.0) bad("isolation.noise_fraction", "a number in (0, 1]", num(is.noise_fraction));
@@ -97,6 +98,8 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
   os << "]  # [1/s] momentum-observer bank, eq. (3)\n";
   os << "episode_clear_s: " << num(c.episode_clear_s) << "  # [s] below threshold this long ends a contact episode\n";
   os << "max_dt_s: " << num(c.max_dt_s) << "  # [s] larger sample gap restarts the observers\n";
+  os << "coulomb_smoothing_radps: " << num(c.coulomb_smoothing_radps)
+     << "  # [rad/s] Coulomb tanh(qd/eps) of the detector's model; 0: the robot file's\n";
   os << thresholds_yaml(c.thresholds);
   const auto& is = c.isolation;
   os << "isolation:\n"
@@ -119,6 +122,15 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
 }
 
 namespace {
+Model detector_model(const Model& m, const DetectorConfig& c) {
+  Model copy = m;
+  if (c.coulomb_smoothing_radps > 0.0) {
+    DynamicsConfig d = m.dynamics_params();
+    d.coulomb_smoothing_radps = c.coulomb_smoothing_radps;
+    copy.set_dynamics(d);
+  }
+  return copy;
+}
 Vec3 primary_noise(const DetectorConfig& c) {
   validate_detector_config(c);
   return c.isolation.noise_fraction * c.thresholds.at("direct_ekf");
@@ -126,9 +138,9 @@ Vec3 primary_noise(const DetectorConfig& c) {
 }  // namespace
 
 Detector::Detector(const Model& model, const DetectorConfig& cfg)
-    : model_(model),
+    : model_(detector_model(model, cfg)),
       cfg_(cfg),
-      isolator_(model, cfg.isolation, primary_noise(cfg)),
+      isolator_(model_, cfg.isolation, primary_noise(cfg)),
       classifier_(cfg.classification) {
   names_ = method_names(cfg_);
   n_methods_ = static_cast<int>(names_.size());

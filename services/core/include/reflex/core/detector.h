@@ -41,6 +41,11 @@ struct DetectorConfig {
   double episode_clear_s = 0.2;
   // [s] a larger gap between samples restarts the MO bank, > 0.
   double max_dt_s = 0.05;
+  // [rad/s] Coulomb sign smoothing tanh(qd / eps) of the detector's model, >= 0; 0 keeps the robot
+  // file's value. The encoder-difference joint rates are noisy (~0.01 rad/s at 4e-4 deg, 1 kHz):
+  // with a much smaller eps the modelled Coulomb torque flips sign at random near rest, which is
+  // the largest contact-free error of the direct method in simulation.
+  double coulomb_smoothing_radps = 0.0;
   IsolationConfig isolation{};
   ClassifierConfig classification{};
 };
@@ -92,7 +97,10 @@ struct DetectorOutput {
 class Detector {
  public:
   // cfg must pass validate_detector_config (checked again here: throws std::invalid_argument).
+  // The detector keeps its own copy of the model (with cfg.coulomb_smoothing_radps applied).
   Detector(const Model& model, const DetectorConfig& cfg);
+  Detector(const Detector&) = delete;
+  Detector& operator=(const Detector&) = delete;
 
   int num_methods() const { return n_methods_; }
   const std::string& method_name(int i) const { return names_[i]; }
@@ -106,9 +114,10 @@ class Detector {
   void reset();
 
   const Workspace& workspace() const { return ws_; }
+  const Model& model() const { return model_; }
 
  private:
-  const Model& model_;
+  Model model_;
   DetectorConfig cfg_;
   int n_methods_ = 0;
   int primary_ = 0;
