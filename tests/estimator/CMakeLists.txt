@@ -11,6 +11,8 @@ if(TARGET reflex_estimator_svc)
   target_link_libraries(test_estimator_service PRIVATE reflex_estimator_svc reflex_catch_main)
   target_include_directories(test_estimator_service PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(test_estimator_service PRIVATE
-    REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+    REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    REFLEX_ESTIMATOR_BIN="$<TARGET_FILE:reflex-estimator>")
+  add_dependencies(test_estimator_service reflex-estimator)
   catch_discover_tests(test_estimator_service)
 endif()

@@ -139,6 +139,30 @@ TEST_CASE("transition matrix is eq. (6)") {
 }
 
 template <int NX>
+void check_predict() {
+  Ekf<NX> ekf({}, {}, kG);
+  typename Ekf<NX>::State st;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  typename Ekf<NX>::MatX L;
+  for (int i = 0; i < NX * NX; ++i) L.data()[i] = u(rng);
+  st.P = L * L.transpose();
+  for (int i = 0; i < NX; ++i) st.x[i] = u(rng);
+  const auto& A = ekf.transition();
+  const typename Ekf<NX>::VecX x_ref = A * A * st.x;
+  const typename Ekf<NX>::MatX P1 = A * st.P * A.transpose() + ekf.process_noise();
+  const typename Ekf<NX>::MatX P_ref = A * P1 * A.transpose() + ekf.process_noise();
+  ekf.predict(st, 2);
+  CHECK((st.x - x_ref).norm() < 1e-14);
+  CHECK((st.P - P_ref).norm() < 1e-9 * P_ref.norm());
+}
+
+TEST_CASE("structured prediction equals A P A^T + Q (line 3)") {
+  check_predict<9>();
+  check_predict<15>();
+}
+
+template <int NX>
 void converge(bool joseph) {
   // True motion with constant acceleration and a fixed lever arm; noise-free outputs of the same
   // model; the filter starts at rest from a wrong pose and must lock on.

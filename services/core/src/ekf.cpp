@@ -55,11 +55,23 @@ void Ekf<NX>::init(const Vec3& x_E, const Vec3& xd_E, State& s) const {
 
 template <int NX>
 void Ekf<NX>::predict(State& s, int n_steps) const {
+  // f is linear, so A_k = A (lines 1-2). A P A^T + Q (line 3) by block row/column operations
+  // that apply A's I / T I / T^2/2 I blocks: O(NX^2) instead of two dense NX^3 products.
+  // (test_ekf checks this against the dense product.)
+  const double T = cfg_.sample_time_s, T2 = 0.5 * T * T;
   for (int k = 0; k < n_steps; ++k) {
-    // f is linear, so A_k = A (lines 1-2). A is sparse; the dense fixed-size product is still
-    // well within the 1 kHz budget and keeps the code obvious.
-    s.x = A_ * s.x;
-    s.P = A_ * s.P * A_.transpose() + Q_;
+    s.x.template segment<3>(ix::kPose) +=
+        T * s.x.template segment<3>(ix::kVel) + T2 * s.x.template segment<3>(ix::kAcc);
+    s.x.template segment<3>(ix::kVel) += T * s.x.template segment<3>(ix::kAcc);
+    // Rows: P <- A P.
+    s.P.template middleRows<3>(ix::kPose) +=
+        T * s.P.template middleRows<3>(ix::kVel) + T2 * s.P.template middleRows<3>(ix::kAcc);
+    s.P.template middleRows<3>(ix::kVel) += T * s.P.template middleRows<3>(ix::kAcc);
+    // Columns: P <- P A^T.
+    s.P.template middleCols<3>(ix::kPose) +=
+        T * s.P.template middleCols<3>(ix::kVel) + T2 * s.P.template middleCols<3>(ix::kAcc);
+    s.P.template middleCols<3>(ix::kVel) += T * s.P.template middleCols<3>(ix::kAcc);
+    s.P += Q_;
   }
 }
 

@@ -1,0 +1,107 @@
+// bench-estimator: per-sample cost of the estimator's 1 kHz path (FK + differential kinematics
+// + EKF step + baseline), median and p99 in microseconds, for the paper's filter and the
+// variants. Inputs are pre-generated synthetic samples (tests/estimator/synth.h).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <vector>
+
+#include "synth.h"
+
+using namespace reflex::core;
+
+namespace {
+
+struct Inputs {
+  std::vector<JointSample> js;
+  std::vector<ImuSample> im;
+};
+
+Inputs make_inputs(const RobotConfig& robot, int n) {
+  Inputs in;
+  const Model model(robot);
+  Vec9 q;
+  Vec3 q_prev = Vec3::Zero();
+  const synth::Rectangle traj;
+  for (int k = 0; k < n; ++k) {
+    const auto ts = traj.at(k * 1e-3);
+    model.inverse_kinematics(ts.x, q);
+    JointSample j;
+    j.utime_us = k * 1000;
+    j.seq = k;
+    j.q_a_rad = Vec3(q[0], q[3], q[6]);
+    j.qd_a_radps = k ? ((j.q_a_rad - q_prev) / 1e-3).eval() : Vec3::Zero().eval();
+    q_prev = j.q_a_rad;
+    ImuSample i;
+    i.utime_us = k * 1000;
+    i.seq = k;
+    imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                       robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2,
+                       i.omega_S_radps, i.f_S_mps2);
+    in.js.push_back(j);
+    in.im.push_back(i);
+  }
+  return in;
+}
+
+void report(const char* name, std::vector<double>& t) {
+  std::sort(t.begin(), t.end());
+  std::printf("%-52s median %6.2f us   p99 %6.2f us   max %7.2f us\n", name, t[t.size() / 2],
+              t[t.size() * 99 / 100], t.back());
+}
+
+void bench(const char* name, const RobotConfig& robot, const Inputs& in, EstimatorConfig cfg,
+           int delay) {
+  Estimator est(robot, cfg);
+  StateEstimate out;
+  std::vector<double> t;
+  t.reserve(in.js.size());
+  for (size_t k = 0; k < in.js.size(); ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (static_cast<int>(k) >= delay) est.add_imu(in.im[k - delay]);
+    est.process_joints(in.js[k], out);
+    const auto t1 = std::chrono::steady_clock::now();
+    if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+  }
+  report(name, t);
+}
+
+}  // namespace
+
+int main() {
+  const RobotConfig robot = RobotConfig::imes_bench();
+  const Inputs in = make_inputs(robot, 6000);
+  {
+    // Kinematics alone: FK (Newton, seeded) + kinematics + solve for xd.
+    const Model model(robot);
+    Workspace ws;
+    Vec3 x = robot.home_x;
+    std::vector<double> t;
+    for (size_t k = 0; k < in.js.size(); ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      model.forward_kinematics(in.js[k].q_a_rad, x);
+      model.kinematics(x, ws.xd, ws);
+      ws.xd = ws.lu_J_qa_x.solve(in.js[k].qd_a_radps);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    }
+    report("FK + differential kinematics only", t);
+  }
+  EstimatorConfig paper;
+  bench("estimator, paper EKF (9 states), delay 0", robot, in, paper, 0);
+  EstimatorConfig obs1 = paper;
+  obs1.ekf.observability_period = 1;
+  bench("  same, observability every sample", robot, in, obs1, 0);
+  EstimatorConfig obs_off = paper;
+  obs_off.ekf.observability_period = 1000000;
+  bench("  same, observability never (after the first)", robot, in, obs_off, 0);
+  bench("estimator, paper EKF, IMU delay 3 (re-filter 4 steps)", robot, in, paper, 3);
+  EstimatorConfig bias = paper;
+  bias.ekf.bias_states = true;
+  bench("estimator, 15 states (bias), delay 0", robot, in, bias, 0);
+  bench("estimator, 15 states (bias), IMU delay 3", robot, in, bias, 3);
+  EstimatorConfig shortform = paper;
+  shortform.ekf.joseph_form = false;
+  bench("estimator, paper EKF, short covariance update", robot, in, shortform, 0);
+  return 0;
+}

@@ -1,0 +1,64 @@
+// The estimator service's LCM side: REFLEX_JOINTS + REFLEX_IMU in, REFLEX_STATE (one per joint
+// sample) and REFLEX_STATUS out, around reflex::core::Estimator. The process (main.cpp) only
+// parses flags and config and runs the poll loop; tests drive this class over memq://.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "estimator_yaml.h"
+#include "reflex/core/estimator.h"
+#include "reflex/imu_t.hpp"
+#include "reflex/joints_t.hpp"
+#include "reflex/service/runtime.h"
+#include "reflex/state_t.hpp"
+
+namespace reflex::estimator {
+
+class EstimatorNode {
+ public:
+  EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot, const ServiceConfig& cfg);
+  EstimatorNode(const EstimatorNode&) = delete;
+  EstimatorNode& operator=(const EstimatorNode&) = delete;
+
+  // Freshness check and status publishing; call from the poll loop (every few ms) with the
+  // monotonic clock.
+  void tick(std::int64_t now_mono_us);
+
+  const core::Estimator& estimator() const { return est_; }
+  std::int64_t published() const { return published_; }
+  std::int64_t malformed() const { return malformed_; }
+  service::StatusPublisher& status() { return status_; }
+
+ private:
+  void on_joints(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_imu(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void update_counters();
+  void set_state(std::int8_t state, const char* detail);
+
+  lcm::LCM& lcm_;
+  ServiceConfig cfg_;
+  core::Estimator est_;
+  service::StatusPublisher status_;
+  reflex::joints_t joints_{};
+  reflex::imu_t imu_{};
+  reflex::state_t state_{};
+  core::StateEstimate out_{};
+  std::vector<std::uint8_t> buf_;  // encode buffer, sized once
+
+  std::int64_t seq_ = 0;
+  std::int64_t published_ = 0;
+  std::int64_t malformed_ = 0;
+  std::int64_t input_stale_ = 0;
+  std::int64_t last_joints_mono_us_ = -1;
+  bool last_sample_stale_ = false;
+  bool last_sample_bad_ = false;
+  std::int8_t state_code_ = reflex::status_t::STARTING;
+  const char* detail_ = "waiting for joint samples";
+  int c_samples_, c_imu_, c_imu_fused_, c_gaps_, c_nonfinite_, c_stale_, c_malformed_,
+      c_unpaired_, c_fk_, c_rejected_, c_reinit_, c_refilter_, c_published_, c_input_stale_;
+};
+
+}  // namespace reflex::estimator

@@ -1,0 +1,29 @@
+// Estimator service configuration (config/estimator.yaml): the core's EstimatorConfig plus the
+// service's freshness settings, read strictly on top of the defaults.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reflex/config/yaml_reader.h"
+#include "reflex/core/estimator.h"
+
+namespace reflex::estimator {
+
+struct ServiceConfig {
+  core::EstimatorConfig est{};
+  // [ms] wall time without any joint sample after which the service reports STALE, > 0.
+  double input_timeout_ms = 100.0;
+  // [ms] a joint sample whose publish_mono_us is older than this on arrival is stale (same-host
+  // monotonic clocks); 0 disables the check (log replay, hardware on another host), >= 0.
+  double max_input_age_ms = 0.0;
+  // [ms] status message period (also published on every state change), > 0.
+  double status_period_ms = 100.0;
+};
+
+// Reads `r` (whole file); throws config::ConfigError naming file, key, expected, actual.
+ServiceConfig read_estimator_config(config::Reader& r);
+// Loads path (empty: defaults only) and applies --set overrides.
+ServiceConfig load_estimator_config(const std::string& path, const std::vector<std::string>& sets);
+
+}  // namespace reflex::estimator

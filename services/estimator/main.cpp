@@ -1,0 +1,66 @@
+// reflex-estimator: EKF fusion of the platform IMU with the encoders (paper III-B) and the
+// numerical baseline; REFLEX_JOINTS + REFLEX_IMU in, REFLEX_STATE + REFLEX_STATUS out.
+#include <unistd.h>
+
+#include <iostream>
+
+#include "estimator_node.h"
+#include "reflex/config/robot_yaml.h"
+
+namespace {
+
+const char* kProg = "reflex-estimator";
+
+// Paths relative to the repository root are allowed.
+std::string resolve(const std::string& p) {
+  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
+  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
+  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace reflex;
+  const service::CommonFlags f = service::parse_flags(
+      argc, argv, kProg,
+      "Platform state estimator: forward/differential kinematics for pose and velocity, an EKF\n"
+      "fusing one platform IMU with the encoders for the acceleration (paper Sec. III-B), and\n"
+      "the numerical baseline (double differentiation + causal 20 Hz low-pass). Subscribes\n"
+      "REFLEX_JOINTS, REFLEX_IMU; publishes REFLEX_STATE for every joint sample, REFLEX_STATUS.\n"
+      "Defaults: --robot config/robots/imes_bench.yaml (IMU mounting from its imu.* keys),\n"
+      "--config config/estimator.yaml (the paper's filter; config/estimator_bias.yaml adds IMU\n"
+      "bias states). Example: --set ekf.bias_states=true --set pairing.imu_delay_ms=3",
+      {});
+  for (const auto& e : f.extra) {
+    std::cerr << kProg << ": unexpected argument '" << e.second << "' (see --help)\n";
+    return 2;
+  }
+  core::RobotConfig robot;
+  estimator::ServiceConfig cfg;
+  try {
+    robot = config::load_robot(
+        resolve(f.robot_path.empty() ? "config/robots/imes_bench.yaml" : f.robot_path));
+    cfg = estimator::load_estimator_config(
+        resolve(f.config_path.empty() ? "config/estimator.yaml" : f.config_path), f.sets);
+  } catch (const config::ConfigError& e) {
+    std::cerr << kProg << ": " << e.what() << "\n";
+    return 1;
+  }
+  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  service::install_signal_handlers();
+  estimator::EstimatorNode node(*lcm, robot, cfg);
+  const std::int64_t t_start = service::mono_us();
+  while (!service::stop_requested()) {
+    if (!service::poll(*lcm, 5000)) {
+      std::cerr << kProg << ": LCM error\n";
+      return 3;
+    }
+    const std::int64_t now = service::mono_us();
+    node.tick(now);
+    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
+  }
+  node.status().set_state(status_t::STOPPED, "stopped");
+  node.status().publish();
+  return 0;
+}

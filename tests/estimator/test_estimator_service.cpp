@@ -1,0 +1,196 @@
+// The estimator service over memq:// (in-process LCM): one REFLEX_STATE per joint sample,
+// pass-through fields, malformed / non-finite input, staleness and status, config files.
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "estimator_node.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/status_t.hpp"
+#include "synth.h"
+
+using namespace reflex;
+
+namespace {
+
+const std::string kSrc = REFLEX_SOURCE_DIR;
+
+struct Sink {
+  std::vector<state_t> states;
+  std::vector<status_t> statuses;
+  void on_state(const lcm::ReceiveBuffer*, const std::string&, const state_t* m) {
+    states.push_back(*m);
+  }
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const status_t* m) {
+    statuses.push_back(*m);
+  }
+};
+
+void drain(lcm::LCM& lcm) {
+  while (lcm.handleTimeout(0) > 0) {
+  }
+}
+
+std::int64_t counter(const status_t& s, const std::string& name) {
+  for (int i = 0; i < s.n_counters; ++i)
+    if (s.counter_names[i] == name) return s.counter_values[i];
+  FAIL("no counter " << name);
+  return -1;
+}
+
+struct Rig {
+  lcm::LCM lcm{"memq://"};
+  core::RobotConfig robot = config::load_robot(kSrc + "/config/robots/imes_bench.yaml");
+  estimator::ServiceConfig cfg = estimator::load_estimator_config(kSrc + "/config/estimator.yaml", {});
+  Sink sink;
+  std::unique_ptr<estimator::EstimatorNode> node;
+  synth::Rectangle traj;
+  Rig() {
+    REQUIRE(lcm.good());
+    node = std::make_unique<estimator::EstimatorNode>(lcm, robot, cfg);
+    lcm.subscribe(service::channel::kState, &Sink::on_state, &sink);
+    lcm.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
+  }
+  joints_t joints(int k) {
+    const auto ts = traj.at(k * 1e-3);
+    core::Vec9 q;
+    node->estimator().model().inverse_kinematics(ts.x, q);
+    joints_t j{};
+    j.utime = 1000000 + k * 1000;
+    j.seq = k;
+    j.publish_mono_us = service::mono_us();
+    for (int i = 0; i < 3; ++i) {
+      j.q_a_rad[i] = q[3 * i];
+      j.tau_m_Nm[i] = 0.5 * i + k;
+    }
+    return j;
+  }
+  imu_t imu(int k) {
+    const auto ts = traj.at(k * 1e-3);
+    imu_t m{};
+    m.utime = 1000000 + k * 1000;
+    m.seq = k;
+    core::Vec3 w, f;
+    core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                             robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2, w, f);
+    for (int i = 0; i < 3; ++i) {
+      m.f_S_mps2[i] = f[i];
+      m.omega_S_radps[i] = w[i];
+    }
+    return m;
+  }
+  void step(int k, bool with_imu = true) {
+    if (with_imu) {
+      const imu_t m = imu(k);
+      lcm.publish(service::channel::kImu, &m);
+    }
+    const joints_t j = joints(k);
+    lcm.publish(service::channel::kJoints, &j);
+    drain(lcm);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("service: one state per joint sample, paired by utime, fields passed through") {
+  Rig rig;
+  for (int k = 0; k < 300; ++k) rig.step(k);
+  REQUIRE(rig.sink.states.size() == 300);
+  const state_t& s = rig.sink.states.back();
+  CHECK(s.answers_seq == 299);
+  CHECK(s.utime == 1000000 + 299 * 1000);
+  CHECK(s.seq == 299);
+  CHECK(s.imu_seq == 299);
+  CHECK(s.tau_m_Nm[2] == Approx(300.0));
+  CHECK(s.n_states == 9);
+  CHECK(s.p_diag.size() == 9);
+  CHECK(s.fk_status == 0);
+  CHECK(s.observable);
+  CHECK(s.obs_min_sv > 0.0);
+  CHECK(s.imu_fresh);
+  CHECK(s.flags == 0);
+  const auto ts = rig.traj.at(0.299);
+  CHECK(std::abs(s.x_E[0] - ts.x[0]) < 1e-9);
+  CHECK(std::abs(s.xdd_ekf[0] - ts.xdd[0]) < 0.3);
+  REQUIRE(!rig.sink.statuses.empty());  // published on the change to OK
+  rig.node->status().publish();
+  drain(rig.lcm);
+  const status_t& st = rig.sink.statuses.back();
+  CHECK(st.service == "estimator");
+  CHECK(st.state == int(status_t::OK));
+  CHECK(counter(st, "samples") == 300);
+  CHECK(counter(st, "imu_samples") == 300);
+  CHECK(counter(st, "published") == 300);
+}
+
+TEST_CASE("service: malformed messages counted and ignored, non-finite flagged, gaps counted") {
+  Rig rig;
+  for (int k = 0; k < 50; ++k) rig.step(k);
+  const std::vector<std::uint8_t> junk{1, 2, 3, 4, 5, 6, 7};
+  rig.lcm.publish(service::channel::kJoints, junk.data(), junk.size());
+  rig.lcm.publish(service::channel::kImu, junk.data(), junk.size());
+  drain(rig.lcm);
+  CHECK(rig.node->malformed() == 2);
+  CHECK(rig.sink.states.size() == 50);
+  joints_t bad = rig.joints(50);
+  bad.qd_a_radps[0] = std::nan("");
+  rig.lcm.publish(service::channel::kJoints, &bad);
+  drain(rig.lcm);
+  REQUIRE(rig.sink.states.size() == 51);
+  CHECK((rig.sink.states.back().flags & core::kFlagNonFinite) != 0);
+  CHECK(rig.sink.states.back().x_E[0] == rig.sink.states[49].x_E[0]);
+  for (int k = 55; k < 60; ++k) rig.step(k);  // 51..54 lost
+  CHECK((rig.sink.states[51].flags & core::kFlagSeqGap) != 0);
+  rig.node->status().publish();
+  drain(rig.lcm);
+  const status_t& st = rig.sink.statuses.back();
+  CHECK(counter(st, "malformed") == 2);
+  CHECK(counter(st, "nonfinite_rejected") == 1);
+  CHECK(counter(st, "seq_gaps") == 4);
+}
+
+TEST_CASE("service: STALE without joint samples or without IMU") {
+  Rig rig;  // service.input_timeout_ms = 100 (config/estimator.yaml)
+  for (int k = 0; k < 30; ++k) rig.step(k);
+  rig.node->tick(service::mono_us());
+  CHECK(rig.node->status().state() == int(status_t::OK));
+  rig.node->tick(service::mono_us() + 200000);  // 200 ms later, nothing came
+  CHECK(rig.node->status().state() == int(status_t::STALE));
+  for (int k = 30; k < 60; ++k) rig.step(k, false);  // IMU gone
+  CHECK(rig.node->status().state() == int(status_t::STALE));
+  CHECK((rig.sink.states.back().flags & core::kFlagStale) != 0);
+  for (int k = 60; k < 62; ++k) rig.step(k);
+  CHECK(rig.node->status().state() == int(status_t::OK));
+}
+
+TEST_CASE("service config: the shipped files load, unknown keys and bad values are refused") {
+  const auto c = estimator::load_estimator_config(kSrc + "/config/estimator.yaml", {});
+  CHECK(c.est.ekf.q_acc[0] == 1e5);
+  CHECK(c.est.ekf.r_pose[0] == 0.12);
+  CHECK_FALSE(c.est.ekf.bias_states);
+  const auto b = estimator::load_estimator_config(kSrc + "/config/estimator_bias.yaml", {});
+  CHECK(b.est.ekf.bias_states);
+  const auto s = estimator::load_estimator_config("", {"pairing.imu_delay_ms=3", "ekf.p0=0.2"});
+  CHECK(s.est.imu_delay_ms == 3.0);
+  CHECK(s.est.ekf.p0 == 0.2);
+  CHECK_THROWS_WITH(estimator::load_estimator_config("", {"ekf.q_acccc=1"}),
+                    Catch::Contains("q_acccc"));
+  CHECK_THROWS_WITH(estimator::load_estimator_config("", {"ekf.r_pose=[1, -1, 1]"}),
+                    Catch::Contains("r_pose"));
+  CHECK_THROWS_WITH(estimator::load_estimator_config("", {"ekf.r_pose=[1, 1]"}),
+                    Catch::Contains("r_pose"));
+  CHECK_THROWS_WITH(estimator::load_estimator_config("", {"pairing.imu_delay_ms=30"}),
+                    Catch::Contains("history_samples"));
+  CHECK_THROWS(estimator::load_estimator_config("/nonexistent/estimator.yaml", {}));
+}
+
+#ifdef REFLEX_ESTIMATOR_BIN
+TEST_CASE("reflex-estimator answers --help and refuses a bad config with exit != 0") {
+  const std::string bin = REFLEX_ESTIMATOR_BIN;
+  CHECK(std::system((bin + " --help > /dev/null").c_str()) == 0);
+  CHECK(std::system((bin + " --set ekf.nope=1 --lcm-url memq:// > /dev/null 2>&1").c_str()) != 0);
+  CHECK(std::system((bin + " --bogus > /dev/null 2>&1").c_str()) != 0);
+}
+#endif
