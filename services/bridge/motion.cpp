@@ -44,6 +44,10 @@ void Motion::brake(double t) {
 }
 
 void Motion::command(int mode, const Vec3& delta, double t) {
+  // Reactions start from the reference state at t, the sample they take effect at, so the
+  // reference stays continuous (starting from the previous sample's state would step back).
+  core::TrajectorySample now;
+  reference(t, now);
   if (mode == reflex::safety_cmd_t::RUN) {
     if (phase_ == Phase::kHold) {
       // Resume: back to the trajectory's start at rest, then restart it.

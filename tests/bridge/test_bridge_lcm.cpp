@@ -1,1 +1,361 @@
+// reflex-bridge as a process over udpm (this executable runs inside tools/netns-run): the test is
+// its echo peer (answers every joints sample with RUN unless a case says otherwise) and checks
+// what the bridge publishes: scenario contacts, determinism, watchdog, reactions, bad input,
+// sensor statistics, IMU delay, realtime mode.
 #include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdlib>
+#include <set>
+
+#include "echo_peer.h"
+#include "reflex/core/imu_model.h"
+#include "reflex/core/robot_config.h"
+
+using reflex::bridge_test::EchoPeer;
+using reflex::bridge_test::RunResult;
+using reflex::safety_cmd_t;
+
+namespace {
+
+std::string scen(const std::string& n) {
+  return std::string(REFLEX_SOURCE_DIR) + "/config/scenarios/" + n + ".yaml";
+}
+
+std::vector<std::string> args(const std::string& name, std::vector<std::string> sets = {},
+                              std::vector<std::string> extra = {}) {
+  std::vector<std::string> a{REFLEX_BRIDGE_EXE, "--scenario", scen(name)};
+  for (auto& s : sets) {
+    a.push_back("--set");
+    a.push_back(s);
+  }
+  for (auto& e : extra) a.push_back(e);
+  return a;
+}
+
+void require_netns() {
+  const char* in = std::getenv("REFLEX_IN_NETNS");
+  REQUIRE(in != nullptr);  // never send udpm in the machine's own namespace
+}
+
+double speed(const reflex::truth_t& t) { return std::hypot(t.xd_E[0], t.xd_E[1]); }
+
+std::string last_detail(const RunResult& r) { return r.status.empty() ? "" : r.status.back().detail; }
+
+std::int64_t counter(const RunResult& r, const std::string& name) {
+  if (r.status.empty()) return -1;
+  const auto& s = r.status.back();
+  for (int i = 0; i < s.n_counters; ++i)
+    if (s.counter_names[i] == name) return s.counter_values[i];
+  return -1;
+}
+
+// Decoded measurement content without the publish stamp.
+std::string strip_imu(const std::string& raw) {
+  reflex::imu_t m;
+  m.decode(raw.data(), 0, static_cast<int>(raw.size()));
+  m.publish_mono_us = 0;
+  std::string out(m.getEncodedSize(), '\0');
+  m.encode(&out[0], 0, static_cast<int>(out.size()));
+  return out;
+}
+std::string strip_joints(const std::string& raw) {
+  reflex::joints_t m;
+  m.decode(raw.data(), 0, static_cast<int>(raw.size()));
+  m.publish_mono_us = 0;
+  std::string out(m.getEncodedSize(), '\0');
+  m.encode(&out[0], 0, static_cast<int>(out.size()));
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("Each contact scenario touches the intended body and no other", "[bridge][lcm][scenario]") {
+  require_netns();
+  struct Case {
+    const char* name;
+    std::set<std::string> bodies;
+  };
+  const std::vector<Case> cases = {
+      {"contact_free_rectangle", {}},
+      {"platform_collision", {"platform"}},
+      {"link1_collision", {"chain1_link1"}},
+      {"link2_collision", {"chain3_link2"}},
+      {"chain_clamping", {"chain2_link1", "chain2_link2"}},
+  };
+  for (const auto& c : cases) {
+    INFO(c.name);
+    EchoPeer peer;
+    peer.record = false;
+    const RunResult r = peer.run(args(c.name));
+    INFO(r.stderr_text);
+    REQUIRE(r.exit_code == 0);
+    std::set<std::string> seen;
+    double fmax = 0, loop = 0, vmax = 0;
+    std::int64_t first = -1;
+    for (const auto& t : r.truth) {
+      for (const auto& b : t.bodies) seen.insert(b);
+      fmax = std::max(fmax, t.contact_force_n);
+      loop = std::max(loop, t.loop_closure_err_m);
+      vmax = std::max(vmax, speed(t));
+      if (first < 0 && t.contact_force_n > 0) first = t.seq;
+      // Contact wrench only while in contact.
+      if (t.n_bodies == 0) REQUIRE(std::abs(t.wrench_ext_x[0]) + std::abs(t.wrench_ext_x[2]) == 0.0);
+    }
+    std::printf("[lcm scenario %s] %zu samples, bodies {", c.name, r.truth.size());
+    for (const auto& b : seen) std::printf(" %s", b.c_str());
+    std::printf(" }, first contact seq %lld, max force %.1f N, max speed %.3f m/s, loop %.4f mm, "
+                "wall %.2f s\n", static_cast<long long>(first), fmax, vmax, loop * 1e3, r.wall_s);
+    CHECK(seen == c.bodies);
+    CHECK(r.truth.size() >= 1000);
+    CHECK(loop < 1e-4);
+    if (!c.bodies.empty()) CHECK(fmax > 10.0);
+    CHECK(counter(r, "missing_answers") == 0);
+  }
+}
+
+TEST_CASE("Two runs with the same seed publish identical measurements", "[bridge][lcm][determinism]") {
+  require_netns();
+  auto once = [](const std::string& seed) {
+    EchoPeer peer;
+    return peer.run(args("platform_collision", {"seed=" + seed, "duration_s=0.8",
+                                                "sim.imu.delay_ms=2"}));
+  };
+  const RunResult a = once("5"), b = once("5"), c = once("6");
+  REQUIRE(a.exit_code == 0);
+  REQUIRE(b.exit_code == 0);
+  REQUIRE(a.joints_raw.size() == 800);
+  REQUIRE(a.imu_raw.size() == 798);
+  REQUIRE(a.joints_raw.size() == b.joints_raw.size());
+  REQUIRE(a.imu_raw.size() == b.imu_raw.size());
+  for (size_t i = 0; i < a.joints_raw.size(); ++i)
+    REQUIRE(strip_joints(a.joints_raw[i]) == strip_joints(b.joints_raw[i]));
+  for (size_t i = 0; i < a.imu_raw.size(); ++i) REQUIRE(strip_imu(a.imu_raw[i]) == strip_imu(b.imu_raw[i]));
+  bool differ = false;
+  for (size_t i = 0; i < std::min(a.imu_raw.size(), c.imu_raw.size()); ++i)
+    differ = differ || strip_imu(a.imu_raw[i]) != strip_imu(c.imu_raw[i]);
+  CHECK(differ);
+}
+
+TEST_CASE("Watchdog: without safety commands the robot brakes to rest and says why",
+          "[bridge][lcm][watchdog]") {
+  require_netns();
+  EchoPeer peer;
+  const std::int64_t k_last = 560;  // the rectangle's first side, near full speed
+  peer.hook = [&](std::int64_t k, safety_cmd_t&) { return k <= k_last; };
+  const double a_max = 20.0;
+  const RunResult r = peer.run(args("contact_free_rectangle", {"lockstep.total_timeout_s=1.0"}));
+  // The run ends with an error naming what was awaited.
+  CHECK(r.exit_code == 1);
+  CHECK(r.stderr_text.find("REFLEX_SAFETY") != std::string::npos);
+  CHECK(r.stderr_text.find("answers_seq=") != std::string::npos);
+  bool said_watchdog = false;
+  for (const auto& s : r.status) said_watchdog = said_watchdog || s.detail.find("watchdog") != std::string::npos;
+  CHECK(said_watchdog);
+  CHECK(counter(r, "watchdog_stops") == 1);
+  // Sample time: the last answer was for k_last; the trip happens 10 ms later.
+  double v_trip = 0, decel_max = 0;
+  std::int64_t k_rest = -1;
+  const std::int64_t k_trip = k_last + 11;
+  for (const auto& t : r.truth) {
+    if (t.seq == k_trip) v_trip = speed(t);
+    if (t.seq > k_trip) {
+      decel_max = std::max(decel_max, std::hypot(t.xdd_E[0], t.xdd_E[1]));
+      if (std::getenv("REFLEX_DEBUG") && t.seq < k_trip + 80)
+        std::printf("k %lld v %.4f a %.3f %.3f phid %.3f\n", (long long)t.seq, speed(t), t.xdd_E[0], t.xdd_E[1], t.xd_E[2]);
+      if (k_rest < 0 && speed(t) < 1e-3) k_rest = t.seq;
+    }
+  }
+  const double t_stop_ms = static_cast<double>(k_rest - k_trip);
+  std::printf("[watchdog] trip at %.3f m/s, at rest (< 1 mm/s) after %.0f ms (ideal %.0f ms), "
+              "peak deceleration %.2f m/s^2 (limit %.0f)\n", v_trip, t_stop_ms, 1e3 * v_trip / a_max,
+              decel_max, a_max);
+  REQUIRE(v_trip > 0.5);
+  REQUIRE(k_rest > 0);
+  CHECK(t_stop_ms <= 1e3 * v_trip / a_max + 15.0);
+  CHECK(decel_max <= 1.1 * a_max);
+  CHECK(speed(r.truth.back()) < 1e-4);
+}
+
+TEST_CASE("STOP brakes and holds; RETRACT moves back by the given distance", "[bridge][lcm][reaction]") {
+  require_netns();
+  for (int mode : {static_cast<int>(safety_cmd_t::STOP), static_cast<int>(safety_cmd_t::RETRACT)}) {
+    EchoPeer peer;
+    peer.hook = [&](std::int64_t k, safety_cmd_t& c) {
+      if (k >= 560) {
+        c.mode = static_cast<std::int8_t>(mode);
+        c.reason = "test";
+        c.direction[0] = -1.0;
+        c.distance[0] = 0.05;
+      }
+      return true;
+    };
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=1.2"}));
+    REQUIRE(r.exit_code == 0);
+    // Braking end: first sample at rest after the command.
+    double x_rest = 0;
+    std::int64_t k_rest = -1;
+    for (const auto& t : r.truth)
+      if (t.seq > 565 && k_rest < 0 && speed(t) < 1e-3) {
+        k_rest = t.seq;
+        x_rest = t.x_E[0];
+      }
+    REQUIRE(k_rest > 0);
+    const auto& end = r.truth.back();
+    CHECK(speed(end) < 1e-4);
+    if (mode == safety_cmd_t::STOP) {
+      CHECK(end.x_E[0] == Approx(x_rest).margin(1e-3));
+      CHECK(last_detail(r).find("STOP by safety") != std::string::npos);
+    } else {
+      CHECK(end.x_E[0] == Approx(x_rest - 0.05).margin(1.5e-3));
+      CHECK(last_detail(r).find("RETRACT by safety") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("Bad input: malformed messages counted, NaN command stops, config errors exit != 0",
+          "[bridge][lcm][badinput]") {
+  require_netns();
+  SECTION("malformed and NaN") {
+    EchoPeer peer;
+    peer.after = [](std::int64_t k, lcm::LCM& l) {
+      if (k == 100 || k == 101) {
+        const char junk[] = "not a safety command";
+        l.publish("REFLEX_SAFETY", junk, sizeof junk);
+      }
+    };
+    peer.hook = [](std::int64_t k, safety_cmd_t& c) {
+      if (k == 560) {
+        c.mode = safety_cmd_t::RETRACT;
+        c.direction[0] = std::nan("");
+        c.distance[0] = 0.05;
+      }
+      return true;
+    };
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=0.7"}));
+    REQUIRE(r.exit_code == 0);
+    CHECK(counter(r, "malformed_msgs") == 2);
+    CHECK(counter(r, "rejected_cmds") == 1);
+    bool reported = false;
+    for (const auto& s : r.status)
+      reported = reported || (s.state == reflex::status_t::FAULT &&
+                              s.detail.find("non-finite") != std::string::npos);
+    CHECK(reported);
+    // It stopped (and holds: a completed stop resumes only on RUN, which follows and moves it
+    // back to the trajectory start slowly, so the speed stays low).
+    double vmin = 1e9;
+    for (const auto& t : r.truth)
+      if (t.seq > 561 && t.seq < 700) vmin = std::min(vmin, speed(t));
+    CHECK(vmin < 1e-3);
+  }
+  SECTION("config errors name file and key") {
+    EchoPeer peer;
+    RunResult r = peer.run(args("contact_free_rectangle", {"trajectory.max_speedd_mps=1"}));
+    CHECK(r.exit_code == 2);
+    CHECK(r.stderr_text.find("contact_free_rectangle.yaml") != std::string::npos);
+    CHECK(r.stderr_text.find("trajectory.max_speedd_mps") != std::string::npos);
+    r = peer.run(args("contact_free_rectangle", {"sim.imu.delay_ms=500"}));
+    CHECK(r.exit_code == 2);
+    CHECK(r.stderr_text.find("sim.imu.delay_ms") != std::string::npos);
+    r = peer.run(args("contact_free_rectangle", {"trajectory.size_m=[0.7, 0.7]"}));
+    CHECK(r.exit_code == 2);
+    CHECK(r.stderr_text.find("leaves the task space") != std::string::npos);
+    r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", "/nonexistent/scenario.yaml"});
+    CHECK(r.exit_code == 2);
+    CHECK(r.stderr_text.find("/nonexistent/scenario.yaml") != std::string::npos);
+  }
+}
+
+TEST_CASE("Sensors through the bridge at rest: noise and bias within spec over 10 s",
+          "[bridge][lcm][sensors]") {
+  require_netns();
+  EchoPeer peer;
+  const RunResult r = peer.run(args("contact_free_rectangle",
+                                    {"trajectory.type=hold", "duration_s=10", "seed=3"}));
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(r.joints_raw.size() == 10000);
+  REQUIRE(r.truth.size() == 10000);
+  REQUIRE(r.imu_raw.size() == 10000);
+  // Encoders: q_meas - q_true.
+  double s1[3] = {0, 0, 0}, s2[3] = {0, 0, 0};
+  for (size_t i = 0; i < r.joints_raw.size(); ++i) {
+    reflex::joints_t j;
+    j.decode(r.joints_raw[i].data(), 0, static_cast<int>(r.joints_raw[i].size()));
+    REQUIRE(j.seq == r.truth[i].seq);
+    for (int a = 0; a < 3; ++a) {
+      const double e = j.q_a_rad[a] - r.truth[i].q_a_rad[a];
+      s1[a] += e;
+      s2[a] += e * e;
+    }
+  }
+  const double sig_enc = 4e-4 * reflex::core::kDegToRad;
+  for (int a = 0; a < 3; ++a) {
+    const double m = s1[a] / 1e4, sd = std::sqrt(s2[a] / 1e4 - m * m);
+    std::printf("[sensors] encoder %d: mean %.2e deg, std %.3e deg (spec 4e-4)\n", a,
+                m / reflex::core::kDegToRad, sd / reflex::core::kDegToRad);
+    CHECK(std::abs(m) < 4 * sig_enc / 100);
+    CHECK(sd == Approx(sig_enc).epsilon(0.05));
+  }
+  // IMU at rest: f_true = S_R_E [0, 0, 9.81] (gravity only), omega_true = 0.
+  const Eigen::Vector3d eul = Eigen::Vector3d(2.8, -5.2, 2.3) * reflex::core::kDegToRad;
+  Eigen::Vector3d w_true, f_true;
+  const Eigen::Vector3d x = Eigen::Vector3d(r.truth[0].x_E[0], r.truth[0].x_E[1], r.truth[0].x_E[2]);
+  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
+  reflex::core::imu_output<double>(x, zero, zero,
+                                   Eigen::Vector3d(-0.005, 0.001, -0.097), eul,
+                                   Eigen::Vector3d(0, 0, -9.81), w_true, f_true);
+  double fa[3] = {0, 0, 0}, fa2[3] = {0, 0, 0}, wa[3] = {0, 0, 0}, wa2[3] = {0, 0, 0};
+  for (const auto& raw : r.imu_raw) {
+    reflex::imu_t m;
+    m.decode(raw.data(), 0, static_cast<int>(raw.size()));
+    for (int a = 0; a < 3; ++a) {
+      const double ef = m.f_S_mps2[a] - f_true[a], ew = m.omega_S_radps[a] - w_true[a];
+      fa[a] += ef;
+      fa2[a] += ef * ef;
+      wa[a] += ew;
+      wa2[a] += ew * ew;
+    }
+  }
+  const double sa = 180e-6 * 9.80665 * std::sqrt(500.0), sg = 0.007 * reflex::core::kDegToRad * std::sqrt(500.0);
+  for (int a = 0; a < 3; ++a) {
+    const double mf = fa[a] / 1e4, sf = std::sqrt(fa2[a] / 1e4 - mf * mf);
+    const double mw = wa[a] / 1e4, sw = std::sqrt(wa2[a] / 1e4 - mw * mw);
+    std::printf("[sensors] accel %d: bias %.4f m/s^2 (|.| <= %.4f), std %.4f (spec %.4f); gyro %d: "
+                "bias %.4f deg/s (|.| <= 3), std %.4f deg/s (spec %.4f)\n", a, mf, 0.04 * 9.80665,
+                sf, sa, a, mw / reflex::core::kDegToRad, sw / reflex::core::kDegToRad,
+                sg / reflex::core::kDegToRad);
+    CHECK(std::abs(mf) <= 0.04 * 9.80665 + 4 * sa / 100);
+    CHECK(std::abs(mw) <= 3 * reflex::core::kDegToRad + 4 * sg / 100);
+    CHECK(sf == Approx(sa).epsilon(0.05));
+    CHECK(sw == Approx(sg).epsilon(0.05));
+  }
+}
+
+TEST_CASE("IMU transport delay: the IMU published at sample k measured sample k - d",
+          "[bridge][lcm][imu]") {
+  require_netns();
+  EchoPeer peer;
+  const RunResult r = peer.run(args("contact_free_rectangle", {"sim.imu.delay_ms=3", "duration_s=0.2"}));
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(r.imu_raw.size() == 197);
+  for (size_t i = 0; i < r.imu_raw.size(); ++i) {
+    reflex::imu_t m;
+    m.decode(r.imu_raw[i].data(), 0, static_cast<int>(r.imu_raw[i].size()));
+    CHECK(m.seq == static_cast<std::int64_t>(i));
+    CHECK(m.utime == m.seq * 1000);
+  }
+}
+
+TEST_CASE("Realtime mode runs at 1 kHz on the monotonic clock and reports overruns",
+          "[bridge][lcm][realtime]") {
+  require_netns();
+  EchoPeer peer;
+  peer.record = false;
+  const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=0.5"}, {"--mode", "realtime"}));
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.truth.size() == 500);
+  CHECK(r.wall_s >= 0.49);
+  REQUIRE(!r.status.empty());
+  std::printf("[realtime] 500 samples in %.3f s wall, %lld overruns, max cycle %.0f us\n", r.wall_s,
+              static_cast<long long>(r.status.back().overruns), r.status.back().cycle_time_us_max);
+  CHECK(r.status.back().overruns >= 0);
+}
