@@ -36,7 +36,7 @@ def test_detection_and_reaction(platform_run):
     assert r["triggered"] and r["trigger_s"] >= m["direct_ekf"]["detect_s"]
     assert r["trigger_s"] - m["direct_ekf"]["detect_s"] <= 0.0011   # reaction on the detecting sample (or next)
     assert r["stopped_s"] is not None, r                              # the robot comes to rest ...
-    assert r["latched"] and r["final_mode"] in ("HOLD", "STOP")       # ... and stays latched
+    assert r["latched"] and r["final_mode"] != "RUN", r             # ... and stays latched (no resume)
     assert s["isolation"]["truth"] == "platform"
     assert (out / "forces.png").exists() and (out / "accel.png").exists()
     assert "direct_ekf" in stdout

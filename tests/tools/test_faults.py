@@ -35,10 +35,27 @@ def test_flood_imu_nothing_crashes_and_detection_works(need_services, tmp_path):
     assert any(v > 0 for k, v in est.items() if any(w in k for w in ("malformed", "foreign", "drop", "bad"))), est
 
 
-def test_nan_imu_stops_with_reason(need_services, tmp_path):
+def test_nan_joints_stops_with_reason(need_services, tmp_path):
     out = tmp_path / "nan"
-    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "nan:imu@1.0", check=False)
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "nan:joints@1.0", check=False)
     s = summary(out)
     r = s["reaction"]
     assert r["triggered"] and r["trigger_s"] >= 1.0, r
-    assert r["reason"], r
+    assert r["mode"] == "STOP" and r["reason"], r
+    assert r["stopped_s"] is not None, r
+
+
+def test_nan_imu_rejected_and_counted(need_services, tmp_path):
+    """A NaN IMU sample is rejected by the estimator (counted, state flagged), the filter goes on."""
+    out = tmp_path / "nanimu"
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "nan:imu@1.0", check=False)
+    s = summary(out)
+    est = s["log"]["status"]["estimator"]["counters"]
+    assert est.get("nonfinite_rejected", 0) >= 1, est
+    from reflex_tools.logread import read_log
+
+    log = read_log(str(out / "run.lcmlog"))
+    import numpy as np
+
+    assert np.all(np.isfinite(log.state["xdd_ekf"])), "a NaN must not reach the estimate"
+    assert np.any((log.state["flags"].astype(int) & 2) != 0), "the state flags the rejected input"

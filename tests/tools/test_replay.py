@@ -13,7 +13,9 @@ def test_replay_reproduces_lockstep_run(need_services, tmp_path):
     reflex("scenario", "run", "platform_collision", "--out", run)
     s = summary(run)
     assert s["methods"]["direct_ekf"]["detected"]
-    r = reflex("replay", run / "run.lcmlog", "--out", tmp_path / "replay", "--speed", "1", check=False)
+    # lcm-logplayer plays at the recorded pace times the speed; a quarter of the lockstep pace leaves the
+    # services slack (at higher speeds the safety's 5 ms sample-lag check can trip during start-up)
+    r = reflex("replay", run / "run.lcmlog", "--out", tmp_path / "replay", "--speed", "0.25", check=False)
     res = json.loads((tmp_path / "replay" / "replay.json").read_text())
     one = res["results"][0]
     c = one["compare"]

@@ -4,7 +4,7 @@ SPEC:
   kill:SERVICE[@T]          SIGKILL estimator|detector|safety at sample time T [s] (default 1.0)
   flood:CHANNEL[@T][:RATE]  from T, publish malformed and foreign messages on CHANNEL at RATE [1/s]
                             (default 2000) until the end of the run
-  nan:imu[@T]               publish an IMU sample with NaN values for the current sample at T
+  nan:imu|joints[@T]        publish an IMU (or joints) sample with NaN values for the next sample at T
   drop:imu[@T][:MS]         asks the bridge to drop MS ms (default 20) of IMU samples from T
                             (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms)
 The sample clock is the newest REFLEX_JOINTS utime seen on the bus.
@@ -62,8 +62,10 @@ def parse_faults(specs) -> list[Fault]:
             raise SystemExit(f"reflex: --fault {spec!r}: service must be one of {KILLABLE}")
         if kind == "flood":
             target = target if target.startswith("REFLEX_") else "REFLEX_" + target.upper()
-        if kind in ("nan", "drop") and target != "imu":
+        if kind == "drop" and target != "imu":
             raise SystemExit(f"reflex: --fault {spec!r}: only the imu stream is supported")
+        if kind == "nan" and target not in ("imu", "joints"):
+            raise SystemExit(f"reflex: --fault {spec!r}: nan:imu or nan:joints")
         out.append(Fault(kind, target, at, arg))
     return out
 
@@ -133,7 +135,7 @@ class FaultPlan:
                 self.threads.append(th)
             elif f.kind == "nan":
                 self._nan(f)
-                launcher.say("fault", f"NaN IMU sample injected at {f.fired_us / 1e6:.3f} s")
+                launcher.say("fault", f"NaN {f.target} sample injected at {f.fired_us / 1e6:.3f} s")
             elif f.kind == "drop":
                 launcher.say("fault", f"bridge drops IMU samples from {f.at_s:.3f} s")
 
@@ -182,13 +184,20 @@ class FaultPlan:
 
         t = ensure_types()
         lc = lcm.LCM(self.url) if self.url else lcm.LCM()
-        m = t.imu_t()
+        if f.target == "imu":
+            m = t.imu_t()
+            m.f_S_mps2 = [math.nan, 0.0, 9.81]
+            m.omega_S_radps = [math.nan, 0.0, 0.0]
+        else:
+            m = t.joints_t()
+            m.q_a_rad = [math.nan, 0.0, 0.0]
+            m.qd_a_radps = [math.nan, 0.0, 0.0]
+            m.tau_m_Nm = [math.nan, 0.0, 0.0]
+        # a sample for the next sample time, as a faulty sensor would deliver it
         m.utime = int(self.latest_us) + 1000
         m.seq = int(self.latest_seq or 0) + 1
         m.publish_mono_us = int(time.monotonic() * 1e6)
-        m.f_S_mps2 = [math.nan, 0.0, 9.81]
-        m.omega_S_radps = [math.nan, 0.0, 0.0]
-        lc.publish("REFLEX_IMU", m.encode())
+        lc.publish("REFLEX_IMU" if f.target == "imu" else "REFLEX_JOINTS", m.encode())
         f.sent += 1
 
     def stop(self):

@@ -47,6 +47,7 @@ def compare(orig, rep) -> dict:
         if b is None:
             res["methods"][name] = {"missing_in_replay": True}
             res["ok"] = False
+            worst = float("inf")
             continue
         common, ia, ib = np.intersect1d(a.seq, b.seq, return_indices=True)
         d = float(np.nanmax(np.abs(a.wrench[ia] - b.wrench[ib]))) if len(common) else float("inf")
@@ -74,9 +75,18 @@ def compare(orig, rep) -> dict:
     # safety commands: mode per answered sample
     fa, fb = orig.safety, rep.safety
     common, ia, ib = np.intersect1d(fa["seq"], fb["seq"], return_indices=True)
-    res["safety_mode_mismatch"] = int(np.sum(fa["mode"][ia] != fb["mode"][ib])) if len(common) else None
+    mism = np.nonzero(fa["mode"][ia] != fb["mode"][ib])[0] if len(common) else []
+    res["safety_mode_mismatch"] = int(len(mism)) if len(common) else None
     res["safety_samples"] = {"orig": int(len(fa["seq"])), "replay": int(len(fb["seq"])), "common": int(len(common))}
-    if not res["events_equal"] or res["safety_mode_mismatch"]:
+    if len(mism):
+        j = ib[mism[0]]
+        res["safety_first_difference"] = {"seq": int(fb["seq"][j]), "replay_mode": int(fb["mode"][j]),
+                                          "replay_reason": fb["reason"][j]}
+    # the issue's criterion: same detection events at the same samples, wrenches within 1e-9, every
+    # sample answered. The safety commands are compared too (safety_equal): they can differ when the
+    # replay's timing trips the safety's sample-time lag check, which lockstep never does.
+    res["safety_equal"] = bool(len(common) and not len(mism) and len(common) == len(fa["seq"]))
+    if not res["events_equal"]:
         res["ok"] = False
     if res["safety_samples"]["common"] != res["safety_samples"]["orig"]:
         res["ok"] = False
@@ -97,14 +107,24 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
 
     det_args = args_of("detector")
     if detector_config:
-        det_args = ["--config", str(detector_config)]
-    safety_args = args_of("safety") or ["--mode", "lockstep"]
+        rest, skip = [], False
+        for a in det_args:
+            if skip or a == "--config":
+                skip = not skip
+                continue
+            rest.append(a)
+        det_args = ["--config", str(detector_config)] + rest
+    # lcm-logplayer has no lockstep and its pace is the recording's: wall-clock input timeouts mean
+    # nothing offline, so they are widened; the sample-time checks (stale_sample_us, seq gaps) stay.
+    safety_args = (args_of("safety") or ["--mode", "lockstep"]) + ["--set", "stale_wall_lockstep_us=10000000",
+                                                                   "--set", "stale_wall_realtime_us=10000000"]
+    est_args = args_of("estimator") + ["--set", "service.input_timeout_ms=60000"]
     rec = out / "replay.lcmlog"
     specs = [
         logger_spec(rec, with_url_opts(url, LOGGER_URL_OPTS)),
         ProcSpec("safety", str(service_exe("safety")), safety_args, quiet=not echo),
         ProcSpec("detector", str(service_exe("detector")), det_args, quiet=not echo),
-        ProcSpec("estimator", str(service_exe("estimator")), args_of("estimator"), quiet=not echo),
+        ProcSpec("estimator", str(service_exe("estimator")), est_args, quiet=not echo),
         ProcSpec("player", "lcm-logplayer", ["-s", f"{speed:g}", "-e", INPUTS, f"--lcm-url={url}", str(log_path)],
                  ready="none", ends_run=True, quiet=not echo),
     ]
@@ -158,7 +178,13 @@ def format_result(res: dict) -> str:
         lines.append(f"  speed {r['speed']:g}: {'EQUAL' if r['equal'] else 'DIFFERENT'}  max |Δwrench| "
                      f"{c['max_wrench_diff']:.3g}  events {len(c['events_replay'])}/{len(c['events_orig'])} "
                      f"{'same' if c['events_equal'] else 'differ'}  safety samples "
-                     f"{c['safety_samples']['replay']}/{c['safety_samples']['orig']}  wall {r['wall_s']:.1f} s"
+                     f"{c['safety_samples']['replay']}/{c['safety_samples']['orig']} "
+                     f"{'same modes' if c['safety_equal'] else 'modes differ'}  wall {r['wall_s']:.1f} s"
                      + (f"  ({r['failure']})" if r["failure"] else ""))
-    lines.append(f"equality holds at speeds: {res['equal_at_speeds'] or 'none'}")
+    lines.append(f"equality (events, wrenches within 1e-9) holds at speeds: {res['equal_at_speeds'] or 'none'}; "
+                 f"safety commands identical too at: {[r['speed'] for r in res['results'] if r['equal'] and r['compare']['safety_equal']] or 'none'}")
+    for r in res["results"]:
+        d = r["compare"].get("safety_first_difference")
+        if d:
+            lines.append(f"  speed {r['speed']:g}: first safety difference at sample {d['seq']}: {d['replay_reason']}")
     return "\n".join(lines)

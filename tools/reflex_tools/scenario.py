@@ -139,6 +139,21 @@ def _rt_allowed(chrt) -> bool:
         return False
 
 
+def snapshot_configs(out: Path, given: dict) -> dict:
+    """Copies each service's config (given, else config/<service>.yaml) to out/config/ and returns
+    the --config arguments per service."""
+    d = out / "config"
+    d.mkdir(exist_ok=True)
+    args = {}
+    for svc in ("estimator", "detector", "safety"):
+        src = Path(given[svc]) if given.get(svc) else REPO / "config" / f"{svc}.yaml"
+        if src.exists():
+            dst = d / f"{svc}.yaml"
+            shutil.copyfile(src, dst)
+            args[svc] = ["--config", str(dst)]
+    return args
+
+
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
                 log_url: str) -> list[ProcSpec]:
     missing = have_services()
@@ -157,11 +172,13 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         bridge_args += ["--set", f"seed={seed}"]
     for s in sets:
         bridge_args += ["--set", s]
-    det_args = ["--config", str(detector_config)] if detector_config else []
+    # the services' configs are copied into the run directory and passed explicitly, so a replay
+    # (and anyone reading the run later) uses exactly what the run used
+    cfg = snapshot_configs(out, {"detector": detector_config})
     specs = [logger_spec(out / "run.lcmlog", log_url),
-        ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + extra("safety")),
-        ProcSpec("detector", str(service_exe("detector")), det_args + extra("detector")),
-        ProcSpec("estimator", str(service_exe("estimator")), extra("estimator")),
+        ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + cfg.get("safety", []) + extra("safety")),
+        ProcSpec("detector", str(service_exe("detector")), cfg.get("detector", []) + extra("detector")),
+        ProcSpec("estimator", str(service_exe("estimator")), cfg.get("estimator", []) + extra("estimator")),
     ]
     if spy:
         from .spy import spy_spec
