@@ -236,6 +236,7 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
             "detect_s": to_s(det_us),
             "latency_ms": _f((det_us - onset_us) / 1e3) if det_us is not None else None,
             "false_positives": fp,
+            "first_fp_s": to_s(first_fp),
             "threshold": [_f(v) for v in thr_row],
             "peak_abs_estimate": [_f(v) for v in peak_est],
             "present": True,

@@ -195,7 +195,7 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
         if a is not None and b is not None and a > 0:
             r = 100.0 * (a - b) / a
         elif a is None and b is not None:
-            r = 100.0   # MO did not detect at all
+            r = 100.0   # the MO did not detect at all
         else:
             r = None
         red.append(r)
@@ -203,7 +203,8 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
         checks[f"reduction_ge_paper:{n}"] = (r is not None and r >= PAPER_T3.get(n, 0))
     L.append("| **Reduction [%]** | " + " | ".join(
         f"**{_fmt(r)}** ({PAPER_T3.get(n, '–')})" for n, r in zip(contact, red)) + " |")
-    L.append("\nA reduction of 100 % means the MO did not detect the contact at all.\n")
+    L.append("\nReduction = (Δt_MO − Δt_IMU) / Δt_MO; 100 % when the direct method detects on the onset sample "
+             "itself (0 ms) or the MO does not detect at all.\n")
 
     # Estimation
     L.append("## Estimation of the platform acceleration (contact-free rectangle)\n")
@@ -235,9 +236,12 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     for name, lst in contact.items():
         L.append(f"| {name} (before onset) | " + " | ".join(
             str(sum(s["methods"].get(c, {}).get("false_positives", 0) for _, s in lst)) for c in TABLE_COLS) + " |")
-    L.append("\nThe contact-free run is the one the thresholds come from, so its own count is zero by "
-             "construction unless the services' thresholds differ from the derived ones; the contact "
-             "runs before onset are independent data.\n")
+    fp_at = sorted({round(s["methods"][c]["first_fp_s"], 3) for s in free + [x for _, v in contact.items() for _, x in v]
+                    for c in TABLE_COLS if s["methods"].get(c, {}).get("first_fp_s") is not None})
+    L.append("\nThe thresholds come from the contact-free run after its first 0.2 s (filters settling at "
+             "rest, as `reflex-detector derive-thresholds --skip-s 0.2`), so a crossing there counts "
+             "as a false positive; the contact runs before onset are independent data."
+             + (f" First false-positive crossings at sample time [s]: {fp_at}." if fp_at else "") + "\n")
     checks["no_false_positives_direct_ekf"] = all(
         s["methods"]["direct_ekf"]["false_positives"] == 0 for v in contact.values() for _, s in v)
 
