@@ -23,10 +23,11 @@ thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exce
   mo_k500: [76.7, 68.8, 8.2]
 isolation:
   noise_fraction: 0.25            # [-] per-axis noise used to weight the fit = fraction * direct_ekf threshold
-  platform_max_radius_m: 0.16     # [m] largest line-of-action distance from the platform origin
+  platform_max_radius_m: 0.02     # [m] largest line-of-action distance from the platform origin: disc
+                                  # r 0.13 m * mu / sqrt(1 + mu^2), mu ~0.15 (the sim's obstacle: mu 0)
   friction_coefficient: 0.5       # [-] tangential / normal force allowed at a link contact
   link_margin_m: 0.03             # [m] implied contact point may lie this far beyond a link end
-  complexity_penalty: 2.0         # [-] cost per free parameter (platform 3, link 2 2, link 1 1)
+  complexity_penalty: 2.0         # [-] cost per free parameter (platform 2, link 2 2, link 1 1)
   infeasible_penalty: 16.0        # [-] cost if the implied contact point is off the body
   unknown_cost: 40.0              # [-] best cost above this: body "unknown"
 classification:

@@ -100,22 +100,34 @@ TEST_CASE("detector: contact episodes re-arm after episode_clear_s below thresho
 TEST_CASE("detector: isolation and class ride on the event", "[detector]") {
   Run r;
   const int k_step = 250;
-  // A force on link 2 of chain 2 at 0.3 m from B_2, normal to the link: J^T f (eq. 2).
+  // A normal force on a link 2 at s from B_i (J^T f, eq. 2); pick a chain / point whose platform
+  // line of action misses the origin by > 4 cm (else it is also a platform force, see isolation.h).
+  auto wrench_at = [&](int k, int chain, double s_m) {
+    const synth::State st = synth::traj(k * 1e-3);
+    REQUIRE(r.model.kinematics(st.x, st.xd, r.ws));
+    const double th = r.ws.beta[chain] + 1.5707963;
+    const Mat3 J = r.model.contact_jacobian(r.ws, BodyRef{BodyRef::kLink2, chain}, Vec2(s_m, 0.0));
+    return Vec3(J.transpose() * Vec3(50.0 * std::cos(th), 50.0 * std::sin(th), 0.0));
+  };
+  int chain = -1;
+  double s_m = 0.0;
+  for (int i = 0; i < 3 && chain < 0; ++i)
+    for (double s : {0.3, 0.45, 0.15}) {
+      const Vec3 F = wrench_at(k_step, i, s);
+      if (std::abs(F[2]) > 0.04 * F.head<2>().norm()) {
+        chain = i;
+        s_m = s;
+        break;
+      }
+    }
+  REQUIRE(chain >= 0);
+  const std::string expect = "chain" + std::to_string(chain + 1) + "_link2";
   bool seen = false;
   for (int k = 0; k < k_step + 5; ++k) {
-    Vec3 F = Vec3::Zero();
-    if (k >= k_step) {
-      const synth::State s = synth::traj(k * 1e-3);
-      REQUIRE(r.model.kinematics(s.x, s.xd, r.ws));
-      const BodyRef b{BodyRef::kLink2, 1};
-      const double th = r.ws.beta[1] + 1.5707963;
-      const Mat3 J = r.model.contact_jacobian(r.ws, b, Vec2(0.3, 0.0));
-      F = J.transpose() * Vec3(50.0 * std::cos(th), 50.0 * std::sin(th), 0.0);
-    }
-    r.step(k, F);
+    r.step(k, k >= k_step ? wrench_at(k, chain, s_m) : Vec3::Zero());
     if (r.out.m[kMethodDirectEkf].event) {
       seen = true;
-      REQUIRE(std::string(body_name(r.out.isolation)) == "chain2_link2");
+      REQUIRE(std::string(body_name(r.out.isolation)) == expect);
       REQUIRE(r.out.classification.cls == ContactClass::kCollision);
     }
   }

@@ -42,14 +42,13 @@ TEST_CASE("isolation names the body of synthetic point forces at known points", 
   Isolator iso(model, IsolationConfig{}, noise);
   const double pi = 3.14159265358979;
   std::vector<Case> cases;
-  // Platform: points on the rim between the coupling joints, pushed obliquely inwards. (Not
-  // radially: the radial line through a point midway between two joints passes through the
-  // third joint C_i, and a platform force through C_i gives exactly the wrench of a link-2 force
-  // of chain i; no estimator can tell them apart from F_ext,x alone.)
-  for (double a : {60.0, 180.0, 300.0})
-    for (double d : {pi + 0.25, pi - 0.25, pi + 0.8, pi - 0.8, pi + 1.2, pi - 1.2})
+  // Platform (a force through a coupling joint C_i gives exactly the wrench of a link-2 force of
+  // chain i; such lines are skipped below, no estimator can tell them apart from F_ext,x).
+  // Rim of a 0.13 m disc, force along the inward normal within a friction cone of 0.12 rad.
+  for (double a : {30.0, 80.0, 150.0, 200.0, 270.0, 330.0})
+    for (double d : {pi, pi + 0.12, pi - 0.12})
       cases.push_back({BodyRef{BodyRef::kPlatform, 0},
-                       Vec2(0.1 * std::cos(a * kDegToRad), 0.1 * std::sin(a * kDegToRad)),
+                       Vec2(0.13 * std::cos(a * kDegToRad), 0.13 * std::sin(a * kDegToRad)),
                        a * kDegToRad + d});
   for (int i = 0; i < 3; ++i)
     for (double s : {0.2, 0.4})
@@ -79,6 +78,8 @@ TEST_CASE("isolation names the body of synthetic point forces at known points", 
           dmin = std::min(dmin, std::abs(u[0] * d[1] - u[1] * d[0]));
         }
         if (dmin < 0.02) continue;
+      } else if (std::abs(F[2]) < 0.03 * F.head<2>().norm()) {
+        continue;  // a link force whose line passes within 3 cm of the origin: a platform force
       }
       IsolationResult r;
       iso.isolate(ws, F, r);

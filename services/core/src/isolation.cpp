@@ -46,7 +46,7 @@ void Isolator::isolate(const Workspace& ws, const Vec3& F_x, IsolationResult& ou
       const double e = m - R * f;
       r2 = e * e / (s_m * s_m + R * R * s_f * s_f);
     }
-    out.cost[0] = r2 + 3.0 * cfg_.complexity_penalty;
+    out.cost[0] = r2 + 2.0 * cfg_.complexity_penalty;
     implied[0] = f > 0.0 ? m / f : inf;
   }
 

@@ -10,12 +10,17 @@
 //      point p_C = B_i + s e_beta and f = f_n n_beta + f_t e_beta: tau_b = s f_n and
 //      tau_a = l1 (f_n cos q_i2 + f_t sin q_i2); the implied point s must lie on the link
 //      (0..l2) with |f_t| <= mu |f_n| (friction cone), which is solved in closed form;
-//  - the platform explains any wrench whose line of action passes within the platform's
-//      radius of its origin: |m_z| <= R |f|.
+//  - the platform: a contact on its rim pushes along the surface normal (through the origin of a
+//      disc) up to the friction cone, so its line of action passes within
+//      R = platform_max_radius_m ~ r_disc mu / sqrt(1 + mu^2) of the origin: |m_z| <= R |f|, a
+//      2-D family (force direction and size) with a tolerance.
 //  Each candidate is fitted by weighted least squares (weights 1/noise per axis); its cost is
-//  the chi-square residual + complexity_penalty * (free parameters: 1, 2, 3) + infeasible_penalty
+//  the chi-square residual + complexity_penalty * (free parameters: 1, 2, 2) + infeasible_penalty
 //  if its implied contact lies off the body. Confidence = softmax(-cost/2) over the 7
 //  candidates; a best cost above unknown_cost gives "unknown".
+//  Inherent ambiguity: a platform force whose line of action passes through the coupling joint
+//  C_i produces exactly the wrench of some link-2 force of chain i (and one along link 2 through
+//  C_i that of a link-1 force); F_ext,x alone cannot separate them, the costs tie.
 //
 // Classification collision vs clamping. A collision is an impact: the wrench rises from the noise
 // floor to the threshold within a few samples while the robot moves. A clamp is a quasi-static
@@ -36,7 +41,7 @@ namespace reflex::core {
 
 struct IsolationConfig {
   double noise_fraction = 0.25;          // [-] per-axis noise = this * primary threshold, (0, 1]
-  double platform_max_radius_m = 0.16;   // [m] largest line-of-action distance from the platform origin, > 0
+  double platform_max_radius_m = 0.02;   // [m] largest line-of-action distance from the platform origin, > 0
   double friction_coefficient = 0.5;     // [-] mu of a link contact, >= 0
   double link_margin_m = 0.03;           // [m] implied point may lie this far beyond a link end, >= 0
   double complexity_penalty = 2.0;       // [-] cost per free parameter, >= 0
