@@ -87,7 +87,10 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   const std::size_t trim = static_cast<std::size_t>(std::lround(opt.trim_s / tr.h_s));
   if (n <= 2 * trim + 2)
     throw CalibError("log too short: " + std::to_string(n) + " joint samples");
-  const std::size_t usable = n - 2 * trim;
+  std::vector<std::size_t> idx;  // measured samples away from the ends and from gaps
+  for (std::size_t i = trim; i + trim < n; ++i)
+    if (tr.valid[i]) idx.push_back(i);
+  const std::size_t usable = idx.size();
   const std::size_t n_val = static_cast<std::size_t>(opt.holdout_fraction * usable);
   const std::size_t n_train = usable - n_val;
   if (static_cast<double>(n_train) * tr.h_s < opt.min_duration_s) {
@@ -104,14 +107,14 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   std::vector<Vec3> y(usable), tau_raw(usable);
   core::Workspace ws;
   for (std::size_t k = 0; k < usable; ++k) {
-    const std::size_t i = trim + k;
+    const std::size_t i = idx[k];
     if (!model.kinematics(tr.x[i], tr.xd[i], ws))
       throw CalibError("kinematics failed at joint sample " + std::to_string(i));
     model.dynamics(ws);
     model.regressor_tau(ws, tr.xdd[i], Y[k]);
     const Vec3 tau_g = model.motor_torque(ws, ws.g_x);
     y[k] = tr.tau_m_Nm[i] - tau_g;
-    tau_raw[k] = log.joints[i].tau_m_Nm - tau_g;
+    tau_raw[k] = y[k];
   }
 
   // Conditioning of the identification part (normal matrix, columns normalised).

@@ -239,6 +239,7 @@ ImuCalibResult calibrate_imu(const core::Model& model, const LogData& log,
   for (const ImuSample& m : log.imu) {
     const double s = 1e-6 * static_cast<double>(m.utime - tr.t0_us) / h;
     if (s < margin || s > static_cast<double>(n - 1) - margin) continue;
+    if (!tr.valid[static_cast<std::size_t>(std::lround(s))]) continue;  // near dropped joints
     ImuResidual r{&interp, s, 1.0 / h, 0.0, 0.0, m.omega_S_radps, m.f_S_mps2,
                   model.config().dynamics.gravity_mps2};
     a_max = std::max(a_max, m.f_S_mps2.cwiseAbs().maxCoeff());

@@ -19,30 +19,85 @@ PlatformTrajectory platform_trajectory(const core::Model& model,
   std::vector<double> sorted = dts;
   std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
   const double h = sorted[sorted.size() / 2];
-  for (std::size_t i = 0; i < dts.size(); ++i)
-    if (std::abs(dts[i] - h) > opt.max_jitter * h) {
+  if (!(h > 0.0)) throw CalibError("REFLEX_JOINTS utimes do not increase");
+  // Place every sample on the uniform grid t0 + k h; bridge short gaps.
+  const std::int64_t t0 = joints.front().utime;
+  const std::size_t m =
+      static_cast<std::size_t>(std::llround(1e-6 * static_cast<double>(joints.back().utime - t0) / h)) + 1;
+  std::vector<int> src(m, -1);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double k = 1e-6 * static_cast<double>(joints[i].utime - t0) / h;
+    const long kr = std::lround(k);
+    if (std::abs(k - static_cast<double>(kr)) > opt.max_jitter) {
       std::ostringstream s;
-      s << "REFLEX_JOINTS is not uniformly sampled: gap of " << dts[i] * 1e3 << " ms after sample "
-        << i << " (utime " << joints[i].utime << "), period " << h * 1e3
-        << " ms; calibrate a log without dropped samples";
+      s << "REFLEX_JOINTS is not uniformly sampled: sample " << i << " (utime " << joints[i].utime
+        << ") is " << std::abs(k - static_cast<double>(kr)) * h * 1e3 << " ms off the "
+        << h * 1e3 << " ms grid";
       throw CalibError(s.str());
     }
+    if (kr >= 0 && static_cast<std::size_t>(kr) < m && src[kr] < 0) src[kr] = static_cast<int>(i);
+  }
+  std::vector<char> valid(m, 1);
+  std::size_t n_missing = 0;
+  const long guard = std::lround(opt.gap_guard_s / h);
+  for (std::size_t k = 0; k < m;) {
+    if (src[k] >= 0) {
+      ++k;
+      continue;
+    }
+    std::size_t e = k;
+    while (e < m && src[e] < 0) ++e;
+    const double gap_s = static_cast<double>(e - k + 1) * h;
+    if (gap_s > opt.max_gap_s + 0.5 * h) {
+      std::ostringstream s;
+      s << "REFLEX_JOINTS has a gap of " << gap_s * 1e3 << " ms after utime "
+        << joints[src[k - 1]].utime << " (longest bridged: " << opt.max_gap_s * 1e3
+        << " ms); record a log without long dropouts";
+      throw CalibError(s.str());
+    }
+    n_missing += e - k;
+    const long lo = std::max(0L, static_cast<long>(k) - guard);
+    const long hi = std::min(static_cast<long>(m) - 1, static_cast<long>(e) + guard);
+    for (long j = lo; j <= hi; ++j) valid[j] = 0;
+    k = e;
+  }
 
   PlatformTrajectory tr;
-  tr.t0_us = joints.front().utime;
+  tr.t0_us = t0;
   tr.h_s = h;
+  tr.valid = valid;
+  tr.source = src;
+  tr.n_missing = n_missing;
+  // Joint samples on the grid; missing ones linear between their measured neighbours.
+  std::vector<JointSample> g(m);
+  for (std::size_t k = 0; k < m; ++k) {
+    if (src[k] >= 0) {
+      g[k] = joints[src[k]];
+      continue;
+    }
+    std::size_t a = k, b = k;
+    while (src[a] < 0) --a;
+    while (src[b] < 0) ++b;
+    const double w = static_cast<double>(k - a) / static_cast<double>(b - a);
+    g[k] = joints[src[a]];
+    g[k].q_a_rad = (1 - w) * joints[src[a]].q_a_rad + w * joints[src[b]].q_a_rad;
+    g[k].tau_m_Nm = (1 - w) * joints[src[a]].tau_m_Nm + w * joints[src[b]].tau_m_Nm;
+    g[k].utime = t0 + static_cast<std::int64_t>(std::llround(static_cast<double>(k) * h * 1e6));
+  }
+  const std::vector<JointSample>& grid = g;
+  const std::size_t ng = m;
   const auto sos = butterworth_lowpass(opt.order, opt.cutoff_hz, 1.0 / h);
-  tr.q_a.assign(n, core::Vec3::Zero());
+  tr.q_a.assign(ng, core::Vec3::Zero());
   tr.qd_a = tr.qdd_a = tr.tau_m_Nm = tr.q_a;
-  std::vector<double> sig(n);
+  std::vector<double> sig(ng);
   for (int j = 0; j < 3; ++j) {
-    for (std::size_t i = 0; i < n; ++i) sig[i] = joints[i].q_a_rad[j];
+    for (std::size_t i = 0; i < ng; ++i) sig[i] = grid[i].q_a_rad[j];
     const auto qf = filtfilt(sos, sig);
     const auto qd = derivative(qf, h);
     const auto qdd = second_derivative(qf, h);
-    for (std::size_t i = 0; i < n; ++i) sig[i] = joints[i].tau_m_Nm[j];
+    for (std::size_t i = 0; i < ng; ++i) sig[i] = grid[i].tau_m_Nm[j];
     const auto tf = opt.filter_torque ? filtfilt(sos, sig) : sig;
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < ng; ++i) {
       tr.q_a[i][j] = qf[i];
       tr.qd_a[i][j] = qd[i];
       tr.qdd_a[i][j] = qdd[i];
@@ -50,18 +105,18 @@ PlatformTrajectory platform_trajectory(const core::Model& model,
     }
   }
 
-  tr.x.assign(n, core::Vec3::Zero());
+  tr.x.assign(ng, core::Vec3::Zero());
   tr.xd = tr.xdd = tr.x;
   core::Workspace ws;
   core::Vec3 x = model.config().home_x;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < ng; ++i) {
     const core::FkStatus st = model.forward_kinematics(tr.q_a[i], x);
     if (st != core::FkStatus::kConverged) {
       // A far seed (first sample) may need the home pose; retry once from it.
       x = model.config().home_x;
       if (model.forward_kinematics(tr.q_a[i], x) != core::FkStatus::kConverged) {
         std::ostringstream s;
-        s << "forward kinematics failed at joint sample " << i << " (utime " << joints[i].utime
+        s << "forward kinematics failed at joint sample " << i << " (utime " << grid[i].utime
           << ", q_a = [" << tr.q_a[i].transpose() << "] rad)";
         throw CalibError(s.str());
       }

@@ -15,7 +15,12 @@ namespace reflex::calib {
 struct TrajectoryOptions {
   double cutoff_hz = 30.0;  // [Hz] low-pass cutoff of the zero-phase filter, (0, fs/2)
   int order = 4;            // Butterworth order per pass (2, 4, 6, 8); zero-phase doubles it
-  double max_jitter = 0.05; // [-] largest allowed |dt - median dt| / median dt between joint samples
+  double max_jitter = 0.05; // [-] largest allowed |utime - grid time| / period of a joint sample
+  // Dropped joint samples (e.g. a logger that could not keep up): gaps up to max_gap_s are
+  // bridged by linear interpolation for the filter, and every sample within gap_guard_s of a gap
+  // is excluded from fitting. Longer gaps are an error.
+  double max_gap_s = 0.05;  // [s] >= 0
+  double gap_guard_s = 0.1; // [s] >= 0
   // Also low-pass tau_m? Off: the Coulomb terms make tau_m step at velocity reversals, and a
   // filtered torque no longer matches the unfiltered regressor there. The LS averages the
   // torque noise instead.
@@ -28,11 +33,14 @@ struct PlatformTrajectory {
   std::vector<core::Vec3> q_a, qd_a, qdd_a;  // filtered joint angles and derivatives [rad, /s, /s^2]
   std::vector<core::Vec3> tau_m_Nm;          // (filtered) measured motor torques
   std::vector<core::Vec3> x, xd, xdd;        // platform pose, velocity, acceleration (world 0)
+  std::vector<char> valid;    // sample measured and not near a gap: usable for fitting
+  std::vector<int> source;    // index into the joint samples, -1 for an interpolated sample
+  std::size_t n_missing = 0;  // grid samples bridged by interpolation
   std::size_t size() const { return x.size(); }
   double time_s(std::size_t i) const { return static_cast<double>(i) * h_s; }
 };
 
-// Throws CalibError on non-uniform sampling or a failed forward kinematics (naming the sample).
+// Throws CalibError on irregular sampling, a gap longer than max_gap_s or a failed forward kinematics (naming the sample).
 PlatformTrajectory platform_trajectory(const core::Model& model,
                                        const std::vector<JointSample>& joints,
                                        const TrajectoryOptions& opt);
