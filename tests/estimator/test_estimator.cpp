@@ -144,8 +144,11 @@ TEST_CASE("stale: no IMU for longer than imu_stale_ms, and out-of-order joint sa
   Estimator est(f.robot, cfg);
   StateEstimate out;
   est.process_joints(f.joints(est, 0), out);
-  CHECK((out.flags & kFlagStale) != 0);  // no IMU yet
-  for (int k = 1; k < 100; ++k) {
+  CHECK((out.flags & kFlagStale) == 0);  // no IMU yet: start-up grace of imu_stale_ms
+  CHECK_FALSE(out.imu_fresh);
+  for (int k = 1; k < 12; ++k) est.process_joints(f.joints(est, k), out);
+  CHECK((out.flags & kFlagStale) != 0);  // 11 ms without any IMU
+  for (int k = 12; k < 100; ++k) {
     est.add_imu(f.imu(k));
     est.process_joints(f.joints(est, k), out);
   }

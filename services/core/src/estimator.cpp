@@ -223,7 +223,11 @@ bool Estimator::process_joints(const JointSample& s, StateEstimate& out) {
   const double age_us = static_cast<double>(s.utime_us - newest_imu_utime_);
   out.imu_fresh = newest_imu_seq_ >= 0 &&
                   age_us <= cfg_.imu_delay_ms * 1e3 + cfg_.imu_pair_tolerance_us;
-  if (newest_imu_seq_ < 0 || age_us > cfg_.imu_stale_ms * 1e3) flags |= kFlagStale;
+  // Stale: the newest fused IMU sample (or, before the first, the first joint sample: a grace
+  // period for a delayed IMU stream to start) is older than imu_stale_ms.
+  if (first_utime_ == INT64_MIN) first_utime_ = s.utime_us;
+  const std::int64_t ref_us = newest_imu_seq_ >= 0 ? newest_imu_utime_ : first_utime_;
+  if (static_cast<double>(s.utime_us - ref_us) > cfg_.imu_stale_ms * 1e3) flags |= kFlagStale;
   out.flags = flags;
   last_good_ = out;
   return true;

@@ -42,7 +42,9 @@ Vec3 NumericAccel::step(const Vec3& x, std::int64_t utime_us) {
     const double h1 = 1e-6 * static_cast<double>(utime_us - t1_);
     const double h2 = 1e-6 * static_cast<double>(t1_ - t2_);
     const Vec3 raw = 2.0 * ((x - x1_) / h1 - (x1_ - x2_) / h2) / (h1 + h2);
-    if (n_ == 2) lp_.reset(raw);
+    // The filter starts from rest (zero state): starting in steady state at the first raw
+    // value would hold its noise (~1e2 m/s^2 from 1e-5 m pose noise) for tens of samples.
+    if (n_ == 2) lp_.reset(Vec3::Zero());
     y_ = lp_.step(raw);
   }
   x2_ = x1_;

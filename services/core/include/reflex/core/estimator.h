@@ -61,7 +61,8 @@ struct ImuSample {
 };
 
 // Flag bits of state_t.flags.
-constexpr int kFlagStale = 1 << 0;      // no fresh IMU within imu_stale_ms, or sample out of order
+constexpr int kFlagStale = 1 << 0;      // no IMU within imu_stale_ms (after a start-up grace of
+                                        // the same length), or sample out of order
 constexpr int kFlagNonFinite = 1 << 1;  // a non-finite input was rejected since the last estimate
 constexpr int kFlagSeqGap = 1 << 2;     // joint samples were missing before this one
 
@@ -165,6 +166,7 @@ class Estimator {
   std::int64_t last_utime_ = 0, last_seq_ = 0;
   Vec3 x_seed_{Vec3::Zero()};
   std::int64_t newest_imu_utime_ = INT64_MIN;
+  std::int64_t first_utime_ = INT64_MIN;  // [us] first accepted joint sample
   std::int64_t newest_imu_seq_ = -1;
   int sticky_flags_ = 0;
   std::int64_t obs_counter_ = 0;
