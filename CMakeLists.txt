@@ -9,6 +9,9 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# LCM's generated C++ decodes doubles through int64_t pointers (lcm_coretypes.h); with strict
+# aliasing GCC -O2 can read back zeros. Every target may include LCM types, so disable it globally.
+add_compile_options(-fno-strict-aliasing)
 
 # LCM from the project's .venv (PyPI wheel lcm==1.5.3), never Debian's liblcm 1.3.1.
 set(REFLEX_VENV "${CMAKE_SOURCE_DIR}/.venv" CACHE PATH "virtualenv with the lcm wheel")
