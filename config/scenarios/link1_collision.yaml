@@ -8,7 +8,8 @@
 #   watchdog_ms               [ms] sample time without a valid safety command -> robot stops
 #   sim.substeps              MuJoCo steps per 1 ms sample
 #   sim.eq_timeconst_s, sim.eq_dampratio, sim.eq_solimp   loop-closure constraint softness
-#   sim.friction_timeconst_s  [s] softness of MuJoCo's joint frictionloss (Coulomb) constraint
+#   sim.friction_timeconst_s  [s] softness of MuJoCo's joint frictionloss constraint (coulomb_model frictionloss)
+#   sim.coulomb_model         tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)
 #   sim.encoder.{noise_deg, resolution_deg}               encoders (ECN1313: 4e-4, 1.2e-5 deg)
 #   sim.torque_noise_Nm       [Nm] std of the torque from motor current
 #   sim.imu.{position_m [m], euler_xyz_deg [deg]}         IMU mounting (E)p_S, S rel. to E
@@ -36,7 +37,7 @@ robot: config/robots/imes_bench_sim.yaml
 approach_speed_mps: 0.45          # p2p cruise speed at contact (paper: 0.45 m/s)
 watchdog_ms: 10
 sim:
-  substeps: 10
+  substeps: 4
   encoder: {noise_deg: 4.0e-4, resolution_deg: 1.2e-5}
   torque_noise_Nm: 0.02
   imu:

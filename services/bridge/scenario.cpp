@@ -71,6 +71,14 @@ void read_sim(Reader r, SimConfig& s) {
   for (int i = 0; i < 2; ++i) r.check_range("eq_solimp", s.eq_solimp[i], 0.0001, 0.99999);
   r.get("friction_timeconst_s", s.friction_timeconst_s);
   r.check_positive("friction_timeconst_s", s.friction_timeconst_s);
+  // Euler with a constraint time constant below 2 steps diverges (MuJoCo's refsafe rule).
+  const double dt_sub = 1e-3 / s.substeps;
+  if (s.eq_timeconst_s < 2.0 * dt_sub - 1e-12)
+    r.fail("eq_timeconst_s", ">= 2 * (1 ms / substeps) = " + std::to_string(2.0 * dt_sub),
+           std::to_string(s.eq_timeconst_s));
+  if (s.friction_timeconst_s < 2.0 * dt_sub - 1e-12)
+    r.fail("friction_timeconst_s", ">= 2 * (1 ms / substeps) = " + std::to_string(2.0 * dt_sub),
+           std::to_string(s.friction_timeconst_s));
   r.get("coulomb_model", s.coulomb_model);
   r.check_one_of("coulomb_model", s.coulomb_model, {"tanh", "frictionloss"});
   {

@@ -47,14 +47,15 @@ struct SimImuConfig {
 };
 
 struct SimConfig {
-  // Stiff loop closure (measured on the fast rectangle: < 0.001 mm position error, and joint
-  // velocities of chains 2, 3 within ~1e-4 rad/s of the model's, which keeps the smoothed
-  // Coulomb term consistent near zero speed). refsafe is off, so timeconst < 2 dt is allowed.
-  int substeps = 10;                     // MuJoCo steps per 1 ms sample, 1..20
-  double eq_timeconst_s = 2e-4;          // [s] solref time constant of the loop-closure constraints, > 0
+  // Loop closure by stiff `connect` constraints. MuJoCo's constraint rows omit the Jdot qdot
+  // term and rely on the solref stabilisation, so the time constant bounds both the closure
+  // error and how far the simulated acceleration departs from the rigid closed-chain one.
+  int substeps = 4;                      // MuJoCo steps per 1 ms sample, 1..20
+  double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, >= 2 dt
   double eq_dampratio = 1.0;             // [-] solref damping ratio, > 0
   Vec3 eq_solimp{0.9999, 0.9999, 0.001}; // solimp d0, dwidth, width
-  double friction_timeconst_s = 2e-4;    // [s] solref of the joint frictionloss constraints, > 0
+  double friction_timeconst_s = 5e-4;    // [s] solref of the joint frictionloss constraints, >= 2 dt
+
   // Coulomb friction at q_i1, q_i2: "tanh" applies the robot file's law c tanh(qd / eps) as a
   // joint force (what the core model assumes: model-consistent); "frictionloss" uses MuJoCo's
   // dry-friction constraint (true stick-slip; differs from the model near zero joint speed).

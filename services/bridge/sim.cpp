@@ -149,7 +149,7 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
 
 Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
          const Vec3& x0)
-    : robot_(robot), sim_(sim), obstacle_(obstacle) {
+    : robot_(robot), sim_(sim), obstacle_(obstacle), model_(robot) {
   xml_ = make_mjcf(robot, sim, obstacle, x0);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
@@ -278,8 +278,22 @@ void Sim::contacts(const Kin& k, SampleTruth* truth) {
   }
 }
 
+double Sim::loop_error() const {
+  Kin k;
+  kinematics(k);
+  double err = 0.0;
+  for (int i = 1; i < kNumChains; ++i) {
+    const Vec2 Cp = Vec2(k.x[0], k.x[1]) + rot(k.x[2], model_.platform_joint(i));
+    err = std::max(err, (k.C[i] - Cp).norm());
+  }
+  return err;
+}
+
 void Sim::step(const Vec3& tau, SampleTruth& truth) {
   for (int s = 0; s < sim_.substeps; ++s) {
+    // Sensors (the accelerometer needs mj_rnePostConstraint) only at the sample start.
+    if (s == 0) m_->opt.disableflags &= ~mjDSBL_SENSOR;
+    else m_->opt.disableflags |= mjDSBL_SENSOR;
     mj_step1(m_, d_);
     Kin k;
     kinematics(k);
@@ -295,6 +309,7 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
       // the joint damping, which MuJoCo's Euler integrator treats implicitly, the rest is applied
       // as a force; the force at the step start (and so qacc) is exactly the robot file's law.
       const double eps = robot_.dynamics.coulomb_smoothing_radps;
+      const bool ws_valid = model_.kinematics(k.x, k.xd, ws_);
       for (int i = 0; i < kNumChains; ++i) {
         const core::ChainFriction& f = robot_.dynamics.friction[i];
         const int adr[2] = {jq1_[i], jq2_[i]};
@@ -302,7 +317,11 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
         const double b[2] = {f.viscous_active_Nms, f.viscous_passive_Nms};
         for (int j = 0; j < 2; ++j) {
           const double qd = d_->qvel[adr[j]];
-          const double th = std::tanh(qd / eps);
+          // The law is evaluated at the loop-consistent joint rate (J_q_x xd at chain 1's
+          // platform state), not at the soft constraint's slightly violating rate: near zero
+          // speed the difference would flip the sign term.
+          const double qd_loop = ws_valid ? ws_.qd[3 * i + j] : qd;
+          const double th = std::tanh(qd_loop / eps);
           const double slope = c[j] * (1.0 - th * th) / eps;
           m_->dof_damping[adr[j]] = b[j] + slope;
           d_->qfrc_applied[adr[j]] += -c[j] * th + slope * qd;
@@ -335,14 +354,9 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
       truth.f_S[j] = d_->sensordata[sens_acc_ + j];
       truth.omega_S[j] = d_->sensordata[sens_gyro_ + j];
     }
-    double err = 0.0;
-    for (int i = 1; i < kNumChains; ++i) {
-      const Vec2 c = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[i]);
-      const Vec2 Cp = Vec2(k.x[0], k.x[1]) + rot(k.x[2], c);
-      err = std::max(err, (k.C[i] - Cp).norm());
-    }
-    truth.loop_closure_err_m = err;
   }
+  // Violation built up over the sample (before the next projection).
+  truth.loop_closure_err_m = loop_error();
 }
 
 }  // namespace reflex::bridge

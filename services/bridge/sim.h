@@ -45,7 +45,7 @@ struct SampleTruth {
   int n_contacts = 0;
   std::uint32_t body_mask = 0;
   double contact_force_n = 0.0;  // [N] sum of force magnitudes
-  double loop_closure_err_m = 0.0;
+  double loop_closure_err_m = 0.0;  // [m] after the sample's substeps, before re-projection
 };
 
 // MJCF text of the robot at the assembled pose x_ref (exposed for tests).
@@ -79,10 +79,13 @@ class Sim {
   };
   void kinematics(Kin& k) const;
   void contacts(const Kin& k, SampleTruth* truth);
+  double loop_error() const;
 
   core::RobotConfig robot_;
   SimConfig sim_;
   ObstacleConfig obstacle_;
+  core::Model model_;
+  core::Workspace ws_;
   std::string xml_;
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;

@@ -17,7 +17,7 @@ set_target_properties(test_bridge_lcm PROPERTIES
 catch_discover_tests(test_bridge_lcm)
 
 add_executable(bench-bridge bench_bridge.cpp)
-target_link_libraries(bench-bridge PRIVATE reflex_lcmtypes lcm)
+target_link_libraries(bench-bridge PRIVATE reflex_bridge)
 target_compile_definitions(bench-bridge PRIVATE REFLEX_SOURCE_DIR="${_repo}"
                            REFLEX_BRIDGE_EXE="$<TARGET_FILE:reflex-bridge>")
 add_dependencies(bench-bridge reflex-bridge)

@@ -6,7 +6,39 @@
 #include <string>
 #include <vector>
 
+#include "bridge.h"
 #include "echo_peer.h"
+#include "reflex/config/robot_yaml.h"
+
+namespace {
+// In-process cost of one sample (controller + MuJoCo substeps + truth), no LCM.
+double sample_cost_us(const std::string& scen, int substeps) {
+  using namespace reflex;
+  const core::RobotConfig robot =
+      config::load_robot(std::string(REFLEX_SOURCE_DIR) + "/config/robots/imes_bench_sim.yaml");
+  bridge::ScenarioConfig sc =
+      bridge::load_scenario(scen, {"sim.substeps=" + std::to_string(substeps),
+                                   "sim.eq_timeconst_s=" + std::to_string(2e-3 / substeps),
+                                   "sim.friction_timeconst_s=" + std::to_string(2e-3 / substeps)});
+  const core::Model model(bridge::simulated_model_config(robot));
+  auto traj = bridge::make_trajectory(sc, model);
+  core::Controller ctrl(model, sc.controller);
+  bridge::Sim sim(robot, sc.sim, sc.obstacle, traj->start());
+  core::Workspace ws;
+  core::TrajectorySample ref;
+  bridge::SampleTruth tr;
+  const int n = 3000;
+  const auto t0 = reflex::service::mono_us();
+  for (int k = 0; k < n; ++k) {
+    core::Vec3 x, xd, tau;
+    sim.platform_state(x, xd);
+    traj->eval(k * 1e-3, ref);
+    ctrl.compute(x, xd, ref, ws, tau);
+    sim.step(tau, tr);
+  }
+  return static_cast<double>(reflex::service::mono_us() - t0) / n;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   const char* url = std::getenv("LCM_DEFAULT_URL");
@@ -16,6 +48,9 @@ int main(int argc, char** argv) {
   }
   const std::string scen = argc > 1 ? argv[1] : std::string(REFLEX_SOURCE_DIR) +
                                                     "/config/scenarios/contact_free_rectangle.yaml";
+  for (int ss : {2, 4, 10})
+    std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
+                sample_cost_us(scen, ss));
   const double dur = 4.0;
   std::vector<double> rtf;
   for (int rep = 0; rep < 3; ++rep) {
