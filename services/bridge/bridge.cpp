@@ -187,7 +187,8 @@ void Bridge::sample(std::int64_t k) {
   motion_->reference(t, ref_);
   const core::ControlStatus cs = ctrl_.compute(x, xd, ref_, ws_, tau);
   if (cs == core::ControlStatus::kSaturated) status_.inc(c_saturated_);
-  sim_->step(tau, truth_);
+  sim_->finish_sample();  // normally done while waiting for the previous answer
+  sim_->begin_sample(tau, truth_);
   if (truth_.n_contacts > 0) status_.inc(c_contact_samples_);
 
   // Measurements of sample k.
@@ -242,15 +243,20 @@ int Bridge::run() {
     if (opt_.max_runtime_s > 0 && c0 - wall0 > opt_.max_runtime_s * 1e6) break;
     answered_ = false;
     sample(k_);
+    // The rest of the sample does not depend on the answer: overlap it with the round trip.
+    sim_->finish_sample();
     status_.cycle_time(static_cast<double>(service::mono_us() - c0));
 
     if (opt_.lockstep) {
       const double wait_ms = answers_missing ? sc.lockstep.missing_wait_ms : sc.lockstep.first_wait_ms;
       const std::int64_t deadline = service::mono_us() + static_cast<std::int64_t>(wait_ms * 1000.0);
+      // Spin briefly before blocking: the answer usually comes within a round trip (~0.1 ms),
+      // and a blocking wait adds a scheduler wake-up to every sample.
+      const std::int64_t spin_until = service::mono_us() + static_cast<std::int64_t>(sc.lockstep.spin_us);
       for (;;) {
         const std::int64_t now = service::mono_us();
         if (answered_ || now >= deadline) break;
-        if (!service::poll(lcm_, deadline - now)) break;
+        if (!service::poll(lcm_, now < spin_until ? 0 : deadline - now)) break;
       }
       const std::int64_t now = service::mono_us();
       if (answered_) {

@@ -250,6 +250,8 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     l.get("first_wait_ms", c.lockstep.first_wait_ms);
     l.get("missing_wait_ms", c.lockstep.missing_wait_ms);
     l.get("total_timeout_s", c.lockstep.total_timeout_s);
+    l.get("spin_us", c.lockstep.spin_us);
+    l.check_range("spin_us", c.lockstep.spin_us, 0.0, 10000.0);
     l.check_range("first_wait_ms", c.lockstep.first_wait_ms, 0.01, 60000.0);
     l.check_range("missing_wait_ms", c.lockstep.missing_wait_ms, 0.0, 1000.0);
     l.check_range("total_timeout_s", c.lockstep.total_timeout_s, 0.01, 3600.0);

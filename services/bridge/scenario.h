@@ -93,6 +93,9 @@ struct LockstepConfig {
   double first_wait_ms = 200.0;   // [ms] wall wait for an answer while answers arrive, > 0
   double missing_wait_ms = 1.0;   // [ms] wall wait per sample once answers are missing, > 0
   double total_timeout_s = 3.0;   // [s] no answer at all for this long ends the run (exit 1), > 0
+  // [us] busy-poll this long before blocking for the answer, >= 0. Saves a wake-up per sample on
+  // an idle multi-core machine; on a loaded 2-core one it made lockstep 2x slower (measured).
+  double spin_us = 0.0;
 };
 
 struct ScenarioConfig {

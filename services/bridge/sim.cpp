@@ -289,8 +289,8 @@ double Sim::loop_error() const {
   return err;
 }
 
-void Sim::step(const Vec3& tau, SampleTruth& truth) {
-  for (int s = 0; s < sim_.substeps; ++s) {
+void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
+  {
     // Sensors (the accelerometer needs mj_rnePostConstraint) only at the sample start.
     if (s == 0) m_->opt.disableflags &= ~mjDSBL_SENSOR;
     else m_->opt.disableflags |= mjDSBL_SENSOR;
@@ -298,12 +298,12 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
     Kin k;
     kinematics(k);
     mju_zero(d_->qfrc_applied, m_->nv);
-    if (s == 0) {
-      truth.n_contacts = 0;
-      truth.body_mask = 0;
-      truth.contact_force_n = 0.0;
+    if (tp) {
+      tp->n_contacts = 0;
+      tp->body_mask = 0;
+      tp->contact_force_n = 0.0;
     }
-    contacts(k, s == 0 ? &truth : nullptr);
+    contacts(k, tp);
     if (tanh_coulomb_) {
       // tau = -c tanh(qd / eps) is stiff near qd = 0 (slope c / eps): its linear part goes into
       // the joint damping, which MuJoCo's Euler integrator treats implicitly, the rest is applied
@@ -329,13 +329,14 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
       }
     }
     for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau[i];
-    if (s == 0)
+    if (tp)
       for (int i = 0; i < kNumChains; ++i) {
-        truth.q_a[i] = d_->qpos[jq1_[i]];
-        truth.qd_a[i] = d_->qvel[jq1_[i]];
+        tp->q_a[i] = d_->qpos[jq1_[i]];
+        tp->qd_a[i] = d_->qvel[jq1_[i]];
       }
     mj_step2(m_, d_);
-    if (s != 0) continue;
+    if (!tp) return;
+    SampleTruth& truth = *tp;
     // Truth at the sample start: qacc and the acceleration sensors belong to that state.
     const double* qa = d_->qacc;
     const core::ChainConfig& ch = robot_.chains[0];
@@ -355,8 +356,25 @@ void Sim::step(const Vec3& tau, SampleTruth& truth) {
       truth.omega_S[j] = d_->sensordata[sens_gyro_ + j];
     }
   }
-  // Violation built up over the sample (before the next projection).
+}
+
+
+void Sim::begin_sample(const Vec3& tau, SampleTruth& truth) {
   truth.loop_closure_err_m = loop_error();
+  tau_ = tau;
+  substep(0, tau, &truth);
+  pending_ = sim_.substeps - 1;
+}
+
+void Sim::finish_sample() {
+  for (int s = sim_.substeps - pending_; s < sim_.substeps; ++s) substep(s, tau_, nullptr);
+  pending_ = 0;
+}
+
+void Sim::step(const Vec3& tau, SampleTruth& truth) {
+  finish_sample();
+  begin_sample(tau, truth);
+  finish_sample();
 }
 
 }  // namespace reflex::bridge

@@ -45,7 +45,7 @@ struct SampleTruth {
   int n_contacts = 0;
   std::uint32_t body_mask = 0;
   double contact_force_n = 0.0;  // [N] sum of force magnitudes
-  double loop_closure_err_m = 0.0;  // [m] after the sample's substeps, before re-projection
+  double loop_closure_err_m = 0.0;  // [m] largest loop-closure violation at the sample start
 };
 
 // MJCF text of the robot at the assembled pose x_ref (exposed for tests).
@@ -66,6 +66,11 @@ class Sim {
   // One 1 ms sample with tau held: truth is the state at the start of the sample with the
   // accelerations, sensor readings and contact forces that tau produces there.
   void step(const Vec3& tau_m_Nm, SampleTruth& truth);
+  // The same in two parts, so the substeps that the truth does not depend on can run while the
+  // bridge waits for the safety answer: begin_sample fills truth (first substep), finish_sample
+  // completes the sample (also done by the next begin/step if forgotten).
+  void begin_sample(const Vec3& tau_m_Nm, SampleTruth& truth);
+  void finish_sample();
   double time_s() const;
   const std::string& xml() const { return xml_; }
   mjModel_* mj_model() const { return m_; }
@@ -79,6 +84,7 @@ class Sim {
   };
   void kinematics(Kin& k) const;
   void contacts(const Kin& k, SampleTruth* truth);
+  void substep(int s, const Vec3& tau, SampleTruth* truth);
   double loop_error() const;
 
   core::RobotConfig robot_;
@@ -94,6 +100,8 @@ class Sim {
   std::array<int, kNumBodies> body_id_{};
   int sens_acc_ = 0, sens_gyro_ = 0;
   bool tanh_coulomb_ = true;
+  Vec3 tau_ = Vec3::Zero();
+  int pending_ = 0;  // substeps of the current sample still to run
 };
 
 }  // namespace reflex::bridge

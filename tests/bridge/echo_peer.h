@@ -41,6 +41,7 @@ class EchoPeer {
   // Called after answering sample k (e.g. to publish garbage).
   std::function<void(std::int64_t k, lcm::LCM& lcm)> after;
   bool record = true;
+  bool spin = false;  // busy-poll instead of blocking (benchmark: no wake-up latency)
 
   explicit EchoPeer(const std::string& url = "") : lcm_(url) {
     lcm_.subscribe("REFLEX_JOINTS", &EchoPeer::on_joints, this);
@@ -66,7 +67,11 @@ class EchoPeer {
     }
     int st = 0;
     for (;;) {
-      lcm_.handleTimeout(5);
+      if (spin) {
+        for (int i = 0; i < 2000; ++i) lcm_.handleTimeout(0);
+      } else {
+        lcm_.handleTimeout(5);
+      }
       const pid_t w = waitpid(pid, &st, WNOHANG);
       if (w == pid) break;
       if (now_s() - t0 > wall_limit_s) {

@@ -160,8 +160,6 @@ TEST_CASE("Watchdog: without safety commands the robot brakes to rest and says w
     if (t.seq == k_trip) v_trip = speed(t);
     if (t.seq > k_trip) {
       decel_max = std::max(decel_max, std::hypot(t.xdd_E[0], t.xdd_E[1]));
-      if (std::getenv("REFLEX_DEBUG") && t.seq < k_trip + 80)
-        std::printf("k %lld v %.4f a %.3f %.3f phid %.3f\n", (long long)t.seq, speed(t), t.xdd_E[0], t.xdd_E[1], t.xd_E[2]);
       if (k_rest < 0 && speed(t) < 1e-3) k_rest = t.seq;
     }
   }

@@ -87,8 +87,6 @@ TEST_CASE("MJCF bodies sit where the core model puts them", "[bridge][mjcf]") {
     Vec3 xs, xds;
     sim.platform_state(xs, xds);
     CHECK((xs - x).norm() < 1e-12);
-    // The loop-closure constraints are satisfied at the IK solution.
-    CHECK(std::abs(d->efc_pos ? 0.0 : 0.0) == 0.0);
     core::Workspace ws;
     REQUIRE(model.kinematics(x, Vec3::Zero(), ws));
     for (int i = 0; i < 3; ++i) {
@@ -135,16 +133,7 @@ TEST_CASE("A trajectory outside the task space is refused", "[bridge][trajectory
 
 TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][consistency]") {
   const std::string cm = GENERATE(as<std::string>{}, "tanh", "frictionloss");
-  std::vector<std::string> sets{"sim.coulomb_model=" + cm};
-  if (const char* e = std::getenv("REFLEX_SETS")) {
-    std::string str(e);
-    for (size_t a = 0, b; a < str.size(); a = b + 1) {
-      b = str.find(';', a);
-      if (b == std::string::npos) b = str.size();
-      sets.push_back(str.substr(a, b - a));
-    }
-  }
-  Loop L(scenario("contact_free_rectangle", sets));
+  Loop L(scenario("contact_free_rectangle", {"sim.coulomb_model=" + cm}));
   double err_sliding = 0;
   const core::Model& model = L.model;
   core::Workspace ws;
@@ -158,15 +147,11 @@ TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][
     const Vec3 tau_id = model.motor_torque(ws, F);
     peak = std::max(peak, tr.tau_m.cwiseAbs().maxCoeff());
     const double e_k = (tau_id - tr.tau_m).cwiseAbs().maxCoeff();
-    if (e_k > err_max && std::getenv("REFLEX_DEBUG"))
-      std::printf("k=%ld err %.4f qd_a %.4g %.4g %.4g  dqd %.3g %.3g %.3g pas %.3g %.3g %.3g\n", k, e_k, tr.qd_a[0], tr.qd_a[1], tr.qd_a[2],
-                  tr.qd_a[0] - ws.qd[0], tr.qd_a[1] - ws.qd[3], tr.qd_a[2] - ws.qd[6], ws.qd[1], ws.qd[4], ws.qd[7]);
     err_max = std::max(err_max, e_k);
     // Sliding: every friction joint faster than 0.01 rad/s (outside MuJoCo's stiction zone).
-    core::Workspace& w = ws;
     bool sliding = true;
     for (int i = 0; i < 3; ++i)
-      sliding = sliding && std::abs(w.qd[3 * i]) > 0.01 && std::abs(w.qd[3 * i + 1]) > 0.01;
+      sliding = sliding && std::abs(ws.qd[3 * i]) > 0.01 && std::abs(ws.qd[3 * i + 1]) > 0.01;
     if (sliding) err_sliding = std::max(err_sliding, e_k);
     loop_max = std::max(loop_max, tr.loop_closure_err_m);
     track_max = std::max(track_max, (ref.x - tr.x).head<2>().norm());
