@@ -165,6 +165,26 @@ TEST_CASE("service: STALE without joint samples or without IMU") {
   CHECK(rig.node->status().state() == int(status_t::OK));
 }
 
+TEST_CASE("service: deterministic, the same input messages give identical states") {
+  Rig a, b;
+  for (int k = 0; k < 200; ++k) {
+    a.step(k);
+    b.step(k);
+  }
+  REQUIRE(a.sink.states.size() == 200);
+  REQUIRE(b.sink.states.size() == 200);
+  int differ = 0;
+  for (size_t i = 0; i < a.sink.states.size(); ++i) {
+    state_t x = a.sink.states[i], y = b.sink.states[i];
+    x.publish_mono_us = y.publish_mono_us = 0;  // wall clock, the only non-deterministic field
+    std::vector<std::uint8_t> bx(x.getEncodedSize()), by(y.getEncodedSize());
+    x.encode(bx.data(), 0, static_cast<int>(bx.size()));
+    y.encode(by.data(), 0, static_cast<int>(by.size()));
+    differ += (bx != by);
+  }
+  CHECK(differ == 0);
+}
+
 TEST_CASE("service config: the shipped files load, unknown keys and bad values are refused") {
   const auto c = estimator::load_estimator_config(kSrc + "/config/estimator.yaml", {});
   CHECK(c.est.ekf.q_acc[0] == 1e5);
