@@ -47,6 +47,35 @@ std::unique_ptr<core::Trajectory> make_trajectory(const ScenarioConfig& sc, cons
   return traj;
 }
 
+Vec3 contact_wrench_x(const core::Model& model, const SampleTruth& tr, core::Workspace& ws) {
+  // Eq. (2): F_ext,x = sum_c J_{x_C,x}^T [f_c; 0] at the touching points.
+  Vec3 F = Vec3::Zero();
+  if (tr.n_contacts == 0 || !model.kinematics(tr.x, tr.xd, ws)) return F;
+  for (int c = 0; c < tr.n_contacts; ++c) {
+    const ContactInfo& ci = tr.contacts[c];
+    const core::BodyRef b = body_ref(ci.body);
+    Vec2 origin;
+    double ang;
+    if (b.kind == core::BodyRef::kPlatform) {
+      origin = tr.x.head<2>();
+      ang = tr.x[2];
+    } else if (b.kind == core::BodyRef::kLink1) {
+      origin = model.config().chains[b.chain].base_m;
+      ang = ws.alpha[b.chain];
+    } else {
+      origin = ws.B[b.chain];
+      ang = ws.beta[b.chain];
+    }
+    // Contact point in the body frame (link: along / across the link from its proximal joint).
+    const double cs = std::cos(ang), sn = std::sin(ang);
+    const Vec2 d = ci.point_m - origin;
+    const Vec2 p_body(cs * d.x() + sn * d.y(), -sn * d.x() + cs * d.y());
+    const core::Mat3 J = model.contact_jacobian(ws, b, p_body);
+    F += J.transpose() * Vec3(ci.force_N[0], ci.force_N[1], 0.0);
+  }
+  return F;
+}
+
 Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
     : opt_(opt),
       lcm_(lcm),
@@ -144,31 +173,7 @@ void Bridge::publish_truth(std::int64_t k, const SampleTruth& tr) {
     m.q_a_rad[i] = tr.q_a[i];
     m.tau_m_Nm[i] = tr.tau_m[i];
   }
-  // Eq. (2): F_ext,x = sum_c J_{x_C,x}^T [f_c; 0] at the touching points.
-  Vec3 F = Vec3::Zero();
-  if (tr.n_contacts > 0 && model_.kinematics(tr.x, tr.xd, ws_truth_)) {
-    for (int c = 0; c < tr.n_contacts; ++c) {
-      const ContactInfo& ci = tr.contacts[c];
-      const core::BodyRef b = body_ref(ci.body);
-      Vec2 origin;
-      double ang;
-      if (b.kind == core::BodyRef::kPlatform) {
-        origin = tr.x.head<2>();
-        ang = tr.x[2];
-      } else if (b.kind == core::BodyRef::kLink1) {
-        origin = opt_.robot.chains[b.chain].base_m;
-        ang = ws_truth_.alpha[b.chain];
-      } else {
-        origin = ws_truth_.B[b.chain];
-        ang = ws_truth_.beta[b.chain];
-      }
-      const double cs = std::cos(ang), sn = std::sin(ang);
-      const Vec2 d = ci.point_m - origin;
-      const Vec2 p_body(cs * d.x() + sn * d.y(), -sn * d.x() + cs * d.y());
-      const core::Mat3 J = model_.contact_jacobian(ws_truth_, b, p_body);
-      F += J.transpose() * Vec3(ci.force_N[0], ci.force_N[1], 0.0);
-    }
-  }
+  const Vec3 F = contact_wrench_x(model_, tr, ws_truth_);
   for (int i = 0; i < 3; ++i) m.wrench_ext_x[i] = F[i];
   m.contact_force_n = tr.contact_force_n;
   m.bodies.resize(0);

@@ -38,6 +38,9 @@ core::RobotConfig simulated_model_config(const core::RobotConfig& robot);
 // std::runtime_error with a clear message if it leaves the task space or nears a singularity.
 std::unique_ptr<core::Trajectory> make_trajectory(const ScenarioConfig& sc, const core::Model& model);
 
+// True contact wrench in platform coordinates, eq. (2), from the sample's contacts (ws: scratch).
+Vec3 contact_wrench_x(const core::Model& model, const SampleTruth& truth, core::Workspace& ws);
+
 class Bridge {
  public:
   // Start-up: builds the model, trajectory (refused if outside limits) and the MuJoCo bench.

@@ -51,7 +51,7 @@ std::int64_t counter(const RunResult& r, const std::string& name) {
 
 // Decoded measurement content without the publish stamp.
 std::string strip_imu(const std::string& raw) {
-  reflex::imu_t m;
+  reflex::imu_t m{};
   m.decode(raw.data(), 0, static_cast<int>(raw.size()));
   m.publish_mono_us = 0;
   std::string out(m.getEncodedSize(), '\0');
@@ -59,7 +59,7 @@ std::string strip_imu(const std::string& raw) {
   return out;
 }
 std::string strip_joints(const std::string& raw) {
-  reflex::joints_t m;
+  reflex::joints_t m{};
   m.decode(raw.data(), 0, static_cast<int>(raw.size()));
   m.publish_mono_us = 0;
   std::string out(m.getEncodedSize(), '\0');
@@ -276,7 +276,7 @@ TEST_CASE("Sensors through the bridge at rest: noise and bias within spec over 1
   // Encoders: q_meas - q_true.
   double s1[3] = {0, 0, 0}, s2[3] = {0, 0, 0};
   for (size_t i = 0; i < r.joints_raw.size(); ++i) {
-    reflex::joints_t j;
+    reflex::joints_t j{};
     j.decode(r.joints_raw[i].data(), 0, static_cast<int>(r.joints_raw[i].size()));
     REQUIRE(j.seq == r.truth[i].seq);
     for (int a = 0; a < 3; ++a) {
@@ -303,7 +303,7 @@ TEST_CASE("Sensors through the bridge at rest: noise and bias within spec over 1
                                    Eigen::Vector3d(0, 0, -9.81), w_true, f_true);
   double fa[3] = {0, 0, 0}, fa2[3] = {0, 0, 0}, wa[3] = {0, 0, 0}, wa2[3] = {0, 0, 0};
   for (const auto& raw : r.imu_raw) {
-    reflex::imu_t m;
+    reflex::imu_t m{};
     m.decode(raw.data(), 0, static_cast<int>(raw.size()));
     for (int a = 0; a < 3; ++a) {
       const double ef = m.f_S_mps2[a] - f_true[a], ew = m.omega_S_radps[a] - w_true[a];
@@ -336,7 +336,7 @@ TEST_CASE("IMU transport delay: the IMU published at sample k measured sample k 
   REQUIRE(r.exit_code == 0);
   REQUIRE(r.imu_raw.size() == 197);
   for (size_t i = 0; i < r.imu_raw.size(); ++i) {
-    reflex::imu_t m;
+    reflex::imu_t m{};
     m.decode(r.imu_raw[i].data(), 0, static_cast<int>(r.imu_raw[i].size()));
     CHECK(m.seq == static_cast<std::int64_t>(i));
     CHECK(m.utime == m.seq * 1000);

@@ -211,3 +211,27 @@ TEST_CASE("Every scenario's trajectory is accepted and the obstacle-free ones to
     if (!L.sc.obstacle.enabled) CHECK(mask == 0u);
   }
 }
+
+TEST_CASE("Contact wrench (eq. 2) balances the motor wrench when pressed at rest", "[bridge][wrench]") {
+  // Pressing against the pylon at rest: M_x xdd = 0, c_x = 0, F_fr,x ~ 0 (smoothed Coulomb at
+  // zero speed), so eq. (1) gives F_m,x + F_ext,x = 0 with F_m,x = J_qa_x^T tau_m.
+  for (const char* n : {"platform_collision", "link1_collision", "link2_collision", "chain_clamping"}) {
+    INFO(n);
+    Loop L(scenario(n, {"duration_s=3.0"}));
+    core::Workspace ws, ws2;
+    SampleTruth last;
+    L.run(static_cast<long>(L.sc.duration_s * 1000),
+          [&](long, const core::TrajectorySample&, const SampleTruth& tr) { last = tr; });
+    REQUIRE(last.n_contacts > 0);
+    const Vec3 F_ext = contact_wrench_x(L.model, last, ws);
+    REQUIRE(L.model.kinematics(last.x, last.xd, ws2));
+    const Vec3 F_m = L.model.motor_wrench(ws2, last.tau_m);
+    std::printf("[wrench %s] speed %.2e m/s, F_ext,x = [%.2f N, %.2f N, %.3f Nm], F_m,x + F_ext,x = "
+                "[%.3f, %.3f, %.4f]\n", n, last.xd.head<2>().norm(), F_ext[0], F_ext[1], F_ext[2],
+                (F_m + F_ext)[0], (F_m + F_ext)[1], (F_m + F_ext)[2]);
+    CHECK(last.xd.norm() < 1e-3);
+    CHECK(F_ext.head<2>().norm() > 10.0);
+    CHECK((F_m + F_ext).head<2>().norm() < 0.01 * F_ext.head<2>().norm() + 0.5);
+    CHECK(std::abs((F_m + F_ext)[2]) < 0.01 * std::abs(F_ext[2]) + 0.05);
+  }
+}
