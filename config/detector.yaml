@@ -13,6 +13,9 @@ episode_clear_s: 0.2              # [s] all components below threshold this long
 max_dt_s: 0.05                    # [s] larger sample gap restarts the observers
 coulomb_smoothing_radps: 0.03     # [rad/s] Coulomb tanh(qd/eps) of the detector's model (0: the robot
                                   # file's 0.001); ~3x the encoder-difference rate noise, see detector.h
+isolation_delay_s: 0.005          # [s] a contact event (describing detection sample k) is completed with
+                                  # the isolation of the strongest direct_ekf sample in [k, k + 5 ms];
+                                  # the safety reacts on sample k's exceeded flags without waiting
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
   direct_ekf: [13.6, 11.9, 0.957]
   direct_numeric: [32, 25.7, 1.92]

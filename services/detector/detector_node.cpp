@@ -95,6 +95,7 @@ void DetectorNode::process(const reflex::state_t& s) {
     in_.tau_m_Nm[a] = s.tau_m_Nm[a];
   }
   in_.utime_us = s.utime;
+  in_.tag = s.answers_seq;
   const core::DetectorStatus st = det_.step(in_, out_);
   if (st == core::DetectorStatus::kTimeOrder) {
     status_.inc(c_out_of_order);
@@ -111,7 +112,8 @@ void DetectorNode::process(const reflex::state_t& s) {
   last_status_ = st;
   if (changed) update_state();
 
-  // Events first (the safety service then knows the class when it answers this sample).
+  // Completed events first (the safety service reacts on the wrench's exceeded flags of the
+  // detection sample itself; the event refines the class / isolation, see detector.h).
   if (out_.n_events > 0)
     for (int i = 0; i < out_.n_methods; ++i)
       if (out_.m[i].event) publish_event(s, i);
@@ -146,21 +148,22 @@ void DetectorNode::publish_event(const reflex::state_t& s, int i) {
   status_.inc(c_events);
   const core::MethodOutput& m = out_.m[i];
   reflex::contact_t c;
-  c.utime = s.utime;
+  c.utime = m.event_utime_us;  // the detection sample k, not the sample completing the event
   c.seq = contact_seq_++;
-  c.answers_seq = s.answers_seq;
+  c.answers_seq = m.event_tag;
   c.method = det_.method_name(i);
   c.primary = i == det_.primary_index();
-  c.axis = static_cast<std::int8_t>(m.axis < 0 ? 0 : m.axis);
+  c.axis = static_cast<std::int8_t>(m.event_axis);
   for (int a = 0; a < 3; ++a) {
-    c.wrench[a] = m.wrench[a];
+    c.wrench[a] = m.event_wrench[a];
     c.threshold[a] = m.threshold[a];
   }
-  c.body = core::body_name(out_.isolation);
-  c.body_confidence = out_.isolation.confidence;
-  c.contact_class = core::class_name(out_.classification.cls);
-  c.class_confidence = out_.classification.confidence;
+  c.body = core::body_name(m.isolation);
+  c.body_confidence = m.isolation.confidence;
+  c.contact_class = core::class_name(m.classification.cls);
+  c.class_confidence = m.classification.confidence;
   c.publish_mono_us = service::mono_us();
+  (void)s;
   lcm_.publish(service::channel::kContact, &c);
 }
 

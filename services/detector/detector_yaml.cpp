@@ -12,6 +12,7 @@ core::DetectorConfig read_detector_config(config::Reader& r) {
   r.get("episode_clear_s", c.episode_clear_s);
   r.get("max_dt_s", c.max_dt_s);
   r.get("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
+  r.get("isolation_delay_s", c.isolation_delay_s);
 
   // thresholds: per-method entries override the defaults; defaults of methods that are not in
   // the (possibly reconfigured) bank are dropped, entries from the file must name bank methods.

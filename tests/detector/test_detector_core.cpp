@@ -56,11 +56,17 @@ TEST_CASE("detector: step force, direct method at once, each MO after its first-
   for (int k = 0; k < k_step + 400; ++k) {
     REQUIRE(r.step(k, k >= k_step ? F : Vec3::Zero()) == DetectorStatus::kOk);
     for (int i = 0; i < r.det->num_methods(); ++i) {
-      if (k < k_step) REQUIRE(!r.out.m[i].event);
-      if (r.out.m[i].event) {
-        REQUIRE(first[i] < 0);  // one event per episode
+      if (k < k_step) REQUIRE(!r.out.m[i].detected);
+      if (r.out.m[i].detected) {
+        REQUIRE(first[i] < 0);  // one detection per episode
         first[i] = k;
         REQUIRE(r.out.m[i].axis == 0);
+      }
+      if (r.out.m[i].event) {  // completed isolation_delay_s (5 ms) later, describing sample k
+        REQUIRE(k == first[i] + 5);
+        REQUIRE(r.out.m[i].event_tag == 0);
+        REQUIRE(r.out.m[i].event_utime_us == 1000LL * first[i]);
+        REQUIRE(r.out.m[i].event_axis == 0);
       }
     }
   }
@@ -88,7 +94,7 @@ TEST_CASE("detector: contact episodes re-arm after episode_clear_s below thresho
     // Two 20 ms pulses 30 ms apart (one episode), then one more 200 ms later (a second episode).
     const bool on = (k >= 100 && k < 120) || (k >= 150 && k < 170) || (k >= 400 && k < 420);
     r.step(k, on ? Vec3(0.0, 20.0, 0.0) : Vec3::Zero());
-    if (r.out.m[kMethodDirectEkf].event) {
+    if (r.out.m[kMethodDirectEkf].detected) {
       ++events;
       REQUIRE((k == 100 || k == 400));
       REQUIRE(r.out.m[kMethodDirectEkf].axis == 1);
@@ -123,12 +129,14 @@ TEST_CASE("detector: isolation and class ride on the event", "[detector]") {
   REQUIRE(chain >= 0);
   const std::string expect = "chain" + std::to_string(chain + 1) + "_link2";
   bool seen = false;
-  for (int k = 0; k < k_step + 5; ++k) {
+  for (int k = 0; k < k_step + 10; ++k) {
     r.step(k, k >= k_step ? wrench_at(k, chain, s_m) : Vec3::Zero());
     if (r.out.m[kMethodDirectEkf].event) {
       seen = true;
-      REQUIRE(std::string(body_name(r.out.isolation)) == expect);
-      REQUIRE(r.out.classification.cls == ContactClass::kCollision);
+      REQUIRE(k == k_step + 5);
+      REQUIRE(r.out.m[kMethodDirectEkf].event_utime_us == 1000LL * k_step);
+      REQUIRE(std::string(body_name(r.out.m[kMethodDirectEkf].isolation)) == expect);
+      REQUIRE(r.out.m[kMethodDirectEkf].classification.cls == ContactClass::kCollision);
     }
   }
   REQUIRE(seen);

@@ -104,12 +104,18 @@ TEST_CASE("detector node over memq: a wrench per state, contact before wrench, b
   REQUIRE(c.body != "");
   for (const auto& e : sink.contacts)
     if (e.method != "direct_ekf") REQUIRE(!e.primary);
-  // The contact of sample k_step went out before that sample's wrench.
-  std::size_t i_contact = 0, i_wrench = 0;
+  // The contact describing sample k_step went out when its 5 ms isolation window closed, before
+  // the wrench of sample k_step + 5 (the wrench of k_step itself already carried the exceeded flag).
+  std::size_t i_contact = 0, i_wrench = 0, i_wrench_prev = 0;
   for (std::size_t i = 0, nw = 0; i < sink.order.size(); ++i) {
-    if (sink.order[i] == service::channel::kWrench && nw++ == static_cast<std::size_t>(k_step)) i_wrench = i;
+    if (sink.order[i] == service::channel::kWrench) {
+      if (nw == static_cast<std::size_t>(k_step + 4)) i_wrench_prev = i;
+      if (nw == static_cast<std::size_t>(k_step + 5)) i_wrench = i;
+      ++nw;
+    }
     if (sink.order[i] == service::channel::kContact && i_contact == 0) i_contact = i;
   }
+  REQUIRE(i_wrench_prev < i_contact);
   REQUIRE(i_contact < i_wrench);
 
   // Malformed bytes: counted, nothing published, no crash.
@@ -136,6 +142,32 @@ TEST_CASE("detector node over memq: a wrench per state, contact before wrench, b
   drain(l);
   REQUIRE(node.counter(node.c_out_of_order) == 1);
   REQUIRE(sink.wrenches.size() == nw + 1);
+}
+
+TEST_CASE("detector node: with isolation_delay_s 0 the contact precedes its sample's wrench",
+          "[detector][service]") {
+  lcm::LCM l("memq://");
+  const core::Model model(core::RobotConfig::imes_bench());
+  core::Workspace ws;
+  core::DetectorConfig cfg;
+  cfg.isolation_delay_s = 0.0;
+  detector::DetectorNode node(l, model, cfg);
+  Sink sink;
+  l.subscribe(service::channel::kWrench, &Sink::on_wrench, &sink);
+  l.subscribe(service::channel::kContact, &Sink::on_contact, &sink);
+  for (int k = 0; k < 60; ++k) {
+    const reflex::state_t st = make_state(model, ws, k, k >= 50 ? Vec3(30.0, 0.0, 0.0) : Vec3::Zero());
+    l.publish(service::channel::kState, &st);
+    drain(l);
+  }
+  REQUIRE(!sink.contacts.empty());
+  REQUIRE(sink.contacts.front().answers_seq == 1050);
+  // order: 50 wrenches (0..49), then the contacts of sample 50 (direct_ekf, direct_numeric),
+  // then wrench 50
+  REQUIRE(sink.order[50] == service::channel::kContact);
+  REQUIRE(sink.order[51] == service::channel::kContact);
+  REQUIRE(sink.order[52] == service::channel::kWrench);
+  REQUIRE(sink.wrenches[50].answers_seq == 1050);
 }
 
 TEST_CASE("detector node: the estimator's STALE status makes the detector STALE", "[detector][service]") {

@@ -138,6 +138,25 @@ TEST_CASE("safety: a non-primary contact is ignored; primary exceeded in the wre
   REQUIRE(c.direction[1] == Approx(-1.0));
 }
 
+TEST_CASE("safety: a wrench-started reaction takes the class of the late primary event", "[safety]") {
+  Bench b;
+  b.run_ms(5);
+  const Vec3 F(0.0, 9.0, -0.8);
+  SafetyCommand c = b.sample(F);  // detection sample: exceeded flag, no event yet
+  REQUIRE(c.mode == SafetyMode::kRetract);
+  b.sample(F);
+  b.contact(ContactClass::kClamping, F);  // the event (5 ms isolation window) says clamping
+  c = b.sample(F);
+  REQUIRE(c.mode == SafetyMode::kRelease);
+  REQUIRE(c.distance == Vec3(0.03, 0.03, 0.05));
+  // Only once: a later event does not change it again, and the hold comes 1 s after detection.
+  b.contact(ContactClass::kCollision, F);
+  REQUIRE(b.sample(F).mode == SafetyMode::kRelease);
+  for (int i = 0; i < 995; ++i) b.sample();
+  REQUIRE(b.sample().mode == SafetyMode::kRelease);  // 999 ms after the detection
+  REQUIRE(b.sample().mode == SafetyMode::kHold);
+}
+
 TEST_CASE("safety: reset refused while contact persists, while reacting, when not latched",
           "[safety]") {
   SafetyConfig cfg;

@@ -63,6 +63,8 @@ void validate_detector_config(const DetectorConfig& c) {
   positive("episode_clear_s", c.episode_clear_s);
   positive("max_dt_s", c.max_dt_s);
   nonneg("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
+  nonneg("isolation_delay_s", c.isolation_delay_s);
+  if (c.isolation_delay_s > 0.05) bad("isolation_delay_s", "a number in [0, 0.05]", num(c.isolation_delay_s));
   const auto& is = c.isolation;
   positive("isolation.noise_fraction", is.noise_fraction);
   if (is.noise_fraction > 1.0) bad("isolation.noise_fraction", "a number in (0, 1]", num(is.noise_fraction));
@@ -100,6 +102,8 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
   os << "max_dt_s: " << num(c.max_dt_s) << "  # [s] larger sample gap restarts the observers\n";
   os << "coulomb_smoothing_radps: " << num(c.coulomb_smoothing_radps)
      << "  # [rad/s] Coulomb tanh(qd/eps) of the detector's model; 0: the robot file's\n";
+  os << "isolation_delay_s: " << num(c.isolation_delay_s)
+     << "  # [s] isolation window after a detection before its contact event is complete\n";
   os << thresholds_yaml(c.thresholds);
   const auto& is = c.isolation;
   os << "isolation:\n"
@@ -148,6 +152,7 @@ Detector::Detector(const Model& model, const DetectorConfig& cfg)
   for (std::size_t g = 0; g < cfg_.mo_gains_per_s.size(); ++g)
     mo_[g] = MomentumObserver(cfg_.mo_gains_per_s[g], cfg_.max_dt_s);
   primary_ = method_index(cfg_.primary_method);
+  iso_weight_ = primary_noise(cfg_).cwiseInverse();
   reset();
 }
 
@@ -161,6 +166,7 @@ void Detector::reset() {
   for (auto& o : mo_) o.reset();
   in_episode_.fill(false);
   last_exceed_s_.fill(0.0);
+  pending_.fill(false);
   classifier_.reset();
   have_time_ = false;
 }
@@ -168,9 +174,10 @@ void Detector::reset() {
 DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
   out.n_methods = n_methods_;
   out.n_events = 0;
+  out.n_detected = 0;
+  for (int i = 0; i < n_methods_; ++i) out.m[i].event = out.m[i].detected = false;
   if (have_time_ && in.utime_us <= last_utime_us_) {
     out.status = DetectorStatus::kTimeOrder;
-    for (int i = 0; i < n_methods_; ++i) out.m[i].event = false;
     return out.status;
   }
   const double t_s = 1e-6 * static_cast<double>(in.utime_us);
@@ -193,7 +200,6 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
       m.threshold = thr_[i];
       m.exceeded.fill(true);
       m.axis = 0;
-      m.event = false;
       m.in_episode = in_episode_[i];
     }
     for (auto& o : mo_) o.reset();
@@ -207,15 +213,28 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
   out.m[kMethodDirectNumeric].wrench = direct_wrench(model_, ws_, in.xdd_numeric, in.tau_m_Nm);
   for (int g = 0; g + 2 < n_methods_; ++g) out.m[2 + g].wrench = mo_[g].step(t_s, ws_, F_m);
 
+  const Vec3& Fd = out.m[kMethodDirectEkf].wrench;
+  classifier_.push(t_s, Fd.cwiseAbs().cwiseQuotient(thr_[kMethodDirectEkf]).maxCoeff());
+
+  bool any_pending = false;
   for (int i = 0; i < n_methods_; ++i) {
     MethodOutput& m = out.m[i];
     m.threshold = thr_[i];
     m.axis = exceeds(m.wrench, thr_[i], m.exceeded);
-    m.event = false;
     if (m.axis >= 0) {
       if (!in_episode_[i]) {
-        m.event = true;
-        ++out.n_events;
+        m.detected = true;
+        ++out.n_detected;
+        // Open the event: sample k's data now, isolation over the window.
+        MethodOutput& p = pending_out_[i];
+        p.event_utime_us = in.utime_us;
+        p.event_tag = in.tag;
+        p.event_axis = m.axis;
+        p.event_wrench = m.wrench;
+        p.classification = classifier_.classify(t_s, in.xd_E);
+        pending_[i] = true;
+        pending_t_s_[i] = t_s;
+        pending_best_[i] = -1.0;
       }
       in_episode_[i] = true;
       last_exceed_s_[i] = t_s;
@@ -223,13 +242,37 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
       in_episode_[i] = false;
     }
     m.in_episode = in_episode_[i];
+    any_pending = any_pending || pending_[i];
   }
-
-  const Vec3& Fd = out.m[kMethodDirectEkf].wrench;
-  classifier_.push(t_s, Fd.cwiseAbs().cwiseQuotient(thr_[kMethodDirectEkf]).maxCoeff());
-  if (out.n_events > 0) {
-    isolator_.isolate(ws_, Fd, out.isolation);
-    out.classification = classifier_.classify(t_s, in.xd_E);
+  if (any_pending) {
+    // One isolation of this sample's direct_ekf wrench serves every open event.
+    const double strength = iso_weight_.cwiseProduct(Fd).norm();
+    bool isolated = false;
+    IsolationResult iso;
+    for (int i = 0; i < n_methods_; ++i) {
+      if (!pending_[i]) continue;
+      if (strength > pending_best_[i]) {
+        if (!isolated) {
+          isolator_.isolate(ws_, Fd, iso);
+          isolated = true;
+        }
+        pending_out_[i].isolation = iso;
+        pending_best_[i] = strength;
+      }
+      if (t_s - pending_t_s_[i] >= cfg_.isolation_delay_s - 1e-9) {
+        MethodOutput& m = out.m[i];
+        const MethodOutput& p = pending_out_[i];
+        m.event = true;
+        m.event_utime_us = p.event_utime_us;
+        m.event_tag = p.event_tag;
+        m.event_axis = p.event_axis;
+        m.event_wrench = p.event_wrench;
+        m.isolation = p.isolation;
+        m.classification = p.classification;
+        pending_[i] = false;
+        ++out.n_events;
+      }
+    }
   }
   out.status = DetectorStatus::kOk;
   return out.status;

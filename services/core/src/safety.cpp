@@ -109,7 +109,8 @@ void SafetyMachine::trip(const std::string& why, std::int64_t utime_us) {
 }
 
 void SafetyMachine::react(const ContactInput& c) {
-  if (state_ != SafetyState::kRun && state_ != SafetyState::kStarting) return;
+  const bool refine = state_ == SafetyState::kReacting && provisional_ && !fault_;
+  if (state_ != SafetyState::kRun && state_ != SafetyState::kStarting && !refine) return;
   ++n_.reactions;
   const bool clamp = c.cls == ContactClass::kClamping;
   const std::string& how = clamp ? cfg_.clamping_reaction : cfg_.collision_reaction;
@@ -132,8 +133,11 @@ void SafetyMachine::react(const ContactInput& c) {
   reaction_mode_ = mode;
   fault_ = false;
   state_ = SafetyState::kReacting;
-  reaction_start_utime_ = c.utime_us;
-  reaction_start_set_ = true;
+  if (!refine) {
+    reaction_start_utime_ = c.utime_us;
+    reaction_start_set_ = true;
+  }
+  provisional_ = false;
   reason_ = std::string(class_name(c.cls)) + " detected by " + cfg_.primary_method + " at seq " +
             std::to_string(c.answers_seq) + ", wrench " + vec(c.wrench) + " > " +
             vec(c.threshold) + ": " + safety_mode_name(mode);
@@ -210,7 +214,7 @@ void SafetyMachine::on_joints(std::int64_t seq, std::int64_t utime_us, std::int6
 void SafetyMachine::on_contact(const ContactInput& c) {
   ++n_.contacts;
   if (!c.primary) return;
-  if (state_ == SafetyState::kRun) react(c);
+  if (state_ == SafetyState::kRun || (state_ == SafetyState::kReacting && provisional_)) react(c);
 }
 
 void SafetyMachine::on_status(const std::string& service, int state, const std::string& detail) {
@@ -279,6 +283,7 @@ void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
       c.wrench = w.primary_wrench;
       c.threshold = w.primary_threshold;
       react(c);
+      provisional_ = true;
     }
   }
   advance(w.utime_us);
@@ -326,6 +331,7 @@ bool SafetyMachine::on_reset(const std::string& operator_name, const std::string
   reason_.clear();
   state_ = SafetyState::kRun;
   fault_ = false;
+  provisional_ = false;
   reaction_start_set_ = false;
   return true;
 }

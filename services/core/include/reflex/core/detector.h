@@ -3,7 +3,16 @@
 //   1 direct_numeric  eq. (5) with xdd from the numerical baseline
 //   2.. mo_k<gain>    momentum observers, eq. (3), one per gain (default 20, 100, 135, 200, 500)
 // thresholds per method (contact when any |component| exceeds), contact episodes per method
-// (one event on the first exceeding sample), isolation and classification on each event.
+// (one event per episode, describing its first exceeding sample), isolation and classification
+// on each event.
+//
+// Event timing. The detection is the first exceeding sample k (MethodOutput::detected, and the
+// wrench's exceeded flags of that very sample: the safety service reacts on those at once). The
+// event itself (MethodOutput::event) is completed isolation_delay_s later: an impact excites the
+// estimate's moment for a few ms (EKF angular acceleration), which misplaces the line of action at
+// sample k. The event carries sample k's utime, tag (joints seq), axis and wrench, the class from
+// the rise up to k, and the isolation of the strongest direct_ekf sample in [k, k + delay].
+// isolation_delay_s = 0 completes the event at sample k itself.
 // Set up once; step() never allocates.
 #pragma once
 
@@ -46,6 +55,8 @@ struct DetectorConfig {
   // with a much smaller eps the modelled Coulomb torque flips sign at random near rest, which is
   // the largest contact-free error of the direct method in simulation.
   double coulomb_smoothing_radps = 0.0;
+  // [s] isolation window after the detection before the contact event is complete, 0..0.05.
+  double isolation_delay_s = 0.005;
   IsolationConfig isolation{};
   ClassifierConfig classification{};
 };
@@ -67,6 +78,7 @@ struct DetectorInput {
   Vec3 xdd_ekf = Vec3::Zero();    // [m/s^2, m/s^2, rad/s^2]
   Vec3 xdd_numeric = Vec3::Zero();
   Vec3 tau_m_Nm = Vec3::Zero();   // [Nm] motor torques, joint side
+  std::int64_t tag = 0;           // caller's id of the sample (the joints seq), echoed in events
 };
 
 struct MethodOutput {
@@ -74,8 +86,16 @@ struct MethodOutput {
   Vec3 threshold = Vec3::Zero();   // [N, N, Nm]
   std::array<bool, 3> exceeded{};  // |wrench[i]| > threshold[i]
   int axis = -1;                   // first exceeding axis or -1
-  bool event = false;              // first exceeding sample of a contact episode
+  bool detected = false;           // first exceeding sample of a contact episode (sample k)
   bool in_episode = false;
+  // Contact event complete this sample (isolation_delay_s after the detection); then:
+  bool event = false;
+  std::int64_t event_utime_us = 0;     // [us] sample k
+  std::int64_t event_tag = 0;          // DetectorInput::tag of sample k
+  int event_axis = 0;                  // first exceeding axis at sample k
+  Vec3 event_wrench = Vec3::Zero();    // [N, N, Nm] estimate at sample k
+  IsolationResult isolation{};         // strongest direct_ekf sample of the window
+  ClassResult classification{};        // rise up to sample k
 };
 
 enum class DetectorStatus : int {
@@ -90,8 +110,7 @@ struct DetectorOutput {
   int n_methods = 0;
   std::array<MethodOutput, kMaxMethods> m{};
   int n_events = 0;               // methods with event == true this sample
-  IsolationResult isolation{};    // valid when n_events > 0 (from the direct_ekf wrench)
-  ClassResult classification{};   // valid when n_events > 0
+  int n_detected = 0;             // methods with detected == true this sample
 };
 
 class Detector {
@@ -126,6 +145,11 @@ class Detector {
   std::array<MomentumObserver, kMaxMoGains> mo_{};
   std::array<bool, kMaxMethods> in_episode_{};
   std::array<double, kMaxMethods> last_exceed_s_{};
+  std::array<bool, kMaxMethods> pending_{};      // detection waiting for its isolation window
+  std::array<double, kMaxMethods> pending_t_s_{};
+  std::array<double, kMaxMethods> pending_best_{};  // weighted |F| of the best window sample
+  std::array<MethodOutput, kMaxMethods> pending_out_{};
+  Vec3 iso_weight_ = Vec3::Ones();  // 1 / isolation noise
   Isolator isolator_;
   ContactClassifier classifier_;
   Workspace ws_;

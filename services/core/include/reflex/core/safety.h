@@ -99,7 +99,9 @@ class SafetyMachine {
 
   // A joints sample k arrived at wall time now_us [us, monotonic].
   void on_joints(std::int64_t seq, std::int64_t utime_us, std::int64_t now_us);
-  // A contact event (only primary ones act).
+  // A contact event (only primary ones act). In RUN it starts the reaction of its class; during
+  // a reaction that the wrench alone started (provisional, class assumed collision) it sets the
+  // class's reaction (e.g. RETRACT -> RELEASE for a clamp), keeping the reaction's start time.
   void on_contact(const ContactInput& c);
   // An upstream status (service name, status_t state, detail).
   void on_status(const std::string& service, int state, const std::string& detail);
@@ -141,6 +143,7 @@ class SafetyMachine {
   std::int64_t reaction_start_utime_ = 0;
   bool reaction_start_set_ = false;
   bool fault_ = false;
+  bool provisional_ = false;  // reaction started from the wrench alone (class not known yet)
   std::string reason_;
   std::string reset_msg_;
   const std::string empty_;
