@@ -229,6 +229,8 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         thr = np.broadcast_to(thr_row, ser.wrench.shape) if name in thresholds else ser.threshold
         ex = crossings(ser.wrench, thr)
         det_us, fp = detect(ser.utime, ex, onset_us)
+        pre = ex if onset_us is None else ex & (ser.utime < onset_us)
+        first_fp = int(ser.utime[np.argmax(pre)]) if pre.any() else None
         settled = ser.utime - ser.utime[0] >= 0.2e6
         peak_est = np.nanmax(np.abs(ser.wrench[settled]), axis=0) if settled.any() else np.zeros(3)
         methods[name] = {
