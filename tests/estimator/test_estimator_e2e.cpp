@@ -75,5 +75,34 @@ TEST_CASE("synthetic rectangle: EKF meets the paper's figures, numeric baseline 
     // The baseline is far worse (paper: 0.09 / 8 dB).
     CHECK(num[0].nrmse[a] > 3.0 * ekf[0].nrmse[a]);
     CHECK(num[0].snr_db[a] < ekf[0].snr_db[a] - 10.0);
+    // IMU 3 ms late: the newest 3 ms are extrapolated; still far better than the baseline.
+    CHECK(ekf[4].nrmse[a] < 0.02);
+    CHECK(ekf[4].nrmse[a] < 0.5 * num[4].nrmse[a]);
+  }
+}
+
+TEST_CASE("synthetic rectangle: bias-state profile removes the spec bias") {
+  // config/estimator_bias.yaml
+  EstimatorConfig cfg;
+  cfg.ekf.q_pose = Vec3::Constant(1e-12);
+  cfg.ekf.q_vel = Vec3::Constant(1e-6);
+  cfg.ekf.q_acc = Vec3::Constant(1.0);
+  cfg.ekf.r_pose = Vec3(1e-8, 1e-8, 1e-6);
+  const Case on{"bias profile, spec bias, delay 0", true, true, 0};
+  const Case on3{"bias profile, spec bias, delay 3", true, true, 3};
+  const Case off{"bias profile without bias states, spec bias", false, true, 0};
+  const synth::Figures f_on = synth::figures(run_case(on, cfg), false);
+  const synth::Figures f_on3 = synth::figures(run_case(on3, cfg), false);
+  const synth::Figures f_off = synth::figures(run_case(off, cfg), false);
+  std::printf("%s\n", on.name);
+  print("EKF", f_on);
+  std::printf("%s\n", on3.name);
+  print("EKF", f_on3);
+  std::printf("%s\n", off.name);
+  print("EKF", f_off);
+  for (int a = 0; a < 2; ++a) {
+    CHECK(f_on.nrmse[a] < 0.003);         // as good as unbiased data (0.0016)
+    CHECK(f_off.nrmse[a] > 3 * f_on.nrmse[a]);
+    CHECK(f_on3.nrmse[a] < 0.02);
   }
 }
