@@ -63,6 +63,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="contact_free_rectangle")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
+    ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
+                    help="run the services with SCHED_FIFO priority PRIO (chrt; root or CAP_SYS_NICE)")
     a = ap.parse_args(argv)
     if not in_netns():
         cmd = [str(REPO / "tools" / "netns-run"), sys.executable, "-m", "reflex_tools.bench_latency"] + \
@@ -73,6 +75,12 @@ def main(argv=None) -> int:
 
     out = Path(a.out)
     url = isolated_url()
+    if a.rt:
+        os.environ["REFLEX_RT_PRIORITY"] = str(a.rt)
+        try:   # the listener too (it stands in for the bridge's receive of the answer)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.rt))
+        except OSError as e:
+            print(f"bench_latency: no real-time priority for the listener: {e}")
     if not a.set and a.scenario == "contact_free_rectangle":
         # one long run: the rectangle lapped for the whole benchmark (about 1.9 s per lap)
         a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
@@ -117,7 +125,8 @@ def main(argv=None) -> int:
         "hop_joints_to_state_us": percentiles(hop_js),
         "hop_state_to_wrench_us": percentiles(hop_sw),
         "hop_wrench_to_safety_us": percentiles(hop_wc),
-        "goal_p99_us": 300.0,
+        "goal_p99_us": 300.0, "rt_priority": a.rt or None,
+        "loadavg_at_end": open("/proc/loadavg").read().split()[:3],
     }
     r = res["publish_to_answer_arrival_us"]
     res["meets_goal"] = bool(r and r["p99_us"] <= 300.0)
