@@ -26,17 +26,18 @@ thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exce
   mo_k500: [76.7, 68.8, 8.2]
 isolation:
   noise_fraction: 0.25            # [-] per-axis noise used to weight the fit = fraction * direct_ekf threshold
-  platform_max_radius_m: 0.02     # [m] largest line-of-action distance from the platform origin: disc
-                                  # r 0.13 m * mu / sqrt(1 + mu^2), mu ~0.15 (the sim's obstacle: mu 0)
+  platform_max_radius_m: 0.005    # [m] largest line-of-action distance from the platform origin: disc
+                                  # r 0.13 m * mu / sqrt(1 + mu^2); the sim's obstacle is frictionless
+  line_uncertainty_m: 0.01        # [m] moment noise grows by this * |f| (EKF angular-acceleration lag at impact)
   friction_coefficient: 0.5       # [-] tangential / normal force allowed at a link contact
   link_margin_m: 0.03             # [m] implied contact point may lie this far beyond a link end
   complexity_penalty: 2.0         # [-] cost per free parameter (platform 2, link 2 2, link 1 1)
   infeasible_penalty: 16.0        # [-] cost if the implied contact point is off the body
   unknown_cost: 40.0              # [-] best cost above this: body "unknown"
-classification:
+classification:  # tuned on the sim's four contact scenarios (collisions 0.45 m/s, elbow clamp 0.2 m/s)
   onset_fraction: 0.35            # [-] of the threshold: the rise is timed from the last sample below it
-  rise_split_s: 0.012             # [s] rise time where collision and clamping are equally likely
-  rise_scale_s: 0.004             # [s] logistic width of the rise-time feature
-  speed_split_mps: 0.08           # [m/s] platform speed where the speed feature is neutral
-  speed_scale_mps: 0.04           # [m/s] logistic width of the speed feature
-  speed_weight: 0.5               # [-] weight of the speed feature (0: rise time only)
+  rise_split_s: 0.002             # [s] rise time where collision and clamping are equally likely
+  rise_scale_s: 0.0007            # [s] logistic width of the rise-time feature
+  speed_split_mps: 0.3            # [m/s] platform speed where the speed feature is neutral
+  speed_scale_mps: 0.08           # [m/s] logistic width of the speed feature
+  speed_weight: 1.0               # [-] weight of the speed feature (0: rise time only)

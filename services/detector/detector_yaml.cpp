@@ -46,6 +46,7 @@ core::DetectorConfig read_detector_config(config::Reader& r) {
     auto& is = c.isolation;
     i.get("noise_fraction", is.noise_fraction);
     i.get("platform_max_radius_m", is.platform_max_radius_m);
+    i.get("line_uncertainty_m", is.line_uncertainty_m);
     i.get("friction_coefficient", is.friction_coefficient);
     i.get("link_margin_m", is.link_margin_m);
     i.get("complexity_penalty", is.complexity_penalty);

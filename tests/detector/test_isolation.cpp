@@ -119,14 +119,13 @@ TEST_CASE("isolation: a pure moment with no force fits no single point contact",
 
 TEST_CASE("classification: impact vs slow squeeze", "[classification]") {
   ContactClassifier c;
-  // Collision: noise floor, then a jump to twice the threshold within 2 samples at 0.3 m/s.
+  // Collision: noise floor, then a jump to twice the threshold within one sample at 0.45 m/s.
   for (int k = 0; k < 100; ++k) c.push(k * 1e-3, 0.2);
-  c.push(0.100, 0.8);
-  c.push(0.101, 2.0);
-  ClassResult r = c.classify(0.101, Vec3(0.3, 0.0, 0.0));
+  c.push(0.100, 2.0);
+  ClassResult r = c.classify(0.100, Vec3(0.45, 0.0, 0.0));
   REQUIRE(r.cls == ContactClass::kCollision);
   REQUIRE(r.confidence > 0.9);
-  REQUIRE(r.rise_time_s == Approx(0.002));  // from the last sample below onset (t = 99 ms)
+  REQUIRE(r.rise_time_s == Approx(0.001));  // from the last sample below onset (t = 99 ms)
   // Clamping: a ramp from 0 to the threshold over 60 ms at 0.02 m/s.
   c.reset();
   for (int k = 0; k <= 60; ++k) c.push(k * 1e-3, 1.01 * k / 60.0);

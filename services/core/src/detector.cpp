@@ -69,6 +69,7 @@ void validate_detector_config(const DetectorConfig& c) {
   positive("isolation.noise_fraction", is.noise_fraction);
   if (is.noise_fraction > 1.0) bad("isolation.noise_fraction", "a number in (0, 1]", num(is.noise_fraction));
   positive("isolation.platform_max_radius_m", is.platform_max_radius_m);
+  nonneg("isolation.line_uncertainty_m", is.line_uncertainty_m);
   nonneg("isolation.friction_coefficient", is.friction_coefficient);
   nonneg("isolation.link_margin_m", is.link_margin_m);
   nonneg("isolation.complexity_penalty", is.complexity_penalty);
@@ -109,6 +110,7 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
   os << "isolation:\n"
      << "  noise_fraction: " << num(is.noise_fraction) << "  # [-] noise = fraction * direct_ekf threshold\n"
      << "  platform_max_radius_m: " << num(is.platform_max_radius_m) << "  # [m]\n"
+     << "  line_uncertainty_m: " << num(is.line_uncertainty_m) << "  # [m]\n"
      << "  friction_coefficient: " << num(is.friction_coefficient) << "  # [-]\n"
      << "  link_margin_m: " << num(is.link_margin_m) << "  # [m]\n"
      << "  complexity_penalty: " << num(is.complexity_penalty) << "  # [-] per free parameter\n"

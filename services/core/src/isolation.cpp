@@ -30,10 +30,16 @@ Isolator::Isolator(const Model& model, const IsolationConfig& cfg, const Vec3& n
     : model_(model), cfg_(cfg), w_(noise.cwiseInverse()) {}
 
 void Isolator::isolate(const Workspace& ws, const Vec3& F_x, IsolationResult& out) const {
-  const Vec3 Fw = w_.cwiseProduct(F_x);
+  Vec3 w = w_;
+  {
+    const double s_m = 1.0 / w_[2], kf = cfg_.line_uncertainty_m * std::hypot(F_x[0], F_x[1]);
+    w[2] = 1.0 / std::sqrt(s_m * s_m + kf * kf);
+  }
+  const Vec3 Fw = w.cwiseProduct(F_x);
   const double inf = std::numeric_limits<double>::infinity();
   std::array<double, kNumCandidates> implied{};
   out.cost.fill(inf);
+  out.link2_s_m.fill(inf);
 
   // Platform: feasible iff the line of action passes within R of the origin, |m| <= R |f|.
   {
@@ -42,7 +48,7 @@ void Isolator::isolate(const Workspace& ws, const Vec3& F_x, IsolationResult& ou
     const double R = cfg_.platform_max_radius_m;
     double r2 = 0.0;
     if (m > R * f) {
-      const double s_f = 1.0 / w_[0], s_m = 1.0 / w_[2];
+      const double s_f = 1.0 / w[0], s_m = 1.0 / w[2];
       const double e = m - R * f;
       r2 = e * e / (s_m * s_m + R * R * s_f * s_f);
     }
@@ -54,8 +60,8 @@ void Isolator::isolate(const Workspace& ws, const Vec3& F_x, IsolationResult& ou
     // Rows of J_q_x (chain-wise order): alpha_i' = row 3i, beta_i' = row 3i + row 3i+1.
     const Vec3 Ja = ws.J_q_x.row(3 * i).transpose();
     const Vec3 Jb = Ja + ws.J_q_x.row(3 * i + 1).transpose();
-    const Vec3 a_w = w_.cwiseProduct(Ja);
-    const Vec3 b_w = w_.cwiseProduct(Jb);
+    const Vec3 a_w = w.cwiseProduct(Ja);
+    const Vec3 b_w = w.cwiseProduct(Jb);
 
     // Link 1: 1-D fit along J_alpha.
     {
@@ -92,6 +98,7 @@ void Isolator::isolate(const Workspace& ws, const Vec3& F_x, IsolationResult& ou
       if (rho > cfg_.friction_coefficient) cost += cfg_.infeasible_penalty;
       out.cost[4 + i] = cost;
       implied[4 + i] = s;
+      out.link2_s_m[i] = s;
     }
   }
 

@@ -14,7 +14,8 @@
 //      disc) up to the friction cone, so its line of action passes within
 //      R = platform_max_radius_m ~ r_disc mu / sqrt(1 + mu^2) of the origin: |m_z| <= R |f|, a
 //      2-D family (force direction and size) with a tolerance.
-//  Each candidate is fitted by weighted least squares (weights 1/noise per axis); its cost is
+//  Each candidate is fitted by weighted least squares (weights 1/noise per axis, the moment's
+//  noise grown by line_uncertainty_m * |f|); its cost is
 //  the chi-square residual + complexity_penalty * (free parameters: 1, 2, 2) + infeasible_penalty
 //  if its implied contact lies off the body. Confidence = softmax(-cost/2) over the 7
 //  candidates; a best cost above unknown_cost gives "unknown".
@@ -41,7 +42,10 @@ namespace reflex::core {
 
 struct IsolationConfig {
   double noise_fraction = 0.25;          // [-] per-axis noise = this * primary threshold, (0, 1]
-  double platform_max_radius_m = 0.02;   // [m] largest line-of-action distance from the platform origin, > 0
+  double platform_max_radius_m = 0.005;  // [m] largest line-of-action distance from the platform origin, > 0
+  // [m] uncertainty of the estimated line of action: the moment noise grows as
+  // sigma_m^2 + (line_uncertainty_m |f|)^2 (the EKF's angular acceleration lags at an impact).
+  double line_uncertainty_m = 0.01;
   double friction_coefficient = 0.5;     // [-] mu of a link contact, >= 0
   double link_margin_m = 0.03;           // [m] implied point may lie this far beyond a link end, >= 0
   double complexity_penalty = 2.0;       // [-] cost per free parameter, >= 0
@@ -50,12 +54,14 @@ struct IsolationConfig {
 };
 
 struct ClassifierConfig {
+  // Defaults tuned on the simulation's four contact scenarios (75 N/mm contact stiffness,
+  // collisions at 0.45 m/s rise in 1 ms, the elbow clamp at 0.2 m/s in 3 ms): see the report.
   double onset_fraction = 0.35;   // [-] of the threshold: rise is timed from below this, (0, 1)
-  double rise_split_s = 0.012;    // [s] rise time where both classes are equally likely, > 0
-  double rise_scale_s = 0.004;    // [s] logistic width of the rise-time feature, > 0
-  double speed_split_mps = 0.08;  // [m/s] platform speed where the speed feature is neutral, >= 0
-  double speed_scale_mps = 0.04;  // [m/s] logistic width of the speed feature, > 0
-  double speed_weight = 0.5;      // [-] weight of the speed feature, >= 0 (0: rise time only)
+  double rise_split_s = 0.002;    // [s] rise time where both classes are equally likely, > 0
+  double rise_scale_s = 0.0007;   // [s] logistic width of the rise-time feature, > 0
+  double speed_split_mps = 0.3;   // [m/s] platform speed where the speed feature is neutral, >= 0
+  double speed_scale_mps = 0.08;  // [m/s] logistic width of the speed feature, > 0
+  double speed_weight = 1.0;      // [-] weight of the speed feature, >= 0 (0: rise time only)
 };
 
 constexpr int kNumCandidates = 1 + 2 * kNumChains;  // platform, link 1 x3, link 2 x3
@@ -68,6 +74,7 @@ struct IsolationResult {
   std::array<double, kNumCandidates> cost{};  // [-] per candidate
   double implied_s_m = 0.0;    // [m] link 2: implied point along the link from B_i; platform:
                                // distance of the line of action from the origin; link 1: 0
+  std::array<double, kNumChains> link2_s_m{};  // [m] implied point of each link-2 candidate
 };
 
 // "platform", "chain<i>_link<j>" (i, j 1-based) or "unknown"; static strings.
