@@ -174,7 +174,7 @@ TEST_CASE("Watchdog: without safety commands the robot brakes to rest and says w
   CHECK(speed(r.truth.back()) < 1e-4);
 }
 
-TEST_CASE("STOP brakes and holds; RETRACT moves back by the given distance", "[bridge][lcm][reaction]") {
+TEST_CASE("STOP brakes and holds and RETRACT moves back by the given distance", "[bridge][lcm][reaction]") {
   require_netns();
   for (int mode : {static_cast<int>(safety_cmd_t::STOP), static_cast<int>(safety_cmd_t::RETRACT)}) {
     EchoPeer peer;
@@ -210,7 +210,7 @@ TEST_CASE("STOP brakes and holds; RETRACT moves back by the given distance", "[b
   }
 }
 
-TEST_CASE("Bad input: malformed messages counted, NaN command stops, config errors exit != 0",
+TEST_CASE("Bad input: malformed messages counted and NaN command stops and config errors exit != 0",
           "[bridge][lcm][badinput]") {
   require_netns();
   SECTION("malformed and NaN") {

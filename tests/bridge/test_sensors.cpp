@@ -112,7 +112,7 @@ TEST_CASE("IMU biases are drawn uniformly within the bias bound per run", "[brid
   CHECK(sum2 / (3 * runs) == Approx(1.0 / 3.0).epsilon(0.1));  // variance of U(-1, 1)
 }
 
-TEST_CASE("Same seed, same noise; another seed, other noise", "[bridge][sensors]") {
+TEST_CASE("Same seed gives the same noise and another seed other noise", "[bridge][sensors]") {
   ImuNoiseConfig cfg;
   ImuNoiseModel a(cfg, 5), b(cfg, 5), c(cfg, 6);
   bool differ = false;
