@@ -26,9 +26,10 @@ int main(int argc, char** argv) {
       "Simulated 3-RRR test bench (MuJoCo 2.2): publishes REFLEX_IMU, REFLEX_JOINTS, REFLEX_TRUTH,\n"
       "REFLEX_STATUS per 1 ms sample and follows REFLEX_SAFETY. Ends after the scenario's duration_s\n"
       "of sample time (exit 0); a lockstep answer timeout exits 1; config errors exit 2.",
-      {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required"},
+      {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
        {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: 1 kHz"}});
-  const std::string scen = service::flag_value(f, "scenario");
+  // --config is the generic service-config flag; for the bridge its config is the scenario.
+  const std::string scen = service::flag_value(f, "scenario", f.config_path);
   const std::string mode = service::flag_value(f, "mode", "lockstep");
   if (scen.empty()) {
     std::cerr << prog << ": --scenario FILE is required (see --help)\n";

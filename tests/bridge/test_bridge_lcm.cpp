@@ -210,6 +210,47 @@ TEST_CASE("STOP brakes and holds and RETRACT moves back by the given distance", 
   }
 }
 
+TEST_CASE("HOLD brakes and holds, and RUN after a stop resumes via the trajectory start",
+          "[bridge][lcm][reaction]") {
+  require_netns();
+  SECTION("hold") {
+    EchoPeer peer;
+    peer.hook = [](std::int64_t k, safety_cmd_t& c) {
+      if (k >= 560) c.mode = safety_cmd_t::HOLD;
+      return true;
+    };
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=1.0"}));
+    REQUIRE(r.exit_code == 0);
+    CHECK(speed(r.truth.back()) < 1e-4);
+    CHECK(last_detail(r).find("HOLD by safety") != std::string::npos);
+  }
+  SECTION("resume") {
+    EchoPeer peer;
+    peer.hook = [](std::int64_t k, safety_cmd_t& c) {
+      if (k >= 560 && k < 700) c.mode = safety_cmd_t::STOP;
+      return true;
+    };
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=3.5"}));
+    REQUIRE(r.exit_code == 0);
+    const double x0 = -0.2, y0 = -0.2;  // the rectangle's first corner
+    std::int64_t k_home = -1;
+    double v_after = 0;
+    for (const auto& t : r.truth) {
+      if (t.seq > 700 && k_home < 0 && std::hypot(t.x_E[0] - x0, t.x_E[1] - y0) < 1e-3 &&
+          speed(t) < 1e-3)
+        k_home = t.seq;
+      if (k_home > 0 && t.seq > k_home) v_after = std::max(v_after, speed(t));
+    }
+    std::printf("[resume] back at the trajectory start at sample %lld, then up to %.2f m/s\n",
+                static_cast<long long>(k_home), v_after);
+    CHECK(k_home > 700);
+    CHECK(v_after > 1.0);
+    bool resumed = false;
+    for (const auto& st : r.status) resumed = resumed || st.detail.find("resumed on RUN") != std::string::npos;
+    CHECK(resumed);
+  }
+}
+
 TEST_CASE("Bad input: malformed messages counted and NaN command stops and config errors exit != 0",
           "[bridge][lcm][badinput]") {
   require_netns();
