@@ -1,11 +1,13 @@
 # reflex-safety configuration (core::SafetyConfig, services/core/include/reflex/core/safety.h).
 primary_method: direct_ekf        # contact events of this method trigger the reaction
 collision_reaction: retract       # stop | retract (along the estimated external wrench, away from the contact)
-clamping_reaction: release        # release | retract | stop
+clamping_reaction: release        # release (reverse the approach motion) | retract | stop
 retract_distance_m: 0.02          # [m] translational retract displacement (Delta x = direction .* distance)
 retract_rotation_rad: 0.02        # [rad] rotational retract displacement
 release_distance_m: 0.03          # [m] translational release displacement
 release_rotation_rad: 0.05        # [rad] rotational release displacement
+release_length_m: 0.2             # [m] RELEASE reverses the approach: d = -(xd, yd, 0.2 m * phid) normalised
+release_min_speed_mps: 0.01       # [m/s] slower at the detection: release along the wrench instead
 reaction_duration_s: 1.0          # [s] sample time the reaction is commanded before the latched HOLD
 stale_sample_us: 5000             # [us] newest joints utime - newest wrench utime above this: stop
 stale_wall_realtime_us: 5000      # [us] wall time a joints sample may wait for its wrench (--mode realtime)

@@ -29,6 +29,20 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
   lcm_.subscribe(service::channel::kContact, &SafetyNode::on_contact, this);
   lcm_.subscribe(service::channel::kStatus, &SafetyNode::on_status, this);
   lcm_.subscribe(service::channel::kReset, &SafetyNode::on_reset, this);
+  lcm_.subscribe(service::channel::kState, &SafetyNode::on_state, this);
+  xd_seq_.fill(-1);
+}
+
+void SafetyNode::on_state(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  if (!service::decode(rbuf, state_msg_)) {
+    ++malformed_;
+    status_.inc(c_malformed_);
+    return;
+  }
+  const int i = static_cast<int>(((state_msg_.answers_seq % kXdRing) + kXdRing) % kXdRing);
+  xd_seq_[i] = state_msg_.answers_seq;
+  xd_[i] = core::Vec3(state_msg_.xd_E[0], state_msg_.xd_E[1], state_msg_.xd_E[2]);
+  ++xd_n_;
 }
 
 void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
@@ -94,6 +108,11 @@ void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) 
   for (int a = 0; a < 3; ++a) {
     in.wrench[a] = c.wrench[a];
     in.threshold[a] = c.threshold[a];
+  }
+  const int i = static_cast<int>(((c.answers_seq % kXdRing) + kXdRing) % kXdRing);
+  if (xd_seq_[i] == c.answers_seq) {
+    in.has_xd = true;
+    in.xd_E = xd_[i];
   }
   sm_.on_contact(in);
   update_status();

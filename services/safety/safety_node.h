@@ -5,6 +5,7 @@
 // REFLEX_STATUS (service "safety": state, reason, counters). No heap allocation per sample.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -13,6 +14,7 @@
 
 #include "reflex/core/safety.h"
 #include "reflex/safety_cmd_t.hpp"
+#include "reflex/state_t.hpp"
 #include "reflex/service/runtime.h"
 
 namespace reflex::safety {
@@ -26,6 +28,8 @@ class SafetyNode {
   void on_contact(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_status(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_reset(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  // Platform velocity per sample (for RELEASE: reverse the approach at the detection sample).
+  void on_state(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   // Watchdog and status; call from the poll loop at least every millisecond.
   void tick(std::int64_t now_mono_us);
 
@@ -50,6 +54,11 @@ class SafetyNode {
   std::int64_t malformed_ = 0;
   int c_malformed_ = 0;
   std::vector<int> c_;  // status counter slots mirroring SafetyMachine::Counters
+  static constexpr int kXdRing = 128;
+  std::array<std::int64_t, kXdRing> xd_seq_{};
+  std::array<core::Vec3, kXdRing> xd_{};
+  int xd_n_ = 0;
+  reflex::state_t state_msg_;  // decode target, reused (its vector keeps its capacity)
   core::SafetyState shown_state_ = core::SafetyState::kStarting;
   bool shown_fault_ = false;
 };

@@ -19,6 +19,10 @@ core::SafetyConfig read_safety_config(config::Reader& r) {
   r.check_range("release_distance_m", c.release_distance_m, 0.0, 0.2);
   r.get("release_rotation_rad", c.release_rotation_rad);
   r.check_range("release_rotation_rad", c.release_rotation_rad, 0.0, 0.5);
+  r.get("release_length_m", c.release_length_m);
+  r.check_range("release_length_m", c.release_length_m, 1e-3, 10.0);
+  r.get("release_min_speed_mps", c.release_min_speed_mps);
+  r.check_range("release_min_speed_mps", c.release_min_speed_mps, 0.0, 10.0);
   r.get("reaction_duration_s", c.reaction_duration_s);
   r.check_range("reaction_duration_s", c.reaction_duration_s, 1e-3, 10.0);
   r.get("stale_sample_us", c.stale_sample_us);

@@ -126,6 +126,25 @@ TEST_CASE("safety: clamping -> RELEASE with the release distances", "[safety]") 
   REQUIRE(c.reason->find("clamping") != std::string::npos);
 }
 
+TEST_CASE("safety: RELEASE reverses the approach velocity of the detection sample", "[safety]") {
+  Bench b;
+  b.run_ms(5);
+  ContactInput c;
+  c.primary = true;
+  c.answers_seq = b.k;
+  c.utime_us = 1000 * b.k;
+  c.cls = ContactClass::kClamping;
+  c.wrench = Vec3(-15.9, -3.7, 1.07);
+  c.threshold = kThr;
+  c.has_xd = true;
+  c.xd_E = Vec3(0.0, 0.2, 0.5);  // [m/s, m/s, rad/s]
+  b.sm.on_contact(c);
+  const SafetyCommand cmd = b.sample(c.wrench);
+  REQUIRE(cmd.mode == SafetyMode::kRelease);
+  const Vec3 v(0.0, 0.2, 0.5 * 0.2);  // rotation weighted by release_length_m
+  REQUIRE((cmd.direction + v.normalized()).norm() < 1e-12);
+}
+
 TEST_CASE("safety: a non-primary contact is ignored; primary exceeded in the wrench still reacts",
           "[safety]") {
   Bench b;

@@ -70,6 +70,8 @@ void validate_safety_config(const SafetyConfig& c) {
   range("retract_rotation_rad", c.retract_rotation_rad, 0.0, 0.5);
   range("release_distance_m", c.release_distance_m, 0.0, 0.2);
   range("release_rotation_rad", c.release_rotation_rad, 0.0, 0.5);
+  range("release_length_m", c.release_length_m, 1e-3, 10.0);
+  range("release_min_speed_mps", c.release_min_speed_mps, 0.0, 10.0);
   range("reaction_duration_s", c.reaction_duration_s, 1e-3, 10.0);
   range("stale_sample_us", static_cast<double>(c.stale_sample_us), 1.0, 1e7);
   range("stale_wall_realtime_us", static_cast<double>(c.stale_wall_realtime_us), 1.0, 1e7);
@@ -127,7 +129,10 @@ void SafetyMachine::react(const ContactInput& c) {
     direction_ = w / nw;
     distance_ = Vec3(cfg_.retract_distance_m, cfg_.retract_distance_m, cfg_.retract_rotation_rad);
   } else if (mode == SafetyMode::kRelease) {
-    direction_ = w / nw;
+    const Vec3 v(c.xd_E[0], c.xd_E[1], c.xd_E[2] * cfg_.release_length_m);
+    const double nv = v.norm();
+    const bool use_v = c.has_xd && std::isfinite(nv) && nv >= cfg_.release_min_speed_mps;
+    direction_ = use_v ? Vec3(-v / nv) : Vec3(w / nw);
     distance_ = Vec3(cfg_.release_distance_m, cfg_.release_distance_m, cfg_.release_rotation_rad);
   }
   reaction_mode_ = mode;

@@ -11,9 +11,12 @@
 // Delta x_E = d .* D (elementwise, [m, m, rad]). d is the unit vector of the estimated external
 // wrench normalised per axis by the primary thresholds, w = F^_ext ./ thr, d = w / |w|: the
 // environment pushes the robot along +F^_ext, so moving along d moves away from it (it is -F^
-// for the force the robot exerts on the person). Along d every contact point moves with its
-// contact force, i.e. does negative work on the clamped object, so a clamp opens: RELEASE uses
-// the same direction with its own distances. STOP has d = D = 0.
+// for the force the robot exerts on the person). RELEASE reverses the approach: a clamp closes
+// because the robot moved (the sim's elbow clamp: the passive joint folds as the platform moves),
+// so d = -(xd ./ [1, 1, 1 / release_length_m]) normalised, the platform velocity at the detection
+// sample; moving along F^ can fold the clamping joint further (seen in the sim). Without a usable
+// velocity (|v| < release_min_speed_mps) RELEASE falls back to the wrench direction. STOP has
+// d = D = 0.
 //
 // Fail-safe (each trips a latched STOP with the reason): the wrench stream stale in sample time
 // (newest joints utime - newest wrench utime > stale_sample_us) or in wall time (the pending
@@ -46,6 +49,8 @@ struct SafetyConfig {
   double retract_rotation_rad = 0.02;  // [rad] rotational retract displacement, 0..0.5
   double release_distance_m = 0.03;    // [m] translational release displacement, 0..0.2
   double release_rotation_rad = 0.05;  // [rad] rotational release displacement, 0..0.5
+  double release_length_m = 0.2;       // [m] weighs the rotation rate against the speed, > 0
+  double release_min_speed_mps = 0.01; // [m/s] slower: release along the wrench instead, >= 0
   // [s] sample time the reaction is commanded before HOLD, 0.001..10; longer than the bridge's
   // retract / release move (a mode change to HOLD brakes whatever motion is left).
   double reaction_duration_s = 1.0;
@@ -86,6 +91,8 @@ struct ContactInput {
   ContactClass cls = ContactClass::kCollision;
   Vec3 wrench = Vec3::Zero();     // [N, N, Nm]
   Vec3 threshold = Vec3::Zero();  // [N, N, Nm]
+  bool has_xd = false;            // platform velocity at the detection sample known
+  Vec3 xd_E = Vec3::Zero();       // [m/s, m/s, rad/s]
 };
 
 // status_t state values.
