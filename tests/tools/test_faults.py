@@ -6,17 +6,21 @@ import pytest
 
 from tools_helpers import reflex, summary
 
-REST_MS_MAX = 500.0   # [ms] from the kill to rest: staleness (<= 10 ms) + a stop from full speed
+# [ms] from the kill to rest: watchdog / staleness (10 ms) + a stop from up to 1.41 m/s at the
+# bridge's 20 m/s^2 (70 ms), with margin
+REST_MS_MAX = 200.0
 
 
 @pytest.mark.parametrize("svc", ["estimator", "detector", "safety"])
 def test_kill_service_robot_comes_to_rest(need_services, tmp_path, svc):
+    # lockstep: sample time goes on without answers (the bridge waits 1 ms per missing answer), so
+    # the figure is independent of machine load; the bridge ends the run with an error afterwards
     out = tmp_path / svc
-    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--mode", "realtime",
-           "--fault", f"kill:{svc}@1.0", check=False)
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", f"kill:{svc}@1.0", check=False)
     s = summary(out)
     f = s["faults"][0]
     assert f["fired_s"] is not None
+    assert f["speed_at_kill_mps"] > 0.05, f     # the drill is void if the robot already stood still
     assert s["run"]["exits"][svc] == "killed by SIGKILL"
     assert f["rest_after_kill_ms"] is not None, f
     assert f["rest_after_kill_ms"] <= REST_MS_MAX, f

@@ -221,6 +221,11 @@ class FaultPlan:
             exits = summary["run"]["exits"]
             if f.kind == "kill" and f.fired_us is not None:
                 rest = analysis.rest_time(log.truth, f.fired_us)
+                tr = log.truth
+                i = int(np.searchsorted(tr["utime"], f.fired_us)) if len(tr["seq"]) else 0
+                if len(tr["seq"]) and i < len(tr["seq"]):
+                    v = tr["xd"].reshape(-1, 3)[i]
+                    r["speed_at_kill_mps"] = float(np.hypot(v[0], v[1]))
                 r["rest_s"] = None if rest is None else rest / 1e6
                 r["rest_after_kill_ms"] = None if rest is None else (rest - f.fired_us) / 1e3
                 sf = log.safety
