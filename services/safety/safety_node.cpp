@@ -57,7 +57,7 @@ void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
 }
 
 void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
-  reflex::wrench_t w;
+  reflex::wrench_t& w = wrench_msg_;
   if (!service::decode(rbuf, w)) {
     ++malformed_;
     status_.inc(c_malformed_);

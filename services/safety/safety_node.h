@@ -15,6 +15,7 @@
 #include "reflex/core/safety.h"
 #include "reflex/safety_cmd_t.hpp"
 #include "reflex/state_t.hpp"
+#include "reflex/wrench_t.hpp"
 #include "reflex/service/runtime.h"
 
 namespace reflex::safety {
@@ -58,7 +59,8 @@ class SafetyNode {
   std::array<std::int64_t, kXdRing> xd_seq_{};
   std::array<core::Vec3, kXdRing> xd_{};
   int xd_n_ = 0;
-  reflex::state_t state_msg_;  // decode target, reused (its vector keeps its capacity)
+  reflex::state_t state_msg_;  // decode targets, reused (vectors / strings keep their capacity)
+  reflex::wrench_t wrench_msg_;
   core::SafetyState shown_state_ = core::SafetyState::kStarting;
   bool shown_fault_ = false;
 };
