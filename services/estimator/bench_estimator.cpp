@@ -44,26 +44,40 @@ Inputs make_inputs(const RobotConfig& robot, int n) {
   return in;
 }
 
-void report(const char* name, std::vector<double>& t) {
+// The machine is shared: each configuration runs `kRepeats` times; reported are the lowest of
+// the per-run medians (least disturbed run) and the median/p99 over all samples.
+constexpr int kRepeats = 5;
+
+void report(const char* name, std::vector<double>& all, const std::vector<double>& medians) {
+  std::sort(all.begin(), all.end());
+  std::printf("%-54s median %6.2f us (best run %6.2f)   p99 %6.2f us\n", name, all[all.size() / 2],
+              *std::min_element(medians.begin(), medians.end()), all[all.size() * 99 / 100]);
+}
+
+double median_of(std::vector<double> t) {
   std::sort(t.begin(), t.end());
-  std::printf("%-52s median %6.2f us   p99 %6.2f us   max %7.2f us\n", name, t[t.size() / 2],
-              t[t.size() * 99 / 100], t.back());
+  return t[t.size() / 2];
 }
 
 void bench(const char* name, const RobotConfig& robot, const Inputs& in, EstimatorConfig cfg,
            int delay) {
-  Estimator est(robot, cfg);
-  StateEstimate out;
-  std::vector<double> t;
-  t.reserve(in.js.size());
-  for (size_t k = 0; k < in.js.size(); ++k) {
-    const auto t0 = std::chrono::steady_clock::now();
-    if (static_cast<int>(k) >= delay) est.add_imu(in.im[k - delay]);
-    est.process_joints(in.js[k], out);
-    const auto t1 = std::chrono::steady_clock::now();
-    if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+  std::vector<double> all, medians;
+  for (int r = 0; r < kRepeats; ++r) {
+    Estimator est(robot, cfg);
+    StateEstimate out;
+    std::vector<double> t;
+    t.reserve(in.js.size());
+    for (size_t k = 0; k < in.js.size(); ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      if (static_cast<int>(k) >= delay) est.add_imu(in.im[k - delay]);
+      est.process_joints(in.js[k], out);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    }
+    medians.push_back(median_of(t));
+    all.insert(all.end(), t.begin(), t.end());
   }
-  report(name, t);
+  report(name, all, medians);
 }
 
 }  // namespace
@@ -75,17 +89,22 @@ int main() {
     // Kinematics alone: FK (Newton, seeded) + kinematics + solve for xd.
     const Model model(robot);
     Workspace ws;
-    Vec3 x = robot.home_x;
-    std::vector<double> t;
-    for (size_t k = 0; k < in.js.size(); ++k) {
-      const auto t0 = std::chrono::steady_clock::now();
-      model.forward_kinematics(in.js[k].q_a_rad, x);
-      model.kinematics(x, ws.xd, ws);
-      ws.xd = ws.lu_J_qa_x.solve(in.js[k].qd_a_radps);
-      const auto t1 = std::chrono::steady_clock::now();
-      if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    std::vector<double> all, medians;
+    for (int r = 0; r < kRepeats; ++r) {
+      Vec3 x = robot.home_x;
+      std::vector<double> t;
+      for (size_t k = 0; k < in.js.size(); ++k) {
+        const auto t0 = std::chrono::steady_clock::now();
+        model.forward_kinematics(in.js[k].q_a_rad, x);
+        model.kinematics(x, ws.xd, ws);
+        ws.xd = ws.lu_J_qa_x.solve(in.js[k].qd_a_radps);
+        const auto t1 = std::chrono::steady_clock::now();
+        if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      }
+      medians.push_back(median_of(t));
+      all.insert(all.end(), t.begin(), t.end());
     }
-    report("FK + differential kinematics only", t);
+    report("FK + differential kinematics only", all, medians);
   }
   EstimatorConfig paper;
   bench("estimator, paper EKF (9 states), delay 0", robot, in, paper, 0);

@@ -148,10 +148,12 @@ bool Ekf<NX>::update_rows(State& s, const std::array<int, NYS>& rows, const VecY
   if (!K.allFinite()) return false;
   s.x += K * innov;  // line 8
   if (cfg_.joseph_form) {
-    // P = (I - K C) P (I - K C)^T + K R K^T: positive semi-definite for any gain.
-    MatX IKC = -K * C;
-    IKC.diagonal().array() += 1.0;
-    s.P = IKC * s.P * IKC.transpose() + K * r.asDiagonal() * K.transpose();
+    // P = (I - K C) P (I - K C)^T + K R K^T: positive semi-definite for any gain. Evaluated as
+    // M = (I - K C) P = P - K (C P), then M (I - K C)^T = M - (M C^T) K^T: the same products
+    // with the NY-wide factors instead of two dense NX x NX x NX ones.
+    const MatX Mkc = s.P - K * CP;
+    const Eigen::Matrix<double, NX, NYS> MCt = Mkc * C.transpose();
+    s.P = Mkc - MCt * K.transpose() + K * r.asDiagonal() * K.transpose();
   } else {
     s.P -= K * CP;  // line 7
   }
