@@ -14,7 +14,7 @@ def test_replay_reproduces_lockstep_run(need_services, tmp_path):
     s = summary(run)
     assert s["methods"]["direct_ekf"]["detected"]
     # lcm-logplayer plays at the recorded pace times the speed; a quarter of the lockstep pace leaves the
-    # services slack (at higher speeds the safety's 5 ms sample-lag check can trip during start-up)
+    # services slack on a loaded machine (measured: equal up to speed 1, samples dropped from speed 2)
     r = reflex("replay", run / "run.lcmlog", "--out", tmp_path / "replay", "--speed", "0.25", check=False)
     res = json.loads((tmp_path / "replay" / "replay.json").read_text())
     one = res["results"][0]

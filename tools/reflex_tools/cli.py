@@ -71,6 +71,8 @@ def parser() -> argparse.ArgumentParser:
                     help="lcm-logplayer speed (repeatable; default 1 and 5)")
     rl.add_argument("--detector-config", help="detector config (e.g. new thresholds to tune offline)")
     rl.add_argument("--no-isolate", action="store_true")
+    rl.add_argument("--strict-timing", action="store_true",
+                    help="keep the safety's joints-vs-wrench sample-lag check (5 ms) as configured")
 
     sp = sub.add_parser("spy", help="lcm-spy with the project's types")
     sp.add_argument("--attach", metavar="RUN", help="run directory of an isolated run (its netns.pid)")

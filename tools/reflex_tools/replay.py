@@ -93,7 +93,8 @@ def compare(orig, rep) -> dict:
     return res
 
 
-def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, echo=False) -> dict:
+def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, echo=False,
+                strict_timing=False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     url = isolated_url() if in_netns() else None
     if url is None:
@@ -114,10 +115,14 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
                 continue
             rest.append(a)
         det_args = ["--config", str(detector_config)] + rest
-    # lcm-logplayer has no lockstep and its pace is the recording's: wall-clock input timeouts mean
-    # nothing offline, so they are widened; the sample-time checks (stale_sample_us, seq gaps) stay.
+    # lcm-logplayer has no lockstep and its pace is the recording's: the input-timing checks (wall-clock
+    # timeouts, and the safety's joints-vs-wrench sample lag, which lockstep keeps at one sample) only
+    # measure the replay's own timing offline, so they are widened unless strict_timing; the other
+    # checks (seq gaps, non-finite values, upstream status) stay.
     safety_args = (args_of("safety") or ["--mode", "lockstep"]) + ["--set", "stale_wall_lockstep_us=10000000",
                                                                    "--set", "stale_wall_realtime_us=10000000"]
+    if not strict_timing:
+        safety_args += ["--set", "stale_sample_us=10000000"]
     est_args = args_of("estimator") + ["--set", "service.input_timeout_ms=60000"]
     rec = out / "replay.lcmlog"
     specs = [
@@ -144,18 +149,19 @@ def main_replay(args) -> int:
     log_path = Path(args.log).resolve()
     out = Path(args.out) if args.out else log_path.parent / "replay"
     speeds = args.speed or [1.0, 5.0]
-    res = replay_speeds(log_path, out, speeds, detector_config=args.detector_config)
+    res = replay_speeds(log_path, out, speeds, detector_config=args.detector_config,
+                        strict_timing=args.strict_timing)
     print(format_result(res))
     print(f"replay results: {out / 'replay.json'}")
     return 0 if res["all_equal"] or args.detector_config else 1
 
 
-def replay_speeds(log_path: Path, out: Path, speeds, detector_config=None) -> dict:
+def replay_speeds(log_path: Path, out: Path, speeds, detector_config=None, strict_timing=False) -> dict:
     orig = read_log(str(log_path))
     results = []
     for sp in speeds:
         d = out / f"speed_{sp:g}"
-        r = replay_once(log_path, d, sp, detector_config=detector_config)
+        r = replay_once(log_path, d, sp, detector_config=detector_config, strict_timing=strict_timing)
         rep = read_log(r["log"])
         cmp_ = compare(orig, rep)
         r["compare"] = cmp_
@@ -165,7 +171,7 @@ def replay_speeds(log_path: Path, out: Path, speeds, detector_config=None) -> di
         results.append(r)
     res = {"log": str(log_path), "results": results,
            "equal_at_speeds": [r["speed"] for r in results if r["equal"]],
-           "all_equal": all(r["equal"] for r in results)}
+           "all_equal": all(r["equal"] for r in results), "strict_timing": strict_timing}
     out.mkdir(parents=True, exist_ok=True)
     (out / "replay.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
     return res
