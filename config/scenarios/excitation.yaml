@@ -1,5 +1,5 @@
 # excitation: a windowed Fourier excitation in x, y, phi within the task space, no contact, for
-#   dynamics identification (reflex-calib): 5 harmonics of 0.1 Hz, 25 s, starting/ending at rest.
+#   dynamics identification (reflex-calib): 6 harmonics of 0.2 Hz, 25 s, starting/ending at rest.
 # Keys (all optional; defaults in services/bridge/scenario.h; override any with --set key=value):
 #   seed                      RNG seed of all sensor noise/biases (same seed -> identical run)
 #   duration_s                [s] sample time; the bridge exits 0 after it
@@ -59,8 +59,8 @@ trajectory:
     center_m: [0.0, 0.0]
     center_phi_deg: 0.0
     amplitude_m_m_deg: [0.17, 0.17, 20.0]
-    base_frequency_hz: 0.1
-    harmonics: 5
+    base_frequency_hz: 0.2
+    harmonics: 6
     duration_s: 25.0
     ramp_s: 1.5
     seed: 7

@@ -7,9 +7,11 @@ add_library(reflex_bridge STATIC scenario.cpp sim.cpp motion.cpp bridge.cpp)
 target_include_directories(reflex_bridge PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(reflex_bridge PUBLIC reflex_core reflex_config reflex_service reflex_lcmtypes
                       mujoco::mujoco)
-target_compile_options(reflex_bridge PRIVATE -O2)
+# -fno-strict-aliasing: lcm-gen's decoders type-pun doubles through int64 (see tests/bridge).
+target_compile_options(reflex_bridge PRIVATE -O2 -fno-strict-aliasing)
 
 add_executable(reflex-bridge main.cpp)
+target_compile_options(reflex-bridge PRIVATE -fno-strict-aliasing)
 target_link_libraries(reflex-bridge PRIVATE reflex_bridge)
 get_filename_component(_repo "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
 target_compile_definitions(reflex-bridge PRIVATE REFLEX_SOURCE_DIR="${_repo}")

@@ -130,6 +130,10 @@ TEST_CASE("Two runs with the same seed publish identical measurements", "[bridge
   for (size_t i = 0; i < a.joints_raw.size(); ++i)
     REQUIRE(strip_joints(a.joints_raw[i]) == strip_joints(b.joints_raw[i]));
   for (size_t i = 0; i < a.imu_raw.size(); ++i) REQUIRE(strip_imu(a.imu_raw[i]) == strip_imu(b.imu_raw[i]));
+  // The comparison saw real content (the decoders work: gravity on the accelerometer).
+  reflex::imu_t m0{};
+  REQUIRE(m0.decode(a.imu_raw[0].data(), 0, static_cast<int>(a.imu_raw[0].size())) >= 0);
+  CHECK(std::abs(m0.f_S_mps2[2]) > 9.0);
   bool differ = false;
   for (size_t i = 0; i < std::min(a.imu_raw.size(), c.imu_raw.size()); ++i)
     differ = differ || strip_imu(a.imu_raw[i]) != strip_imu(c.imu_raw[i]);
@@ -345,7 +349,7 @@ TEST_CASE("Sensors through the bridge at rest: noise and bias within spec over 1
   double fa[3] = {0, 0, 0}, fa2[3] = {0, 0, 0}, wa[3] = {0, 0, 0}, wa2[3] = {0, 0, 0};
   for (const auto& raw : r.imu_raw) {
     reflex::imu_t m{};
-    m.decode(raw.data(), 0, static_cast<int>(raw.size()));
+    REQUIRE(m.decode(raw.data(), 0, static_cast<int>(raw.size())) >= 0);
     for (int a = 0; a < 3; ++a) {
       const double ef = m.f_S_mps2[a] - f_true[a], ew = m.omega_S_radps[a] - w_true[a];
       fa[a] += ef;

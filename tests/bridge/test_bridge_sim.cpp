@@ -198,23 +198,28 @@ TEST_CASE("Every scenario's trajectory is accepted and the obstacle-free ones to
     Loop L(scenario(n));
     const long N = std::min<long>(static_cast<long>(L.sc.duration_s * 1000), 30000);
     std::uint32_t mask = 0;
-    double fmax = 0, loop_max = 0;
+    double fmax = 0, loop_max = 0, vmax = 0, amax = 0, phimax = 0;
     long first = -1;
     L.run(N, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
+      vmax = std::max(vmax, tr.xd.head<2>().norm());
+      amax = std::max(amax, tr.xdd.head<2>().norm());
+      phimax = std::max(phimax, std::abs(tr.x[2]));
       mask |= tr.body_mask;
       fmax = std::max(fmax, tr.contact_force_n);
       loop_max = std::max(loop_max, tr.loop_closure_err_m);
       if (first < 0 && tr.body_mask) first = k;
     });
     std::printf("[scenario %s] bodies 0x%02x, first contact at sample %ld, max contact force %.1f N, "
-                "loop closure max %.4f mm\n", n, mask, first, fmax, loop_max * 1e3);
+                "loop closure max %.4f mm, peak %.2f m/s, %.2f m/s^2, |phi| %.1f deg\n", n, mask,
+                first, fmax, loop_max * 1e3, vmax, amax, phimax / core::kDegToRad);
     if (!L.sc.obstacle.enabled) CHECK(mask == 0u);
   }
 }
 
-TEST_CASE("Contact wrench (eq. 2) balances the motor wrench when pressed at rest", "[bridge][wrench]") {
-  // Pressing against the pylon at rest: M_x xdd = 0, c_x = 0, F_fr,x ~ 0 (smoothed Coulomb at
-  // zero speed), so eq. (1) gives F_m,x + F_ext,x = 0 with F_m,x = J_qa_x^T tau_m.
+TEST_CASE("Contact wrench (eq. 2) closes eq. (1) while pressed against the obstacle", "[bridge][wrench]") {
+  // Eq. (1): M_x xdd + c_x + g_x + F_fr,x = F_m,x + F_ext,x with F_m,x = J_qa_x^T tau_m: the true
+  // contact wrench projected by the contact Jacobians must close the balance (near rest the
+  // left side is ~0 and F_ext,x balances the motors alone).
   for (const char* n : {"platform_collision", "link1_collision", "link2_collision", "chain_clamping"}) {
     INFO(n);
     Loop L(scenario(n, {"duration_s=3.0"}));
@@ -225,13 +230,16 @@ TEST_CASE("Contact wrench (eq. 2) balances the motor wrench when pressed at rest
     REQUIRE(last.n_contacts > 0);
     const Vec3 F_ext = contact_wrench_x(L.model, last, ws);
     REQUIRE(L.model.kinematics(last.x, last.xd, ws2));
+    L.model.dynamics(ws2);
     const Vec3 F_m = L.model.motor_wrench(ws2, last.tau_m);
-    std::printf("[wrench %s] speed %.2e m/s, F_ext,x = [%.2f N, %.2f N, %.3f Nm], F_m,x + F_ext,x = "
-                "[%.3f, %.3f, %.4f]\n", n, last.xd.head<2>().norm(), F_ext[0], F_ext[1], F_ext[2],
-                (F_m + F_ext)[0], (F_m + F_ext)[1], (F_m + F_ext)[2]);
-    CHECK(last.xd.norm() < 1e-3);
+    const Vec3 lhs = ws2.M_x * last.xdd + ws2.c_x + ws2.g_x + ws2.F_fr_x;
+    const Vec3 res = F_m + F_ext - lhs;
+    std::printf("[wrench %s] speed %.1e m/s, F_ext,x = [%.2f N, %.2f N, %.3f Nm], F_m,x + F_ext,x = "
+                "[%.3f, %.3f, %.4f], eq. (1) residual [%.4f, %.4f, %.5f]\n", n,
+                last.xd.head<2>().norm(), F_ext[0], F_ext[1], F_ext[2], (F_m + F_ext)[0],
+                (F_m + F_ext)[1], (F_m + F_ext)[2], res[0], res[1], res[2]);
     CHECK(F_ext.head<2>().norm() > 10.0);
-    CHECK((F_m + F_ext).head<2>().norm() < 0.01 * F_ext.head<2>().norm() + 0.5);
-    CHECK(std::abs((F_m + F_ext)[2]) < 0.01 * std::abs(F_ext[2]) + 0.05);
+    CHECK(res.head<2>().norm() < 0.01 * F_ext.head<2>().norm());
+    CHECK(std::abs(res[2]) < 0.01 * F_ext.head<2>().norm() * 0.1);
   }
 }
