@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: all setup build test ctest pytest demo bench clean
+.PHONY: all setup build test ctest pytest demo bench bench-latency clean
 
 all: build
 
@@ -30,6 +30,10 @@ demo: build
 
 bench: build
 	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; $$b; done
+
+# Pipeline latency over udpm in an isolated namespace, realtime mode (>= 60 s).
+bench-latency: build
+	@.venv/bin/python -m reflex_tools.bench_latency
 
 clean:
 	rm -rf $(BUILD)
