@@ -8,6 +8,47 @@
 
 namespace reflex::calib {
 
+namespace {
+
+// A Newton solution counts only if it is the robot's assembly mode: the closed-form IK of the
+// pose (with the configured elbows) must give back the measured active angles.
+bool fk_from(const core::Model& model, const core::Vec3& q_a, core::Vec3& x) {
+  if (model.forward_kinematics(q_a, x) != core::FkStatus::kConverged) return false;
+  core::Vec9 q;
+  if (model.inverse_kinematics(x, q) != core::IkStatus::kOk) return false;
+  for (int c = 0; c < core::kNumChains; ++c) {
+    const double d = std::remainder(q[3 * c] - q_a[c], 2.0 * M_PI);
+    if (std::abs(d) > 1e-6) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool robust_forward_kinematics(const core::Model& model, const core::Vec3& q_a, bool use_seed,
+                               core::Vec3& x_inout) {
+  core::Vec3 x = x_inout;
+  if (use_seed && fk_from(model, q_a, x)) {
+    x_inout = x;
+    return true;
+  }
+  // Seeds: home, then a coarse grid over the task space (radius up to max_radius, phi up to
+  // max_phi), nearest to home first.
+  const core::RobotConfig& c = model.config();
+  const double r = c.limits.max_radius_m, ph = c.limits.max_phi_rad;
+  const double fr[] = {0.0, 0.5, -0.5, 1.0, -1.0};
+  for (double fphi : fr)
+    for (double fx : fr)
+      for (double fy : fr) {
+        x = c.home_x + core::Vec3(fx * r * 0.7, fy * r * 0.7, fphi * ph * 0.9);
+        if (fk_from(model, q_a, x)) {
+          x_inout = x;
+          return true;
+        }
+      }
+  return false;
+}
+
 PlatformTrajectory platform_trajectory(const core::Model& model,
                                        const std::vector<JointSample>& joints,
                                        const TrajectoryOptions& opt) {
@@ -109,18 +150,17 @@ PlatformTrajectory platform_trajectory(const core::Model& model,
   tr.xd = tr.xdd = tr.x;
   core::Workspace ws;
   core::Vec3 x = model.config().home_x;
+  bool have_prev = false;
   for (std::size_t i = 0; i < ng; ++i) {
-    const core::FkStatus st = model.forward_kinematics(tr.q_a[i], x);
-    if (st != core::FkStatus::kConverged) {
-      // A far seed (first sample) may need the home pose; retry once from it.
-      x = model.config().home_x;
-      if (model.forward_kinematics(tr.q_a[i], x) != core::FkStatus::kConverged) {
-        std::ostringstream s;
-        s << "forward kinematics failed at joint sample " << i << " (utime " << grid[i].utime
-          << ", q_a = [" << tr.q_a[i].transpose() << "] rad)";
-        throw CalibError(s.str());
-      }
+    if (!robust_forward_kinematics(model, tr.q_a[i], have_prev, x)) {
+      std::ostringstream s;
+      s << "forward kinematics failed at joint sample " << i << " (utime " << grid[i].utime
+        << ", q_a = [" << tr.q_a[i].transpose()
+        << "] rad): no seed (previous pose, home, task-space grid) converged to the robot's "
+           "assembly mode; wrong robot file or encoder offsets?";
+      throw CalibError(s.str());
     }
+    have_prev = true;
     // Velocity: J_qa_x xd = qd_a (solve, never invert); kinematics() needs xd for Jd, so two steps.
     if (!model.kinematics(x, core::Vec3::Zero(), ws))
       throw CalibError("kinematics failed (pose unreachable) at joint sample " + std::to_string(i));

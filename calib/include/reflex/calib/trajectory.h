@@ -40,6 +40,13 @@ struct PlatformTrajectory {
   double time_s(std::size_t i) const { return static_cast<double>(i) * h_s; }
 };
 
+// Forward kinematics robust to the seed: first from x_inout (the previous sample's pose) if
+// use_seed, then from home and a coarse task-space grid. A solution is accepted only if the
+// closed-form IK of it reproduces q_a (the robot's assembly mode, not another Newton root).
+// Returns false if no seed converged; x_inout is then unchanged.
+bool robust_forward_kinematics(const core::Model& model, const core::Vec3& q_a, bool use_seed,
+                               core::Vec3& x_inout);
+
 // Throws CalibError on irregular sampling, a gap longer than max_gap_s or a failed forward kinematics (naming the sample).
 PlatformTrajectory platform_trajectory(const core::Model& model,
                                        const std::vector<JointSample>& joints,

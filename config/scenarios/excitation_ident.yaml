@@ -1,0 +1,70 @@
+# excitation: a windowed Fourier excitation in x, y, phi within the task space, no contact, for
+#   dynamics identification (reflex-calib): 6 harmonics of 0.2 Hz, 25 s, starting/ending at rest.
+# Keys (all optional; defaults in services/bridge/scenario.h; override any with --set key=value):
+#   seed                      RNG seed of all sensor noise/biases (same seed -> identical run)
+#   duration_s                [s] sample time; the bridge exits 0 after it
+#   robot                     true-robot file (relative to the repo root allowed; --robot wins)
+#   approach_speed_mps        [m/s] if > 0: speed limit of the p2p moves (contact scenarios)
+#   watchdog_ms               [ms] sample time without a valid safety command -> robot stops
+#   sim.substeps              MuJoCo steps per 1 ms sample
+#   sim.eq_timeconst_s, sim.eq_dampratio, sim.eq_solimp   loop-closure constraint softness
+#   sim.friction_timeconst_s  [s] softness of MuJoCo's joint frictionloss constraint (coulomb_model frictionloss)
+#   sim.coulomb_model         tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)
+#   sim.encoder.{noise_deg, resolution_deg}               encoders (ECN1313: 4e-4, 1.2e-5 deg)
+#   sim.torque_noise_Nm       [Nm] std of the torque from motor current
+#   sim.imu.{position_m [m], euler_xyz_deg [deg]}         IMU mounting (E)p_S, S rel. to E
+#   sim.imu.delay_ms          [ms] transport delay (bench 3-4)
+#   sim.imu.{accel_noise_ug_per_rthz, gyro_noise_dps_per_rthz, accel_bias_max_g,
+#            gyro_bias_max_dps, accel_resolution_mps2, gyro_resolution_dps, noise_bandwidth_hz}
+#   sim.geometry.{platform_radius_m, link1_radius_m, link2_radius_m}   contact shapes
+#   trajectory.type           rectangle | p2p | fourier | hold
+#   trajectory.{max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2}
+#   trajectory.start_dwell_s  [s] rest before moving; trajectory.dwell_s [s] rest at each corner/waypoint
+#   trajectory.{center_m, size_m, corner_phi_deg (4), laps}            rectangle
+#   trajectory.waypoints      [x m, y m, phi deg, ...] p2p (first = start pose)
+#   trajectory.fourier.{center_m, center_phi_deg, amplitude_m_m_deg, base_frequency_hz,
+#                       harmonics, duration_s, ramp_s, seed}
+#   obstacle.{enabled, shape (cylinder), position_m, radius_m, stiffness_N_per_m,
+#             damping_Ns_per_m, friction_coeff, friction_velocity_mps}
+#             default stiffness 75 N/mm = ISO/TS 15066 body model, hand/fingers (arm 30-40 N/mm)
+#   reaction.{max_decel_mps2, max_angdecel_dps2, max_distance_m_m_deg}  stop / retract limits
+#   reaction.move.{max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2}  retract/resume moves
+#   controller.{bandwidth_hz (3), damping_ratio (3), max_torque_Nm, friction_compensation}
+#   lockstep.{first_wait_ms, missing_wait_ms, total_timeout_s}  answer waits (wall clock)
+seed: 1
+duration_s: 20.0
+robot: config/robots/imes_bench_sim.yaml
+watchdog_ms: 10
+sim:
+  substeps: 4
+  encoder: {noise_deg: 4.0e-4, resolution_deg: 1.2e-5}
+  torque_noise_Nm: 0.02
+  imu:
+    position_m: [-0.005, 0.001, -0.097]   # IMU 1 of testbench.md
+    euler_xyz_deg: [2.8, -5.2, 2.3]
+    delay_ms: 0
+    accel_noise_ug_per_rthz: 180
+    gyro_noise_dps_per_rthz: 0.007
+    accel_bias_max_g: 0.04
+    gyro_bias_max_dps: 3
+    accel_resolution_mps2: 2.99e-4
+    gyro_resolution_dps: 1.91e-3
+trajectory:
+  type: fourier
+  max_speed_mps: 1.4
+  max_accel_mps2: 14.0
+  max_rate_dps: 180
+  max_angacc_dps2: 3000
+  fourier:
+    center_m: [0.0, 0.0]
+    center_phi_deg: 0.0
+    amplitude_m_m_deg: [0.16, 0.16, 24.0]
+    base_frequency_hz: 0.5
+    harmonics: 6
+    duration_s: 20.0
+    ramp_s: 1.0
+    seed: 7
+obstacle:
+  enabled: false
+reaction:
+  max_decel_mps2: 20
