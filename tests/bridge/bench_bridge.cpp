@@ -52,25 +52,21 @@ int main(int argc, char** argv) {
     std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
                 sample_cost_us(scen, ss));
   const double dur = 4.0;
-  std::vector<double> rtf, rtf_spin;
+  std::vector<double> rtf;
   for (int rep = 0; rep < 3; ++rep) {
-    reflex::bridge_test::EchoPeer peer;
-    peer.record = false;
-    peer.spin = false;  // a spinning peer starves the bridge on a loaded 2-core machine
+    reflex::bridge_test::EchoPeer peer("", true);
     auto r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
                        "duration_s=" + std::to_string(dur)});
-    if (r.exit_code != 0) {
+    if (r.exit_code != 0 || r.answered != static_cast<std::int64_t>(dur * 1000)) {
       std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
       return 1;
     }
-    std::printf("run %d (%s peer): %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n",
-                rep, peer.spin ? "spinning" : "blocking", dur * 1000, r.wall_s,
-                static_cast<long long>(r.answered), dur / r.wall_s);
-    (peer.spin ? rtf_spin : rtf).push_back(dur / r.wall_s);
-    continue;
+    std::printf("run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n", rep,
+                dur * 1000, r.wall_s, static_cast<long long>(r.answered), dur / r.wall_s);
+    rtf.push_back(dur / r.wall_s);
   }
   std::sort(rtf.begin(), rtf.end());
-  std::printf("bench-bridge: median real-time factor %.1fx (lockstep, udpm, blocking echo peer; "
+  std::printf("bench-bridge: median real-time factor %.1fx (lockstep, udpm, minimal echo peer; "
               "goal >= 20x)\n", rtf[1]);
   return 0;
 }

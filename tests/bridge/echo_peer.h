@@ -43,8 +43,13 @@ class EchoPeer {
   bool record = true;
   bool spin = false;  // busy-poll instead of blocking (benchmark: no wake-up latency)
 
-  explicit EchoPeer(const std::string& url = "") : lcm_(url) {
+  // minimal: subscribe to REFLEX_JOINTS only (the benchmark's peer), record nothing else.
+  explicit EchoPeer(const std::string& url = "", bool minimal = false) : lcm_(url) {
     lcm_.subscribe("REFLEX_JOINTS", &EchoPeer::on_joints, this);
+    if (minimal) {
+      record = false;
+      return;
+    }
     lcm_.subscribe("REFLEX_IMU", &EchoPeer::on_imu, this);
     lcm_.subscribe("REFLEX_TRUTH", &EchoPeer::on_truth, this);
     lcm_.subscribe("REFLEX_STATUS", &EchoPeer::on_status, this);
