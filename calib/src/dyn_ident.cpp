@@ -1,6 +1,8 @@
 #include "reflex/calib/dyn_ident.h"
 
+#include <array>
 #include <chrono>
+#include <vector>
 #include <cmath>
 #include <iomanip>
 #include <limits>
@@ -53,6 +55,66 @@ class Progress : public ceres::IterationCallback {
  private:
   std::ostream* os_;
 };
+
+// min |Y th - y|^2 s.t. th >= 0 from the normal equations G = Y^T Y, b = Y^T y: Lawson-Hanson
+// active set (exact in finitely many steps), on the column-scaled system for conditioning.
+VecP nnls_normal(const Eigen::Matrix<double, kP, kP>& G0, const VecP& b0) {
+  VecP d;
+  for (int j = 0; j < kP; ++j) d[j] = G0(j, j) > 0 ? 1.0 / std::sqrt(G0(j, j)) : 1.0;
+  const Eigen::Matrix<double, kP, kP> G = d.asDiagonal() * G0 * d.asDiagonal();
+  const VecP b = d.cwiseProduct(b0);
+  VecP x = VecP::Zero();
+  std::array<bool, kP> P{};  // passive (free) set
+  auto solve_passive = [&](VecP& z) {
+    std::vector<int> idx;
+    for (int j = 0; j < kP; ++j)
+      if (P[j]) idx.push_back(j);
+    z.setZero();
+    if (idx.empty()) return;
+    const int m = static_cast<int>(idx.size());
+    Eigen::MatrixXd Gp(m, m);
+    Eigen::VectorXd bp(m);
+    for (int r = 0; r < m; ++r) {
+      bp[r] = b[idx[r]];
+      for (int c = 0; c < m; ++c) Gp(r, c) = G(idx[r], idx[c]);
+    }
+    const Eigen::VectorXd zp = Gp.ldlt().solve(bp);
+    for (int r = 0; r < m; ++r) z[idx[r]] = zp[r];
+  };
+  for (int outer = 0; outer < 3 * kP; ++outer) {
+    const VecP w = b - G * x;  // negative gradient
+    int jmax = -1;
+    double wmax = 1e-12 * std::max(1.0, b.cwiseAbs().maxCoeff());
+    for (int j = 0; j < kP; ++j)
+      if (!P[j] && w[j] > wmax) {
+        wmax = w[j];
+        jmax = j;
+      }
+    if (jmax < 0) break;  // KKT satisfied
+    P[jmax] = true;
+    for (int inner = 0; inner < 3 * kP; ++inner) {
+      VecP z;
+      solve_passive(z);
+      bool feasible = true;
+      for (int j = 0; j < kP; ++j)
+        if (P[j] && z[j] <= 0.0) feasible = false;
+      if (feasible) {
+        x = z;
+        break;
+      }
+      double alpha = 1.0;
+      for (int j = 0; j < kP; ++j)
+        if (P[j] && z[j] <= 0.0) alpha = std::min(alpha, x[j] / (x[j] - z[j]));
+      x += alpha * (z - x);
+      for (int j = 0; j < kP; ++j)
+        if (P[j] && x[j] <= 1e-15) {
+          P[j] = false;
+          x[j] = 0.0;
+        }
+    }
+  }
+  return d.cwiseProduct(x);
+}
 
 const char* kNames[kP] = {"th1",
                           "th2",
@@ -153,10 +215,13 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
     }
   }
 
-  // Unconstrained LS start, clipped into the bounds; then bounded LS with Ceres.
+  // Start: the exact bounded solution of the linear LS (Lawson-Hanson NNLS on the normal
+  // equations); then Ceres on the same bounded problem. Clipping the unconstrained solution
+  // instead left Ceres' trust region crawling along the ill-conditioned inertial directions
+  // (seen on sim logs: 50 iterations, torque residual 10x the true parameters').
   VecP b = VecP::Zero();
   for (std::size_t k = 0; k < n_train; ++k) b.noalias() += Y[k].transpose() * y[k];
-  VecP th = G.ldlt().solve(b).cwiseMax(0.0);
+  VecP th = nnls_normal(G, b);
   ceres::Problem problem;
   for (std::size_t k = 0; k < n_train; ++k)
     problem.AddResidualBlock(new TorqueResidual(Y[k], y[k]), nullptr, th.data());

@@ -22,7 +22,7 @@ struct DynIdentOptions {
   // Excitation gate: condition number of the column-normalised regressor (rank-deficient or
   // ill-conditioned -> not exciting enough).
   double max_condition = 1e4;
-  int max_iterations = 50;
+  int max_iterations = 200;
 };
 
 struct DynIdentResult {
