@@ -134,6 +134,8 @@ void EstimatorNode::tick(std::int64_t now) {
     set_state(reflex::status_t::STALE, "no joint samples within service.input_timeout_ms");
   } else if (last_sample_stale_) {
     set_state(reflex::status_t::STALE, "IMU stale (pairing.imu_stale_ms) or input too old");
+  } else if (est_.counters().nonfinite > nonfinite_seen_) {
+    set_state(reflex::status_t::FAULT, "non-finite sensor sample rejected (IMU or joints)");
   } else if (last_sample_bad_) {
     set_state(reflex::status_t::FAULT, "last joint sample rejected or forward kinematics failed");
   } else {
@@ -141,6 +143,7 @@ void EstimatorNode::tick(std::int64_t now) {
   }
   update_counters();
   status_.maybe_publish(now, static_cast<std::int64_t>(cfg_.status_period_ms * 1e3));
+  nonfinite_seen_ = est_.counters().nonfinite;
 }
 
 }  // namespace reflex::estimator

@@ -55,6 +55,9 @@ class EstimatorNode {
   std::int64_t last_joints_mono_us_ = -1;
   bool last_sample_stale_ = false;
   bool last_sample_bad_ = false;
+  // Non-finite samples (IMU or joints) seen up to the previous tick: a sensor delivering NaN/Inf
+  // is faulty, so a new one makes the status FAULT (the safety service stops on it).
+  std::int64_t nonfinite_seen_ = 0;
   std::int8_t state_code_ = reflex::status_t::STARTING;
   const char* detail_ = "waiting for joint samples";
   int c_samples_, c_imu_, c_imu_fused_, c_gaps_, c_nonfinite_, c_stale_, c_malformed_,
