@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include <ceres/ceres.h>
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 namespace reflex::calib {
@@ -221,11 +222,15 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   // (seen on sim logs: 50 iterations, torque residual 10x the true parameters').
   VecP b = VecP::Zero();
   for (std::size_t k = 0; k < n_train; ++k) b.noalias() += Y[k].transpose() * y[k];
-  VecP th = nnls_normal(G, b);
+  // Lower bounds: friction >= 0; masses and inertias >= min_inertial (> 0: the robot file
+  // and so the services refuse theta <= 0). th = lb + z with z >= 0.
+  VecP lb = VecP::Zero();
+  lb.head<core::kNumInertial>().setConstant(opt.min_inertial);
+  VecP th = lb + nnls_normal(G, b - G * lb);
   ceres::Problem problem;
   for (std::size_t k = 0; k < n_train; ++k)
     problem.AddResidualBlock(new TorqueResidual(Y[k], y[k]), nullptr, th.data());
-  for (int j = 0; j < kP; ++j) problem.SetParameterLowerBound(th.data(), j, 0.0);
+  for (int j = 0; j < kP; ++j) problem.SetParameterLowerBound(th.data(), j, lb[j]);
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.max_num_iterations = opt.max_iterations;
@@ -251,10 +256,24 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
     out.std_theta[j] = std::sqrt(std::max(0.0, C(j, j) * s2));
     out.rel_std_theta[j] = th[j] != 0.0 ? out.std_theta[j] / std::abs(th[j])
                                         : std::numeric_limits<double>::infinity();
-    out.at_bound[j] = th[j] <= 1e-12;
+    out.at_bound[j] = th[j] <= lb[j] * (1.0 + 1e-9) + 1e-15;
   }
   out.dynamics = model.dynamics_params();
   out.dynamics.set_theta(th);
+  {
+    // The services load only parameters giving a positive definite M_x (robot_yaml): check at
+    // home so that no unloadable robot file is written.
+    core::Model m2 = model;
+    m2.set_dynamics(out.dynamics);
+    core::Workspace w2;
+    if (!m2.kinematics(m2.config().home_x, core::Vec3::Zero(), w2))
+      throw CalibError("home pose unreachable in the robot file");
+    m2.dynamics(w2);
+    if (Eigen::LLT<core::Mat3>(w2.M_x).info() != Eigen::Success)
+      throw CalibError(
+          "identified inertial parameters give a non-positive-definite M_x at home: the "
+          "excitation does not determine theta (see the relative std devs); excite harder");
+  }
 
   // Torque fit: identification part and held-out part, against the measured torques.
   auto fq = [&](std::size_t k0, std::size_t k1, std::array<FitQuality, 3>& q) {
@@ -288,11 +307,11 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
     os << "  " << std::left << std::setw(26) << kNames[j] << std::right << std::setw(13)
        << std::setprecision(6) << r.theta[j] << std::setw(11) << std::setprecision(2)
        << std::scientific << r.std_theta[j] << std::fixed << std::setw(10);
-    if (std::isfinite(r.rel_std_theta[j]))
+    if (std::isfinite(r.rel_std_theta[j]) && !r.at_bound[j])
       os << std::setprecision(2) << r.rel_std_theta[j] * 100 << " %";
     else
       os << "-";
-    if (r.at_bound[j]) os << "  (at bound 0)";
+    if (r.at_bound[j]) os << "  (at bound)";
     os << std::defaultfloat << "\n";
   }
   os << "  torque fit per joint   NRMSE identification  validation   RMSE validation [Nm]\n";

@@ -23,6 +23,7 @@ struct DynIdentOptions {
   // ill-conditioned -> not exciting enough).
   double max_condition = 1e4;
   int max_iterations = 200;
+  double min_inertial = 1e-6;       // [kg m^2, kg] lower bound of theta1..5, > 0 (robot files need > 0)
 };
 
 struct DynIdentResult {
@@ -30,7 +31,7 @@ struct DynIdentResult {
   core::VecP theta = core::VecP::Zero();
   core::VecP std_theta = core::VecP::Zero();      // absolute 1-sigma
   core::VecP rel_std_theta = core::VecP::Zero();  // std / |theta| (inf for theta = 0)
-  std::array<bool, core::kNumParams> at_bound{};  // theta held at its lower bound 0
+  std::array<bool, core::kNumParams> at_bound{};  // theta held at its lower bound
   double condition_raw = 0.0;     // cond(Y) of the stacked regressor
   double condition_scaled = 0.0;  // cond(Y D), columns normalised to unit length
   std::array<FitQuality, 3> train{}, validation{};  // per joint, model vs measured torque
