@@ -314,6 +314,15 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
     if (r.at_bound[j]) os << "  (at bound)";
     os << std::defaultfloat << "\n";
   }
+  {
+    // Torques can fit well while single parameters are not determined (near-collinear columns):
+    // say which ones, so nobody reads physics into them.
+    std::string weak;
+    for (int j = 0; j < kP; ++j)
+      if (!r.at_bound[j] && r.rel_std_theta[j] > 0.1) weak += std::string(" ") + kNames[j];
+    if (!weak.empty())
+      os << "  WARNING: relative std > 10 % (not determined by this excitation):" << weak << "\n";
+  }
   os << "  torque fit per joint   NRMSE identification  validation   RMSE validation [Nm]\n";
   for (int j = 0; j < 3; ++j)
     os << "    joint " << j + 1 << std::fixed << std::setprecision(4) << std::setw(22)

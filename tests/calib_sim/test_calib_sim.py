@@ -213,7 +213,7 @@ def test_dynamics_coulomb_active_within_10pct(identified):
 
 
 @pytest.mark.xfail(reason="theta1..theta5 are nearly collinear for this robot and excitation "
-                          "(scaled condition ~9e3; rel std 18-80 %), and the sim/model torque "
+                          "(scaled condition ~9e3; rel std 18-83 %), and the sim/model torque "
                           "mismatch with the true theta is 0.03-0.08 Nm rms: recovered theta "
                           "errors are tens of per cent", strict=False)
 def test_dynamics_inertial_within_2pct(identified):
