@@ -17,6 +17,8 @@
 #   sim.imu.{accel_noise_ug_per_rthz, gyro_noise_dps_per_rthz, accel_bias_max_g,
 #            gyro_bias_max_dps, accel_resolution_mps2, gyro_resolution_dps, noise_bandwidth_hz}
 #   sim.geometry.{platform_radius_m, link1_radius_m, link2_radius_m}   contact shapes
+#   sim.faults.imu_drop_start_s [s] fault drill: start(s) of IMU bursts the bridge measures but does not publish
+#                             (a number or a list); sim.faults.imu_drop_ms [ms] their length(s) (one, or one each; default 20)
 #   trajectory.type           rectangle | p2p | fourier | hold
 #   trajectory.{max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2}
 #   trajectory.start_dwell_s  [s] rest before moving; trajectory.dwell_s [s] rest at each corner/waypoint

@@ -99,11 +99,23 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
   c_watchdog_ = status_.add_counter("watchdog_stops");
   c_saturated_ = status_.add_counter("torque_saturated");
   c_contact_samples_ = status_.add_counter("contact_samples");
+  c_imu_dropped_ = status_.add_counter("imu_dropped");
+  const FaultConfig& fc = sc.sim.faults;
+  for (std::size_t i = 0; i < fc.imu_drop_start_s.size(); ++i) {
+    const std::int64_t k0 = std::llround(fc.imu_drop_start_s[i] * 1000.0);
+    imu_drops_.emplace_back(k0, k0 + std::llround(fc.imu_drop_ms[i]));
+  }
   lcm_.subscribe(service::channel::kSafety, &Bridge::on_safety, this);
   truth_msg_.bodies.reserve(kNumBodies);
 }
 
 void Bridge::set_state(std::int8_t st, const std::string& detail) { status_.set_state(st, detail); }
+
+bool Bridge::imu_dropped(std::int64_t k) const {
+  for (const auto& d : imu_drops_)
+    if (k >= d.first && k < d.second) return true;
+  return false;
+}
 
 const char* Bridge::validate(const safety_cmd_t& c) const {
   if (c.mode < safety_cmd_t::RUN || c.mode > safety_cmd_t::HOLD) return "unknown mode";
@@ -208,7 +220,10 @@ void Bridge::sample(std::int64_t k) {
 
   // Publication order: IMU, joints, truth (design: the IMU of the sample precedes its joints).
   ImuSample out;
-  if (imu_delay_.delayed(out)) {
+  const bool have_imu = imu_delay_.delayed(out);
+  if (have_imu && imu_dropped(out.k)) {
+    status_.inc(c_imu_dropped_);  // fault drill: measured, never sent
+  } else if (have_imu) {
     imu_msg_.utime = out.k * 1000;
     imu_msg_.seq = out.k;
     for (int i = 0; i < 3; ++i) {

@@ -7,6 +7,8 @@
 
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "motion.h"
 #include "reflex/core/controller.h"
@@ -59,6 +61,7 @@ class Bridge {
   void publish_truth(std::int64_t k, const SampleTruth& tr);
   const char* validate(const reflex::safety_cmd_t& c) const;
   void set_state(std::int8_t st, const std::string& detail);
+  bool imu_dropped(std::int64_t k) const;
 
   BridgeOptions opt_;
   lcm::LCM& lcm_;
@@ -71,6 +74,8 @@ class Bridge {
   core::TorqueSensorModel torque_;
   core::ImuNoiseModel imu_;
   core::DelayLine<ImuSample, 64> imu_delay_;
+  // Fault drill: IMU samples k in [first, second) are measured but not published (sim.faults).
+  std::vector<std::pair<std::int64_t, std::int64_t>> imu_drops_;
   service::StatusPublisher status_;
   core::Workspace ws_, ws_truth_;
   core::TrajectorySample ref_;
@@ -86,7 +91,7 @@ class Bridge {
   std::int64_t last_answered_seq_ = -1;
   bool watchdog_tripped_ = false;
   int c_samples_, c_cmds_, c_malformed_, c_bad_, c_late_, c_missing_, c_watchdog_, c_saturated_,
-      c_contact_samples_;
+      c_contact_samples_, c_imu_dropped_;
 };
 
 }  // namespace reflex::bridge

@@ -60,6 +60,34 @@ void read_imu(Reader r, SimImuConfig& c) {
   r.finish();
 }
 
+// A number or a list of numbers (a single --set value or several bursts).
+void get_number_or_list(Reader& r, const std::string& key, std::vector<double>& out) {
+  if (!r.has(key)) return;
+  if (r.node()[key].IsSequence()) {
+    r.get(key, out);
+  } else {
+    double v = 0.0;
+    r.get(key, v, true);
+    out.assign(1, v);
+  }
+}
+
+void read_faults(Reader r, FaultConfig& f) {
+  get_number_or_list(r, "imu_drop_start_s", f.imu_drop_start_s);
+  get_number_or_list(r, "imu_drop_ms", f.imu_drop_ms);
+  for (double v : f.imu_drop_start_s) r.check_range("imu_drop_start_s", v, 0.0, 3600.0);
+  for (double v : f.imu_drop_ms) r.check_range("imu_drop_ms", v, 0.0, 10000.0);
+  const std::size_t n = f.imu_drop_start_s.size(), m = f.imu_drop_ms.size();
+  if (n == 0 && m > 0)
+    r.fail("imu_drop_start_s", "burst start(s) [s] with imu_drop_ms", "nothing");
+  if (n > 0 && m == 0) f.imu_drop_ms.assign(n, 20.0);  // the tools' default burst length
+  if (n > 0 && m == 1) f.imu_drop_ms.assign(n, f.imu_drop_ms[0]);
+  if (f.imu_drop_ms.size() != n)
+    r.fail("imu_drop_ms", "one length [ms] or one per burst (" + std::to_string(n) + ")",
+           "a list of " + std::to_string(m));
+  r.finish();
+}
+
 void read_sim(Reader r, SimConfig& s) {
   r.get("substeps", s.substeps);
   r.check_range("substeps", s.substeps, 1, 20);
@@ -105,6 +133,7 @@ void read_sim(Reader r, SimConfig& s) {
     g.check_range("link2_radius_m", s.geometry.link2_radius_m, 0.001, 0.2);
     g.finish();
   }
+  read_faults(r.child("faults"), s.faults);
   r.finish();
 }
 

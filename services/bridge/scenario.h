@@ -46,6 +46,14 @@ struct SimImuConfig {
   core::ImuNoiseConfig noise{};
 };
 
+// Fault drills (issue 6, section 7): bursts of IMU samples the bridge measures but does not
+// publish. Burst i drops the IMU samples measured at sample times in
+// [imu_drop_start_s[i], imu_drop_start_s[i] + imu_drop_ms[i]); the simulation goes on unchanged.
+struct FaultConfig {
+  std::vector<double> imu_drop_start_s;  // [s] burst starts, >= 0 (YAML: a number or a list)
+  std::vector<double> imu_drop_ms;       // [ms] burst lengths, 0..10000 (one for all, or one each)
+};
+
 struct SimConfig {
   // Loop closure by stiff `connect` constraints. MuJoCo's constraint rows omit the Jdot qdot
   // term and rely on the solref stabilisation, so the time constant bounds both the closure
@@ -64,6 +72,7 @@ struct SimConfig {
   core::TorqueSensorConfig torque{};
   SimImuConfig imu{};
   BodyGeometryConfig geometry{};
+  FaultConfig faults{};
 };
 
 struct TrajectoryConfig {

@@ -388,6 +388,75 @@ TEST_CASE("IMU transport delay: the IMU published at sample k measured sample k 
   }
 }
 
+// Fault drill: the bridge measures every IMU sample but publishes none measured inside a burst.
+std::vector<std::int64_t> imu_seqs(const RunResult& r) {
+  std::vector<std::int64_t> out;
+  for (const auto& raw : r.imu_raw) {
+    reflex::imu_t m{};
+    m.decode(raw.data(), 0, static_cast<int>(raw.size()));
+    out.push_back(m.seq);
+  }
+  return out;
+}
+
+TEST_CASE("IMU burst drop removes exactly the IMU samples of each burst, nothing else",
+          "[bridge][lcm][imu][fault]") {
+  require_netns();
+  SECTION("one burst as the tools send it (scalars)") {
+    EchoPeer peer;
+    const RunResult r = peer.run(args("contact_free_rectangle",
+        {"duration_s=0.2", "sim.faults.imu_drop_start_s=0.05", "sim.faults.imu_drop_ms=5"}));
+    REQUIRE(r.exit_code == 0);
+    std::vector<std::int64_t> want;
+    for (std::int64_t k = 0; k < 200; ++k)
+      if (k < 50 || k >= 55) want.push_back(k);
+    CHECK(imu_seqs(r) == want);
+    CHECK(r.joints_raw.size() == 200);
+    CHECK(r.truth.size() == 200);  // the simulation goes on
+    CHECK(counter(r, "imu_dropped") == 5);
+  }
+  SECTION("several bursts, with a transport delay (bursts are in measurement time)") {
+    EchoPeer peer;
+    const RunResult r = peer.run(args("contact_free_rectangle",
+        {"duration_s=0.2", "sim.imu.delay_ms=3", "sim.faults.imu_drop_start_s=[0.02, 0.1]",
+         "sim.faults.imu_drop_ms=[1, 12]"}));
+    REQUIRE(r.exit_code == 0);
+    std::vector<std::int64_t> want;
+    for (std::int64_t k = 0; k < 197; ++k)
+      if (k != 20 && (k < 100 || k >= 112)) want.push_back(k);
+    CHECK(imu_seqs(r) == want);
+    CHECK(r.joints_raw.size() == 200);
+    CHECK(counter(r, "imu_dropped") == 13);
+  }
+  SECTION("the same measurements outside the bursts as without the fault") {
+    RunResult ra;
+    {
+      EchoPeer a;  // one peer at a time: a second one would queue this run's messages too
+      ra = a.run(args("contact_free_rectangle", {"duration_s=0.1"}));
+    }
+    EchoPeer b;
+    const RunResult rb = b.run(args("contact_free_rectangle",
+        {"duration_s=0.1", "sim.faults.imu_drop_start_s=0.03", "sim.faults.imu_drop_ms=10"}));
+    REQUIRE(ra.imu_raw.size() == 100);
+    REQUIRE(rb.imu_raw.size() == 90);
+    for (std::size_t i = 0, j = 0; i < ra.imu_raw.size(); ++i) {
+      if (i >= 30 && i < 40) continue;
+      CHECK(strip_imu(ra.imu_raw[i]) == strip_imu(rb.imu_raw[j++]));
+    }
+    REQUIRE(ra.joints_raw.size() == rb.joints_raw.size());
+    for (std::size_t i = 0; i < ra.joints_raw.size(); ++i)
+      CHECK(strip_joints(ra.joints_raw[i]) == strip_joints(rb.joints_raw[i]));
+  }
+  SECTION("mismatched burst lists are a config error naming the key") {
+    EchoPeer peer;
+    const RunResult r = peer.run(args("contact_free_rectangle",
+        {"sim.faults.imu_drop_start_s=[0.1, 0.2, 0.3]", "sim.faults.imu_drop_ms=[5, 5]"}));
+    CHECK(r.exit_code != 0);
+    CHECK(r.stderr_text.find("sim.faults.imu_drop_ms") != std::string::npos);
+    CHECK(r.imu_raw.empty());
+  }
+}
+
 TEST_CASE("Realtime mode runs at 1 kHz on the monotonic clock and reports overruns",
           "[bridge][lcm][realtime]") {
   require_netns();

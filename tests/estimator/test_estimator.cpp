@@ -137,6 +137,48 @@ TEST_CASE("seq gaps are counted and the filter predicts through them") {
   CHECK((out.xdd_ekf - rout.xdd_ekf).norm() < 1e-3);
 }
 
+TEST_CASE("IMU bursts: predicted through on the kinematics, counted; longer than imu_stale_ms: stale") {
+  Feed f, g;
+  Estimator est(f.robot, {}), ref(g.robot, {});
+  StateEstimate out, rout;
+  bool stale_in_short = false, stale_in_long = false;
+  for (int k = 0; k < 900; ++k) {
+    const JointSample js = f.joints(est, k);
+    const ImuSample im = f.imu(k);
+    ref.add_imu(im);
+    ref.process_joints(js, rout);
+    const bool short_burst = k >= 400 && k < 405;  // 5 ms < imu_stale_ms (20 ms)
+    const bool long_burst = k >= 600 && k < 630;   // 30 ms > imu_stale_ms
+    if (!short_burst && !long_burst) est.add_imu(im);
+    REQUIRE(est.process_joints(js, out));
+    REQUIRE(out.filter_valid);
+    REQUIRE(out.xdd_ekf.allFinite());
+    if (short_burst) {
+      stale_in_short |= (out.flags & kFlagStale) != 0;
+      CHECK_FALSE(out.imu_fresh);
+      CHECK(out.imu_seq == 399);
+      // Predicted through on the kinematics alone: still near the uninterrupted run.
+      CHECK((out.xdd_ekf - rout.xdd_ekf).head<2>().norm() < 2.0);
+    }
+    if (long_burst) stale_in_long |= (out.flags & kFlagStale) != 0;
+    if (k == 405) {
+      CHECK(est.counters().imu_seq_gaps == 5);
+      CHECK(est.counters().imu_gap_events == 1);
+      CHECK(out.imu_fresh);
+    }
+    if (k == 629) CHECK((out.flags & kFlagStale) != 0);  // 30 ms after the last IMU: > 20 ms
+    if (k == 631) CHECK((out.flags & kFlagStale) == 0);  // back once the IMU returns
+  }
+  CHECK_FALSE(stale_in_short);
+  CHECK(stale_in_long);
+  CHECK(est.counters().imu_seq_gaps == 35);
+  CHECK(est.counters().imu_gap_events == 2);
+  CHECK(est.counters().imu_gap_max == 30);
+  CHECK(est.counters().seq_gaps == 0);      // joint stream complete
+  CHECK(est.counters().reinit == 1);        // never re-initialised
+  CHECK((out.xdd_ekf - rout.xdd_ekf).norm() < 1e-2);  // converged back onto the gap-free run
+}
+
 TEST_CASE("stale: no IMU for longer than imu_stale_ms, and out-of-order joint samples") {
   Feed f;
   EstimatorConfig cfg;

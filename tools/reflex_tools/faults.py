@@ -6,7 +6,8 @@ SPEC:
                             (default 2000) until the end of the run
   nan:imu|joints[@T]        publish an IMU (or joints) sample with NaN values for the next sample at T
   drop:imu[@T][:MS]         asks the bridge to drop MS ms (default 20) of IMU samples from T
-                            (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms)
+                            (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms; repeat the
+                            fault for several bursts, sent as lists)
 The sample clock is the newest REFLEX_JOINTS utime seen on the bus.
 """
 from __future__ import annotations
@@ -72,11 +73,13 @@ def parse_faults(specs) -> list[Fault]:
 
 def bridge_sets(faults: list[Fault]) -> list[str]:
     """Bridge-side faults passed as scenario overrides."""
-    sets = []
-    for f in faults:
-        if f.kind == "drop":
-            sets += [f"sim.faults.imu_drop_start_s={f.at_s}", f"sim.faults.imu_drop_ms={f.arg or 20}"]
-    return sets
+    drops = [f for f in faults if f.kind == "drop"]
+    if not drops:
+        return []
+    # several drop:imu faults -> one list per key (the bridge takes a number or a list)
+    starts = ", ".join(f"{f.at_s:g}" for f in drops)
+    lengths = ", ".join(f"{(f.arg if f.arg is not None else 20):g}" for f in drops)
+    return [f"sim.faults.imu_drop_start_s=[{starts}]", f"sim.faults.imu_drop_ms=[{lengths}]"]
 
 
 class FaultPlan:
@@ -137,7 +140,8 @@ class FaultPlan:
                 self._nan(f)
                 launcher.say("fault", f"NaN {f.target} sample injected at {f.fired_us / 1e6:.3f} s")
             elif f.kind == "drop":
-                launcher.say("fault", f"bridge drops IMU samples from {f.at_s:.3f} s")
+                ms = f.arg if f.arg is not None else 20
+                launcher.say("fault", f"bridge drops IMU samples in [{f.at_s:.3f}, {f.at_s + ms / 1e3:.3f}) s")
 
     def _flood(self, f: Fault):
         """Malformed (random bytes, truncated) and foreign (another type) messages, at a fixed rate."""

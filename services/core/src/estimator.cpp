@@ -39,6 +39,13 @@ Estimator::ImuResult Estimator::add_imu(const ImuSample& s) {
     return ImuResult::kNonFinite;
   }
   ++counters_.imu_samples;
+  if (max_imu_seq_in_ >= 0 && s.seq > max_imu_seq_in_ + 1) {
+    const std::int64_t missing = s.seq - max_imu_seq_in_ - 1;
+    counters_.imu_seq_gaps += missing;
+    ++counters_.imu_gap_events;
+    counters_.imu_gap_max = std::max(counters_.imu_gap_max, missing);
+  }
+  max_imu_seq_in_ = std::max(max_imu_seq_in_, s.seq);
   const double tol = cfg_.imu_pair_tolerance_us;
   if (count_ == 0 || s.utime_us > slots_[head_].utime_us + tol) {
     // Ahead of the joints (the usual case without delay): wait for its joint sample.

@@ -100,6 +100,11 @@ struct EstimatorCounters {
   std::int64_t ekf_rejected = 0;   // measurement updates refused (innovation covariance)
   std::int64_t reinit = 0;         // filter (re-)initialisations
   std::int64_t refilter_steps = 0; // filter steps re-run for late IMU samples
+  // IMU stream gaps (seq jumps of arriving finite IMU samples; the filter predicts through them
+  // on the kinematics alone, or goes stale beyond imu_stale_ms):
+  std::int64_t imu_seq_gaps = 0;   // missing IMU samples (sum of seq jumps - 1)
+  std::int64_t imu_gap_events = 0; // number of jumps
+  std::int64_t imu_gap_max = 0;    // longest jump [samples missing]
 };
 
 class Estimator {
@@ -168,6 +173,7 @@ class Estimator {
   std::int64_t newest_imu_utime_ = INT64_MIN;
   std::int64_t first_utime_ = INT64_MIN;  // [us] first accepted joint sample
   std::int64_t newest_imu_seq_ = -1;
+  std::int64_t max_imu_seq_in_ = -1;  // newest IMU seq received (gap counting)
   int sticky_flags_ = 0;
   std::int64_t obs_counter_ = 0;
   bool last_observable_ = false;
