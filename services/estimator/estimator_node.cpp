@@ -21,6 +21,9 @@ EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
   c_refilter_ = status_.add_counter("refilter_steps");
   c_published_ = status_.add_counter("published");
   c_input_stale_ = status_.add_counter("input_too_old");
+  c_imu_gaps_ = status_.add_counter("imu_seq_gaps");
+  c_imu_gap_events_ = status_.add_counter("imu_gap_events");
+  c_imu_gap_max_ = status_.add_counter("imu_gap_max");
   status_.set_state(reflex::status_t::STARTING, detail_);
 
   state_.n_states = static_cast<std::int8_t>(est_.n_states());
@@ -125,6 +128,9 @@ void EstimatorNode::update_counters() {
   status_.set_counter(c_refilter_, c.refilter_steps);
   status_.set_counter(c_published_, published_);
   status_.set_counter(c_input_stale_, input_stale_);
+  status_.set_counter(c_imu_gaps_, c.imu_seq_gaps);
+  status_.set_counter(c_imu_gap_events_, c.imu_gap_events);
+  status_.set_counter(c_imu_gap_max_, c.imu_gap_max);
 }
 
 void EstimatorNode::tick(std::int64_t now) {

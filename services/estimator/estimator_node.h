@@ -61,7 +61,8 @@ class EstimatorNode {
   std::int8_t state_code_ = reflex::status_t::STARTING;
   const char* detail_ = "waiting for joint samples";
   int c_samples_, c_imu_, c_imu_fused_, c_gaps_, c_nonfinite_, c_stale_, c_malformed_,
-      c_unpaired_, c_fk_, c_rejected_, c_reinit_, c_refilter_, c_published_, c_input_stale_;
+      c_unpaired_, c_fk_, c_rejected_, c_reinit_, c_refilter_, c_published_, c_input_stale_,
+      c_imu_gaps_, c_imu_gap_events_, c_imu_gap_max_;
 };
 
 }  // namespace reflex::estimator

@@ -63,3 +63,63 @@ def test_nan_imu_rejected_and_counted(need_services, tmp_path):
 
     assert np.all(np.isfinite(log.state["xdd_ekf"])), "a NaN must not reach the estimate"
     assert np.any((log.state["flags"].astype(int) & 2) != 0), "the state flags the rejected input"
+
+
+# IMU burst drops (lockstep: deterministic). The estimator's pairing.imu_stale_ms is 20 ms.
+IMU_STALE_MS = 20.0
+
+
+def _est(s):
+    return s["log"]["status"]["estimator"]["counters"]
+
+
+def test_imu_bursts_below_stale_limit_no_stop_gap_counted(need_services, tmp_path):
+    """Three 5 ms bursts mid-trajectory: predicted through (no stop, no false positive), and the
+    estimator's status reports exactly the missing IMU samples."""
+    out = tmp_path / "drop_short"
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out,
+           "--fault", "drop:imu@1.0:5", "--fault", "drop:imu@2.0:5", "--fault", "drop:imu@3.0:5")
+    s = summary(out)
+    assert not s["reaction"]["triggered"], s["reaction"]
+    est = _est(s)
+    assert est["imu_seq_gaps"] == 15 and est["imu_gap_events"] == 3 and est["imu_gap_max"] == 5, est
+    assert est["seq_gaps"] == 0 and est["filter_inits"] == 1, est   # never re-initialised
+    f = s["faults"][0]
+    assert f["bridge_imu_dropped"] == 15, f
+    assert s["log"]["gaps"]["imu"] == 15 and s["log"]["gaps"]["state"] == 0, s["log"]["gaps"]
+    assert f["imu_not_fresh_samples"] == 15, f      # the estimate says which samples lacked the IMU
+    assert s["methods"]["direct_ekf"]["false_positives"] == 0, s["methods"]["direct_ekf"]
+
+
+def test_imu_burst_at_contact_detection_still_works(need_services, tmp_path):
+    """A 5 ms burst on the approach and one spanning the contact onset (0.579 s): the contact is
+    still detected by direct_ekf within a few samples and the safety reacts on it."""
+    out = tmp_path / "drop_contact"
+    reflex("scenario", "run", "platform_collision", "--out", out,
+           "--fault", "drop:imu@0.3:5", "--fault", "drop:imu@0.576:5")
+    s = summary(out)
+    onset = s["contact"]["onset_s"]
+    assert s["contact"]["occurred"] and 0.576 <= onset < 0.581, s["contact"]   # inside the burst
+    m = s["methods"]["direct_ekf"]
+    assert m["detected"] and m["false_positives"] == 0, m
+    assert m["latency_ms"] <= 5.0, m
+    r = s["reaction"]
+    assert r["triggered"] and "collision detected" in r["reason"], r
+    assert r["trigger_s"] >= onset, r
+    est = _est(s)
+    assert est["imu_seq_gaps"] == 10 and est["imu_gap_events"] == 2, est
+
+
+def test_imu_burst_beyond_stale_limit_stops_with_reason(need_services, tmp_path):
+    """A 50 ms burst (> imu_stale_ms): the estimator goes STALE and the safety stops, saying why,
+    within a sample or two of the stale limit."""
+    out = tmp_path / "drop_long"
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "drop:imu@1.0:50", check=False)
+    s = summary(out)
+    r = s["reaction"]
+    assert r["triggered"] and r["mode"] == "STOP", r
+    assert "estimator STALE" in r["reason"] and "IMU stale" in r["reason"], r
+    assert 1.0 + IMU_STALE_MS / 1e3 <= r["trigger_s"] <= 1.0 + IMU_STALE_MS / 1e3 + 0.003, r
+    assert r["stopped_s"] is not None, r
+    est = _est(s)
+    assert est["imu_seq_gaps"] == 50 and est["imu_gap_max"] == 50, est

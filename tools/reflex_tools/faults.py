@@ -249,6 +249,10 @@ class FaultPlan:
                 r["reaction"] = summary["reaction"]
                 r["estimator_status"] = log.status.get("estimator", {}).get("counters")
             elif f.kind == "drop":
+                ms = f.arg if f.arg is not None else 20
+                r["burst_s"] = [f.at_s, f.at_s + ms / 1e3]
+                r["bridge_imu_dropped"] = log.status.get("bridge", {}).get("counters", {}).get("imu_dropped")
+                r["reaction"] = summary["reaction"]
                 st = log.state
                 r["imu_gap_samples"] = analysis.seq_gaps(log.imu["seq"])
                 r["state_gaps"] = analysis.seq_gaps(st["seq"])
