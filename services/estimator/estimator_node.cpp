@@ -30,8 +30,10 @@ EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
   state_.p_diag.assign(state_.n_states, 0.0);
   buf_.resize(static_cast<std::size_t>(state_.getEncodedSize()) + 64);
 
-  lcm_.subscribe(service::channel::kJoints, &EstimatorNode::on_joints, this);
-  lcm_.subscribe(service::channel::kImu, &EstimatorNode::on_imu, this);
+  lcm_.subscribe(service::channel::kJoints, &EstimatorNode::on_joints, this)
+      ->setQueueCapacity(service::kSampleQueueCapacity);
+  lcm_.subscribe(service::channel::kImu, &EstimatorNode::on_imu, this)
+      ->setQueueCapacity(service::kSampleQueueCapacity);
 }
 
 void EstimatorNode::set_state(std::int8_t state, const char* detail) {

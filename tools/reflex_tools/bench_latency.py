@@ -22,6 +22,7 @@ from pathlib import Path
 
 from .analysis import percentiles
 from .netns import in_netns, isolated_url
+from . import rtprio
 from .paths import REPO
 
 
@@ -63,8 +64,10 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="contact_free_rectangle")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
-    ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
-                    help="run the services with SCHED_FIFO priority PRIO (chrt; root or CAP_SYS_NICE)")
+    ap.add_argument("--rt", type=int, default=None, metavar="PRIO",
+                    help="SCHED_FIFO priority PRIO for the services and the listener (chrt; root or "
+                         "CAP_SYS_NICE); default: REFLEX_RT_PRIORITY, else the tools' realtime default "
+                         f"({rtprio.DEFAULT_PRIORITY}) where permitted; 0: normal scheduling")
     a = ap.parse_args(argv)
     if not in_netns():
         cmd = [str(REPO / "tools" / "netns-run"), sys.executable, "-m", "reflex_tools.bench_latency"] + \
@@ -75,10 +78,13 @@ def main(argv=None) -> int:
 
     out = Path(a.out)
     url = isolated_url()
-    if a.rt:
+    if a.rt is not None:
         os.environ["REFLEX_RT_PRIORITY"] = str(a.rt)
+    prio = rtprio.pipeline_priority(True, "bench_latency", out=sys.stdout)
+    print(f"bench_latency: pipeline scheduling: " + (f"SCHED_FIFO {prio}" if prio else "normal"), flush=True)
+    if prio:
         try:   # the listener too (it stands in for the bridge's receive of the answer)
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.rt))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
         except OSError as e:
             print(f"bench_latency: no real-time priority for the listener: {e}")
     if not a.set and a.scenario == "contact_free_rectangle":
@@ -125,7 +131,7 @@ def main(argv=None) -> int:
         "hop_joints_to_state_us": percentiles(hop_js),
         "hop_state_to_wrench_us": percentiles(hop_sw),
         "hop_wrench_to_safety_us": percentiles(hop_wc),
-        "goal_p99_us": 300.0, "rt_priority": a.rt or None,
+        "goal_p99_us": 300.0, "rt_priority": prio,
         "loadavg_at_end": open("/proc/loadavg").read().split()[:3],
     }
     r = res["publish_to_answer_arrival_us"]

@@ -14,6 +14,7 @@ from pathlib import Path
 import yaml
 
 from . import analysis
+from . import rtprio
 from .faults import FaultPlan, bridge_sets, parse_faults
 from .launch import Launcher, ProcSpec
 from .netns import in_netns, isolated_url, write_pidfile
@@ -186,14 +187,9 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         specs.append(spy_spec())
     specs.append(ProcSpec("bridge", str(service_exe("bridge")), bridge_args + extra("bridge"),
                           ready="none", ends_run=True))
-    rt = os.environ.get("REFLEX_RT_PRIORITY")
-    chrt = shutil.which("chrt")
-    if rt and chrt and _rt_allowed(chrt):
-        # real-time scheduling of the pipeline, as on a robot PC (benchmarks: REFLEX_RT_PRIORITY=N)
-        for sp in specs:
-            if sp.name in ("bridge", "estimator", "detector", "safety"):
-                sp.args = ["-f", str(rt), sp.command] + sp.args
-                sp.command = chrt
+    # real-time scheduling of the pipeline, as on a robot PC: default in realtime mode where
+    # permitted (REFLEX_RT_PRIORITY=N overrides, 0 turns it off; see rtprio.py)
+    rtprio.apply(specs, rtprio.pipeline_priority(mode == "realtime", "reflex scenario run"))
     return specs
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
-from . import netns
+from . import netns, rtprio
 from .launch import Launcher, LaunchError, load_launch
 from .paths import ISOLATED_URL
 
@@ -35,6 +35,10 @@ def main_up(args) -> int:
                 return 2
     print(f"reflex up: {args.launch} on {url}" + (" (isolated namespace)" if netns.in_netns() else ""),
           flush=True)
+    # the pipeline at real-time priority where permitted when the launch runs in realtime mode
+    # (the default MODE; robot.yaml is always realtime); REFLEX_RT_PRIORITY=N overrides, 0: off
+    realtime = variables.get("MODE", "realtime") == "realtime"
+    rtprio.apply(specs, rtprio.pipeline_priority(realtime, "reflex up", out=sys.stdout))
     launcher = Launcher(specs, lcm_url=url, ready_timeout_s=float(opts.get("ready_timeout_s", 15)),
                         stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir)
     rc = launcher.run()

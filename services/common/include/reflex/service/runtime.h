@@ -30,6 +30,11 @@ inline constexpr const char* kStatus = "REFLEX_STATUS";
 inline constexpr const char* kReset = "REFLEX_RESET";
 }  // namespace channel
 
+// [messages] LCM subscriber queue on the 1 kHz sample channels (Subscription::setQueueCapacity).
+// LCM's default (30) drops samples when a busy machine delays a realtime service by > 30 ms;
+// 1000 holds a second of samples (the services' own staleness checks then decide).
+inline constexpr int kSampleQueueCapacity = 1000;
+
 // Flags every service takes. parse() handles --help (prints usage, exits 0) and rejects unknown
 // flags / missing values with a message and exit status 2.
 struct CommonFlags {

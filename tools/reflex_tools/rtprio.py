@@ -1,0 +1,69 @@
+"""Real-time (SCHED_FIFO) priority for the pipeline's processes in realtime runs.
+
+A realtime run on a busy machine lets the scheduler delay a service by tens of ms: LCM queues
+overflow and the 5 ms staleness checks trip although nothing is wrong. On a robot PC the pipeline
+runs at real-time priority, so realtime launches (`reflex scenario run --mode realtime`, `reflex up`
+with MODE realtime) do so by default where permitted (root, CAP_SYS_NICE or an rtprio limit), and
+otherwise go on at normal priority with a printed note.
+
+REFLEX_RT_PRIORITY=N overrides the priority (any mode, also lockstep); N=0 turns it off.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+DEFAULT_PRIORITY = 20        # above the logger's 10 (it must not starve the pipeline)
+PIPELINE = ("bridge", "estimator", "detector", "safety")
+_allowed_cache: dict = {}
+
+
+def _allowed(chrt: str, prio: int) -> tuple[bool, str]:
+    if (chrt, prio) not in _allowed_cache:
+        try:
+            r = subprocess.run([chrt, "-f", str(prio), "true"], capture_output=True, text=True, timeout=5)
+            lines = r.stderr.strip().splitlines()
+            _allowed_cache[(chrt, prio)] = (r.returncode == 0, lines[-1] if lines else f"exit {r.returncode}")
+        except Exception as e:  # noqa: BLE001 - any failure means: not permitted here
+            _allowed_cache[(chrt, prio)] = (False, str(e))
+    return _allowed_cache[(chrt, prio)]
+
+
+def pipeline_priority(realtime: bool, who: str = "reflex", out=sys.stderr) -> int | None:
+    """The SCHED_FIFO priority to run the pipeline with, or None (normal scheduling)."""
+    env = os.environ.get("REFLEX_RT_PRIORITY")
+    if env is not None and env.strip() != "":
+        try:
+            prio = int(env)
+        except ValueError:
+            raise SystemExit(f"{who}: REFLEX_RT_PRIORITY={env!r}: expected an integer 0..99 (0: off)")
+        if not 0 <= prio <= 99:
+            raise SystemExit(f"{who}: REFLEX_RT_PRIORITY={env!r}: expected an integer 0..99 (0: off)")
+    else:
+        prio = DEFAULT_PRIORITY if realtime else 0
+    if prio == 0:
+        return None
+    chrt = shutil.which("chrt")
+    if not chrt:
+        print(f"{who}: note: chrt not found; running the pipeline at normal priority", file=out, flush=True)
+        return None
+    ok, why = _allowed(chrt, prio)
+    if not ok:
+        print(f"{who}: note: real-time priority {prio} not permitted here ({why}); running the pipeline at "
+              "normal priority (realtime timing may suffer on a busy machine; REFLEX_RT_PRIORITY=0 "
+              "silences this)", file=out, flush=True)
+        return None
+    return prio
+
+
+def apply(specs, prio: int | None, names=PIPELINE) -> None:
+    """Wraps the named ProcSpecs in `chrt -f PRIO`."""
+    if not prio:
+        return
+    chrt = shutil.which("chrt")
+    for sp in specs:
+        if sp.name in names and os.path.basename(sp.command) != "chrt":
+            sp.args = ["-f", str(prio), sp.command] + list(sp.args)
+            sp.command = chrt
