@@ -18,7 +18,7 @@ dynamics:
     - [0.00165, 0.0983, 0.565, 0.0]
     - [0.00076, 0.2236, 0.645, 0.0381]
     - [0.00107, 0.0586, 0.590, 0.0]
-  coulomb_smoothing_radps: 0.001
+  coulomb_smoothing_radps: 0.01
   gravity_mps2: [0.0, 0.0, -9.81]
 imu:
   position_m: [-0.005, 0.001, -0.097]

@@ -160,12 +160,12 @@ TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][
               "(%.3f %% while all friction joints slide); loop closure max %.4f mm; tracking max "
               "%.3f mm\n", cm.c_str(), peak, err_max, 100 * err_max / peak, 100 * err_sliding / peak,
               loop_max * 1e3, track_max * 1e3);
-  // Within 1 % of peak wherever the friction joints slide; single samples where a joint reverses
-  // at speed (Coulomb term switching within ~1 ms, absorbed by the soft loop constraints) reach
-  // about 2 % with the model's smoothed law, and the stick-slip model differs by up to the
-  // Coulomb torque (~0.6 Nm) at breakaway.
+  // The robot files' smoothed Coulomb law (tanh(qd / 0.01 rad/s)) keeps every sample, joint
+  // reversals included, within 1 % of peak (issue 3's figure; with 1e-3 rad/s the switching
+  // within ~1 ms reached 1.9 %). MuJoCo's stick-slip frictionloss differs by up to the Coulomb
+  // torque (~0.6 Nm) at breakaway, so it gets a looser bound.
   CHECK(err_sliding < 0.01 * peak);
-  if (cm == "tanh") CHECK(err_max < 0.025 * peak);
+  if (cm == "tanh") CHECK(err_max < 0.01 * peak);
   if (cm == "frictionloss") CHECK(err_max < 0.05 * peak);
   CHECK(loop_max < 1e-4);
 }

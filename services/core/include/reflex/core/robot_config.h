@@ -74,7 +74,7 @@ struct DynamicsConfig {
   std::array<double, kNumInertial> inertial{};  // th1..th5 [kg m^2, kg m^2, kg m^2, kg, kg m^2]
   std::array<ChainFriction, kNumChains> friction{};
   // [rad/s] Coulomb sign smoothed as tanh(qd / eps); small, > 0.
-  double coulomb_smoothing_radps = 1e-3;
+  double coulomb_smoothing_radps = 1e-2;
   // [m/s^2] gravity in world frame 0; only its x-y part does work on the planar motion
   // (zero for the horizontal bench). The IMU always sees the full vector.
   Vec3 gravity_mps2{0.0, 0.0, -9.81};
