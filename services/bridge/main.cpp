@@ -11,9 +11,7 @@ namespace {
 
 // Paths relative to the repository root are allowed (scenario files name robot files so).
 std::string resolve(const std::string& p) {
-  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
-  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
-  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
 }
 
 }  // namespace

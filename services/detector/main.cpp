@@ -23,9 +23,7 @@ const char* kProg = "reflex-detector";
 
 // Paths relative to the repository root are allowed.
 std::string resolve(const std::string& p) {
-  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
-  const std::string alt = std::string(REFLEX_SOURCE_DIR) + "/" + p;
-  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
 }
 
 double parse_double(const std::string& flag, const std::string& v) {

@@ -3,6 +3,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
@@ -110,6 +111,12 @@ std::string flag_value(const CommonFlags& f, const std::string& name, const std:
   for (auto it = f.extra.rbegin(); it != f.extra.rend(); ++it)
     if (it->first == name) return it->second;
   return def;
+}
+
+std::string resolve_path(const std::string& p, const std::string& source_dir) {
+  if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
+  const std::string alt = source_dir + "/" + p;
+  return access(alt.c_str(), R_OK) == 0 ? alt : p;
 }
 
 std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program) {

@@ -59,6 +59,10 @@ CommonFlags parse_flags(int argc, char** argv, const std::string& program,
 // Looks up a service-specific flag value ("" if absent).
 std::string flag_value(const CommonFlags& f, const std::string& name, const std::string& def = "");
 
+// A relative path that does not exist from the working directory is tried below source_dir (the
+// repository root), so the shipped config/... paths work from anywhere.
+std::string resolve_path(const std::string& p, const std::string& source_dir);
+
 // Creates the LCM instance for the URL (or LCM_DEFAULT_URL); exits with a clear message if bad.
 std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program);
 
