@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   for (int ss : {2, 4, 10})
     std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
                 sample_cost_us(scen, ss));
-  const double dur = 4.0;
+  const double dur = argc > 2 ? std::atof(argv[2]) : 4.0;
   std::vector<double> rtf;
   for (int rep = 0; rep < 3; ++rep) {
     reflex::bridge_test::EchoPeer peer("", true);
