@@ -219,8 +219,7 @@ def test_dynamics_coulomb_active_within_10pct(identified):
 def test_dynamics_inertial_within_2pct(identified):
     dyn, _ = identified
     theta, _ = true_dynamics()
-    # float(): PyYAML reads "1e-06" (no dot) as a string
-    err = [float(dyn["inertial"][k]) / theta[k] - 1.0 for k in range(5)]
+    err = [dyn["inertial"][k] / theta[k] - 1.0 for k in range(5)]
     assert max(map(abs, err)) <= 0.02, f"theta relative errors {err}"
 
 
