@@ -321,13 +321,10 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
           // platform state), not at the soft constraint's slightly violating rate: near zero
           // speed the difference would flip the sign term.
           const double qd_loop = ws_valid ? ws_.qd[3 * i + j] : qd;
-          // Applied explicitly: moving the tanh's slope into MuJoCo's implicit joint damping
-          // made the motion follow the end-of-step velocity while qacc and the IMU reported the
-          // start-of-step law (IMU vs pose mismatch). With eps = 0.01 rad/s the slope c/eps
-          // (<= 65 Nm s/rad) is well inside explicit stability at the 0.25 ms substep.
-          (void)qd;
-          m_->dof_damping[adr[j]] = b[j];
-          d_->qfrc_applied[adr[j]] += -c[j] * std::tanh(qd_loop / eps);
+          const double th = std::tanh(qd_loop / eps);
+          const double slope = c[j] * (1.0 - th * th) / eps;
+          m_->dof_damping[adr[j]] = b[j] + slope;
+          d_->qfrc_applied[adr[j]] += -c[j] * th + slope * qd;
         }
       }
     }
