@@ -40,4 +40,6 @@ classification:  # tuned on the sim's four contact scenarios (collisions 0.45 m/
   rise_scale_s: 0.0007            # [s] logistic width of the rise-time feature
   speed_split_mps: 0.3            # [m/s] platform speed where the speed feature is neutral
   speed_scale_mps: 0.08           # [m/s] logistic width of the speed feature
-  speed_weight: 1.0               # [-] weight of the speed feature (0: rise time only)
+  speed_weight: 3.0               # [-] weight of the speed feature (0: rise time only); 3 since the
+                                  #     lower contact-free thresholds (Coulomb eps 0.01) cross a clamp
+                                  #     within 1 ms, where rise time alone cannot tell it

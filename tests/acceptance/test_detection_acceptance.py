@@ -65,6 +65,10 @@ def test_direct_ekf_detects_isolates_and_reacts(suite, name):
     assert s["contact"]["peak_force_n"] > 0
     # isolation names the body ground truth names (collisions; the clamp touches two bodies)
     assert s["isolation"]["correct"], s["isolation"]
+    # classification (collision vs clamping) drives the reaction: a clamp must be released
+    assert s["isolation"]["class_correct"], s["isolation"]
+    if name == "chain_clamping":
+        assert s["reaction"]["final_mode"] == "RELEASE", s["reaction"]
 
 
 def test_platform_collision_within_2ms(suite):
