@@ -155,6 +155,15 @@ def snapshot_configs(out: Path, given: dict) -> dict:
     return args
 
 
+def lockstep_estimator_args(mode: str) -> list[str]:
+    """In lockstep the bridge waits for every answer, so a wall-clock gap between joint samples
+    measures the machine (a stall of a loaded CI box), not the robot: the estimator's
+    no-input timeout is widened there, as the safety service widens its wall-clock check with
+    --mode lockstep. Sample-time staleness checks are unchanged; realtime keeps the configured
+    timeout. (Seen: a 126 ms stall tripped the 100 ms timeout, the safety stopped the robot.)"""
+    return ["--set", "service.input_timeout_ms=5000"] if mode == "lockstep" else []
+
+
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
                 log_url: str) -> list[ProcSpec]:
     missing = have_services()
@@ -179,7 +188,8 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
     specs = [logger_spec(out / "run.lcmlog", log_url),
         ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + cfg.get("safety", []) + extra("safety")),
         ProcSpec("detector", str(service_exe("detector")), cfg.get("detector", []) + extra("detector")),
-        ProcSpec("estimator", str(service_exe("estimator")), cfg.get("estimator", []) + extra("estimator")),
+        ProcSpec("estimator", str(service_exe("estimator")),
+                 cfg.get("estimator", []) + lockstep_estimator_args(mode) + extra("estimator")),
     ]
     if spy:
         from .spy import spy_spec
