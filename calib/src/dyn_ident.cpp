@@ -1,4 +1,5 @@
 #include "reflex/calib/dyn_ident.h"
+#include "reflex/calib/progress.h"
 
 #include <array>
 #include <chrono>
@@ -40,21 +41,6 @@ class TorqueResidual : public ceres::SizedCostFunction<3, kP> {
  private:
   Mat3P Y_;
   Vec3 y_;
-};
-
-class Progress : public ceres::IterationCallback {
- public:
-  explicit Progress(std::ostream* os) : os_(os) {}
-  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    if (os_)
-      *os_ << "  iter " << std::setw(3) << s.iteration << "  cost " << std::scientific
-           << std::setprecision(6) << s.cost << "  |grad| " << std::setprecision(2)
-           << s.gradient_max_norm << std::defaultfloat << "\n";
-    return ceres::SOLVER_CONTINUE;
-  }
-
- private:
-  std::ostream* os_;
 };
 
 // min |Y th - y|^2 s.t. th >= 0 from the normal equations G = Y^T Y, b = Y^T y: Lawson-Hanson
@@ -238,7 +224,7 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   so.gradient_tolerance = 1e-16;
   so.parameter_tolerance = 1e-14;
   so.num_threads = 2;
-  Progress cb(progress);
+  SolverProgress cb(progress, /*show_step=*/false);
   so.callbacks.push_back(&cb);
   ceres::Solver::Summary summary;
   const auto t_solve = Clock::now();

@@ -1,4 +1,5 @@
 #include "reflex/calib/imu_calib.h"
+#include "reflex/calib/progress.h"
 
 #include <algorithm>
 #include <chrono>
@@ -95,21 +96,6 @@ double half_cost(const std::vector<ImuResidual>& res, const Params& q) {
   }
   return c;
 }
-
-class Progress : public ceres::IterationCallback {
- public:
-  explicit Progress(std::ostream* os) : os_(os) {}
-  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    if (os_)
-      *os_ << "  iter " << std::setw(3) << s.iteration << "  cost " << std::scientific
-           << std::setprecision(6) << s.cost << "  |step| " << std::setprecision(2)
-           << s.step_norm << "  |grad| " << s.gradient_max_norm << std::defaultfloat << "\n";
-    return ceres::SOLVER_CONTINUE;
-  }
-
- private:
-  std::ostream* os_;
-};
 
 // Closed-form initial guess (beyond the paper's particle swarm): alternate
 //  (a) rotation S_R_E by Wahba's problem (SVD) aligning modelled E-frame gyro and accel vectors
@@ -358,7 +344,7 @@ ImuCalibResult calibrate_imu(const core::Model& model, const LogData& log,
   so.gradient_tolerance = 1e-16;
   so.parameter_tolerance = 1e-14;
   so.num_threads = 2;
-  Progress cb(progress);
+  SolverProgress cb(progress, /*show_step=*/true);
   so.callbacks.push_back(&cb);
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
