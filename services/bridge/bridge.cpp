@@ -100,6 +100,12 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
   c_saturated_ = status_.add_counter("torque_saturated");
   c_contact_samples_ = status_.add_counter("contact_samples");
   c_imu_dropped_ = status_.add_counter("imu_dropped");
+  c_rtt_n_ = status_.add_counter("answer_rtt_n");
+  c_rtt_p50_ = status_.add_counter("answer_rtt_p50_us");
+  c_rtt_p99_ = status_.add_counter("answer_rtt_p99_us");
+  c_rtt_max_ = status_.add_counter("answer_rtt_max_us");
+  c_rtt_1ms_ = status_.add_counter("answer_rtt_within_1ms");
+  joints_pub_seq_.fill(-1);
   const FaultConfig& fc = sc.sim.faults;
   for (std::size_t i = 0; i < fc.imu_drop_start_s.size(); ++i) {
     const std::int64_t k0 = std::llround(fc.imu_drop_start_s[i] * 1000.0);
@@ -108,6 +114,14 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
   lcm_.subscribe(service::channel::kSafety, &Bridge::on_safety, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   truth_msg_.bodies.reserve(kNumBodies);
+}
+
+void Bridge::update_rtt_counters() {
+  status_.set_counter(c_rtt_n_, answer_rtt_.count());
+  status_.set_counter(c_rtt_p50_, answer_rtt_.quantile_us(0.50));
+  status_.set_counter(c_rtt_p99_, answer_rtt_.quantile_us(0.99));
+  status_.set_counter(c_rtt_max_, answer_rtt_.max_us());
+  status_.set_counter(c_rtt_1ms_, answer_rtt_.count_within(1000));
 }
 
 void Bridge::set_state(std::int8_t st, const std::string& detail) { status_.set_state(st, detail); }
@@ -140,6 +154,13 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     return;
   }
   status_.inc(c_cmds_);
+  {
+    const std::size_t slot = static_cast<std::size_t>(c.answers_seq >= 0 ? c.answers_seq % kPubRing : 0);
+    if (c.answers_seq >= 0 && joints_pub_seq_[slot] == c.answers_seq) {
+      answer_rtt_.record(service::mono_us() - joints_pub_mono_us_[slot]);
+      joints_pub_seq_[slot] = -1;  // first answer only
+    }
+  }
   const double t_next = (k_ + 1) * 1e-3;  // the command takes effect at the next sample
   if (opt_.lockstep) {
     if (c.answers_seq != k_) {
@@ -243,7 +264,8 @@ void Bridge::sample(std::int64_t k) {
   }
   joints_msg_.publish_mono_us = service::mono_us();
   lcm_.publish(service::channel::kJoints, &joints_msg_);
-  publish_truth(k, truth_);
+  joints_pub_mono_us_[static_cast<std::size_t>(k % kPubRing)] = joints_msg_.publish_mono_us;
+  joints_pub_seq_[static_cast<std::size_t>(k % kPubRing)] = k;
   status_.inc(c_samples_);
   status_.set_utime(k * 1000);
 }
@@ -264,9 +286,24 @@ int Bridge::run() {
     if (opt_.max_runtime_s > 0 && c0 - wall0 > opt_.max_runtime_s * 1e6) break;
     answered_ = false;
     sample(k_);
-    // The rest of the sample does not depend on the answer: overlap it with the round trip.
-    sim_->finish_sample();
-    status_.cycle_time(static_cast<double>(service::mono_us() - c0));
+    if (opt_.lockstep) {
+      // The rest of the sample does not depend on the answer: overlap it with the round trip.
+      publish_truth(k_, truth_);
+      sim_->finish_sample();
+      status_.cycle_time(static_cast<double>(service::mono_us() - c0));
+    } else {
+      // Realtime: take the answer first, then the truth and the remaining substeps. On the
+      // pinned real-time pipeline (tools' rtprio) the bridge has the lowest priority and only runs
+      // again once safety has answered: work done before the poll would delay the answer's
+      // handling by that much.
+      const std::int64_t wait_until = c0 + 600;
+      for (std::int64_t now = service::mono_us(); !answered_k() && now < wait_until;
+           now = service::mono_us())
+        if (!service::poll(lcm_, wait_until - now)) break;
+      publish_truth(k_, truth_);
+      sim_->finish_sample();
+      status_.cycle_time(static_cast<double>(service::mono_us() - c0));
+    }
 
     if (opt_.lockstep) {
       const double wait_ms = answers_missing ? sc.lockstep.missing_wait_ms : sc.lockstep.first_wait_ms;
@@ -337,8 +374,10 @@ int Bridge::run() {
     }
     if (motion_->note()[0] != '\0' && status_.msg().detail.find(motion_->note()) == std::string::npos)
       set_state(status_.state(), status_.msg().detail + "; " + motion_->note());
+    if (k_ % 100 == 0) update_rtt_counters();  // a 4000-bin scan: not every sample
     status_.maybe_publish(service::mono_us());
   }
+  update_rtt_counters();
   set_state(status_.state() == status_t::OK ? status_t::STOPPED : status_.state(),
             status_.msg().detail + " | run ended at sample " + std::to_string(k_));
   status_.publish();

@@ -5,6 +5,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <array>
 #include <memory>
 #include <string>
 #include <utility>
@@ -16,6 +17,7 @@
 #include "reflex/core/sensor_model.h"
 #include "reflex/imu_t.hpp"
 #include "reflex/joints_t.hpp"
+#include "reflex/service/latency_histogram.h"
 #include "reflex/safety_cmd_t.hpp"
 #include "reflex/service/runtime.h"
 #include "reflex/truth_t.hpp"
@@ -92,6 +94,14 @@ class Bridge {
   bool watchdog_tripped_ = false;
   int c_samples_, c_cmds_, c_malformed_, c_bad_, c_late_, c_missing_, c_watchdog_, c_saturated_,
       c_contact_samples_, c_imu_dropped_;
+  // Round trip as the robot sees it: joints_t publish of sample k -> the answer to k handled here.
+  static constexpr std::size_t kPubRing = 256;
+  std::array<std::int64_t, kPubRing> joints_pub_mono_us_{};  // by seq % kPubRing
+  std::array<std::int64_t, kPubRing> joints_pub_seq_{};
+  service::LatencyHistogram answer_rtt_{5, 20000};
+  int c_rtt_n_, c_rtt_p50_, c_rtt_p99_, c_rtt_max_, c_rtt_1ms_;
+  void update_rtt_counters();
+  bool answered_k() const { return answered_ || last_answered_seq_ >= k_; }
 };
 
 }  // namespace reflex::bridge

@@ -1,5 +1,7 @@
 // bench-bridge: the bridge alone in lockstep with a minimal echo peer over udpm (run it inside
 // tools/netns-run): prints the real-time factor (sample time / wall time). Goal >= 20x.
+#include <sched.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -42,7 +44,7 @@ double sample_cost_us(const std::string& scen, int substeps) {
 
 int main(int argc, char** argv) {
   const char* url = std::getenv("LCM_DEFAULT_URL");
-  if (!url || std::string(url).find("udpm") != 0 || !std::getenv("REFLEX_IN_NETNS")) {
+  if (!url || std::string(url).find("udpm") == std::string::npos || !std::getenv("REFLEX_IN_NETNS")) {
     std::fprintf(stderr, "bench-bridge: run inside tools/netns-run (udpm in a private namespace)\n");
     return 2;
   }
@@ -52,21 +54,40 @@ int main(int argc, char** argv) {
     std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
                 sample_cost_us(scen, ss));
   const double dur = argc > 2 ? std::atof(argv[2]) : 4.0;
-  std::vector<double> rtf;
-  for (int rep = 0; rep < 3; ++rep) {
-    reflex::bridge_test::EchoPeer peer("", true);
-    auto r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
-                       "duration_s=" + std::to_string(dur)});
-    if (r.exit_code != 0 || r.answered != static_cast<std::int64_t>(dur * 1000)) {
-      std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
-      return 1;
+  // Two placements: the kernel's, and bridge + peer on one CPU (how the tools place the real-time
+  // pipeline, see tools/reflex_tools/rtprio.py): the lockstep round trip is strictly sequential,
+  // so a same-CPU hand-over beats a cross-CPU wake-up.
+  cpu_set_t all;
+  sched_getaffinity(0, sizeof all, &all);
+  int last_cpu = -1;
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (CPU_ISSET(c, &all)) last_cpu = c;
+  for (int placement = 0; placement < 2; ++placement) {
+    if (placement == 1) {
+      if (CPU_COUNT(&all) < 2) break;
+      cpu_set_t one;
+      CPU_ZERO(&one);
+      CPU_SET(last_cpu, &one);
+      sched_setaffinity(0, sizeof one, &one);  // the bridge child inherits it
     }
-    std::printf("run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n", rep,
-                dur * 1000, r.wall_s, static_cast<long long>(r.answered), dur / r.wall_s);
-    rtf.push_back(dur / r.wall_s);
+    const char* what = placement == 0 ? "kernel placement" : "bridge + peer on one CPU";
+    std::vector<double> rtf;
+    for (int rep = 0; rep < 3; ++rep) {
+      reflex::bridge_test::EchoPeer peer("", true);
+      auto r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
+                         "duration_s=" + std::to_string(dur)});
+      if (r.exit_code != 0 || r.answered != static_cast<std::int64_t>(dur * 1000)) {
+        std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
+        return 1;
+      }
+      std::printf("%s, run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n", what,
+                  rep, dur * 1000, r.wall_s, static_cast<long long>(r.answered), dur / r.wall_s);
+      rtf.push_back(dur / r.wall_s);
+    }
+    std::sort(rtf.begin(), rtf.end());
+    std::printf("bench-bridge: %s: median real-time factor %.1fx (lockstep, %s, minimal echo peer; "
+                "goal >= 20x)\n", what, rtf[1], url);
   }
-  std::sort(rtf.begin(), rtf.end());
-  std::printf("bench-bridge: median real-time factor %.1fx (lockstep, udpm, minimal echo peer; "
-              "goal >= 20x)\n", rtf[1]);
+  sched_setaffinity(0, sizeof all, &all);
   return 0;
 }

@@ -2,8 +2,10 @@
 
 Realtime mode, udpm inside a private namespace: from the bridge's publish of sample k
 (joints_t.publish_mono_us) to the safety command answering k arriving back (three hops -
-estimator, detector, safety - and the answer). The answer's arrival is taken at a listener on the
-bus (the bridge's own receive time is not logged), CLOCK_MONOTONIC on both sides (one host).
+estimator, detector, safety - and the answer). The headline figure is the bridge's own: it times
+publish -> answer handled for every sample in a fixed-bin histogram (5 us bins) and reports
+p50/p99/max on its status channel (counters answer_rtt_*). A Python listener on the bus gives the
+same per sample as a cross-check (it adds its own wake-up and interpreter time).
 Also from the log: publish-to-publish per hop (joints -> state -> wrench -> safety).
 Reports p50 / p99 / max in us over >= --seconds of samples and the share answered within 1 ms.
 
@@ -91,6 +93,7 @@ def main(argv=None) -> int:
         # one long run: the rectangle lapped for the whole benchmark (about 1.9 s per lap)
         a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
     rtt, hop_js, hop_sw, hop_wc, p2p = [], [], [], [], []
+    bridge_rtt = []
     overruns = []
     total_s = 0.0
     i = 0
@@ -120,13 +123,20 @@ def main(argv=None) -> int:
                 p2p.append(cm[k] - tj)
         total_s += s["duration_s"]
         b = s["log"]["status"].get("bridge", {})
-        overruns.append(b.get("counters", {}).get("overruns"))
+        overruns.append(b.get("overruns", b.get("counters", {}).get("overruns")))
+        bc = b.get("counters", {})
+        if bc.get("answer_rtt_n"):
+            bridge_rtt.append({"n": bc["answer_rtt_n"], "p50_us": bc["answer_rtt_p50_us"],
+                               "p99_us": bc["answer_rtt_p99_us"], "max_us": bc["answer_rtt_max_us"],
+                               "within_1ms": bc["answer_rtt_within_1ms"] / bc["answer_rtt_n"]})
         print(f"run {i}: {s['duration_s']:.1f} s sample time, {len(recv)} answers received, "
               f"unanswered {len(jm) - len(set(recv) & set(jm))}", flush=True)
         i += 1
     res = {
         "sample_time_s": total_s, "runs": i, "wall_s": time.monotonic() - t0,
-        "publish_to_answer_arrival_us": percentiles(rtt),
+        # per run (the bridge keeps a histogram per run); the goal is judged on the worst run
+        "bridge_publish_to_answer_us": bridge_rtt,
+        "listener_publish_to_answer_arrival_us": percentiles(rtt),
         "publish_to_safety_publish_us": percentiles(p2p),
         "hop_joints_to_state_us": percentiles(hop_js),
         "hop_state_to_wrench_us": percentiles(hop_sw),
@@ -134,18 +144,26 @@ def main(argv=None) -> int:
         "goal_p99_us": 300.0, "rt_priority": prio,
         "loadavg_at_end": open("/proc/loadavg").read().split()[:3],
     }
-    r = res["publish_to_answer_arrival_us"]
-    res["meets_goal"] = bool(r and r["p99_us"] <= 300.0)
+    r = res["listener_publish_to_answer_arrival_us"]
+    worst = max(bridge_rtt, key=lambda v: v["p99_us"]) if bridge_rtt else None
+    res["overruns"] = overruns
+    res["meets_goal"] = bool(worst and worst["p99_us"] <= 300.0)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps(res, indent=2) + "\n")
     print(f"pipeline latency over {total_s:.1f} s of samples ({r['n'] if r else 0} answers), realtime, udpm, isolated:")
-    for k in ("publish_to_answer_arrival_us", "publish_to_safety_publish_us", "hop_joints_to_state_us",
+    for j, v in enumerate(bridge_rtt):
+        print(f"  {'bridge_publish_to_answer_us run ' + str(j):<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  "
+              f"max {v['max_us']:8.0f} us  within 1 ms {100 * v['within_1ms']:.2f} %  (bridge's own clock, "
+              f"{v['n']} answers)")
+    for k in ("listener_publish_to_answer_arrival_us", "publish_to_safety_publish_us", "hop_joints_to_state_us",
               "hop_state_to_wrench_us", "hop_wrench_to_safety_us"):
         v = res[k]
         if v:
             print(f"  {k:<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  max {v['max_us']:8.0f} us  "
                   f"within 1 ms {100 * v['within_1ms']:.2f} %")
-    print(f"goal p99 <= 300 us: {'met' if res['meets_goal'] else 'NOT met'}; results {out / 'latency.json'}")
+    print(f"overruns (bridge, per run): {overruns}; load average at the end {res['loadavg_at_end']}")
+    print(f"goal p99 <= 300 us (bridge's own round trip, worst run): "
+          f"{'met' if res['meets_goal'] else 'NOT met'}; results {out / 'latency.json'}")
     return 0
 
 

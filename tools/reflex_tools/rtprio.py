@@ -7,6 +7,14 @@ with MODE realtime) do so by default where permitted (root, CAP_SYS_NICE or an r
 otherwise go on at normal priority with a printed note.
 
 REFLEX_RT_PRIORITY=N overrides the priority (any mode, also lockstep); N=0 turns it off.
+
+The pipeline is strictly sequential per sample (bridge -> estimator -> detector -> safety ->
+bridge), so with real-time priority it runs best on one CPU with the priorities rising along the
+flow (bridge P, estimator P+1, detector P+2, safety P+3): each publish then hands the CPU to the
+next process at once, a same-CPU switch instead of a cross-CPU wake-up (measured on the 2-core
+VM, 15 s realtime: p50 370 -> 272 us, p99 855 -> 721 us publish-to-answer). The logger and
+everything else keep the other CPUs. REFLEX_PIPELINE_CPU=N picks the CPU (default: the last one
+this process may use, when it may use at least two), `off` leaves placement to the kernel.
 """
 from __future__ import annotations
 
@@ -58,12 +66,37 @@ def pipeline_priority(realtime: bool, who: str = "reflex", out=sys.stderr) -> in
     return prio
 
 
-def apply(specs, prio: int | None, names=PIPELINE) -> None:
-    """Wraps the named ProcSpecs in `chrt -f PRIO`."""
+def pipeline_cpu(who: str = "reflex") -> int | None:
+    """The CPU to pin the real-time pipeline to, or None (REFLEX_PIPELINE_CPU, see above)."""
+    env = os.environ.get("REFLEX_PIPELINE_CPU", "").strip()
+    allowed = sorted(os.sched_getaffinity(0))
+    if env.lower() == "off":
+        return None
+    if env:
+        try:
+            cpu = int(env)
+        except ValueError:
+            cpu = -1
+        if cpu not in allowed:
+            raise SystemExit(f"{who}: REFLEX_PIPELINE_CPU={env!r}: expected one of the CPUs this "
+                             f"process may use {allowed} or 'off'")
+        return cpu
+    return allowed[-1] if len(allowed) >= 2 else None
+
+
+def apply(specs, prio: int | None, names=PIPELINE, cpu: int | None = None) -> None:
+    """Wraps the named ProcSpecs in `chrt -f PRIO+i` (i: position along the flow in `names`) and,
+    with `cpu`, `taskset -c CPU`. Without a priority nothing changes (no pinning either: at
+    normal priority a pinned pipeline would queue behind whatever else runs on that CPU)."""
     if not prio:
         return
     chrt = shutil.which("chrt")
+    taskset = shutil.which("taskset") if cpu is not None else None
     for sp in specs:
-        if sp.name in names and os.path.basename(sp.command) != "chrt":
-            sp.args = ["-f", str(prio), sp.command] + list(sp.args)
+        if sp.name in names and os.path.basename(sp.command) not in ("chrt", "taskset"):
+            p = min(99, prio + names.index(sp.name))
+            sp.args = ["-f", str(p), sp.command] + list(sp.args)
             sp.command = chrt
+            if taskset:
+                sp.args = ["-c", str(cpu), sp.command] + sp.args
+                sp.command = taskset

@@ -199,7 +199,8 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
                           ready="none", ends_run=True))
     # real-time scheduling of the pipeline, as on a robot PC: default in realtime mode where
     # permitted (REFLEX_RT_PRIORITY=N overrides, 0 turns it off; see rtprio.py)
-    rtprio.apply(specs, rtprio.pipeline_priority(mode == "realtime", "reflex scenario run"))
+    prio = rtprio.pipeline_priority(mode == "realtime", "reflex scenario run")
+    rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex scenario run") if prio else None)
     return specs
 
 

@@ -38,7 +38,8 @@ def main_up(args) -> int:
     # the pipeline at real-time priority where permitted when the launch runs in realtime mode
     # (the default MODE; robot.yaml is always realtime); REFLEX_RT_PRIORITY=N overrides, 0: off
     realtime = variables.get("MODE", "realtime") == "realtime"
-    rtprio.apply(specs, rtprio.pipeline_priority(realtime, "reflex up", out=sys.stdout))
+    prio = rtprio.pipeline_priority(realtime, "reflex up", out=sys.stdout)
+    rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex up") if prio else None)
     launcher = Launcher(specs, lcm_url=url, ready_timeout_s=float(opts.get("ready_timeout_s", 15)),
                         stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir)
     rc = launcher.run()
