@@ -7,8 +7,8 @@ Logs (20 s of sample time each):
   rect1   contact_free_rectangle, 6 laps, true IMU 1 mounting (scenario default)
   rect2   the same with IMU 2: [75, 54, -97] mm, [2.2, 3.1, 2.8] deg
   exid    excitation_ident (config/scenarios/excitation_ident.yaml)
-Short (4 s) contact_free_rectangle runs with the services given a robot file of ours (a wrapper
-bin dir passes --robot to the estimator and the detector; the runner has no flag for it):
+Short (4 s) contact_free_rectangle runs with the services given a robot file of ours
+(`reflex scenario run --robot FILE`: the estimator and the detector assume it):
   rt_cal  calibrated IMU mounting, true dynamics      -> EKF figures, direct_ekf residual (true)
   rt_nom  nominal mounting [0, 0, -0.1] m, 0 deg      -> EKF figures
   rt_id   calibrated mounting, identified dynamics    -> direct_ekf residual (identified)
@@ -77,14 +77,16 @@ def detector_off(work) -> Path:
 
 
 def record(work: Path, name: str, scenario: str, sets=(), detector_config=None,
-           bin_dir: Path = BIN) -> Path:
+           robot: Path | None = None) -> Path:
     out = work / name
     cmd = [sys.executable, "-m", "reflex_tools.cli", "scenario", "run", scenario, "--out", str(out)]
     for s in sets:
         cmd += ["--set", s]
     if detector_config:
         cmd += ["--detector-config", str(detector_config)]
-    env = dict(os.environ, REFLEX_BIN=str(bin_dir))
+    if robot:
+        cmd += ["--robot", str(robot)]
+    env = dict(os.environ, REFLEX_BIN=str(BIN))
     p = subprocess.run(cmd, cwd=REPO, env=env, timeout=300, capture_output=True, text=True)
     log = out / "run.lcmlog"
     assert log.exists(), f"no log from {' '.join(cmd)}:\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}"
@@ -254,27 +256,12 @@ def robot_file(work: Path, name: str, imu: dict | None = None, dynamics: dict | 
     return path
 
 
-def wrapper_bin(work: Path, name: str, robot: Path) -> Path:
-    """A REFLEX_BIN whose estimator and detector get --robot ROBOT (bridge and safety as built)."""
-    d = work / f"bin_{name}"
-    d.mkdir(exist_ok=True)
-    for svc in SERVICES:
-        dst = d / f"reflex-{svc}"
-        if dst.exists():
-            dst.unlink()
-        real = (BIN / f"reflex-{svc}").resolve()
-        if svc in ("estimator", "detector"):
-            dst.write_text(f'#!/bin/sh\nexec "{real}" --robot "{robot}" "$@"\n')
-            dst.chmod(0o755)
-        else:
-            dst.symlink_to(real)
-    return d
-
-
 def run_with_robot(work, detector_off, name, robot: Path) -> dict:
-    d = record(work, name, "contact_free_rectangle", (), detector_off, wrapper_bin(work, name, robot))
+    d = record(work, name, "contact_free_rectangle", (), detector_off, robot)
     s = summary_of(d)
-    assert s["run"]["commands"]["estimator"][0].startswith(str(work / f"bin_{name}"))
+    est = s["run"]["commands"]["estimator"]
+    assert "--robot" in est and est[est.index("--robot") + 1] == str(d / "config" / "robot.yaml")
+    assert (d / "config" / "robot.yaml").read_text() == robot.read_text()
     return s
 
 

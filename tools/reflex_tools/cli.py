@@ -43,6 +43,10 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--svc-set", action="append", default=[], metavar="SERVICE:KEY=VALUE",
                      help="override passed to one service (e.g. detector:primary_method=mo_k135)")
     run.add_argument("--detector-config", help="detector config YAML (thresholds)")
+    run.add_argument("--robot", metavar="FILE",
+                     help="robot file the estimator and detector assume (e.g. a calibrated one; "
+                          "default config/robots/imes_bench.yaml); the bridge simulates the "
+                          "scenario's own robot")
     run.add_argument("--fault", action="append", default=[],
                      help="kill:SERVICE[@T] | flood:CHANNEL[@T][:RATE] | nan:imu[@T] | drop:imu[@T][:MS]")
     run.add_argument("--spy", action="store_true", help="start lcm-spy inside the run's namespace")
@@ -109,7 +113,7 @@ def main(argv=None) -> int:
                 svc.setdefault(name, []).append(kv)
             summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set, mode=args.mode,
                                          faults=args.fault, spy=args.spy, detector_config=args.detector_config,
-                                         svc_sets=svc, echo=args.echo)
+                                         svc_sets=svc, echo=args.echo, robot=args.robot)
             from .analysis import one_screen
 
             print(one_screen(summ))

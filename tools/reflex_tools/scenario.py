@@ -164,8 +164,23 @@ def lockstep_estimator_args(mode: str) -> list[str]:
     return ["--set", "service.input_timeout_ms=5000"] if mode == "lockstep" else []
 
 
+def services_robot_args(out: Path, robot) -> dict:
+    """--robot for the services that model the robot (estimator, detector): the file the services
+    assume, copied into out/config/ like the other configs. None: their default
+    (config/robots/imes_bench.yaml). The bridge keeps the scenario's `robot` (the true robot)."""
+    if not robot:
+        return {}
+    src = Path(robot)
+    if not src.is_file():
+        raise SystemExit(f"reflex scenario run: --robot {robot}: no such file")
+    dst = out / "config" / "robot.yaml"
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, dst)
+    return {svc: ["--robot", str(dst)] for svc in ("estimator", "detector")}
+
+
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
-                log_url: str) -> list[ProcSpec]:
+                log_url: str, robot=None) -> list[ProcSpec]:
     missing = have_services()
     if missing:
         raise SystemExit(f"reflex: missing service executables {missing} in {service_exe('x').parent} "
@@ -185,6 +200,8 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
     # the services' configs are copied into the run directory and passed explicitly, so a replay
     # (and anyone reading the run later) uses exactly what the run used
     cfg = snapshot_configs(out, {"detector": detector_config})
+    for svc, a in services_robot_args(out, robot).items():
+        cfg[svc] = cfg.get(svc, []) + a
     specs = [logger_spec(out / "run.lcmlog", log_url),
         ProcSpec("safety", str(service_exe("safety")), ["--mode", mode] + cfg.get("safety", []) + extra("safety")),
         ProcSpec("detector", str(service_exe("detector")), cfg.get("detector", []) + extra("detector")),
@@ -206,7 +223,8 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
 
 def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
-                 echo: bool = False, thresholds_override=None, max_wall_s: float | None = None) -> dict:
+                 echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
+                 robot=None) -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
     and returns its summary (also written to out/summary.json)."""
     out = Path(out)
@@ -219,7 +237,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     write_pidfile(out / "netns.pid")
     sets = list(sets) + bridge_sets(parse_faults(faults))
     specs = build_specs(scen, out, mode, seed, sets, detector_config, svc_sets or {}, spy,
-                        with_url_opts(url, LOGGER_URL_OPTS))
+                        with_url_opts(url, LOGGER_URL_OPTS), robot=robot)
     for s in specs:
         s.quiet = not echo and s.name != "spy"
     plan = FaultPlan(parse_faults(faults), url)
