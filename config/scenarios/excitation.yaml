@@ -25,7 +25,9 @@
 #   trajectory.{center_m, size_m, corner_phi_deg (4), laps}            rectangle
 #   trajectory.waypoints      [x m, y m, phi deg, ...] p2p (first = start pose)
 #   trajectory.fourier.{center_m, center_phi_deg, amplitude_m_m_deg, base_frequency_hz,
-#                       harmonics, duration_s, ramp_s, seed}
+#                       harmonics, duration_s, ramp_s, seed, sin_m_m_deg, cos_m_m_deg}
+#                             sin/cos_m_m_deg: explicit coefficients [x m, y m, phi deg] per harmonic
+#                             (reflex-calib excitation); without them random from seed, scaled to the limits
 #   obstacle.{enabled, shape (cylinder), position_m, radius_m, stiffness_N_per_m,
 #             damping_Ns_per_m, friction_coeff, friction_velocity_mps}
 #             default stiffness 75 N/mm = ISO/TS 15066 body model, hand/fingers (arm 30-40 N/mm)

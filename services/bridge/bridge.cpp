@@ -41,7 +41,10 @@ std::unique_ptr<core::Trajectory> make_trajectory(const ScenarioConfig& sc, cons
   } else {
     traj = std::make_unique<core::FourierTrajectory>(t.fourier, lim);
   }
-  const std::string why = core::check_trajectory(model, *traj);
+  std::string why = core::check_trajectory(model, *traj);
+  // Explicit Fourier coefficients are used unscaled: refuse them beyond the motion limits.
+  if (why.empty() && t.type == "fourier" && !t.fourier.sin_coeffs.empty())
+    why = core::check_motion_limits(*traj, lim);
   if (!why.empty())
     throw std::runtime_error(sc.file + ": trajectory (" + t.type + ") refused: " + why);
   return traj;

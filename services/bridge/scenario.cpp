@@ -173,6 +173,25 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
     f.get("duration_s", c.duration_s);
     f.get("ramp_s", c.ramp_s);
     f.get("seed", seed);
+    // Explicit coefficients (reflex-calib excitation): flat [x m, y m, phi deg] per harmonic.
+    std::vector<double> sin_flat, cos_flat;
+    f.get("sin_m_m_deg", sin_flat);
+    f.get("cos_m_m_deg", cos_flat);
+    if (!sin_flat.empty() || !cos_flat.empty()) {
+      const std::size_t H = static_cast<std::size_t>(c.harmonics);
+      if (sin_flat.size() != 3 * H)
+        f.fail("sin_m_m_deg", "a flat list [x m, y m, phi deg, ...] of 3 x harmonics = " +
+               std::to_string(3 * H) + " numbers", "a list of " + std::to_string(sin_flat.size()));
+      if (cos_flat.size() != 3 * H)
+        f.fail("cos_m_m_deg", "a flat list [x m, y m, phi deg, ...] of 3 x harmonics = " +
+               std::to_string(3 * H) + " numbers", "a list of " + std::to_string(cos_flat.size()));
+      c.sin_coeffs.assign(H, Vec3::Zero());
+      c.cos_coeffs.assign(H, Vec3::Zero());
+      for (std::size_t k = 0; k < H; ++k) {
+        c.sin_coeffs[k] = Vec3(sin_flat[3 * k], sin_flat[3 * k + 1], sin_flat[3 * k + 2] * kDegToRad);
+        c.cos_coeffs[k] = Vec3(cos_flat[3 * k], cos_flat[3 * k + 1], cos_flat[3 * k + 2] * kDegToRad);
+      }
+    }
     f.check_range("base_frequency_hz", c.base_frequency_hz, 0.01, 10.0);
     f.check_range("harmonics", c.harmonics, 1, 20);
     f.check_positive("ramp_s", c.ramp_s);

@@ -109,6 +109,14 @@ void WaypointTrajectory::eval(double t, TrajectorySample& s) const {
 }
 
 FourierTrajectory::FourierTrajectory(const FourierConfig& cfg, const MotionLimits& lim) : cfg_(cfg) {
+  if (!cfg.sin_coeffs.empty() || !cfg.cos_coeffs.empty()) {
+    // Explicit (optimised) coefficients: no rescaling, the caller checks the limits.
+    a_ = cfg.sin_coeffs;
+    b_ = cfg.cos_coeffs;
+    b_.resize(a_.size(), Vec3::Zero());
+    cfg_.harmonics = static_cast<int>(a_.size());
+    return;
+  }
   Rng rng(derive_seed(cfg.seed, 0xF0F0));
   const int H = std::max(1, cfg.harmonics);
   a_.assign(H, Vec3::Zero());
@@ -201,6 +209,31 @@ std::string check_trajectory(const Model& model, const Trajectory& traj, double 
       std::snprintf(buf, sizeof buf,
                     "trajectory leaves the task space at t=%.3f s, x=[%.4f m, %.4f m, %.2f deg]: %s",
                     t, s.x[0], s.x[1], s.x[2] / kDegToRad, reason ? reason : "limit");
+      return buf;
+    }
+  }
+  return "";
+}
+
+std::string check_motion_limits(const Trajectory& traj, const MotionLimits& lim, double dt_s) {
+  TrajectorySample s;
+  const long n = static_cast<long>(std::ceil(traj.duration() / dt_s));
+  for (long i = 0; i <= n; ++i) {
+    const double t = std::min(traj.duration(), i * dt_s);
+    traj.eval(t, s);
+    const double v = s.xd.head<2>().norm(), a = s.xdd.head<2>().norm();
+    const double w = std::abs(s.xd[kPhi]), al = std::abs(s.xdd[kPhi]);
+    const char* what = nullptr;
+    double val = 0.0, lim_v = 0.0, unit = 1.0;
+    const char* u = "";
+    if (v > lim.max_speed_mps) { what = "speed"; val = v; lim_v = lim.max_speed_mps; u = "m/s"; }
+    else if (a > lim.max_accel_mps2) { what = "acceleration"; val = a; lim_v = lim.max_accel_mps2; u = "m/s^2"; }
+    else if (w > lim.max_rate_radps) { what = "rotation rate"; val = w; lim_v = lim.max_rate_radps; u = "deg/s"; unit = kDegToRad; }
+    else if (al > lim.max_angacc_radps2) { what = "angular acceleration"; val = al; lim_v = lim.max_angacc_radps2; u = "deg/s^2"; unit = kDegToRad; }
+    if (what) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "trajectory exceeds the %s limit at t=%.3f s: %.4g > %.4g %s",
+                    what, t, val / unit, lim_v / unit, u);
       return buf;
     }
   }

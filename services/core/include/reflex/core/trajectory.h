@@ -79,8 +79,10 @@ class WaypointTrajectory : public Trajectory {
 
 // x_j(t) = c_j + w(t) sum_k (a_jk sin(k w0 t) + b_jk (cos(k w0 t) - 1)), w a C2 window rising
 // over ramp_s at the start and falling at the end, so it starts and ends at rest in c.
-// Coefficients are drawn from `seed` and scaled so that the motion stays within `amplitude`
-// and the speed/acceleration limits.
+// Coefficients: either given explicitly (sin_coeffs / cos_coeffs, e.g. an optimised excitation
+// from `reflex-calib excitation`; used as they are, check them with check_motion_limits), or
+// drawn from `seed` and scaled so that the motion stays within `amplitude` and the
+// speed/acceleration limits.
 struct FourierConfig {
   Vec3 center{0.0, 0.0, 0.0};            // [m, m, rad]
   Vec3 amplitude{0.15, 0.15, 0.2};       // [m, m, rad] max |x_j - c_j|, >= 0
@@ -89,6 +91,9 @@ struct FourierConfig {
   double duration_s = 20.0;              // [s] > 2 ramp_s
   double ramp_s = 1.0;                   // [s] window ramp, > 0
   std::uint64_t seed = 1;
+  // Explicit coefficients a_k, b_k [m, m, rad] of harmonic k = 1..harmonics; both empty: random
+  // from `seed`; else both must have `harmonics` entries (amplitude and seed are then unused).
+  std::vector<Vec3> sin_coeffs, cos_coeffs;
 };
 
 class FourierTrajectory : public Trajectory {
@@ -96,6 +101,10 @@ class FourierTrajectory : public Trajectory {
   FourierTrajectory(const FourierConfig& cfg, const MotionLimits& lim);
   double duration() const override { return cfg_.duration_s; }
   void eval(double t, TrajectorySample& s) const override;
+  // The coefficients in use (explicit, or the scaled random ones) [m, m, rad] per harmonic.
+  const std::vector<Vec3>& sin_coeffs() const { return a_; }
+  const std::vector<Vec3>& cos_coeffs() const { return b_; }
+  const FourierConfig& config() const { return cfg_; }
 
  private:
   void series(double t, Vec3& g, Vec3& gd, Vec3& gdd) const;
@@ -106,6 +115,9 @@ class FourierTrajectory : public Trajectory {
 // Samples the trajectory every dt_s and checks reachability, task-space and singularity limits
 // (Model::within_limits). Returns "" if fine, else a message with the time and the reason.
 std::string check_trajectory(const Model& model, const Trajectory& traj, double dt_s = 1e-3);
+// Samples the trajectory every dt_s against the speed and acceleration limits (translation
+// |(xd, yd)|, |(xdd, ydd)|, rotation |phid|, |phidd|). Returns "" if fine, else a message.
+std::string check_motion_limits(const Trajectory& traj, const MotionLimits& lim, double dt_s = 1e-3);
 // Peak translational speed / acceleration along it (for reports and tests).
 void trajectory_peaks(const Trajectory& traj, double dt_s, double& v_max_mps, double& a_max_mps2);
 
