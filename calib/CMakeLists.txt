@@ -7,6 +7,7 @@ add_library(reflex_calib STATIC
   src/trajectory.cpp
   src/imu_calib.cpp
   src/dyn_ident.cpp
+  src/excitation.cpp
   src/cli.cpp)
 target_include_directories(reflex_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(reflex_calib PUBLIC reflex_core reflex_config reflex_lcmtypes lcm Ceres::ceres)

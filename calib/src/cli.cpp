@@ -2,7 +2,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <map>
 #include <set>
 #include <sstream>
@@ -12,6 +14,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "reflex/calib/dyn_ident.h"
+#include "reflex/calib/excitation.h"
 #include "reflex/calib/imu_calib.h"
 #include "reflex/calib/log_data.h"
 #include "reflex/config/robot_yaml.h"
@@ -35,9 +38,24 @@ const char* kUsage =
     "      --bias: also fit gyro/accel bias; --time-offset: also fit the IMU delay;\n"
     "      --robust: Huber loss.\n"
     "  reflex-calib dynamics --log LOG --robot ROBOT.yaml --out DYN.yaml [--start S]\n"
-    "               [--duration S] [--cutoff HZ] [--holdout F] [--quiet]\n"
+    "               [--duration S] [--cutoff HZ] [--holdout F] [--torque-hold S]\n"
+    "               [--free-platform-mass] [--quiet]\n"
     "      theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
     "      writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
+    "      theta4 (platform mass) is not separable from mass at the link-2 tips and is kept\n"
+    "      from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the logged torque\n"
+    "      acts S samples before its stamp (0: measured at the stamp; 0.5: a held command,\n"
+    "      as the sim bridge logs it).\n"
+    "  reflex-calib excitation --robot ROBOT.yaml --out EXC.yaml [--seed N] [--starts K]\n"
+    "               [--iterations N] [--harmonics H] [--base-frequency HZ] [--duration S]\n"
+    "               [--ramp S] [--amplitude X_M,Y_M,PHI_DEG] [--max-speed MPS] [--max-accel MPS2]\n"
+    "               [--max-rate DPS] [--max-angacc DPS2] [--quiet]\n"
+    "      optimised excitation for `dynamics`: Fourier coefficients of the task-space\n"
+    "      trajectory minimising the condition number of the column-normalised regressor within\n"
+    "      the task space, the singularity guards of ROBOT.yaml and the motion limits; starts\n"
+    "      from the random series of seeds N.. (default 7, 4 starts); writes a scenario's\n"
+    "      `trajectory:` block. Defaults: 6 harmonics of 0.5 Hz, 20 s, ramp 1 s, amplitude\n"
+    "      0.16,0.16,24; limits 1.4 m/s, 14 m/s^2, 180 deg/s, 3000 deg/s^2.\n"
     "  reflex-calib thresholds --log LOG [--factor 2] --out FILE\n"
     "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
     "      axis x factor; writes the detector config's `thresholds:` key.\n"
@@ -48,7 +66,15 @@ const char* kUsage =
 struct Args {
   std::string cmd, log, robot, out;
   bool bias = false, time_offset = false, robust = false, quiet = false;
+  bool free_platform_mass = false;
+  double torque_hold = 0.0;
   double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
+  // excitation
+  std::int64_t seed = 7;
+  int starts = 4, iterations = 150, harmonics = 6;
+  double base_frequency_hz = 0.5, exc_duration_s = 20.0, ramp_s = 1.0;
+  core::Vec3 amplitude{0.16, 0.16, 24.0};  // [m, m, deg]
+  double max_speed = 1.4, max_accel = 14.0, max_rate_dps = 180.0, max_angacc_dps2 = 3000.0;
 };
 
 class UsageError : public std::runtime_error {
@@ -69,15 +95,27 @@ double to_number(const std::string& flag, const std::string& v) {
 
 Args parse(int argc, const char* const* argv) {
   Args a;
-  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics or thresholds)");
+  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics, excitation or thresholds)");
   a.cmd = argv[1];
   const std::map<std::string, std::set<std::string>> allowed = {
       {"imu",
        {"--log", "--robot", "--out", "--bias", "--time-offset", "--robust", "--start",
         "--duration", "--cutoff", "--quiet"}},
       {"dynamics",
-       {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout", "--quiet"}},
+       {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout",
+        "--torque-hold", "--free-platform-mass", "--quiet"}},
+      {"excitation",
+       {"--robot", "--out", "--seed", "--starts", "--iterations", "--harmonics",
+        "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
+        "--max-rate", "--max-angacc", "--quiet"}},
       {"thresholds", {"--log", "--out", "--factor", "--quiet"}}};
+  auto integer = [](const std::string& flag, const std::string& v, long lo, long hi) {
+    const double d = to_number(flag, v);
+    if (d != std::floor(d) || d < lo || d > hi)
+      throw UsageError(flag + ": expected an integer in [" + std::to_string(lo) + ", " +
+                       std::to_string(hi) + "], got '" + v + "'");
+    return static_cast<long>(d);
+  };
   const auto it = allowed.find(a.cmd);
   if (it == allowed.end()) throw UsageError("unknown subcommand '" + a.cmd + "'");
   for (int i = 2; i < argc; ++i) {
@@ -94,11 +132,44 @@ Args parse(int argc, const char* const* argv) {
     else if (f == "--time-offset") a.time_offset = true;
     else if (f == "--robust") a.robust = true;
     else if (f == "--quiet") a.quiet = true;
+    else if (f == "--free-platform-mass") a.free_platform_mass = true;
+    else if (f == "--torque-hold") a.torque_hold = to_number(f, value());
     else if (f == "--start") a.start_s = to_number(f, value());
+    else if (f == "--duration" && a.cmd == "excitation") a.exc_duration_s = to_number(f, value());
     else if (f == "--duration") a.duration_s = to_number(f, value());
     else if (f == "--cutoff") a.cutoff_hz = to_number(f, value());
     else if (f == "--holdout") a.holdout = to_number(f, value());
     else if (f == "--factor") a.factor = to_number(f, value());
+    else if (f == "--seed") a.seed = integer(f, value(), 0, 1L << 40);
+    else if (f == "--starts") a.starts = static_cast<int>(integer(f, value(), 1, 100));
+    else if (f == "--iterations") a.iterations = static_cast<int>(integer(f, value(), 1, 10000));
+    else if (f == "--harmonics") a.harmonics = static_cast<int>(integer(f, value(), 1, 20));
+    else if (f == "--base-frequency") a.base_frequency_hz = to_number(f, value());
+    else if (f == "--ramp") a.ramp_s = to_number(f, value());
+    else if (f == "--max-speed") a.max_speed = to_number(f, value());
+    else if (f == "--max-accel") a.max_accel = to_number(f, value());
+    else if (f == "--max-rate") a.max_rate_dps = to_number(f, value());
+    else if (f == "--max-angacc") a.max_angacc_dps2 = to_number(f, value());
+    else if (f == "--amplitude") {
+      const std::string v = value();
+      std::vector<double> xs;
+      std::stringstream ss(v);
+      for (std::string item; std::getline(ss, item, ',');) xs.push_back(to_number(f, item));
+      if (xs.size() != 3 || *std::min_element(xs.begin(), xs.end()) <= 0.0)
+        throw UsageError(f + ": expected three positive numbers X_M,Y_M,PHI_DEG, got '" + v + "'");
+      a.amplitude = core::Vec3(xs[0], xs[1], xs[2]);
+    }
+  }
+  if (a.cmd == "excitation") {
+    if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+    if (a.robot.empty()) throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
+    if (!(a.base_frequency_hz > 0.0 && a.base_frequency_hz <= 10.0))
+      throw UsageError("--base-frequency must lie in (0, 10] Hz");
+    if (!(a.ramp_s > 0.0) || !(a.exc_duration_s > 2.0 * a.ramp_s))
+      throw UsageError("--ramp must be > 0 and --duration > 2 ramps");
+    if (!(a.max_speed > 0 && a.max_accel > 0 && a.max_rate_dps > 0 && a.max_angacc_dps2 > 0))
+      throw UsageError("--max-speed/--max-accel/--max-rate/--max-angacc must be > 0");
+    return a;
   }
   if (a.log.empty()) throw UsageError(a.cmd + ": --log LOG is required");
   if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
@@ -106,6 +177,8 @@ Args parse(int argc, const char* const* argv) {
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
   if (a.start_s < 0 || a.duration_s < 0) throw UsageError("--start/--duration must be >= 0");
   if (!(a.holdout > 0.0 && a.holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
+  if (!(a.torque_hold >= 0.0 && a.torque_hold <= 1.0))
+    throw UsageError("--torque-hold must lie in [0, 1] samples");
   if (!(a.factor > 0.0)) throw UsageError("--factor must be > 0");
   return a;
 }
@@ -161,12 +234,48 @@ int run_dynamics(const Args& a, std::ostream& out) {
   DynIdentOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
   opt.holdout_fraction = a.holdout;
+  opt.torque_hold_shift = a.torque_hold;
+  opt.fix_platform_mass = !a.free_platform_mass;
   if (!a.quiet)
     out << "reflex-calib dynamics: " << log.joints.size() << " joint samples ("
         << log.n_malformed << " malformed skipped)\n";
   const DynIdentResult r = identify_dynamics(model, log, opt, a.quiet ? nullptr : &out);
   print_report(r, out);
   config::write_file_atomic(a.out, header(a) + config::dynamics_yaml(r.dynamics));
+  out << "wrote " << a.out << "\n";
+  return 0;
+}
+
+int run_excitation(const Args& a, std::ostream& out) {
+  const core::RobotConfig cfg = config::load_robot(a.robot);
+  const core::Model model(cfg);
+  ExcitationOptions opt;
+  opt.fourier.center = cfg.home_x;
+  opt.fourier.amplitude =
+      core::Vec3(a.amplitude[0], a.amplitude[1], a.amplitude[2] * core::kDegToRad);
+  opt.fourier.base_frequency_hz = a.base_frequency_hz;
+  opt.fourier.harmonics = a.harmonics;
+  opt.fourier.duration_s = a.exc_duration_s;
+  opt.fourier.ramp_s = a.ramp_s;
+  opt.fourier.seed = static_cast<std::uint64_t>(a.seed);
+  opt.limits.max_speed_mps = a.max_speed;
+  opt.limits.max_accel_mps2 = a.max_accel;
+  opt.limits.max_rate_radps = a.max_rate_dps * core::kDegToRad;
+  opt.limits.max_angacc_radps2 = a.max_angacc_dps2 * core::kDegToRad;
+  opt.starts = a.starts;
+  opt.max_iterations = a.iterations;
+  if (!a.quiet)
+    out << "reflex-calib excitation: " << a.harmonics << " harmonics of " << a.base_frequency_hz
+        << " Hz, " << a.exc_duration_s << " s, " << a.starts << " start(s) from seed " << a.seed
+        << std::endl;
+  const ExcitationResult r = optimise_excitation(model, opt, a.quiet ? nullptr : &out);
+  print_report(r, out);
+  std::ostringstream text;
+  text << "# reflex-calib excitation --robot " << a.robot << " --seed " << a.seed << " --starts "
+       << a.starts << ": condition number (columns normalised, identification part) "
+       << std::setprecision(4) << r.start.condition_scaled << " (random, seed " << a.seed
+       << ") -> " << r.optimised.condition_scaled << "\n";
+  config::write_file_atomic(a.out, text.str() + excitation_yaml(r, opt.limits));
   out << "wrote " << a.out << "\n";
   return 0;
 }
@@ -223,6 +332,7 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
     check_writable(a.out);
     if (a.cmd == "imu") return run_imu(a, out);
     if (a.cmd == "dynamics") return run_dynamics(a, out);
+    if (a.cmd == "excitation") return run_excitation(a, out);
     return run_thresholds(a, out);
   } catch (const CalibError& e) {
     err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";

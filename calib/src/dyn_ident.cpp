@@ -1,6 +1,7 @@
 #include "reflex/calib/dyn_ident.h"
 #include "reflex/calib/progress.h"
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <vector>
@@ -136,41 +137,98 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   const std::size_t trim = static_cast<std::size_t>(std::lround(opt.trim_s / tr.h_s));
   if (n <= 2 * trim + 2)
     throw CalibError("log too short: " + std::to_string(n) + " joint samples");
-  std::vector<std::size_t> idx;  // measured samples away from the ends and from gaps
+  // Measured samples away from the ends and from gaps. With the parallel filter the fitted
+  // signals are band-limited to the cutoff: decimate to its Nyquist rate (Gautier), so that the
+  // residuals stay roughly uncorrelated and sigma^2 (Y^T Y)^-1 does not understate the std devs.
+  const std::size_t decim =
+      opt.parallel_filter
+          ? std::max<std::size_t>(1, static_cast<std::size_t>(0.5 / (opt.trajectory.cutoff_hz * tr.h_s)))
+          : 1;
+  std::vector<std::size_t> idx;
   for (std::size_t i = trim; i + trim < n; ++i)
-    if (tr.valid[i]) idx.push_back(i);
+    if (tr.valid[i] && (i - trim) % decim == 0) idx.push_back(i);
   const std::size_t usable = idx.size();
   const std::size_t n_val = static_cast<std::size_t>(opt.holdout_fraction * usable);
   const std::size_t n_train = usable - n_val;
-  if (static_cast<double>(n_train) * tr.h_s < opt.min_duration_s) {
+  if (static_cast<double>(n_train * decim) * tr.h_s < opt.min_duration_s) {
     std::ostringstream s;
     s << "log too short: " << n * tr.h_s << " s of " << kJointsChannel << " leave "
-      << n_train * tr.h_s << " s for identification after trimming " << opt.trim_s
+      << n_train * decim * tr.h_s << " s for identification after trimming " << opt.trim_s
       << " s per end and holding out " << opt.holdout_fraction * 100
       << " % for validation; at least " << opt.min_duration_s << " s are needed";
     throw CalibError(s.str());
   }
 
-  // Regressor rows and targets y = tau_m - J_x_qa^T g_x for all usable samples.
+  // Regressor rows and targets y = tau_m - J_x_qa^T g_x on the whole grid (the parallel filter
+  // needs contiguous signals), then the usable samples.
+  std::vector<Mat3P> Yg(n, Mat3P::Zero());
+  std::vector<Vec3> yg(n, Vec3::Zero());
+  {
+    core::Workspace ws;
+    const double s = std::clamp(opt.torque_hold_shift, 0.0, 1.0);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!model.kinematics(tr.x[i], tr.xd[i], ws)) {
+        if (tr.valid[i] && i >= trim && i + trim < n)
+          throw CalibError("kinematics failed at joint sample " + std::to_string(i));
+        continue;  // a bridged or trimmed sample: not fitted
+      }
+      model.dynamics(ws);
+      model.regressor_tau(ws, tr.xdd[i], Yg[i]);
+      const Vec3 tau = i > 0 ? ((1.0 - s) * tr.tau_m_Nm[i] + s * tr.tau_m_Nm[i - 1]).eval()
+                             : tr.tau_m_Nm[i];
+      yg[i] = tau - model.motor_torque(ws, ws.g_x);
+    }
+    if (opt.parallel_filter) {
+      const auto sos =
+          butterworth_lowpass(opt.trajectory.order, opt.trajectory.cutoff_hz, 1.0 / tr.h_s);
+      std::vector<double> sig(n);
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < kP; ++c) {
+          for (std::size_t i = 0; i < n; ++i) sig[i] = Yg[i](r, c);
+          sig = filtfilt(sos, sig);
+          for (std::size_t i = 0; i < n; ++i) Yg[i](r, c) = sig[i];
+        }
+        for (std::size_t i = 0; i < n; ++i) sig[i] = yg[i][r];
+        sig = filtfilt(sos, sig);
+        for (std::size_t i = 0; i < n; ++i) yg[i][r] = sig[i];
+      }
+    }
+  }
   std::vector<Mat3P> Y(usable);
   std::vector<Vec3> y(usable), tau_raw(usable);
-  core::Workspace ws;
   for (std::size_t k = 0; k < usable; ++k) {
-    const std::size_t i = idx[k];
-    if (!model.kinematics(tr.x[i], tr.xd[i], ws))
-      throw CalibError("kinematics failed at joint sample " + std::to_string(i));
-    model.dynamics(ws);
-    model.regressor_tau(ws, tr.xdd[i], Y[k]);
-    const Vec3 tau_g = model.motor_torque(ws, ws.g_x);
-    y[k] = tr.tau_m_Nm[i] - tau_g;
+    Y[k] = Yg[idx[k]];
+    y[k] = yg[idx[k]];
     tau_raw[k] = y[k];
   }
 
+  // Parameters held at the robot file's value (theta4, see dyn_ident.h).
+  std::array<bool, kP> fixed{};
+  fixed[3] = opt.fix_platform_mass;
+  const VecP th_file = model.dynamics_params().theta();
+
   // Conditioning of the identification part (normal matrix, columns normalised).
-  Eigen::Matrix<double, kP, kP> G = Eigen::Matrix<double, kP, kP>::Zero();
-  for (std::size_t k = 0; k < n_train; ++k) G.noalias() += Y[k].transpose() * Y[k];
+  Eigen::Matrix<double, kP, kP> G_all = Eigen::Matrix<double, kP, kP>::Zero();
+  for (std::size_t k = 0; k < n_train; ++k) G_all.noalias() += Y[k].transpose() * Y[k];
+  // The free parameters' normal matrix: a fixed one's row and column become the identity (its
+  // offset from the fixed value is then 0 and it does not change the scaled spectrum's range).
+  Eigen::Matrix<double, kP, kP> G = G_all;
+  for (int j = 0; j < kP; ++j)
+    if (fixed[j]) {
+      G.row(j).setZero();
+      G.col(j).setZero();
+      G(j, j) = 1.0;
+    }
   DynIdentResult out;
+  out.fixed = fixed;
   {
+    VecP da;
+    for (int j = 0; j < kP; ++j) da[j] = G_all(j, j) > 0 ? 1.0 / std::sqrt(G_all(j, j)) : 0.0;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kP, kP>> esa(
+        da.asDiagonal() * G_all * da.asDiagonal(), Eigen::EigenvaluesOnly);
+    out.condition_all_scaled = esa.eigenvalues()[0] > 0
+                                   ? std::sqrt(esa.eigenvalues()[kP - 1] / esa.eigenvalues()[0])
+                                   : std::numeric_limits<double>::infinity();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kP, kP>> es(G);
     const auto ev = es.eigenvalues();
     out.condition_raw = ev[0] > 0 ? std::sqrt(ev[kP - 1] / ev[0])
@@ -209,14 +267,26 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   VecP b = VecP::Zero();
   for (std::size_t k = 0; k < n_train; ++k) b.noalias() += Y[k].transpose() * y[k];
   // Lower bounds: friction >= 0; masses and inertias >= min_inertial (> 0: the robot file
-  // and so the services refuse theta <= 0). th = lb + z with z >= 0.
+  // and so the services refuse theta <= 0); a fixed parameter's "bound" is its value.
+  // th = lb + z with z >= 0 (z = 0 for the fixed ones).
   VecP lb = VecP::Zero();
   lb.head<core::kNumInertial>().setConstant(opt.min_inertial);
-  VecP th = lb + nnls_normal(G, b - G * lb);
+  std::vector<int> fixed_idx;
+  for (int j = 0; j < kP; ++j)
+    if (fixed[j]) {
+      lb[j] = th_file[j];
+      fixed_idx.push_back(j);
+    }
+  VecP rhs = b - G_all * lb;
+  for (int j : fixed_idx) rhs[j] = 0.0;
+  VecP th = lb + nnls_normal(G, rhs);
   ceres::Problem problem;
   for (std::size_t k = 0; k < n_train; ++k)
     problem.AddResidualBlock(new TorqueResidual(Y[k], y[k]), nullptr, th.data());
-  for (int j = 0; j < kP; ++j) problem.SetParameterLowerBound(th.data(), j, lb[j]);
+  for (int j = 0; j < kP; ++j)
+    if (!fixed[j]) problem.SetParameterLowerBound(th.data(), j, lb[j]);
+  if (!fixed_idx.empty())
+    problem.SetManifold(th.data(), new ceres::SubsetManifold(kP, fixed_idx));
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.max_num_iterations = opt.max_iterations;
@@ -242,7 +312,8 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
     out.std_theta[j] = std::sqrt(std::max(0.0, C(j, j) * s2));
     out.rel_std_theta[j] = th[j] != 0.0 ? out.std_theta[j] / std::abs(th[j])
                                         : std::numeric_limits<double>::infinity();
-    out.at_bound[j] = th[j] <= lb[j] * (1.0 + 1e-9) + 1e-15;
+    out.at_bound[j] = !fixed[j] && th[j] <= lb[j] * (1.0 + 1e-9) + 1e-15;
+    if (fixed[j]) out.std_theta[j] = out.rel_std_theta[j] = 0.0;
   }
   out.dynamics = model.dynamics_params();
   out.dynamics.set_theta(th);
@@ -286,18 +357,23 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
   os << "Dynamics identification from " << r.n_train << " samples, validated on " << r.n_validation
      << " held-out samples\n";
   os << "  regressor condition number " << std::scientific << std::setprecision(3)
-     << r.condition_raw << " (raw), " << r.condition_scaled << " (columns normalised)\n"
-     << std::defaultfloat;
+     << r.condition_raw << " (raw), " << r.condition_scaled << " (columns normalised)";
+  if (r.fixed[3])
+    os << "; with th4 free " << r.condition_all_scaled
+       << " (th4 is held at the robot file's value: platform mass and mass at the link-2 tips "
+          "are not separable)";
+  os << "\n" << std::defaultfloat;
   os << "  parameter                        value        std      rel std\n";
   for (int j = 0; j < kP; ++j) {
     os << "  " << std::left << std::setw(26) << kNames[j] << std::right << std::setw(13)
        << std::setprecision(6) << r.theta[j] << std::setw(11) << std::setprecision(2)
        << std::scientific << r.std_theta[j] << std::fixed << std::setw(10);
-    if (std::isfinite(r.rel_std_theta[j]) && !r.at_bound[j])
+    if (std::isfinite(r.rel_std_theta[j]) && !r.at_bound[j] && !r.fixed[j])
       os << std::setprecision(2) << r.rel_std_theta[j] * 100 << " %";
     else
       os << "-";
     if (r.at_bound[j]) os << "  (at bound)";
+    if (r.fixed[j]) os << "  (fixed: robot file)";
     os << std::defaultfloat << "\n";
   }
   {
@@ -305,7 +381,7 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
     // say which ones, so nobody reads physics into them.
     std::string weak;
     for (int j = 0; j < kP; ++j)
-      if (!r.at_bound[j] && r.rel_std_theta[j] > 0.1) weak += std::string(" ") + kNames[j];
+      if (!r.at_bound[j] && !r.fixed[j] && r.rel_std_theta[j] > 0.1) weak += std::string(" ") + kNames[j];
     if (!weak.empty())
       os << "  WARNING: relative std > 10 % (not determined by this excitation):" << weak << "\n";
   }

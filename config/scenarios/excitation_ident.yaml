@@ -1,5 +1,6 @@
 # excitation: a windowed Fourier excitation in x, y, phi within the task space, no contact, for
-#   dynamics identification (reflex-calib): 6 harmonics of 0.2 Hz, 25 s, starting/ending at rest.
+#   dynamics identification (reflex-calib): 6 harmonics of 0.5 Hz, 20 s, starting/ending at rest;
+#   coefficients optimised for the regressor's conditioning (see trajectory: below).
 # Keys (all optional; defaults in services/bridge/scenario.h; override any with --set key=value):
 #   seed                      RNG seed of all sensor noise/biases (same seed -> identical run)
 #   duration_s                [s] sample time; the bridge exits 0 after it
@@ -25,7 +26,9 @@
 #   trajectory.{center_m, size_m, corner_phi_deg (4), laps}            rectangle
 #   trajectory.waypoints      [x m, y m, phi deg, ...] p2p (first = start pose)
 #   trajectory.fourier.{center_m, center_phi_deg, amplitude_m_m_deg, base_frequency_hz,
-#                       harmonics, duration_s, ramp_s, seed}
+#                       harmonics, duration_s, ramp_s, seed, sin_m_m_deg, cos_m_m_deg}
+#                             sin/cos_m_m_deg: explicit coefficients [x m, y m, phi deg] per harmonic
+#                             (reflex-calib excitation); without them random from seed, scaled to the limits
 #   obstacle.{enabled, shape (cylinder), position_m, radius_m, stiffness_N_per_m,
 #             damping_Ns_per_m, friction_coeff, friction_velocity_mps}
 #             default stiffness 75 N/mm = ISO/TS 15066 body model, hand/fingers (arm 30-40 N/mm)
@@ -51,21 +54,38 @@ sim:
     gyro_bias_max_dps: 3
     accel_resolution_mps2: 2.99e-4
     gyro_resolution_dps: 1.91e-3
+# Optimised excitation (Swevers et al.): the Fourier coefficients below come from
+#   reflex-calib excitation --robot config/robots/imes_bench.yaml --seed 7 --starts 4 --out EXC.yaml
+# which starts from the random series of seeds 7..10 and minimises the condition number of the
+# column-normalised regressor (theta4 held, see calib/include/reflex/calib/dyn_ident.h):
+#   condition number (columns normalised, identification part) 9.775 (random, seed 7) -> 5.821
 trajectory:
   type: fourier
   max_speed_mps: 1.4
-  max_accel_mps2: 14.0
+  max_accel_mps2: 14
   max_rate_dps: 180
   max_angacc_dps2: 3000
   fourier:
-    center_m: [0.0, 0.0]
-    center_phi_deg: 0.0
-    amplitude_m_m_deg: [0.16, 0.16, 24.0]
+    center_m: [0, 0]
+    center_phi_deg: 0
     base_frequency_hz: 0.5
     harmonics: 6
-    duration_s: 20.0
-    ramp_s: 1.0
-    seed: 7
+    duration_s: 20
+    ramp_s: 1
+    sin_m_m_deg:   # [x m, y m, phi deg] per harmonic
+      [-0.066999777, 0.111920071, 7.72224379,
+       -0.0141247037, -0.0106091036, -5.50763057,
+       0.0323870677, 0.0247301537, -0.385875293,
+       0.00735811613, 0.00954512282, -0.877123778,
+       0.00990331833, -0.0120751001, 5.83709474,
+       0.011682674, -0.00163363738, -0.203184502]
+    cos_m_m_deg:   # [x m, y m, phi deg] per harmonic
+      [0.0909940617, -0.00999229802, -0.330482952,
+       -0.0189013933, -0.000702234655, -1.22144875,
+       0.0112849032, -0.0233820311, 0.513731913,
+       0.00609177024, -0.00195066798, 2.45505058,
+       -0.00445085122, -0.00872642233, 3.74347914,
+       -0.010086127, 0.00968710868, 3.0755419]
 obstacle:
   enabled: false
 reaction:

@@ -28,7 +28,11 @@ DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth)
   const LogData log = read_log(path);
   std::remove(path.c_str());
   const core::Model nominal(core::RobotConfig::imes_bench());
-  return identify_dynamics(nominal, log, DynIdentOptions{}, nullptr);
+  // The true theta4 differs from the nominal one here: identify all five (noise-free data
+  // separate them through the chains' length differences).
+  DynIdentOptions opt;
+  opt.fix_platform_mass = false;
+  return identify_dynamics(nominal, log, opt, nullptr);
 }
 
 }  // namespace

@@ -14,8 +14,9 @@ bin dir passes --robot to the estimator and the detector; the runner has no flag
   rt_id   calibrated mounting, identified dynamics    -> direct_ekf residual (identified)
 
 Asserted (issue 7's acceptance) where the sim lets it hold; the rest are xfail with the measured
-figure in the reason (see the report of issue 7): IMU 2's position, theta within 2 %, all
-friction values within 10 %.
+figure in the reason (see the report of issue 7): IMU 2's position, all friction values within
+10 %. theta4 is not identifiable from torques (calib/include/reflex/calib/dyn_ident.h): it is held
+at the robot file's value and theta1..3, 5 plus the base parameters are asserted.
 
 Needs the four services and reflex-calib in $REFLEX_BIN (default build/bin); skipped otherwise.
 """
@@ -189,8 +190,9 @@ def true_dynamics() -> tuple[list, list]:
 @pytest.fixture(scope="session")
 def identified(exid, work) -> tuple[dict, str]:
     out = work / "dyn.yaml"
+    # The bridge logs the torque command it then holds over the next 1 ms sample (zero-order hold).
     p, _ = calib("dynamics", "--log", exid / "run.lcmlog", "--robot", NOMINAL_ROBOT, "--out", out,
-                 "--quiet")
+                 "--torque-hold", "0.5", "--quiet")
     assert p.returncode == 0, p.stderr
     return yaml.safe_load(out.read_text())["dynamics"], p.stdout
 
@@ -212,20 +214,45 @@ def test_dynamics_coulomb_active_within_10pct(identified):
         assert dyn["friction"][i][2] == pytest.approx(fr[i][2], rel=0.10)
 
 
-@pytest.mark.xfail(reason="theta1..theta5 are nearly collinear for this robot and excitation "
-                          "(scaled condition ~9e3; rel std 18-83 %), and the sim/model torque "
-                          "mismatch with the true theta is 0.03-0.08 Nm rms: recovered theta "
-                          "errors are tens of per cent", strict=False)
-def test_dynamics_inertial_within_2pct(identified):
+def base_parameters(theta: list) -> list:
+    """What motor torques determine (calib/include/reflex/calib/dyn_ident.h): theta4 (platform
+    mass) trades against mass at the three link-2 tips, theta + a (l1^2 + l2^2, l2^2, l1 l2, -3,
+    -3 r^2) giving the same torques; the invariants are theta_j + theta4 v_j / 3 for j = 1, 2, 3, 5."""
+    r = yaml.safe_load(TRUE_ROBOT.read_text())
+    l1 = sum(ch["l1_m"] for ch in r["chains"]) / 3.0
+    l2 = sum(ch["l2_m"] for ch in r["chains"]) / 3.0
+    rp = r["platform"]["joint_radius_m"]
+    t1, t2, t3, t4, t5 = theta
+    return [t1 + t4 * (l1 ** 2 + l2 ** 2) / 3.0, t2 + t4 * l2 ** 2 / 3.0, t3 + t4 * l1 * l2 / 3.0,
+            t5 - t4 * rp ** 2]
+
+
+def test_dynamics_base_parameters_within_2pct(identified):
+    """Independent of the theta4 reflex-calib holds: the identifiable combinations."""
     dyn, _ = identified
     theta, _ = true_dynamics()
+    err = [e / t - 1.0 for e, t in zip(base_parameters(dyn["inertial"]), base_parameters(theta))]
+    print(f"base parameter relative errors {err}")
+    assert max(map(abs, err)) <= 0.02, f"base parameter relative errors {err}"
+
+
+def test_dynamics_inertial_within_2pct(identified):
+    """theta4 is held at the robot file's value (imes_bench.yaml has the sim's platform mass, as
+    if weighed); theta1, 2, 3, 5 are identified from the excitation log."""
+    dyn, _ = identified
+    theta, _ = true_dynamics()
+    nominal = yaml.safe_load(NOMINAL_ROBOT.read_text())["dynamics"]["inertial"]
+    assert dyn["inertial"][3] == pytest.approx(nominal[3], rel=1e-9)
     err = [dyn["inertial"][k] / theta[k] - 1.0 for k in range(5)]
+    print(f"theta relative errors {err}")
     assert max(map(abs, err)) <= 0.02, f"theta relative errors {err}"
 
 
-@pytest.mark.xfail(reason="active viscous friction (0.0008-0.0017 Nm s/rad, < 0.01 Nm at the "
-                          "excitation's joint rates vs 0.02 Nm torque noise) and the passive "
-                          "values are not identifiable to 10 % from 20 s", strict=False)
+@pytest.mark.xfail(reason="active viscous friction (true 0.0008-0.0017 Nm s/rad) is set by the "
+                          "sub-sample torque timing, not by the data: with --torque-hold 0.5 it "
+                          "comes out 0.005-0.010 (0.3 samples would give ~0, the sim's "
+                          "semi-implicit Euler shifts it); chain 3 passive viscous +16 %, the rest "
+                          "within 7 %", strict=False)
 def test_dynamics_all_friction_within_10pct(identified):
     dyn, _ = identified
     _, fr = true_dynamics()
