@@ -92,16 +92,17 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
     const int n = i + 1;
     x << "    <body name=\"chain" << n << "_link1\" pos=\"" << ch.base_m[0] << " " << ch.base_m[1]
       << " 0\" quat=\"" << quat_z(ch.base_angle_rad + q1) << "\">\n"
-      << "      <joint name=\"q" << n << "1\" ref=\"" << q1 << "\" damping=\"" << f.viscous_active_Nms
-      << "\" frictionloss=\"" << (fl ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
+      // damping 0: the bridge applies the viscous friction explicitly (see Sim::substep).
+      << "      <joint name=\"q" << n << "1\" ref=\"" << q1 << "\" damping=\"0\" frictionloss=\""
+      << (fl ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
       << "      <inertial pos=\"" << com.s1_m << " 0 0\" mass=\"" << M.m1_kg << "\" diaginertia=\""
       << M.I1_kgm2 << " " << M.I1_kgm2 << " " << M.I1_kgm2 << "\"/>\n"
       << "      <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l1_m << " 0 0\" size=\""
       << sim.geometry.link1_radius_m << "\"/>\n"
       << "      <body name=\"chain" << n << "_link2\" pos=\"" << ch.l1_m << " 0 0\" quat=\""
       << quat_z(q2) << "\">\n"
-      << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\""
-      << f.viscous_passive_Nms << "\" frictionloss=\"" << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n"
+      << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\"0\" frictionloss=\""
+      << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n"
       << "        <inertial pos=\"" << com.s2_m << " 0 0\" mass=\"" << M.m2_kg << "\" diaginertia=\""
       << M.I2_kgm2 << " " << M.I2_kgm2 << " " << M.I2_kgm2 << "\"/>\n"
       << "        <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l2_m << " 0 0\" size=\""
@@ -289,81 +290,115 @@ double Sim::loop_error() const {
   return err;
 }
 
+double Sim::window_weight(int j) const {
+  // IMU window: the trapezoid over [t_k - T/2, t_k + T/2] on the substep grid, j = substep
+  // relative to the sample start (weights sum to 1; ends half-weighted when substeps is even).
+  const int S = sim_.substeps, a = 2 * std::abs(j);
+  if (a < S) return 1.0 / S;
+  if (a == S) return 0.5 / S;
+  return 0.0;
+}
+
 void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
-  {
-    // Sensors (the accelerometer needs mj_rnePostConstraint) only at the sample start.
-    if (s == 0) m_->opt.disableflags &= ~mjDSBL_SENSOR;
-    else m_->opt.disableflags |= mjDSBL_SENSOR;
-    mj_step1(m_, d_);
-    Kin k;
-    kinematics(k);
-    mju_zero(d_->qfrc_applied, m_->nv);
-    if (tp) {
-      tp->n_contacts = 0;
-      tp->body_mask = 0;
-      tp->contact_force_n = 0.0;
-    }
-    contacts(k, tp);
-    if (tanh_coulomb_) {
-      // tau = -c tanh(qd / eps) is stiff near qd = 0 (slope c / eps): its linear part goes into
-      // the joint damping, which MuJoCo's Euler integrator treats implicitly, the rest is applied
-      // as a force; the force at the step start (and so qacc) is exactly the robot file's law.
-      const double eps = robot_.dynamics.coulomb_smoothing_radps;
-      const bool ws_valid = model_.kinematics(k.x, k.xd, ws_);
-      for (int i = 0; i < kNumChains; ++i) {
-        const core::ChainFriction& f = robot_.dynamics.friction[i];
-        const int adr[2] = {jq1_[i], jq2_[i]};
-        const double c[2] = {f.coulomb_active_Nm, f.coulomb_passive_Nm};
-        const double b[2] = {f.viscous_active_Nms, f.viscous_passive_Nms};
-        for (int j = 0; j < 2; ++j) {
-          const double qd = d_->qvel[adr[j]];
-          // The law is evaluated at the loop-consistent joint rate (J_q_x xd at chain 1's
-          // platform state), not at the soft constraint's slightly violating rate: near zero
-          // speed the difference would flip the sign term.
-          const double qd_loop = ws_valid ? ws_.qd[3 * i + j] : qd;
-          const double th = std::tanh(qd_loop / eps);
-          const double slope = c[j] * (1.0 - th * th) / eps;
-          m_->dof_damping[adr[j]] = b[j] + slope;
-          d_->qfrc_applied[adr[j]] += -c[j] * th + slope * qd;
-        }
+  mj_step1(m_, d_);
+  Kin k;
+  kinematics(k);
+  mju_zero(d_->qfrc_applied, m_->nv);
+  if (tp) {
+    tp->n_contacts = 0;
+    tp->body_mask = 0;
+    tp->contact_force_n = 0.0;
+  }
+  contacts(k, tp);
+  // Joint friction, applied explicitly as a joint force (the joints' MJCF damping is 0). MuJoCo
+  // 2.2's Euler integrator treats dof_damping implicitly, (M + h D) qacc' = M qacc, but reports
+  // the explicit qacc: qacc and the IMU then differ from the acceleration that moves the robot
+  // (h D / M, and the implicit part is not projected onto the loop closures). Explicitly, every
+  // substep advances qvel by exactly h qacc. Stable: h (b + c / eps) / I_1 = 0.25 for the sim
+  // robot at 4 substeps (1.0 at 1), below explicit Euler's limit of 2.
+  const double eps = robot_.dynamics.coulomb_smoothing_radps;
+  const bool ws_valid = tanh_coulomb_ && model_.kinematics(k.x, k.xd, ws_);
+  for (int i = 0; i < kNumChains; ++i) {
+    const core::ChainFriction& f = robot_.dynamics.friction[i];
+    const int adr[2] = {jq1_[i], jq2_[i]};
+    const double c[2] = {f.coulomb_active_Nm, f.coulomb_passive_Nm};
+    const double b[2] = {f.viscous_active_Nms, f.viscous_passive_Nms};
+    for (int j = 0; j < 2; ++j) {
+      // Viscous at MuJoCo's joint rate: dissipative in every mode, the constraint's included.
+      const double qd = d_->qvel[adr[j]];
+      double tf = -b[j] * qd;
+      if (tanh_coulomb_) {
+        // The tanh law at the loop-consistent joint rate (J_q_x xd at chain 1's platform
+        // state), not at the soft constraint's slightly violating rate: near zero speed the
+        // difference would flip the sign term.
+        const double qd_loop = ws_valid ? ws_.qd[3 * i + j] : qd;
+        tf -= c[j] * std::tanh(qd_loop / eps);
       }
+      d_->qfrc_applied[adr[j]] += tf;
     }
-    for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau[i];
-    if (tp)
-      for (int i = 0; i < kNumChains; ++i) {
-        tp->q_a[i] = d_->qpos[jq1_[i]];
-        tp->qd_a[i] = d_->qvel[jq1_[i]];
-      }
-    mj_step2(m_, d_);
-    if (!tp) return;
-    SampleTruth& truth = *tp;
-    // Truth at the sample start: qacc and the acceleration sensors belong to that state.
-    const double* qa = d_->qacc;
-    const core::ChainConfig& ch = robot_.chains[0];
-    const double a1 = qa[jq1_[0]], b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
-    const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
-    const Vec2 Rc = rot(k.x[2], c1);
-    const Vec2 ea = e(k.alpha[0]), eb = e(k.beta[0]);
-    const Vec2 pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
-                     ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) -
-                     (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
-    truth.x = k.x;
-    truth.xd = k.xd;
-    truth.xdd = Vec3(pdd[0], pdd[1], ph);
-    truth.tau_m = tau;
-    for (int j = 0; j < 3; ++j) {
-      truth.f_S[j] = d_->sensordata[sens_acc_ + j];
-      truth.omega_S[j] = d_->sensordata[sens_gyro_ + j];
+  }
+  for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau[i];
+  if (tp)
+    for (int i = 0; i < kNumChains; ++i) {
+      tp->q_a[i] = d_->qpos[jq1_[i]];
+      tp->qd_a[i] = d_->qvel[jq1_[i]];
     }
+  mj_step2(m_, d_);
+
+  // Platform acceleration of this substep's state from chain 1's qacc (exactly what the Euler
+  // step integrates: qvel += h qacc).
+  const double* qa = d_->qacc;
+  const core::ChainConfig& ch = robot_.chains[0];
+  const double a1 = qa[jq1_[0]], b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
+  const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
+  const Vec2 Rc = rot(k.x[2], c1);
+  const Vec2 ea = e(k.alpha[0]), eb = e(k.beta[0]);
+  const Vec2 pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
+                   ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) -
+                   (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+  const Vec3 xdd(pdd[0], pdd[1], ph);
+  Vec3 f_S, w_S;
+  for (int j = 0; j < 3; ++j) {
+    f_S[j] = d_->sensordata[sens_acc_ + j];
+    w_S[j] = d_->sensordata[sens_gyro_ + j];
+  }
+  // Window sums: this substep is j = s of the current sample and j = s - S of the next one.
+  const int S = sim_.substeps;
+  for (Window* w : {&win_cur_, &win_next_}) {
+    const double g = window_weight(w == &win_cur_ ? s : s - S);
+    if (g == 0.0) continue;
+    w->f_S += g * f_S;
+    w->omega_S += g * w_S;
+    w->xdd += g * xdd;
+    w->weight += g;
+  }
+  if (tp) {
+    // Truth at the sample start: qacc belongs to that state and to tau.
+    tp->x = k.x;
+    tp->xd = k.xd;
+    tp->xdd = xdd;
+    tp->tau_m = tau;
   }
 }
 
+void Sim::close_window(SampleTruth& truth) {
+  // Normalised by the weight present: the first sample has no substeps before t_0.
+  const double g = win_cur_.weight;
+  truth.f_S = win_cur_.f_S / g;
+  truth.omega_S = win_cur_.omega_S / g;
+  truth.xdd_mean = win_cur_.xdd / g;
+}
 
 void Sim::begin_sample(const Vec3& tau, SampleTruth& truth) {
   truth.loop_closure_err_m = loop_error();
   tau_ = tau;
-  substep(0, tau, &truth);
-  pending_ = sim_.substeps - 1;
+  win_cur_ = win_next_;
+  win_next_ = Window{};
+  // The substeps up to t_k + T/2 complete the IMU window of this sample.
+  const int n = sim_.substeps / 2 + 1;
+  for (int s = 0; s < n; ++s) substep(s, tau, s == 0 ? &truth : nullptr);
+  close_window(truth);
+  pending_ = sim_.substeps - n;
 }
 
 void Sim::finish_sample() {

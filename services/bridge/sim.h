@@ -35,12 +35,20 @@ struct ContactInfo {
 };
 
 struct SampleTruth {
-  Vec3 x = Vec3::Zero(), xd = Vec3::Zero(), xdd = Vec3::Zero();  // platform, world
+  // Platform, world, at t_k; xdd is the instantaneous acceleration there (with tau_m, eq. 1).
+  Vec3 x = Vec3::Zero(), xd = Vec3::Zero(), xdd = Vec3::Zero();
   Vec3 q_a = Vec3::Zero();     // [rad] true active joint angles
   Vec3 qd_a = Vec3::Zero();    // [rad/s]
   Vec3 tau_m = Vec3::Zero();   // [Nm] applied motor torques
-  Vec3 f_S = Vec3::Zero();     // [m/s^2] MuJoCo accelerometer at the IMU site (noise-free)
-  Vec3 omega_S = Vec3::Zero(); // [rad/s] MuJoCo gyro
+  // IMU sample k (noise-free): MuJoCo's accelerometer and gyro at the IMU site, averaged over
+  // the sample period centred on t_k (trapezoid on the substeps of [t_k - T/2, t_k + T/2]).
+  // The torque is held over each sample, so the acceleration jumps at every t_k and drifts
+  // within the sample; an instantaneous reading at t_k would alias that 1 kHz ripple into the
+  // baseband, where the sampled pose's second derivative sees its mean.
+  Vec3 f_S = Vec3::Zero();     // [m/s^2]
+  Vec3 omega_S = Vec3::Zero(); // [rad/s]
+  Vec3 xdd_mean = Vec3::Zero(); // platform acceleration averaged over the IMU's window
+
   std::array<ContactInfo, kNumBodies> contacts{};
   int n_contacts = 0;
   std::uint32_t body_mask = 0;
@@ -67,8 +75,9 @@ class Sim {
   // accelerations, sensor readings and contact forces that tau produces there.
   void step(const Vec3& tau_m_Nm, SampleTruth& truth);
   // The same in two parts, so the substeps that the truth does not depend on can run while the
-  // bridge waits for the safety answer: begin_sample fills truth (first substep), finish_sample
-  // completes the sample (also done by the next begin/step if forgotten).
+  // bridge waits for the safety answer: begin_sample fills truth (substeps up to t_k + T/2, the
+  // end of the IMU window), finish_sample completes the sample (also done by the next
+  // begin/step if forgotten).
   void begin_sample(const Vec3& tau_m_Nm, SampleTruth& truth);
   void finish_sample();
   double time_s() const;
@@ -84,7 +93,13 @@ class Sim {
   };
   void kinematics(Kin& k) const;
   void contacts(const Kin& k, SampleTruth* truth);
+  struct Window {  // weighted sums over the IMU window of one sample
+    Vec3 f_S = Vec3::Zero(), omega_S = Vec3::Zero(), xdd = Vec3::Zero();
+    double weight = 0.0;
+  };
   void substep(int s, const Vec3& tau, SampleTruth* truth);
+  double window_weight(int j) const;
+  void close_window(SampleTruth& truth);
   double loop_error() const;
 
   core::RobotConfig robot_;
@@ -102,6 +117,7 @@ class Sim {
   bool tanh_coulomb_ = true;
   Vec3 tau_ = Vec3::Zero();
   int pending_ = 0;  // substeps of the current sample still to run
+  Window win_cur_, win_next_;  // IMU window sums of the current and the next sample
 };
 
 }  // namespace reflex::bridge

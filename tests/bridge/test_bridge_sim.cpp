@@ -100,8 +100,10 @@ TEST_CASE("MJCF bodies sit where the core model puts them", "[bridge][mjcf]") {
   CHECK(m->body_mass[b1] == Approx(robot.mass.m1_kg));
   CHECK(m->body_inertia[3 * b1 + 2] == Approx(robot.mass.I1_kgm2));
   CHECK(m->body_ipos[3 * b1] == Approx(robot.com.s1_m));
+  // Viscous friction is applied by the bridge explicitly (MuJoCo's dof_damping would be
+  // integrated implicitly while qacc and the IMU report the explicit value).
   const int j = mj_name2id(m, mjOBJ_JOINT, "q22");
-  CHECK(m->dof_damping[m->jnt_dofadr[j]] == Approx(robot.dynamics.friction[1].viscous_passive_Nms));
+  for (int v = 0; v < m->nv; ++v) CHECK(m->dof_damping[v] == 0.0);
   // Coulomb friction: applied by the bridge (tanh law, default) or MuJoCo's frictionloss.
   CHECK(m->dof_frictionloss[m->jnt_dofadr[j]] == 0.0);
   ScenarioConfig sf = scenario("contact_free_rectangle", {"sim.coulomb_model=frictionloss"});
@@ -166,28 +168,40 @@ TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][
   // torque (~0.6 Nm) at breakaway, so it gets a looser bound.
   CHECK(err_sliding < 0.01 * peak);
   if (cm == "tanh") CHECK(err_max < 0.01 * peak);
+  // All joint friction applied explicitly: 0.11 % measured (0.64 % while MuJoCo integrated the
+  // viscous and the tanh's linear part as implicit damping and reported the explicit qacc).
+  if (cm == "tanh") CHECK(err_max < 0.003 * peak);
   if (cm == "frictionloss") CHECK(err_max < 0.05 * peak);
   CHECK(loop_max < 1e-4);
 }
 
 TEST_CASE("MuJoCo's IMU agrees with the measurement model (eqs. 8-9)", "[bridge][imu]") {
-  Loop L(scenario("contact_free_rectangle"));
+  // substeps 1: the IMU window is the sample start alone, so MuJoCo's sensors must equal the
+  // model at (x, xd, xdd) to rounding (site pose and frame). substeps 4 (the scenarios'): the
+  // IMU sample is the sensor averaged over [t_k - T/2, t_k + T/2] and the model is evaluated at
+  // t_k with the window's mean acceleration; they differ by the window's second-order terms
+  // (measured 1.2e-5 m/s^2, 8.5e-5 rad/s; the BMI160's noise in 1 Hz is 1.8e-3 m/s^2 and
+  // 1.2e-4 rad/s).
+  const int substeps = GENERATE(1, 4);
+  std::vector<std::string> sets{"sim.substeps=" + std::to_string(substeps)};
+  if (substeps == 1) sets.insert(sets.end(), {"sim.eq_timeconst_s=0.002", "sim.friction_timeconst_s=0.002"});
+  Loop L(scenario("contact_free_rectangle", sets));
   const SimImuConfig& imu = L.sc.sim.imu;
   const Vec3 eul = imu.euler_xyz_deg * core::kDegToRad;
   double ea = 0, ew = 0, amax = 0;
   L.run(2500, [&](long, const core::TrajectorySample&, const SampleTruth& tr) {
     Vec3 w, f;
-    core::imu_output<double>(tr.x, tr.xd, tr.xdd, imu.position_m, eul,
-                             L.robot.dynamics.gravity_mps2, w, f);
+    core::imu_output<double>(tr.x, tr.xd, substeps == 1 ? tr.xdd : tr.xdd_mean, imu.position_m,
+                             eul, L.robot.dynamics.gravity_mps2, w, f);
     ea = std::max(ea, (f - tr.f_S).cwiseAbs().maxCoeff());
     ew = std::max(ew, (w - tr.omega_S).cwiseAbs().maxCoeff());
     amax = std::max(amax, tr.xdd.head<2>().norm());
   });
-  std::printf("[imu] max |f_mujoco - f_model| %.3g m/s^2, max |w_mujoco - w_model| %.3g rad/s "
-              "(peak acc %.2f m/s^2)\n", ea, ew, amax);
+  std::printf("[imu, %d substeps] max |f_mujoco - f_model| %.3g m/s^2, max |w_mujoco - w_model| "
+              "%.3g rad/s (peak acc %.2f m/s^2)\n", substeps, ea, ew, amax);
   CHECK(amax > 10.0);
-  CHECK(ea < 1e-6);
-  CHECK(ew < 1e-9);
+  CHECK(ea < (substeps == 1 ? 1e-6 : 5e-5));
+  CHECK(ew < (substeps == 1 ? 1e-9 : 2e-4));
 }
 
 TEST_CASE("Every scenario's trajectory is accepted and the obstacle-free ones touch nothing",
