@@ -1,6 +1,7 @@
 # Bridge tests. In-process (no LCM): model consistency, loop closure, IMU vs eqs. 8-9, qacc and
-# the IMU window vs the sampled pose, sensor statistics, trajectory checks. Over udpm inside tools/netns-run (the bridge as a child process,
-# the test as its echo peer): scenarios, determinism, watchdog, bad input.
+# the IMU window vs the sampled pose, sensor statistics, trajectory checks. Over udpm inside
+# tools/netns-run (the bridge as a child process, the test as its echo peer): scenarios,
+# determinism, watchdog, bad input.
 get_filename_component(_repo "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
 # lcm-gen's C++ decoders write doubles through int64 pointers; with strict aliasing GCC may keep
 # a value-initialised message's doubles at 0 after decode() (seen here). Compile LCM users without.

@@ -14,8 +14,9 @@ bin dir passes --robot to the estimator and the detector; the runner has no flag
   rt_id   calibrated mounting, identified dynamics    -> direct_ekf residual (identified)
 
 Asserted (issue 7's acceptance) where the sim lets it hold; the rest are xfail with the measured
-figure in the reason (see the report of issue 7): IMU 2's position, theta within 2 %, all
-friction values within 10 %.
+figure in the reason (see the report of issue 7): theta within 2 %, all friction values within
+10 %. (IMU 2's position was off by -1.6 mm in y while the sim's IMU read the acceleration at the
+instant of each torque update; it samples the window mean now, see docs/design.md.)
 
 Needs the four services and reflex-calib in $REFLEX_BIN (default build/bin); skipped otherwise.
 """
@@ -159,11 +160,6 @@ def test_imu2_angles_from_20s_rectangle(rect2, work):
     assert max(map(abs, dp)) < 3.0
 
 
-@pytest.mark.xfail(reason="sim: the accelerometer (MuJoCo qacc at the sample start) is not the "
-                          "second derivative of the sampled platform pose (phi: 0.065 rad/s^2 rms "
-                          "below 30 Hz, 0.45 ms lead in x/y); fitting with the bridge's truth "
-                          "xdd_E gives 54.11 mm, with d^2/dt^2 of truth x_E 52.5 mm (-1.6 mm)",
-                   strict=False)
 def test_imu2_position_within_1mm(rect2, work):
     fit, _, _ = imu_fit(rect2, work, "imu2b")
     dp, _ = check_mounting(fit, IMU2)
