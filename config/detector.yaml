@@ -17,13 +17,15 @@ isolation_delay_s: 0.005          # [s] a contact event (describing detection sa
                                   # the isolation of the strongest direct_ekf sample in [k, k + 5 ms];
                                   # the safety reacts on sample k's exceeded flags without waiting
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
-  direct_ekf: [13.6, 11.9, 0.957]
-  direct_numeric: [32, 25.7, 1.92]
-  mo_k20: [5.97, 5.13, 0.485]
-  mo_k100: [18.5, 16.6, 1.77]
-  mo_k135: [23.8, 21.1, 2.37]
-  mo_k200: [33.8, 29.7, 3.47]
-  mo_k500: [76.7, 68.8, 8.2]
+  # (2 x the largest |estimate| of `reflex scenario suite`'s contact-free rectangle, seed 1, on the
+  # simulated bench; on hardware derive them with `reflex-calib thresholds --log LOG --factor 2`)
+  direct_ekf: [6.09, 7.25, 0.678]
+  direct_numeric: [31.2, 25.1, 1.88]
+  mo_k20: [4, 3.35, 0.332]
+  mo_k100: [13.7, 16.2, 1.66]
+  mo_k135: [18.3, 21.4, 2.26]
+  mo_k200: [26.8, 30.7, 3.35]
+  mo_k500: [64.6, 71.7, 7.96]
 isolation:
   noise_fraction: 0.25            # [-] per-axis noise used to weight the fit = fraction * direct_ekf threshold
   platform_max_radius_m: 0.005    # [m] largest line-of-action distance from the platform origin: disc
