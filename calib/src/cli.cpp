@@ -43,9 +43,10 @@ const char* kUsage =
     "      theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
     "      writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
     "      theta4 (platform mass) is not separable from mass at the link-2 tips and is kept\n"
-    "      from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the logged torque\n"
-    "      acts S samples before its stamp (0: measured at the stamp; 0.5: a held command,\n"
-    "      as the sim bridge logs it).\n"
+    "      from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the model at t_k\n"
+    "      is compared with (1 - S) tau_k + S tau_(k-1) (0: torque measured at the stamp;\n"
+    "      a command held over the next period acts about 0.5 later); --torque-hold auto:\n"
+    "      S estimated from the log (best torque fit), reported.\n"
     "  reflex-calib excitation --robot ROBOT.yaml --out EXC.yaml [--seed N] [--starts K]\n"
     "               [--iterations N] [--harmonics H] [--base-frequency HZ] [--duration S]\n"
     "               [--ramp S] [--amplitude X_M,Y_M,PHI_DEG] [--max-speed MPS] [--max-accel MPS2]\n"
@@ -133,7 +134,10 @@ Args parse(int argc, const char* const* argv) {
     else if (f == "--robust") a.robust = true;
     else if (f == "--quiet") a.quiet = true;
     else if (f == "--free-platform-mass") a.free_platform_mass = true;
-    else if (f == "--torque-hold") a.torque_hold = to_number(f, value());
+    else if (f == "--torque-hold") {
+      const std::string v = value();
+      a.torque_hold = v == "auto" ? -1.0 : to_number(f, v);
+    }
     else if (f == "--start") a.start_s = to_number(f, value());
     else if (f == "--duration" && a.cmd == "excitation") a.exc_duration_s = to_number(f, value());
     else if (f == "--duration") a.duration_s = to_number(f, value());
@@ -177,8 +181,8 @@ Args parse(int argc, const char* const* argv) {
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
   if (a.start_s < 0 || a.duration_s < 0) throw UsageError("--start/--duration must be >= 0");
   if (!(a.holdout > 0.0 && a.holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
-  if (!(a.torque_hold >= 0.0 && a.torque_hold <= 1.0))
-    throw UsageError("--torque-hold must lie in [0, 1] samples");
+  if (!(a.torque_hold == -1.0 || (a.torque_hold >= 0.0 && a.torque_hold <= 1.0)))
+    throw UsageError("--torque-hold must be 'auto' or lie in [0, 1] samples");
   if (!(a.factor > 0.0)) throw UsageError("--factor must be > 0");
   return a;
 }
@@ -239,7 +243,9 @@ int run_dynamics(const Args& a, std::ostream& out) {
   if (!a.quiet)
     out << "reflex-calib dynamics: " << log.joints.size() << " joint samples ("
         << log.n_malformed << " malformed skipped)\n";
-  const DynIdentResult r = identify_dynamics(model, log, opt, a.quiet ? nullptr : &out);
+  const DynIdentResult r =
+      a.torque_hold < 0.0 ? identify_dynamics_estimating_hold(model, log, opt, a.quiet ? nullptr : &out)
+                          : identify_dynamics(model, log, opt, a.quiet ? nullptr : &out);
   print_report(r, out);
   config::write_file_atomic(a.out, header(a) + config::dynamics_yaml(r.dynamics));
   out << "wrote " << a.out << "\n";

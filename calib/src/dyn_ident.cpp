@@ -349,8 +349,62 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
       (out.validation[0].nrmse + out.validation[1].nrmse + out.validation[2].nrmse) / 3.0;
   out.n_train = n_train;
   out.n_validation = n_val;
+  out.torque_hold_shift = std::clamp(opt.torque_hold_shift, 0.0, 1.0);
   out.total_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   return out;
+}
+
+DynIdentResult identify_dynamics_estimating_hold(const core::Model& model, const LogData& log,
+                                                 DynIdentOptions opt, std::ostream* progress) {
+  const auto t_start = Clock::now();
+  int evals = 0;
+  auto run = [&](double s) {
+    opt.torque_hold_shift = s;
+    ++evals;
+    return identify_dynamics(model, log, opt, nullptr);
+  };
+  auto cost = [](const DynIdentResult& r) {
+    double c = 0.0;
+    for (const FitQuality& q : r.train) c += q.rmse * q.rmse;
+    return c;
+  };
+  DynIdentResult best = run(0.0);
+  double best_s = 0.0, best_c = cost(best);
+  for (int i = 1; i <= 10; ++i) {
+    DynIdentResult r = run(0.1 * i);
+    const double c = cost(r);
+    if (progress)
+      *progress << "  torque hold " << std::fixed << std::setprecision(2) << 0.1 * i
+                << " samples: torque rms " << std::scientific << std::setprecision(4)
+                << std::sqrt(c / 3.0) << " Nm\n" << std::defaultfloat << std::flush;
+    if (c < best_c) best = std::move(r), best_s = 0.1 * i, best_c = c;
+  }
+  // Golden section on [best - 0.1, best + 0.1] (clipped to [0, 1]).
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  double a = std::max(0.0, best_s - 0.1), b = std::min(1.0, best_s + 0.1);
+  double x1 = b - g * (b - a), x2 = a + g * (b - a);
+  DynIdentResult r1 = run(x1), r2 = run(x2);
+  double c1 = cost(r1), c2 = cost(r2);
+  while (b - a > 0.005) {
+    if (c1 <= c2) {
+      b = x2, x2 = x1, c2 = c1, r2 = std::move(r1);
+      x1 = b - g * (b - a);
+      r1 = run(x1), c1 = cost(r1);
+    } else {
+      a = x1, x1 = x2, c1 = c2, r1 = std::move(r2);
+      x2 = a + g * (b - a);
+      r2 = run(x2), c2 = cost(r2);
+    }
+  }
+  if (c1 < best_c) best = std::move(r1), best_c = c1;
+  if (c2 < best_c) best = std::move(r2), best_c = c2;
+  best.torque_hold_estimated = true;
+  best.hold_evaluations = evals;
+  best.total_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  if (progress)
+    *progress << "  torque hold estimated: " << std::setprecision(3) << best.torque_hold_shift
+              << " samples (" << evals << " identifications)\n" << std::flush;
+  return best;
 }
 
 void print_report(const DynIdentResult& r, std::ostream& os) {
@@ -391,6 +445,12 @@ void print_report(const DynIdentResult& r, std::ostream& os) {
        << r.train[j].nrmse << std::setw(13) << r.validation[j].nrmse << std::setw(17)
        << r.validation[j].rmse << "\n";
   os << "  validation NRMSE (mean) " << r.validation_nrmse_mean << "\n";
+  os << "  torque hold " << std::setprecision(3) << r.torque_hold_shift << " samples"
+     << (r.torque_hold_estimated
+             ? " (estimated from the log: best torque fit over " + std::to_string(r.hold_evaluations) +
+                   " identifications)"
+             : " (given)")
+     << "\n";
   os << "  solver: " << r.iterations << " iterations, " << std::setprecision(3) << r.solve_time_s
      << " s; total " << r.total_time_s << " s\n"
      << std::defaultfloat;

@@ -39,6 +39,7 @@ struct SynthOptions {
   double torque_sigma = 0.02;  // [Nm]
   Vec3 gyro_bias = Vec3::Zero(), accel_bias = Vec3::Zero();
   double imu_delay_s = 0.0;  // IMU sample at t measures the state at t - delay
+  double torque_lead_s = 0.0;  // logged tau at t is the torque of t + lead (a held command)
   bool write_joints = true, write_imu = true, write_truth = true;
   unsigned seed = 1;
 };
@@ -111,6 +112,15 @@ inline SynthTruth write_synthetic_log(const std::string& path, const core::Robot
     Vec3 q_a(q[0], q[3], q[6]);
     Vec3 qd_a = ws.J_qa_x * xd;
     Vec3 tau_m = tau;
+    if (o.torque_lead_s != 0.0) {
+      Vec3 xl, xdl, xddl;
+      pose(t + o.torque_lead_s, o, xl, xdl, xddl);
+      xl += home;
+      core::Workspace wl;
+      model.kinematics(xl, xdl, wl);
+      model.dynamics(wl);
+      tau_m = model.motor_torque(wl, wl.M_x * xddl + wl.c_x + wl.g_x + wl.F_fr_x);
+    }
     if (o.noise) {
       for (int j = 0; j < 3; ++j) {
         q_a[j] += o.encoder_noise_rad * N01(rng);

@@ -50,6 +50,33 @@ TEST_CASE("noise-free excitation: exact parameter recovery", "[dynamics]") {
   for (int j = 0; j < 3; ++j) CHECK(r.validation[j].nrmse < 1e-6);
 }
 
+TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples before it acts",
+          "[dynamics][hold]") {
+  const core::RobotConfig truth = true_robot();
+  test::SynthOptions so;
+  so.duration_s = 12.0;
+  so.write_imu = false;
+  so.torque_lead_s = 0.375e-3;
+  const std::string path = test::tmp_path("dyn_hold.lcm");
+  test::write_synthetic_log(path, truth, so);
+  const LogData log = read_log(path);
+  std::remove(path.c_str());
+  const core::Model nominal(core::RobotConfig::imes_bench());
+  DynIdentOptions opt;
+  opt.fix_platform_mass = false;
+  const DynIdentResult r = identify_dynamics_estimating_hold(nominal, log, opt, nullptr);
+  CHECK(r.torque_hold_estimated);
+  // (1 - s) tau_k + s tau_(k-1) is the torque at t_k when tau_k belongs to t_k + s T
+  CHECK(r.torque_hold_shift == Approx(0.375).margin(0.005));
+  // the torques are then fitted to the interpolation's error (single parameters are not checked:
+  // with theta4 free the tiny interpolation error moves them along the weak direction)
+  for (int j = 0; j < 3; ++j) CHECK(r.validation[j].nrmse < 1e-4);
+  // ignoring the timing leaves a clearly worse fit
+  opt.torque_hold_shift = 0.0;
+  const DynIdentResult r0 = identify_dynamics(nominal, log, opt, nullptr);
+  CHECK(r0.train[0].rmse > 10.0 * r.train[0].rmse);
+}
+
 TEST_CASE("bench noise, 20 s: errors within 3 sigma, well-excited parameters within 2 % / 10 %, validation NRMSE <= 0.03",
           "[dynamics][noise]") {
   const core::RobotConfig truth = true_robot();

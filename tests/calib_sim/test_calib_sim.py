@@ -14,7 +14,7 @@ Short (4 s) contact_free_rectangle runs with the services given a robot file of 
   rt_id   calibrated mounting, identified dynamics    -> direct_ekf residual (identified)
 
 Asserted (issue 7's acceptance) where the sim lets it hold; the rest are xfail with the measured
-figure in the reason (see the report of issue 7): all friction values within 10 %. theta4 is not
+figure in the reason (see the report of issue 7): active viscous friction within 10 %. theta4 is not
 identifiable from torques (calib/include/reflex/calib/dyn_ident.h): it is held at the robot
 file's value and theta1..3, 5 plus the base parameters are asserted. (IMU 2's position was off by
 -1.6 mm in y while the sim's IMU read the acceleration at the instant of each torque update; it
@@ -189,9 +189,10 @@ def true_dynamics() -> tuple[list, list]:
 @pytest.fixture(scope="session")
 def identified(exid, work) -> tuple[dict, str]:
     out = work / "dyn.yaml"
-    # The bridge logs the torque command it then holds over the next 1 ms sample (zero-order hold).
+    # The bridge logs the torque command it then holds over the next 1 ms sample (zero-order
+    # hold): its timing is estimated from the log (test_dynamics_torque_hold checks it).
     p, _ = calib("dynamics", "--log", exid / "run.lcmlog", "--robot", NOMINAL_ROBOT, "--out", out,
-                 "--torque-hold", "0.5", "--quiet")
+                 "--torque-hold", "auto", "--quiet")
     assert p.returncode == 0, p.stderr
     return yaml.safe_load(out.read_text())["dynamics"], p.stdout
 
@@ -247,22 +248,55 @@ def test_dynamics_inertial_within_2pct(identified):
     assert max(map(abs, err)) <= 0.02, f"theta relative errors {err}"
 
 
-@pytest.mark.xfail(reason="active viscous friction (true 0.0008-0.0017 Nm s/rad) is set by the "
-                          "sub-sample torque timing, not by the data: with --torque-hold 0.5 it "
-                          "comes out 0.005-0.010 (0.3 samples would give ~0, the sim's "
-                          "semi-implicit Euler shifts it); chain 3 passive viscous +16 %, the rest "
-                          "within 7 %", strict=False)
-def test_dynamics_all_friction_within_10pct(identified):
-    dyn, _ = identified
+def test_dynamics_torque_hold(identified):
+    """The torque timing the log gives matches the sim's discretisation: with S substeps per sample
+    and tau_k held over [t_k, t_k+1], the second difference of the pose sampled at t_k weights the
+    substep accelerations triangularly around t_k, so tau_k enters with (S + 1) / 2S and
+    tau_(k-1) with (S - 1) / 2S: the shift is (S - 1) / 2S (0.375 at S = 4; 0.5 as S -> inf)."""
+    _, report = identified
+    m = re.search(r"torque hold ([0-9.]+) samples \(estimated", report)
+    assert m, report
+    S = yaml.safe_load((REPO / "config" / "scenarios" / "excitation_ident.yaml").read_text())["sim"]["substeps"]
+    expected = (S - 1) / (2 * S)
+    print(f"torque hold estimated {m.group(1)} samples, expected {expected} (S = {S})")
+    assert float(m.group(1)) == pytest.approx(expected, abs=0.02)
+
+
+def friction_errors(dyn, kinds):
     _, fr = true_dynamics()
     bad = []
     for i in range(3):
-        for k in range(4):
+        for k in kinds:
             t = fr[i][k]
             e = dyn["friction"][i][k]
             if (t == 0 and abs(e) > 0.005) or (t != 0 and abs(e / t - 1) > 0.10):
                 bad.append((i, k, t, e))
+    return bad
+
+
+def test_dynamics_friction_within_10pct_but_active_viscous(identified):
+    """Coulomb (active, passive) and passive viscous friction: within 10 % (true zeros: < 0.005)."""
+    dyn, _ = identified
+    bad = friction_errors(dyn, (1, 2, 3))
     assert not bad, f"(chain, index, true, identified): {bad}"
+
+
+@pytest.mark.xfail(reason="not determined by 20 s of excitation: active viscous friction is "
+                          "0.0008-0.0017 Nm s/rad (< 0.005 Nm at the joint rates) against 0.02 Nm "
+                          "torque noise; reflex-calib reports 1 sigma = 0.0008-0.0012 Nm s/rad "
+                          "(rel std 22-56 %), identified 0.0024 / 0.0036 / 0.0014", strict=False)
+def test_dynamics_active_viscous_within_10pct(identified):
+    dyn, _ = identified
+    bad = friction_errors(dyn, (0,))
+    assert not bad, f"(chain, index, true, identified): {bad}"
+
+
+def test_dynamics_active_viscous_small(identified):
+    """Where 20 s cannot resolve it, active viscous friction still stays physical and small:
+    its torque at 1 rad/s is below 0.01 Nm (the true values are 0.0008-0.0017)."""
+    dyn, _ = identified
+    for i in range(3):
+        assert 0.0 <= dyn["friction"][i][0] < 0.01
 
 
 # ---------------------------------------------------------------------------------------------

@@ -58,6 +58,9 @@ struct DynIdentResult {
   double condition_all_scaled = 0.0;  // the same with theta4 free as well (see above)
   std::array<FitQuality, 3> train{}, validation{};  // per joint, model vs measured torque
   double validation_nrmse_mean = 0.0;
+  double torque_hold_shift = 0.0;      // [samples] the timing used (given or estimated)
+  bool torque_hold_estimated = false;  // found by estimate_torque_hold
+  int hold_evaluations = 0;            // identifications run by that search
   int iterations = 0;
   double solve_time_s = 0.0, total_time_s = 0.0;
   std::size_t n_train = 0, n_validation = 0;
@@ -65,6 +68,15 @@ struct DynIdentResult {
 
 DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
                                  const DynIdentOptions& opt, std::ostream* progress);
+
+// The torque timing from the data: the hold shift s in [0, 1] (see DynIdentOptions) whose
+// identification fits the torques best (sum over the joints of the identification part's torque
+// MSE), by a 0.1-sample grid and a golden-section refinement to 0.005 samples around the best
+// grid point; returns that identification. Sub-sample timing matters for the small terms: with the
+// sim's zero-order-hold torque a 0.1-sample error moves the active viscous friction by several
+// times its value. Analogous to the IMU time offset of `reflex-calib imu --time-offset`.
+DynIdentResult identify_dynamics_estimating_hold(const core::Model& model, const LogData& log,
+                                                 DynIdentOptions opt, std::ostream* progress);
 
 void print_report(const DynIdentResult& r, std::ostream& os);
 
