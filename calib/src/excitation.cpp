@@ -26,15 +26,7 @@ using MatPP = Eigen::Matrix<double, core::kNumParams, core::kNumParams>;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kP = core::kNumParams;
 
-// Quintic smooth step and derivatives (the FourierTrajectory window, C2).
-void smoothstep(double u, double& s, double& sd, double& sdd) {
-  if (u <= 0.0) { s = sd = sdd = 0.0; return; }
-  if (u >= 1.0) { s = 1.0; sd = sdd = 0.0; return; }
-  const double u2 = u * u, u3 = u2 * u;
-  s = u3 * (10.0 - 15.0 * u + 6.0 * u2);
-  sd = 30.0 * u2 * (1.0 - 2.0 * u + u2);
-  sdd = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2);
-}
+using core::smoothstep;  // the FourierTrajectory window
 
 // log cond of the column-normalised G = sum Y^T Y over the free parameters (a fixed one's row
 // and column become the identity, as in identify_dynamics); +inf if singular.

@@ -22,7 +22,8 @@ core::RobotConfig true_robot() {
   return r;
 }
 
-DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth) {
+DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
+                   bool estimate_hold = false) {
   const std::string path = test::tmp_path("dyn.lcm");
   test::write_synthetic_log(path, truth, so);
   const LogData log = read_log(path);
@@ -32,7 +33,8 @@ DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth)
   // separate them through the chains' length differences).
   DynIdentOptions opt;
   opt.fix_platform_mass = false;
-  return identify_dynamics(nominal, log, opt, nullptr);
+  return estimate_hold ? identify_dynamics_estimating_hold(nominal, log, opt, nullptr)
+                       : identify_dynamics(nominal, log, opt, nullptr);
 }
 
 }  // namespace
@@ -57,23 +59,15 @@ TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples 
   so.duration_s = 12.0;
   so.write_imu = false;
   so.torque_lead_s = 0.375e-3;
-  const std::string path = test::tmp_path("dyn_hold.lcm");
-  test::write_synthetic_log(path, truth, so);
-  const LogData log = read_log(path);
-  std::remove(path.c_str());
-  const core::Model nominal(core::RobotConfig::imes_bench());
-  DynIdentOptions opt;
-  opt.fix_platform_mass = false;
-  const DynIdentResult r = identify_dynamics_estimating_hold(nominal, log, opt, nullptr);
+  const DynIdentResult r = run(so, truth, true);
   CHECK(r.torque_hold_estimated);
   // (1 - s) tau_k + s tau_(k-1) is the torque at t_k when tau_k belongs to t_k + s T
   CHECK(r.torque_hold_shift == Approx(0.375).margin(0.005));
   // the torques are then fitted to the interpolation's error (single parameters are not checked:
   // with theta4 free the tiny interpolation error moves them along the weak direction)
   for (int j = 0; j < 3; ++j) CHECK(r.validation[j].nrmse < 1e-4);
-  // ignoring the timing leaves a clearly worse fit
-  opt.torque_hold_shift = 0.0;
-  const DynIdentResult r0 = identify_dynamics(nominal, log, opt, nullptr);
+  // ignoring the timing (shift 0) leaves a clearly worse fit
+  const DynIdentResult r0 = run(so, truth);
   CHECK(r0.train[0].rmse > 10.0 * r.train[0].rmse);
 }
 

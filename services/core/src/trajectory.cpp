@@ -10,8 +10,8 @@ namespace reflex::core {
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
+}  // namespace
 
-// Quintic smooth step on [0, 1] (C2) and its derivatives in u.
 void smoothstep(double u, double& s, double& sd, double& sdd) {
   if (u <= 0.0) { s = sd = sdd = 0.0; return; }
   if (u >= 1.0) { s = 1.0; sd = sdd = 0.0; return; }
@@ -20,7 +20,6 @@ void smoothstep(double u, double& s, double& sd, double& sdd) {
   sd = 30.0 * u2 * (1.0 - 2.0 * u + u2);
   sdd = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2);
 }
-}  // namespace
 
 P2PMove::P2PMove(const Vec3& x0, const Vec3& x1, const MotionLimits& lim)
     : x0_(x0), d_(x1 - x0), x1_(x1) {

@@ -19,6 +19,10 @@ struct TrajectorySample {
   Vec3 xdd = Vec3::Zero();  // [m/s^2, m/s^2, rad/s^2]
 };
 
+// Quintic smooth step on [0, 1] (C2: zero slope and curvature at both ends) and its first and
+// second derivatives in u; 0 below, 1 above. The Fourier series' ramp window.
+void smoothstep(double u, double& s, double& sd, double& sdd);
+
 struct MotionLimits {
   double max_speed_mps = 1.0;       // [m/s] translational speed |(xd, yd)|, > 0
   double max_accel_mps2 = 5.0;      // [m/s^2] translational acceleration |(xdd, ydd)|, > 0
