@@ -29,7 +29,7 @@ demo: build
 	@.venv/bin/python -m reflex_tools.demo
 
 bench: build
-	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; $$b; done
+	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; tools/netns-run $$b; done
 
 # Pipeline latency over udpm in an isolated namespace, realtime mode (>= 60 s).
 bench-latency: build

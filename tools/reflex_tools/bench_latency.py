@@ -5,7 +5,8 @@ Realtime mode, udpm inside a private namespace: from the bridge's publish of sam
 estimator, detector, safety - and the answer). The headline figure is the bridge's own: it times
 publish -> answer handled for every sample in a fixed-bin histogram (5 us bins) and reports
 p50/p99/max on its status channel (counters answer_rtt_*). A Python listener on the bus gives the
-same per sample as a cross-check (it adds its own wake-up and interpreter time).
+same per sample as a cross-check with --listener (it adds its own wake-ups to the bus: measured
+p50 +50 us on the bridge's figure when it ran at real-time priority).
 Also from the log: publish-to-publish per hop (joints -> state -> wrench -> safety).
 Reports p50 / p99 / max in us over >= --seconds of samples and the share answered within 1 ms.
 
@@ -70,6 +71,9 @@ def main(argv=None) -> int:
                     help="SCHED_FIFO priority PRIO for the services and the listener (chrt; root or "
                          "CAP_SYS_NICE); default: REFLEX_RT_PRIORITY, else the tools' realtime default "
                          f"({rtprio.DEFAULT_PRIORITY}) where permitted; 0: normal scheduling")
+    ap.add_argument("--listener", action="store_true",
+                    help="also time the answers at a Python listener on the bus (a cross-check; it "
+                         "loads the bus and the CPUs itself)")
     a = ap.parse_args(argv)
     if not in_netns():
         cmd = [str(REPO / "tools" / "netns-run"), sys.executable, "-m", "reflex_tools.bench_latency"] + \
@@ -84,11 +88,6 @@ def main(argv=None) -> int:
         os.environ["REFLEX_RT_PRIORITY"] = str(a.rt)
     prio = rtprio.pipeline_priority(True, "bench_latency", out=sys.stdout)
     print(f"bench_latency: pipeline scheduling: " + (f"SCHED_FIFO {prio}" if prio else "normal"), flush=True)
-    if prio:
-        try:   # the listener too (it stands in for the bridge's receive of the answer)
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-        except OSError as e:
-            print(f"bench_latency: no real-time priority for the listener: {e}")
     if not a.set and a.scenario == "contact_free_rectangle":
         # one long run: the rectangle lapped for the whole benchmark (about 1.9 s per lap)
         a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
@@ -100,10 +99,11 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     while total_s < a.seconds:
         d = out / f"run{i}"
-        lis = AnswerListener(url)
+        lis = AnswerListener(url) if a.listener else None
         s = run_scenario(a.scenario, d, sets=a.set, mode="realtime", progress=False)
-        recv = lis.take()
-        lis.close()
+        recv = lis.take() if lis else {}
+        if lis:
+            lis.close()
         log = read_log(str(d / "run.lcmlog"))
         jm = dict(zip(log.joints["seq"].tolist(), log.joints["mono"].tolist()))
         sm = dict(zip(log.state["seq"].tolist(), log.state["mono"].tolist()))
@@ -129,8 +129,8 @@ def main(argv=None) -> int:
             bridge_rtt.append({"n": bc["answer_rtt_n"], "p50_us": bc["answer_rtt_p50_us"],
                                "p99_us": bc["answer_rtt_p99_us"], "max_us": bc["answer_rtt_max_us"],
                                "within_1ms": bc["answer_rtt_within_1ms"] / bc["answer_rtt_n"]})
-        print(f"run {i}: {s['duration_s']:.1f} s sample time, {len(recv)} answers received, "
-              f"unanswered {len(jm) - len(set(recv) & set(jm))}", flush=True)
+        print(f"run {i}: {s['duration_s']:.1f} s sample time, {len(jm)} joint samples, "
+              f"{len(cm)} answers in the log", flush=True)
         i += 1
     res = {
         "sample_time_s": total_s, "runs": i, "wall_s": time.monotonic() - t0,
@@ -150,7 +150,7 @@ def main(argv=None) -> int:
     res["meets_goal"] = bool(worst and worst["p99_us"] <= 300.0)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps(res, indent=2) + "\n")
-    print(f"pipeline latency over {total_s:.1f} s of samples ({r['n'] if r else 0} answers), realtime, udpm, isolated:")
+    print(f"pipeline latency over {total_s:.1f} s of samples, realtime, udpm, isolated:")
     for j, v in enumerate(bridge_rtt):
         print(f"  {'bridge_publish_to_answer_us run ' + str(j):<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  "
               f"max {v['max_us']:8.0f} us  within 1 ms {100 * v['within_1ms']:.2f} %  (bridge's own clock, "

@@ -13,8 +13,13 @@ bridge), so with real-time priority it runs best on one CPU with the priorities 
 flow (bridge P, estimator P+1, detector P+2, safety P+3): each publish then hands the CPU to the
 next process at once, a same-CPU switch instead of a cross-CPU wake-up (measured on the 2-core
 VM, 15 s realtime: p50 370 -> 272 us, p99 855 -> 721 us publish-to-answer). The logger and
-everything else keep the other CPUs. REFLEX_PIPELINE_CPU=N picks the CPU (default: the last one
-this process may use, when it may use at least two), `off` leaves placement to the kernel.
+everything else stay unpinned. Putting them on the pipeline's CPU too measured faster still (no
+inter-processor wake-ups: p50 175-210 / p99 330-490 us over 4 x 10 s) but lost log messages:
+lcm-logger's receive and handler threads then cannot run side by side, and after any stall of
+more than 5 ms (30 messages, LCM's default subscription queue) its receive thread queues past
+the limit before the handler runs (35 of 60 500 joint samples missing in 60 s).
+REFLEX_PIPELINE_CPU=N picks the CPU (default: the last one this process may use, when it may use
+at least two), `off` leaves placement to the kernel.
 """
 from __future__ import annotations
 
