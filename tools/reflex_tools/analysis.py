@@ -327,7 +327,8 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         "gaps": {"joints": seq_gaps(jt["seq"]), "truth": seq_gaps(tr["seq"]),
                  "imu": seq_gaps(log.imu["seq"]), "state": seq_gaps(st["seq"]),
                  "safety": seq_gaps(sf["seq"])},
-        "status": {k: {"state": v["state"], "detail": v["detail"], "counters": v["counters"]}
+        "status": {k: {"state": v["state"], "detail": v["detail"], "counters": v["counters"],
+                       "overruns": v.get("overruns"), "cycle_time_us_max": v.get("cycle_time_us_max")}
                    for k, v in log.status.items()},
     }
     return {
