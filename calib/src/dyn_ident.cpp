@@ -368,9 +368,9 @@ DynIdentResult identify_dynamics_estimating_hold(const core::Model& model, const
     for (const FitQuality& q : r.train) c += q.rmse * q.rmse;
     return c;
   };
-  DynIdentResult best = run(0.0);
-  double best_s = 0.0, best_c = cost(best);
-  for (int i = 1; i <= 10; ++i) {
+  DynIdentResult best;
+  double best_s = 0.0, best_c = std::numeric_limits<double>::infinity();
+  for (int i = 0; i <= 10; ++i) {
     DynIdentResult r = run(0.1 * i);
     const double c = cost(r);
     if (progress)

@@ -157,9 +157,9 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     return;
   }
   status_.inc(c_cmds_);
-  {
-    const std::size_t slot = static_cast<std::size_t>(c.answers_seq >= 0 ? c.answers_seq % kPubRing : 0);
-    if (c.answers_seq >= 0 && joints_pub_seq_[slot] == c.answers_seq) {
+  if (c.answers_seq >= 0) {
+    const std::size_t slot = static_cast<std::size_t>(c.answers_seq % kPubRing);
+    if (joints_pub_seq_[slot] == c.answers_seq) {
       answer_rtt_.record(service::mono_us() - joints_pub_mono_us_[slot]);
       joints_pub_seq_[slot] = -1;  // first answer only
     }
@@ -289,24 +289,20 @@ int Bridge::run() {
     if (opt_.max_runtime_s > 0 && c0 - wall0 > opt_.max_runtime_s * 1e6) break;
     answered_ = false;
     sample(k_);
-    if (opt_.lockstep) {
-      // The rest of the sample does not depend on the answer: overlap it with the round trip.
-      publish_truth(k_, truth_);
-      sim_->finish_sample();
-      status_.cycle_time(static_cast<double>(service::mono_us() - c0));
-    } else {
+    if (!opt_.lockstep) {
       // Realtime: take the answer first, then the truth and the remaining substeps. On the
       // pinned real-time pipeline (tools' rtprio) the bridge has the lowest priority and only runs
       // again once safety has answered: work done before the poll would delay the answer's
-      // handling by that much.
+      // handling by that much. (Lockstep overlaps that work with the round trip instead.)
       const std::int64_t wait_until = c0 + 600;
       for (std::int64_t now = service::mono_us(); !answered_k() && now < wait_until;
            now = service::mono_us())
         if (!service::poll(lcm_, wait_until - now)) break;
-      publish_truth(k_, truth_);
-      sim_->finish_sample();
-      status_.cycle_time(static_cast<double>(service::mono_us() - c0));
     }
+    // The rest of the sample does not depend on the answer.
+    publish_truth(k_, truth_);
+    sim_->finish_sample();
+    status_.cycle_time(static_cast<double>(service::mono_us() - c0));
 
     if (opt_.lockstep) {
       const double wait_ms = answers_missing ? sc.lockstep.missing_wait_ms : sc.lockstep.first_wait_ms;
