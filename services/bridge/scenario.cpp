@@ -13,14 +13,10 @@ namespace {
 
 void read_limits(Reader& r, core::MotionLimits& m) {
   double rate_dps = m.max_rate_radps / kDegToRad, acc_dps2 = m.max_angacc_radps2 / kDegToRad;
-  r.get("max_speed_mps", m.max_speed_mps);
-  r.get("max_accel_mps2", m.max_accel_mps2);
-  r.get("max_rate_dps", rate_dps);
-  r.get("max_angacc_dps2", acc_dps2);
-  r.check_positive("max_speed_mps", m.max_speed_mps);
-  r.check_positive("max_accel_mps2", m.max_accel_mps2);
-  r.check_positive("max_rate_dps", rate_dps);
-  r.check_positive("max_angacc_dps2", acc_dps2);
+  r.get_positive("max_speed_mps", m.max_speed_mps);
+  r.get_positive("max_accel_mps2", m.max_accel_mps2);
+  r.get_positive("max_rate_dps", rate_dps);
+  r.get_positive("max_angacc_dps2", acc_dps2);
   m.max_rate_radps = rate_dps * kDegToRad;
   m.max_angacc_radps2 = acc_dps2 * kDegToRad;
 }
@@ -28,8 +24,7 @@ void read_limits(Reader& r, core::MotionLimits& m) {
 void read_imu(Reader r, SimImuConfig& c) {
   r.get("position_m", c.position_m);
   r.get("euler_xyz_deg", c.euler_xyz_deg);
-  r.get("delay_ms", c.delay_ms);
-  r.check_range("delay_ms", c.delay_ms, 0, 50);
+  r.get_range("delay_ms", c.delay_ms, 0, 50);
   r.check_range("position_m", c.position_m.norm(), 0.0, 1.0);
   for (int i = 0; i < 3; ++i) r.check_range("euler_xyz_deg", c.euler_xyz_deg[i], -90.0, 90.0);
   core::ImuNoiseConfig& n = c.noise;
@@ -38,20 +33,13 @@ void read_imu(Reader r, SimImuConfig& c) {
   double bacc_g = n.accel_bias_max / core::kStandardGravity;
   double bgyro_dps = n.gyro_bias_max / kDegToRad;
   double gres_dps = n.gyro_resolution / kDegToRad;
-  r.get("accel_noise_ug_per_rthz", acc_ug);
-  r.get("gyro_noise_dps_per_rthz", gyro_dps);
-  r.get("accel_bias_max_g", bacc_g);
-  r.get("gyro_bias_max_dps", bgyro_dps);
-  r.get("accel_resolution_mps2", n.accel_resolution);
-  r.get("gyro_resolution_dps", gres_dps);
-  r.get("noise_bandwidth_hz", n.noise_bandwidth_hz);
-  r.check_nonnegative("accel_noise_ug_per_rthz", acc_ug);
-  r.check_nonnegative("gyro_noise_dps_per_rthz", gyro_dps);
-  r.check_range("accel_bias_max_g", bacc_g, 0.0, 1.0);
-  r.check_range("gyro_bias_max_dps", bgyro_dps, 0.0, 100.0);
-  r.check_nonnegative("accel_resolution_mps2", n.accel_resolution);
-  r.check_nonnegative("gyro_resolution_dps", gres_dps);
-  r.check_range("noise_bandwidth_hz", n.noise_bandwidth_hz, 1.0, 10000.0);
+  r.get_nonnegative("accel_noise_ug_per_rthz", acc_ug);
+  r.get_nonnegative("gyro_noise_dps_per_rthz", gyro_dps);
+  r.get_range("accel_bias_max_g", bacc_g, 0.0, 1.0);
+  r.get_range("gyro_bias_max_dps", bgyro_dps, 0.0, 100.0);
+  r.get_nonnegative("accel_resolution_mps2", n.accel_resolution);
+  r.get_nonnegative("gyro_resolution_dps", gres_dps);
+  r.get_range("noise_bandwidth_hz", n.noise_bandwidth_hz, 1.0, 10000.0);
   n.accel_noise_density = acc_ug * 1e-6 * core::kStandardGravity;
   n.gyro_noise_density = gyro_dps * kDegToRad;
   n.accel_bias_max = bacc_g * core::kStandardGravity;
@@ -89,16 +77,12 @@ void read_faults(Reader r, FaultConfig& f) {
 }
 
 void read_sim(Reader r, SimConfig& s) {
-  r.get("substeps", s.substeps);
-  r.check_range("substeps", s.substeps, 1, 20);
-  r.get("eq_timeconst_s", s.eq_timeconst_s);
-  r.check_positive("eq_timeconst_s", s.eq_timeconst_s);
-  r.get("eq_dampratio", s.eq_dampratio);
-  r.check_positive("eq_dampratio", s.eq_dampratio);
+  r.get_range("substeps", s.substeps, 1, 20);
+  r.get_positive("eq_timeconst_s", s.eq_timeconst_s);
+  r.get_positive("eq_dampratio", s.eq_dampratio);
   r.get("eq_solimp", s.eq_solimp);
   for (int i = 0; i < 2; ++i) r.check_range("eq_solimp", s.eq_solimp[i], 0.0001, 0.99999);
-  r.get("friction_timeconst_s", s.friction_timeconst_s);
-  r.check_positive("friction_timeconst_s", s.friction_timeconst_s);
+  r.get_positive("friction_timeconst_s", s.friction_timeconst_s);
   // Euler with a constraint time constant below 2 steps diverges (MuJoCo's refsafe rule).
   const double dt_sub = 1e-3 / s.substeps;
   if (s.eq_timeconst_s < 2.0 * dt_sub - 1e-12)
@@ -112,25 +96,19 @@ void read_sim(Reader r, SimConfig& s) {
   {
     Reader e = r.child("encoder");
     double noise_deg = s.encoder.noise_rad / kDegToRad, res_deg = s.encoder.resolution_rad / kDegToRad;
-    e.get("noise_deg", noise_deg);
-    e.get("resolution_deg", res_deg);
-    e.check_nonnegative("noise_deg", noise_deg);
-    e.check_nonnegative("resolution_deg", res_deg);
+    e.get_nonnegative("noise_deg", noise_deg);
+    e.get_nonnegative("resolution_deg", res_deg);
     s.encoder.noise_rad = noise_deg * kDegToRad;
     s.encoder.resolution_rad = res_deg * kDegToRad;
     e.finish();
   }
-  r.get("torque_noise_Nm", s.torque.noise_Nm);
-  r.check_nonnegative("torque_noise_Nm", s.torque.noise_Nm);
+  r.get_nonnegative("torque_noise_Nm", s.torque.noise_Nm);
   read_imu(r.child("imu"), s.imu);
   {
     Reader g = r.child("geometry");
-    g.get("platform_radius_m", s.geometry.platform_radius_m);
-    g.get("link1_radius_m", s.geometry.link1_radius_m);
-    g.get("link2_radius_m", s.geometry.link2_radius_m);
-    g.check_range("platform_radius_m", s.geometry.platform_radius_m, 0.01, 0.5);
-    g.check_range("link1_radius_m", s.geometry.link1_radius_m, 0.001, 0.2);
-    g.check_range("link2_radius_m", s.geometry.link2_radius_m, 0.001, 0.2);
+    g.get_range("platform_radius_m", s.geometry.platform_radius_m, 0.01, 0.5);
+    g.get_range("link1_radius_m", s.geometry.link1_radius_m, 0.001, 0.2);
+    g.get_range("link2_radius_m", s.geometry.link2_radius_m, 0.001, 0.2);
     g.finish();
   }
   read_faults(r.child("faults"), s.faults);
@@ -141,8 +119,7 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
   r.get("type", t.type);
   r.check_one_of("type", t.type, {"rectangle", "p2p", "fourier", "hold"});
   read_limits(r, t.limits);
-  r.get("start_dwell_s", t.start_dwell_s);
-  r.check_range("start_dwell_s", t.start_dwell_s, 0.0, 100.0);
+  r.get_range("start_dwell_s", t.start_dwell_s, 0.0, 100.0);
   r.get("center_m", t.center_m);
   r.get("size_m", t.size_m);
   r.check_range("size_m", t.size_m.minCoeff(), 0.0, 1.0);
@@ -150,10 +127,8 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
   if (t.corner_phi_deg.size() != 4)
     r.fail("corner_phi_deg", "a list of 4 angles [deg]",
            "a list of " + std::to_string(t.corner_phi_deg.size()));
-  r.get("laps", t.laps);
-  r.check_range("laps", t.laps, 1, 1000);
-  r.get("dwell_s", t.dwell_s);
-  r.check_range("dwell_s", t.dwell_s, 0.0, 100.0);
+  r.get_range("laps", t.laps, 1, 1000);
+  r.get_range("dwell_s", t.dwell_s, 0.0, 100.0);
   r.get("waypoints", t.waypoints);
   if (t.waypoints.size() < 3 || t.waypoints.size() % 3 != 0)
     r.fail("waypoints", "a flat list [x m, y m, phi deg, ...] of 3 per point, at least one point",
@@ -168,10 +143,10 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
     f.get("center_m", center);
     f.get("center_phi_deg", center_phi_deg);
     f.get("amplitude_m_m_deg", amp_deg);
-    f.get("base_frequency_hz", c.base_frequency_hz);
-    f.get("harmonics", c.harmonics);
+    f.get_range("base_frequency_hz", c.base_frequency_hz, 0.01, 10.0);
+    f.get_range("harmonics", c.harmonics, 1, 20);
     f.get("duration_s", c.duration_s);
-    f.get("ramp_s", c.ramp_s);
+    f.get_positive("ramp_s", c.ramp_s);
     f.get("seed", seed);
     // Explicit coefficients (reflex-calib excitation): flat [x m, y m, phi deg] per harmonic.
     std::vector<double> sin_flat, cos_flat;
@@ -192,9 +167,6 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
         c.cos_coeffs[k] = Vec3(cos_flat[3 * k], cos_flat[3 * k + 1], cos_flat[3 * k + 2] * kDegToRad);
       }
     }
-    f.check_range("base_frequency_hz", c.base_frequency_hz, 0.01, 10.0);
-    f.check_range("harmonics", c.harmonics, 1, 20);
-    f.check_positive("ramp_s", c.ramp_s);
     if (!(c.duration_s > 2.0 * c.ramp_s))
       f.fail("duration_s", "> 2 ramp_s = " + std::to_string(2.0 * c.ramp_s), std::to_string(c.duration_s));
     for (int i = 0; i < 3; ++i) f.check_nonnegative("amplitude_m_m_deg", amp_deg[i]);
@@ -224,13 +196,10 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
   r.get("seed", seed);
   r.check_nonnegative("seed", static_cast<double>(seed));
   c.seed = static_cast<std::uint64_t>(seed);
-  r.get("duration_s", c.duration_s);
-  r.check_range("duration_s", c.duration_s, 0.001, 3600.0);
+  r.get_range("duration_s", c.duration_s, 0.001, 3600.0);
   r.get("robot", c.robot);
-  r.get("approach_speed_mps", c.approach_speed_mps);
-  r.check_range("approach_speed_mps", c.approach_speed_mps, 0.0, 3.0);
-  r.get("watchdog_ms", c.watchdog_ms);
-  r.check_range("watchdog_ms", c.watchdog_ms, 1.0, 10000.0);
+  r.get_range("approach_speed_mps", c.approach_speed_mps, 0.0, 3.0);
+  r.get_range("watchdog_ms", c.watchdog_ms, 1.0, 10000.0);
   read_sim(r.child("sim"), c.sim);
   read_trajectory(r.child("trajectory"), c.trajectory);
   {
@@ -240,26 +209,19 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     o.get("shape", ob.shape);
     o.check_one_of("shape", ob.shape, {"cylinder"});
     o.get("position_m", ob.position_m);
-    o.get("radius_m", ob.radius_m);
-    o.get("stiffness_N_per_m", ob.stiffness_N_per_m);
-    o.get("damping_Ns_per_m", ob.damping_Ns_per_m);
-    o.get("friction_coeff", ob.friction_coeff);
-    o.get("friction_velocity_mps", ob.friction_velocity_mps);
-    o.check_range("radius_m", ob.radius_m, 0.001, 0.5);
-    o.check_range("stiffness_N_per_m", ob.stiffness_N_per_m, 1.0, 1e7);
-    o.check_range("damping_Ns_per_m", ob.damping_Ns_per_m, 0.0, 1e5);
-    o.check_range("friction_coeff", ob.friction_coeff, 0.0, 2.0);
-    o.check_positive("friction_velocity_mps", ob.friction_velocity_mps);
+    o.get_range("radius_m", ob.radius_m, 0.001, 0.5);
+    o.get_range("stiffness_N_per_m", ob.stiffness_N_per_m, 1.0, 1e7);
+    o.get_range("damping_Ns_per_m", ob.damping_Ns_per_m, 0.0, 1e5);
+    o.get_range("friction_coeff", ob.friction_coeff, 0.0, 2.0);
+    o.get_positive("friction_velocity_mps", ob.friction_velocity_mps);
     o.finish();
   }
   {
     Reader re = r.child("reaction");
     ReactionConfig& rc = c.reaction;
     double angdec_dps2 = rc.max_angdecel_radps2 / kDegToRad;
-    re.get("max_decel_mps2", rc.max_decel_mps2);
-    re.get("max_angdecel_dps2", angdec_dps2);
-    re.check_range("max_decel_mps2", rc.max_decel_mps2, 0.1, 1000.0);
-    re.check_range("max_angdecel_dps2", angdec_dps2, 1.0, 1e5);
+    re.get_range("max_decel_mps2", rc.max_decel_mps2, 0.1, 1000.0);
+    re.get_range("max_angdecel_dps2", angdec_dps2, 1.0, 1e5);
     rc.max_angdecel_radps2 = angdec_dps2 * kDegToRad;
     Reader mv = re.child("move");
     read_limits(mv, rc.move);
@@ -281,7 +243,7 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     }
     ct.get("bandwidth_hz", f_hz);
     ct.get("damping_ratio", zeta);
-    ct.get("max_torque_Nm", cc.max_torque_Nm);
+    ct.get_positive("max_torque_Nm", cc.max_torque_Nm);
     ct.get("friction_compensation", cc.friction_compensation);
     for (int i = 0; i < 3; ++i) {
       ct.check_range("bandwidth_hz", f_hz[i], 0.1, 100.0);
@@ -290,19 +252,14 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
       cc.kp[i] = w * w;
       cc.kd[i] = 2.0 * zeta[i] * w;
     }
-    ct.check_positive("max_torque_Nm", cc.max_torque_Nm);
     ct.finish();
   }
   {
     Reader l = r.child("lockstep");
-    l.get("first_wait_ms", c.lockstep.first_wait_ms);
-    l.get("missing_wait_ms", c.lockstep.missing_wait_ms);
-    l.get("total_timeout_s", c.lockstep.total_timeout_s);
-    l.get("spin_us", c.lockstep.spin_us);
-    l.check_range("spin_us", c.lockstep.spin_us, 0.0, 10000.0);
-    l.check_range("first_wait_ms", c.lockstep.first_wait_ms, 0.01, 60000.0);
-    l.check_range("missing_wait_ms", c.lockstep.missing_wait_ms, 0.0, 1000.0);
-    l.check_range("total_timeout_s", c.lockstep.total_timeout_s, 0.01, 3600.0);
+    l.get_range("first_wait_ms", c.lockstep.first_wait_ms, 0.01, 60000.0);
+    l.get_range("missing_wait_ms", c.lockstep.missing_wait_ms, 0.0, 1000.0);
+    l.get_range("total_timeout_s", c.lockstep.total_timeout_s, 0.01, 3600.0);
+    l.get_range("spin_us", c.lockstep.spin_us, 0.0, 10000.0);
     l.finish();
   }
   r.finish();

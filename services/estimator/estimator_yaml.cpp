@@ -17,10 +17,8 @@ ServiceConfig read_estimator_config(config::Reader& r) {
   {
     config::Reader k = r.child("ekf");
     core::EkfConfig& f = e.ekf;
-    k.get("sample_time_s", f.sample_time_s);
-    k.check_range("sample_time_s", f.sample_time_s, 1e-5, 1.0);
-    k.get("p0", f.p0);
-    k.check_positive("p0", f.p0);
+    k.get_range("sample_time_s", f.sample_time_s, 1e-5, 1.0);
+    k.get_positive("p0", f.p0);
     k.get("q_pose", f.q_pose);
     positive3(k, "q_pose", f.q_pose, false);
     k.get("q_vel", f.q_vel);
@@ -34,19 +32,13 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     k.get("r_acc", f.r_acc);
     positive3(k, "r_acc", f.r_acc, true);
     k.get("bias_states", f.bias_states);
-    k.get("p0_bias_acc", f.p0_bias_acc);
-    k.check_positive("p0_bias_acc", f.p0_bias_acc);
-    k.get("p0_bias_gyro", f.p0_bias_gyro);
-    k.check_positive("p0_bias_gyro", f.p0_bias_gyro);
-    k.get("q_bias_acc", f.q_bias_acc);
-    k.check_nonnegative("q_bias_acc", f.q_bias_acc);
-    k.get("q_bias_gyro", f.q_bias_gyro);
-    k.check_nonnegative("q_bias_gyro", f.q_bias_gyro);
+    k.get_positive("p0_bias_acc", f.p0_bias_acc);
+    k.get_positive("p0_bias_gyro", f.p0_bias_gyro);
+    k.get_nonnegative("q_bias_acc", f.q_bias_acc);
+    k.get_nonnegative("q_bias_gyro", f.q_bias_gyro);
     k.get("joseph_form", f.joseph_form);
-    k.get("observability_period", f.observability_period);
-    k.check_range("observability_period", f.observability_period, 1, 1e6);
-    k.get("observability_tol", f.observability_tol);
-    k.check_range("observability_tol", f.observability_tol, 1e-300, 1.0);
+    k.get_range("observability_period", f.observability_period, 1, 1e6);
+    k.get_range("observability_tol", f.observability_tol, 1e-300, 1.0);
     k.finish();
   }
   {
@@ -58,37 +50,28 @@ ServiceConfig read_estimator_config(config::Reader& r) {
   }
   {
     config::Reader k = r.child("fk");
-    k.get("max_iterations", e.fk.max_iterations);
-    k.check_range("max_iterations", e.fk.max_iterations, 1, 1000);
-    k.get("tolerance", e.fk.tolerance);
-    k.check_positive("tolerance", e.fk.tolerance);
+    k.get_range("max_iterations", e.fk.max_iterations, 1, 1000);
+    k.get_positive("tolerance", e.fk.tolerance);
     k.finish();
   }
   {
     config::Reader k = r.child("pairing");
-    k.get("imu_delay_ms", e.imu_delay_ms);
-    k.check_range("imu_delay_ms", e.imu_delay_ms, 0.0, 1000.0);
+    k.get_range("imu_delay_ms", e.imu_delay_ms, 0.0, 1000.0);
     k.get("history_samples", e.history_samples);
     k.check_range("history_samples", e.history_samples, 2, core::Estimator::kMaxHistory);
     if (e.imu_delay_ms * 1e-3 / e.ekf.sample_time_s > e.history_samples - 2)
       k.fail("history_samples", "at least imu_delay_ms / sample time + 2 (the re-filter window)",
              std::to_string(e.history_samples));
-    k.get("imu_pair_tolerance_us", e.imu_pair_tolerance_us);
-    k.check_positive("imu_pair_tolerance_us", e.imu_pair_tolerance_us);
-    k.get("imu_stale_ms", e.imu_stale_ms);
-    k.check_positive("imu_stale_ms", e.imu_stale_ms);
-    k.get("max_gap_samples", e.max_gap_samples);
-    k.check_range("max_gap_samples", e.max_gap_samples, 1, 1e9);
+    k.get_positive("imu_pair_tolerance_us", e.imu_pair_tolerance_us);
+    k.get_positive("imu_stale_ms", e.imu_stale_ms);
+    k.get_range("max_gap_samples", e.max_gap_samples, 1, 1e9);
     k.finish();
   }
   {
     config::Reader k = r.child("service");
-    k.get("input_timeout_ms", c.input_timeout_ms);
-    k.check_positive("input_timeout_ms", c.input_timeout_ms);
-    k.get("max_input_age_ms", c.max_input_age_ms);
-    k.check_nonnegative("max_input_age_ms", c.max_input_age_ms);
-    k.get("status_period_ms", c.status_period_ms);
-    k.check_positive("status_period_ms", c.status_period_ms);
+    k.get_positive("input_timeout_ms", c.input_timeout_ms);
+    k.get_nonnegative("max_input_age_ms", c.max_input_age_ms);
+    k.get_positive("status_period_ms", c.status_period_ms);
     k.finish();
   }
   r.finish();

@@ -47,10 +47,8 @@ core::RobotConfig read_robot(Reader& r) {
     double psi_deg = ch.base_angle_rad / kDegToRad;
     c.get("base_angle_deg", psi_deg, true);
     ch.base_angle_rad = psi_deg * kDegToRad;
-    c.get("l1_m", ch.l1_m, true);
-    c.check_positive("l1_m", ch.l1_m);
-    c.get("l2_m", ch.l2_m, true);
-    c.check_positive("l2_m", ch.l2_m);
+    c.get_positive("l1_m", ch.l1_m, true);
+    c.get_positive("l2_m", ch.l2_m, true);
     c.get("elbow", ch.elbow);
     if (ch.elbow != 1 && ch.elbow != -1) c.fail("elbow", "+1 or -1", std::to_string(ch.elbow));
     c.finish();
@@ -58,8 +56,7 @@ core::RobotConfig read_robot(Reader& r) {
 
   {
     Reader p = r.child("platform");
-    p.get("joint_radius_m", cfg.platform.joint_radius_m);
-    p.check_positive("joint_radius_m", cfg.platform.joint_radius_m);
+    p.get_positive("joint_radius_m", cfg.platform.joint_radius_m);
     std::vector<double> a;
     p.get("joint_angles_deg", a);
     if (p.has("joint_angles_deg")) {
@@ -123,8 +120,7 @@ core::RobotConfig read_robot(Reader& r) {
       }
     }
     d.mark_used("friction");
-    d.get("coulomb_smoothing_radps", cfg.dynamics.coulomb_smoothing_radps);
-    d.check_positive("coulomb_smoothing_radps", cfg.dynamics.coulomb_smoothing_radps);
+    d.get_positive("coulomb_smoothing_radps", cfg.dynamics.coulomb_smoothing_radps);
     d.get<3>("gravity_mps2", cfg.dynamics.gravity_mps2);
     std::vector<double> fm;
     d.get("first_moments_kgm", fm);
@@ -149,11 +145,9 @@ core::RobotConfig read_robot(Reader& r) {
   {
     Reader l = r.child("limits");
     core::LimitsConfig& L = cfg.limits;
-    l.get("max_radius_m", L.max_radius_m);
-    l.check_positive("max_radius_m", L.max_radius_m);
+    l.get_positive("max_radius_m", L.max_radius_m);
     double deg = L.max_phi_rad / kDegToRad;
-    l.get("max_phi_deg", deg);
-    l.check_range("max_phi_deg", deg, 0.0, 90.0);
+    l.get_range("max_phi_deg", deg, 0.0, 90.0);
     L.max_phi_rad = deg * kDegToRad;
     deg = L.q_a_min_rad / kDegToRad;
     l.get("q_a_min_deg", deg);
@@ -163,10 +157,8 @@ core::RobotConfig read_robot(Reader& r) {
     L.q_a_max_rad = deg * kDegToRad;
     if (!(L.q_a_max_rad > L.q_a_min_rad))
       l.fail("q_a_max_deg", "a value > q_a_min_deg", fmt(L.q_a_max_rad / kDegToRad));
-    l.get("min_det_dk", L.min_det_dk);
-    l.check_range("min_det_dk", L.min_det_dk, 0.0, 1.0);
-    l.get("min_det_ik", L.min_det_ik);
-    l.check_range("min_det_ik", L.min_det_ik, 0.0, 1.0);
+    l.get_range("min_det_dk", L.min_det_dk, 0.0, 1.0);
+    l.get_range("min_det_ik", L.min_det_ik, 0.0, 1.0);
     l.finish();
   }
   {

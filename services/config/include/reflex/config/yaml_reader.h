@@ -57,6 +57,22 @@ class Reader {
   void check_range(const std::string& key, double v, double lo, double hi) const;
   void check_one_of(const std::string& key, const std::string& v,
                     const std::vector<std::string>& allowed) const;
+  // get() followed by its check, for the common read-and-bound pair.
+  template <class T>
+  void get_positive(const std::string& key, T& out, bool required = false) {
+    get(key, out, required);
+    check_positive(key, static_cast<double>(out));
+  }
+  template <class T>
+  void get_nonnegative(const std::string& key, T& out, bool required = false) {
+    get(key, out, required);
+    check_nonnegative(key, static_cast<double>(out));
+  }
+  template <class T>
+  void get_range(const std::string& key, T& out, double lo, double hi, bool required = false) {
+    get(key, out, required);
+    check_range(key, static_cast<double>(out), lo, hi);
+  }
 
   // Sub-mapping (must be a map if present); an absent key gives an empty reader.
   Reader child(const std::string& key);
