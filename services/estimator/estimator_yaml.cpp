@@ -79,10 +79,7 @@ ServiceConfig read_estimator_config(config::Reader& r) {
 }
 
 ServiceConfig load_estimator_config(const std::string& path, const std::vector<std::string>& sets) {
-  YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(path);
-  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
-  for (const auto& s : sets) config::apply_override(root, s, "--set");
-  config::Reader r(root, path.empty() ? "(defaults)" : path);
+  config::Reader r = config::load_service_config(path, sets);
   return read_estimator_config(r);
 }
 

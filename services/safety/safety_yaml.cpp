@@ -33,10 +33,7 @@ core::SafetyConfig read_safety_config(config::Reader& r) {
 }
 
 core::SafetyConfig load_safety_config(const std::string& path, const std::vector<std::string>& sets) {
-  YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : config::load_file(path);
-  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
-  for (const auto& s : sets) config::apply_override(root, s, "--set");
-  config::Reader r(root, path.empty() ? "(defaults)" : path);
+  config::Reader r = config::load_service_config(path, sets);
   return read_safety_config(r);
 }
 

@@ -206,4 +206,11 @@ void Reader::finish() const {
   }
 }
 
+Reader load_service_config(const std::string& path, const std::vector<std::string>& sets) {
+  YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : load_file(path);
+  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  for (const auto& s : sets) apply_override(root, s, "--set");
+  return Reader(root, path.empty() ? "(defaults)" : path);
+}
+
 }  // namespace reflex::config

@@ -101,4 +101,9 @@ class Reader {
   std::set<std::string> used_;
 };
 
+// A service's config file (empty path: all defaults) with `--set` overrides applied, as a Reader
+// whose messages name the file ("(defaults)" without one).
+Reader load_service_config(const std::string& path, const std::vector<std::string>& sets);
+
+
 }  // namespace reflex::config
