@@ -22,8 +22,9 @@ namespace {
 const char* kProg = "reflex-detector";
 
 // Paths relative to the repository root are allowed.
-std::string resolve(const std::string& p) {
-  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
+// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
+std::string resolve(const std::string& p, const char* fallback) {
+  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
 }
 
 double parse_double(const std::string& flag, const std::string& v) {
@@ -153,7 +154,7 @@ int main(int argc, char** argv) {
        {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"}});
   const std::string sub = service::flag_value(f, "");
   const std::string config_path =
-      resolve(f.config_path.empty() ? "config/detector.yaml" : f.config_path);
+      resolve(f.config_path, "config/detector.yaml");
   if (sub == "derive-thresholds") return derive_thresholds(f, config_path);
   if (!sub.empty()) {
     std::cerr << kProg << ": unknown sub-command '" << sub << "' (see --help)\n";
@@ -164,7 +165,7 @@ int main(int argc, char** argv) {
   core::DetectorConfig cfg;
   try {
     robot = config::load_robot(
-        resolve(f.robot_path.empty() ? "config/robots/imes_bench.yaml" : f.robot_path));
+        resolve(f.robot_path, "config/robots/imes_bench.yaml"));
     cfg = detector::load_detector_config(config_path, f.sets);
   } catch (const config::ConfigError& e) {
     std::cerr << kProg << ": config error: " << e.what() << "\n";

@@ -12,8 +12,9 @@ namespace {
 const char* kProg = "reflex-estimator";
 
 // Paths relative to the repository root are allowed.
-std::string resolve(const std::string& p) {
-  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
+// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
+std::string resolve(const std::string& p, const char* fallback) {
+  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
 }
 
 }  // namespace
@@ -38,9 +39,9 @@ int main(int argc, char** argv) {
   estimator::ServiceConfig cfg;
   try {
     robot = config::load_robot(
-        resolve(f.robot_path.empty() ? "config/robots/imes_bench.yaml" : f.robot_path));
+        resolve(f.robot_path, "config/robots/imes_bench.yaml"));
     cfg = estimator::load_estimator_config(
-        resolve(f.config_path.empty() ? "config/estimator.yaml" : f.config_path), f.sets);
+        resolve(f.config_path, "config/estimator.yaml"), f.sets);
   } catch (const config::ConfigError& e) {
     std::cerr << kProg << ": " << e.what() << "\n";
     return 1;

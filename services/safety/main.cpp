@@ -10,8 +10,9 @@
 
 namespace {
 const char* kProg = "reflex-safety";
-std::string resolve(const std::string& p) {
-  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
+// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
+std::string resolve(const std::string& p, const char* fallback) {
+  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
 }
 }  // namespace
 
@@ -39,8 +40,7 @@ int main(int argc, char** argv) {
   }
   core::SafetyConfig cfg;
   try {
-    cfg = safety::load_safety_config(resolve(f.config_path.empty() ? "config/safety.yaml"
-                                                                   : f.config_path),
+    cfg = safety::load_safety_config(resolve(f.config_path, "config/safety.yaml"),
                                      f.sets);
   } catch (const config::ConfigError& e) {
     std::cerr << kProg << ": config error: " << e.what() << "\n";
