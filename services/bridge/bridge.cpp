@@ -114,7 +114,7 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
     const std::int64_t k0 = std::llround(fc.imu_drop_start_s[i] * 1000.0);
     imu_drops_.emplace_back(k0, k0 + std::llround(fc.imu_drop_ms[i]));
   }
-  lcm_.subscribe(service::channel::kSafety, &Bridge::on_safety, this)
+  service::subscribe(lcm_, service::channel::kSafety, &Bridge::on_safety, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   truth_msg_.bodies.reserve(kNumBodies);
 }

@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   auto lcm = service::make_lcm(f.lcm_url, prog);
   try {
     bridge::Bridge b(opt, *lcm);
+    std::cerr << prog << ": " << service::channel_filter_note(*lcm) << "\n";
     return b.run();
   } catch (const std::exception& e) {
     std::cerr << prog << ": " << e.what() << "\n";

@@ -33,9 +33,9 @@ DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
   wrench_msg_.utime = wrench_msg_.seq = wrench_msg_.answers_seq = wrench_msg_.publish_mono_us = 0;
   buf_.resize(static_cast<std::size_t>(wrench_msg_.getEncodedSize()) + 64);
   status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
-  lcm_.subscribe(service::channel::kState, &DetectorNode::on_state, this)
+  service::subscribe(lcm_, service::channel::kState, &DetectorNode::on_state, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kStatus, &DetectorNode::on_status, this)
+  service::subscribe(lcm_, service::channel::kStatus, &DetectorNode::on_status, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
 }
 

@@ -174,6 +174,7 @@ int main(int argc, char** argv) {
   const core::Model model(robot);
   auto lcm = service::make_lcm(f.lcm_url, kProg);
   detector::DetectorNode node(*lcm, model, cfg);
+  std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();
   const std::int64_t t_start = service::mono_us();
   node.status().publish();

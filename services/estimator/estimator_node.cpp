@@ -30,9 +30,9 @@ EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
   state_.p_diag.assign(state_.n_states, 0.0);
   buf_.resize(static_cast<std::size_t>(state_.getEncodedSize()) + 64);
 
-  lcm_.subscribe(service::channel::kJoints, &EstimatorNode::on_joints, this)
+  service::subscribe(lcm_, service::channel::kJoints, &EstimatorNode::on_joints, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kImu, &EstimatorNode::on_imu, this)
+  service::subscribe(lcm_, service::channel::kImu, &EstimatorNode::on_imu, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
 }
 

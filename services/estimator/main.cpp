@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   auto lcm = service::make_lcm(f.lcm_url, kProg);
   service::install_signal_handlers();
   estimator::EstimatorNode node(*lcm, robot, cfg);
+  std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   const std::int64_t t_start = service::mono_us();
   while (!service::stop_requested()) {
     if (!service::poll(*lcm, 5000)) {

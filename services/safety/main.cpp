@@ -2,6 +2,7 @@
 // operator reset) and fail-safe watchdog; one safety_cmd_t per sample on REFLEX_SAFETY.
 #include <unistd.h>
 
+#include <algorithm>
 #include <iostream>
 
 #include "reflex/status_t.hpp"
@@ -48,12 +49,18 @@ int main(int argc, char** argv) {
   }
   auto lcm = service::make_lcm(f.lcm_url, kProg);
   safety::SafetyNode node(*lcm, cfg, mode == "lockstep");
+  std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();
   const std::int64_t t_start = service::mono_us();
   node.status().publish();
   while (!service::stop_requested()) {
-    // Short poll: the per-sample wall watchdog needs sub-millisecond ticks in realtime mode.
-    if (!service::poll(*lcm, mode == "realtime" ? 200 : 1000)) {
+    // Wait for traffic or the pending sample's wall deadline, whichever is first: no periodic
+    // ticks (on the pinned realtime CPU each would preempt the pipeline). 20 ms at most, for the
+    // status publication and the --max-runtime check.
+    const std::int64_t now0 = service::mono_us();
+    const std::int64_t wait_us =
+        std::max<std::int64_t>(0, std::min<std::int64_t>(node.machine().timeout_deadline_us() - now0, 20000));
+    if (!service::poll(*lcm, wait_us)) {
       std::cerr << kProg << ": LCM error\n";
       return 1;
     }

@@ -24,16 +24,16 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
   msg_.reason.reserve(512);
   buf_.resize(2048);
   status_.set_state(reflex::status_t::STARTING, "waiting for the detector's first wrench");
-  lcm_.subscribe(service::channel::kJoints, &SafetyNode::on_joints, this)
+  service::subscribe(lcm_, service::channel::kJoints, &SafetyNode::on_joints, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kWrench, &SafetyNode::on_wrench, this)
+  service::subscribe(lcm_, service::channel::kWrench, &SafetyNode::on_wrench, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kContact, &SafetyNode::on_contact, this)
+  service::subscribe(lcm_, service::channel::kContact, &SafetyNode::on_contact, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kStatus, &SafetyNode::on_status, this)
+  service::subscribe(lcm_, service::channel::kStatus, &SafetyNode::on_status, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
-  lcm_.subscribe(service::channel::kReset, &SafetyNode::on_reset, this);
-  lcm_.subscribe(service::channel::kState, &SafetyNode::on_state, this)
+  service::subscribe(lcm_, service::channel::kReset, &SafetyNode::on_reset, this);
+  service::subscribe(lcm_, service::channel::kState, &SafetyNode::on_state, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   xd_seq_.fill(-1);
 }

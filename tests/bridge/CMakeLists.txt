@@ -12,7 +12,7 @@ target_compile_definitions(test_bridge_sim PRIVATE REFLEX_SOURCE_DIR="${_repo}")
 catch_discover_tests(test_bridge_sim)
 
 add_executable(test_bridge_lcm test_bridge_lcm.cpp)
-target_link_libraries(test_bridge_lcm PRIVATE reflex_lcmtypes reflex_core lcm reflex_catch_main)
+target_link_libraries(test_bridge_lcm PRIVATE reflex_lcmtypes reflex_core reflex_service reflex_catch_main)
 target_compile_definitions(test_bridge_lcm PRIVATE REFLEX_SOURCE_DIR="${_repo}"
                            REFLEX_BRIDGE_EXE="$<TARGET_FILE:reflex-bridge>")
 add_dependencies(test_bridge_lcm reflex-bridge)

@@ -62,15 +62,23 @@ int main(int argc, char** argv) {
   int last_cpu = -1;
   for (int c = 0; c < CPU_SETSIZE; ++c)
     if (CPU_ISSET(c, &all)) last_cpu = c;
-  for (int placement = 0; placement < 2; ++placement) {
-    if (placement == 1) {
+  // The kernel-side channel filter (channel_filter.h) on and, for comparison, off
+  // (REFLEX_LCM_FILTER=0, read by the peer and inherited by the bridge child).
+  struct Config {
+    bool one_cpu, filter;
+  };
+  for (const Config cfg : {Config{false, true}, Config{true, false}, Config{true, true}}) {
+    if (cfg.one_cpu) {
       if (CPU_COUNT(&all) < 2) break;
       cpu_set_t one;
       CPU_ZERO(&one);
       CPU_SET(last_cpu, &one);
       sched_setaffinity(0, sizeof one, &one);  // the bridge child inherits it
     }
-    const char* what = placement == 0 ? "kernel placement" : "bridge + peer on one CPU";
+    if (cfg.filter) unsetenv("REFLEX_LCM_FILTER");
+    else setenv("REFLEX_LCM_FILTER", "0", 1);
+    const std::string what = std::string(cfg.one_cpu ? "bridge + peer on one CPU" : "kernel placement") +
+                             (cfg.filter ? ", kernel channel filter" : ", no channel filter");
     std::vector<double> rtf;
     for (int rep = 0; rep < 3; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
@@ -80,14 +88,16 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
         return 1;
       }
-      std::printf("%s, run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n", what,
-                  rep, dur * 1000, r.wall_s, static_cast<long long>(r.answered), dur / r.wall_s);
+      std::printf("%s, run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n",
+                  what.c_str(), rep, dur * 1000, r.wall_s, static_cast<long long>(r.answered),
+                  dur / r.wall_s);
       rtf.push_back(dur / r.wall_s);
     }
     std::sort(rtf.begin(), rtf.end());
     std::printf("bench-bridge: %s: median real-time factor %.1fx (lockstep, %s, minimal echo peer; "
-                "goal >= 20x)\n", what, rtf[1], url);
+                "goal >= 20x)\n", what.c_str(), rtf[1], url);
   }
+  unsetenv("REFLEX_LCM_FILTER");
   sched_setaffinity(0, sizeof all, &all);
   return 0;
 }

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "reflex/imu_t.hpp"
+#include "reflex/service/channel_filter.h"
 #include "reflex/joints_t.hpp"
 #include "reflex/safety_cmd_t.hpp"
 #include "reflex/status_t.hpp"
@@ -44,16 +45,21 @@ class EchoPeer {
   bool spin = false;  // busy-poll instead of blocking (benchmark: no wake-up latency)
 
   // minimal: subscribe to REFLEX_JOINTS only (the benchmark's peer), record nothing else.
+  // The peer filters its channels in the kernel as the services do (channel_filter.h).
   explicit EchoPeer(const std::string& url = "", bool minimal = false) : lcm_(url) {
-    lcm_.subscribe("REFLEX_JOINTS", &EchoPeer::on_joints, this);
+    service::enable_channel_filter(lcm_, url);
+    service::subscribe(lcm_, "REFLEX_JOINTS", &EchoPeer::on_joints, this);
     if (minimal) {
       record = false;
       return;
     }
-    lcm_.subscribe("REFLEX_IMU", &EchoPeer::on_imu, this);
-    lcm_.subscribe("REFLEX_TRUTH", &EchoPeer::on_truth, this);
-    lcm_.subscribe("REFLEX_STATUS", &EchoPeer::on_status, this);
+    service::subscribe(lcm_, "REFLEX_IMU", &EchoPeer::on_imu, this);
+    service::subscribe(lcm_, "REFLEX_TRUTH", &EchoPeer::on_truth, this);
+    service::subscribe(lcm_, "REFLEX_STATUS", &EchoPeer::on_status, this);
   }
+  ~EchoPeer() { service::forget_channel_filter(lcm_); }
+  EchoPeer(const EchoPeer&) = delete;
+  EchoPeer& operator=(const EchoPeer&) = delete;
   bool good() const { return lcm_.good(); }
 
   RunResult run(const std::vector<std::string>& args, double wall_limit_s = 120.0) {

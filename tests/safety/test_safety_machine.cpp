@@ -2,6 +2,8 @@
 // fail-safe watchdog (stale streams, seq gaps, NaN, upstream status), one case each.
 #include <catch2/catch.hpp>
 
+#include <limits>
+
 #include <cmath>
 
 #include "reflex/core/safety.h"
@@ -217,9 +219,13 @@ TEST_CASE("safety watchdog: a joints sample without its wrench is answered with 
   SafetyConfig cfg;
   Bench b(cfg, /*lockstep=*/false);  // realtime: 5 ms
   b.run_ms(5);
+  REQUIRE(b.sm.timeout_deadline_us() == std::numeric_limits<std::int64_t>::max());  // all answered
   b.sm.on_joints(b.k, 1000 * b.k, b.now_us);
-  REQUIRE(!b.sm.check_timeout(b.now_us + 4000, b.cmd));
+  // The service polls until this deadline instead of ticking: it must be where the trip happens.
+  REQUIRE(b.sm.timeout_deadline_us() == b.now_us + 5000);
+  REQUIRE(!b.sm.check_timeout(b.now_us + 4999, b.cmd));
   REQUIRE(b.sm.check_timeout(b.now_us + 5000, b.cmd));
+  REQUIRE(b.sm.timeout_deadline_us() == std::numeric_limits<std::int64_t>::max());
   REQUIRE(b.cmd.answers_seq == b.k);
   REQUIRE(b.cmd.mode == SafetyMode::kStop);
   REQUIRE(b.cmd.latched);

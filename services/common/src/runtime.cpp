@@ -119,8 +119,13 @@ std::string resolve_path(const std::string& p, const std::string& source_dir) {
   return access(alt.c_str(), R_OK) == 0 ? alt : p;
 }
 
-std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program) {
-  auto lcm = std::make_unique<lcm::LCM>(url);
+void LcmDeleter::operator()(lcm::LCM* lcm) const {
+  forget_channel_filter(*lcm);
+  delete lcm;
+}
+
+LcmPtr make_lcm(const std::string& url, const std::string& program) {
+  LcmPtr lcm(new lcm::LCM(url));
   if (!lcm->good()) {
     const char* env = std::getenv("LCM_DEFAULT_URL");
     std::cerr << program << ": cannot open LCM at '"
@@ -128,6 +133,7 @@ std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& pr
               << "' (for udpm, is there a multicast route? e.g. ip route add 224.0.0.0/4 dev lo)\n";
     std::exit(3);
   }
+  enable_channel_filter(*lcm, url);
   return lcm;
 }
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 namespace reflex::core {
@@ -293,6 +294,10 @@ void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
   }
   advance(w.utime_us);
   fill(w.answers_seq, w.utime_us, out);
+}
+
+std::int64_t SafetyMachine::timeout_deadline_us() const {
+  return pending_ ? pending_since_us_ + wall_timeout_us_ : std::numeric_limits<std::int64_t>::max();
 }
 
 bool SafetyMachine::check_timeout(std::int64_t now_us, SafetyCommand& out) {

@@ -10,6 +10,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "reflex/service/channel_filter.h"
 #include "reflex/status_t.hpp"
 
 namespace reflex::service {
@@ -64,7 +65,13 @@ std::string flag_value(const CommonFlags& f, const std::string& name, const std:
 std::string resolve_path(const std::string& p, const std::string& source_dir);
 
 // Creates the LCM instance for the URL (or LCM_DEFAULT_URL); exits with a clear message if bad.
-std::unique_ptr<lcm::LCM> make_lcm(const std::string& url, const std::string& program);
+// The instance is marked for the kernel-side channel filter (channel_filter.h): subscribe through
+// service::subscribe. The deleter unregisters it.
+struct LcmDeleter {
+  void operator()(lcm::LCM* lcm) const;
+};
+using LcmPtr = std::unique_ptr<lcm::LCM, LcmDeleter>;
+LcmPtr make_lcm(const std::string& url, const std::string& program);
 
 // Status message with named counters; publish() stamps seq/publish time.
 class StatusPublisher {

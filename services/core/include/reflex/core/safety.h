@@ -116,6 +116,9 @@ class SafetyMachine {
   void on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyCommand& out);
   // Call often: true (and out) when the pending joints sample timed out and must be answered now.
   bool check_timeout(std::int64_t now_us, SafetyCommand& out);
+  // [us, monotonic] when check_timeout will next answer a pending sample; INT64_MAX if none is
+  // pending. The service polls until then instead of ticking (no wake-ups between messages).
+  std::int64_t timeout_deadline_us() const;
   // Operator reset. Returns true if accepted; reason() says why not.
   bool on_reset(const std::string& operator_name, const std::string& why);
 
