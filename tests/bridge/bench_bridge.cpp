@@ -1,6 +1,11 @@
 // bench-bridge: the bridge alone in lockstep with a minimal echo peer over udpm (run it inside
 // tools/netns-run): prints the real-time factor (sample time / wall time). Goal >= 20x.
 #include <sched.h>
+#include <cstdint>
+#include <cstring>
+#include <cerrno>
+#include <unistd.h>
+#include <fcntl.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -62,28 +67,57 @@ int main(int argc, char** argv) {
   int last_cpu = -1;
   for (int c = 0; c < CPU_SETSIZE; ++c)
     if (CPU_ISSET(c, &all)) last_cpu = c;
-  // The kernel-side channel filter (channel_filter.h) on and, for comparison, off
-  // (REFLEX_LCM_FILTER=0, read by the peer and inherited by the bridge child).
+  // Placements: the kernel's; bridge + peer on one CPU; the peer on the first CPU and the bridge
+  // on the last (its remaining substeps then overlap the peer's answer). The kernel-side channel
+  // filter (channel_filter.h) on and, for comparison, off (REFLEX_LCM_FILTER=0, read by the peer
+  // and inherited by the bridge child). Idle polling: /dev/cpu_dma_latency held at 0 (PM QoS, as
+  // real-time set-ups and cyclictest do), so idle CPUs poll instead of halting and a wake-up needs
+  // no inter-processor interrupt; where it cannot be opened (not root) those configs are skipped.
+  enum Placement { kKernel, kOneCpu, kSplit };
   struct Config {
-    bool one_cpu, filter;
+    Placement where;
+    bool filter, idle_poll;
   };
-  for (const Config cfg : {Config{false, true}, Config{true, false}, Config{true, true}}) {
-    if (cfg.one_cpu) {
-      if (CPU_COUNT(&all) < 2) break;
-      cpu_set_t one;
-      CPU_ZERO(&one);
-      CPU_SET(last_cpu, &one);
-      sched_setaffinity(0, sizeof one, &one);  // the bridge child inherits it
+  int first_cpu = -1;
+  for (int c = 0; c < CPU_SETSIZE && first_cpu < 0; ++c)
+    if (CPU_ISSET(c, &all)) first_cpu = c;
+  const Config configs[] = {{kKernel, true, false}, {kOneCpu, false, false}, {kOneCpu, true, false},
+                            {kKernel, true, true},  {kOneCpu, true, true},   {kSplit, true, true}};
+  for (const Config& cfg : configs) {
+    if (cfg.where != kKernel && CPU_COUNT(&all) < 2) continue;
+    int qos_fd = -1;
+    if (cfg.idle_poll) {
+      qos_fd = open("/dev/cpu_dma_latency", O_WRONLY);
+      const std::int32_t zero = 0;
+      if (qos_fd < 0 || write(qos_fd, &zero, sizeof zero) != sizeof zero) {
+        std::printf("bench-bridge: idle polling not available (/dev/cpu_dma_latency: %s); skipped\n",
+                    std::strerror(errno));
+        if (qos_fd >= 0) close(qos_fd);
+        continue;
+      }
     }
+    cpu_set_t mine = all;
+    if (cfg.where != kKernel) {
+      CPU_ZERO(&mine);
+      CPU_SET(cfg.where == kSplit ? first_cpu : last_cpu, &mine);
+    }
+    sched_setaffinity(0, sizeof mine, &mine);  // the bridge child inherits it (split: taskset)
     if (cfg.filter) unsetenv("REFLEX_LCM_FILTER");
     else setenv("REFLEX_LCM_FILTER", "0", 1);
-    const std::string what = std::string(cfg.one_cpu ? "bridge + peer on one CPU" : "kernel placement") +
-                             (cfg.filter ? ", kernel channel filter" : ", no channel filter");
+    const std::string what =
+        std::string(cfg.where == kKernel   ? "kernel placement"
+                    : cfg.where == kOneCpu ? "bridge + peer on one CPU"
+                                           : "peer and bridge on two CPUs") +
+        (cfg.filter ? ", kernel channel filter" : ", no channel filter") +
+        (cfg.idle_poll ? ", idle polling" : "");
+    std::vector<std::string> cmd = {REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
+                                    "duration_s=" + std::to_string(dur)};
+    if (cfg.where == kSplit)
+      cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(last_cpu)});
     std::vector<double> rtf;
     for (int rep = 0; rep < 3; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
-      auto r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
-                         "duration_s=" + std::to_string(dur)});
+      auto r = peer.run(cmd);
       if (r.exit_code != 0 || r.answered != static_cast<std::int64_t>(dur * 1000)) {
         std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
         return 1;
@@ -93,6 +127,7 @@ int main(int argc, char** argv) {
                   dur / r.wall_s);
       rtf.push_back(dur / r.wall_s);
     }
+    if (qos_fd >= 0) close(qos_fd);
     std::sort(rtf.begin(), rtf.end());
     std::printf("bench-bridge: %s: median real-time factor %.1fx (lockstep, %s, minimal echo peer; "
                 "goal >= 20x)\n", what.c_str(), rtf[1], url);

@@ -52,3 +52,25 @@ def test_pipeline_cpu_env(monkeypatch):
         rtprio.pipeline_cpu()
     monkeypatch.delenv("REFLEX_PIPELINE_CPU")
     assert rtprio.pipeline_cpu() == (allowed[-1] if len(allowed) >= 2 else None)
+
+
+def test_idle_polling_holds_and_releases(tmp_path, monkeypatch):
+    """The PM QoS request is written as a 32-bit 0 and the file is closed on exit (the kernel then
+    drops the request); off by REFLEX_IDLE_POLL=0 or when not enabled; a note where unavailable."""
+    dev = tmp_path / "cpu_dma_latency"
+    dev.write_bytes(b"")
+    with rtprio.IdlePolling(True, device=str(dev)) as ip:
+        assert ip.active
+        assert dev.read_bytes() == b"\x00\x00\x00\x00"
+    assert not ip.active
+    monkeypatch.setenv("REFLEX_IDLE_POLL", "0")
+    with rtprio.IdlePolling(True, device=str(dev)) as ip:
+        assert not ip.active
+    monkeypatch.delenv("REFLEX_IDLE_POLL")
+    with rtprio.IdlePolling(False, device=str(dev)) as ip:
+        assert not ip.active
+    import io
+    msg = io.StringIO()
+    with rtprio.IdlePolling(True, out=msg, device=str(tmp_path / "missing" / "dev")) as ip:
+        assert not ip.active
+    assert "idle polling not available" in msg.getvalue()

@@ -20,11 +20,19 @@ more than 5 ms (30 messages, LCM's default subscription queue) its receive threa
 the limit before the handler runs (35 of 60 500 joint samples missing in 60 s).
 REFLEX_PIPELINE_CPU=N picks the CPU (default: the last one this process may use, when it may use
 at least two), `off` leaves placement to the kernel.
+
+Idle polling (IdlePolling): while a realtime pipeline runs, /dev/cpu_dma_latency is held at 0 us
+(the kernel's PM QoS request, as real-time set-ups and cyclictest do), so an idle CPU polls instead
+of halting. A wake-up of a process on an idle CPU (the logger, LCM's receive threads) then needs
+no inter-processor interrupt and no return from a halted virtual CPU (measured on the 2-core VM,
+12 s realtime runs: p99 405-415 -> 250-275 us, overruns 40 -> 13). The kernel drops the request
+when the file is closed, also when the launcher dies. REFLEX_IDLE_POLL=0 turns it off.
 """
 from __future__ import annotations
 
 import os
 import shutil
+import struct
 import subprocess
 import sys
 
@@ -105,3 +113,43 @@ def apply(specs, prio: int | None, names=PIPELINE, cpu: int | None = None) -> No
             if taskset:
                 sp.args = ["-c", str(cpu), sp.command] + sp.args
                 sp.command = taskset
+
+
+PM_QOS_DEVICE = "/dev/cpu_dma_latency"
+
+
+class IdlePolling:
+    """Context manager: holds the CPU wake-up latency request at 0 us while the block runs (see
+    the module text). Where the device cannot be opened (not root) it prints a note and goes on."""
+
+    def __init__(self, enabled: bool, who: str = "reflex", out=sys.stderr, device: str = PM_QOS_DEVICE):
+        env = os.environ.get("REFLEX_IDLE_POLL", "").strip()
+        self.enabled = enabled and env != "0"
+        self.who, self.out, self.device = who, out, device
+        self.fd = None
+
+    def __enter__(self):
+        if self.enabled:
+            try:
+                fd = os.open(self.device, os.O_WRONLY)
+                try:
+                    os.write(fd, struct.pack("i", 0))
+                except OSError:
+                    os.close(fd)
+                    raise
+                self.fd = fd
+            except OSError as e:
+                print(f"{self.who}: note: idle polling not available ({self.device}: {e.strerror}); "
+                      "wake-ups on idle CPUs then cost more (REFLEX_IDLE_POLL=0 silences this)",
+                      file=self.out, flush=True)
+        return self
+
+    @property
+    def active(self) -> bool:
+        return self.fd is not None
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        return False

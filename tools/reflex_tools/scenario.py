@@ -274,7 +274,11 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
         plan.tick(launcher)
 
     udp0 = udp_errors()
-    rc = launcher.run(until=until, on_tick=tick)
+    # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
+    realtime_rt = mode == "realtime" and any(os.path.basename(s.command) in ("chrt", "taskset")
+                                             for s in specs)
+    with rtprio.IdlePolling(realtime_rt, "reflex scenario run"):
+        rc = launcher.run(until=until, on_tick=tick)
     udp1 = udp_errors()
     t_end = time.monotonic()
     bar.done()

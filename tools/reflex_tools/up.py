@@ -42,7 +42,8 @@ def main_up(args) -> int:
     rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex up") if prio else None)
     launcher = Launcher(specs, lcm_url=url, ready_timeout_s=float(opts.get("ready_timeout_s", 15)),
                         stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir)
-    rc = launcher.run()
+    with rtprio.IdlePolling(prio is not None, "reflex up", out=sys.stdout):
+        rc = launcher.run()
     if launcher.failed:
         print(f"reflex up: {launcher.failed}", file=sys.stderr)
     return rc
