@@ -77,12 +77,14 @@ int main(int argc, char** argv) {
   struct Config {
     Placement where;
     bool filter, idle_poll;
+    int substeps = 0;  // 0: the scenario's; else sim.substeps (the fidelity/speed trade-off)
   };
   int first_cpu = -1;
   for (int c = 0; c < CPU_SETSIZE && first_cpu < 0; ++c)
     if (CPU_ISSET(c, &all)) first_cpu = c;
   const Config configs[] = {{kKernel, true, false}, {kOneCpu, false, false}, {kOneCpu, true, false},
-                            {kKernel, true, true},  {kOneCpu, true, true},   {kSplit, true, true}};
+                            {kKernel, true, true},  {kOneCpu, true, true},   {kSplit, true, true},
+                            {kOneCpu, true, true, 2}};
   for (const Config& cfg : configs) {
     if (cfg.where != kKernel && CPU_COUNT(&all) < 2) continue;
     int qos_fd = -1;
@@ -109,9 +111,14 @@ int main(int argc, char** argv) {
                     : cfg.where == kOneCpu ? "bridge + peer on one CPU"
                                            : "peer and bridge on two CPUs") +
         (cfg.filter ? ", kernel channel filter" : ", no channel filter") +
-        (cfg.idle_poll ? ", idle polling" : "");
+        (cfg.idle_poll ? ", idle polling" : "") +
+        (cfg.substeps ? ", " + std::to_string(cfg.substeps) + " substeps" : "");
     std::vector<std::string> cmd = {REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
                                     "duration_s=" + std::to_string(dur)};
+    if (cfg.substeps)  // with the loop-closure and friction time constants at their floor for that step (2 h)
+      cmd.insert(cmd.end(), {"--set", "sim.substeps=" + std::to_string(cfg.substeps), "--set",
+                             "sim.eq_timeconst_s=" + std::to_string(2e-3 / cfg.substeps), "--set",
+                             "sim.friction_timeconst_s=" + std::to_string(2e-3 / cfg.substeps)});
     if (cfg.where == kSplit)
       cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(last_cpu)});
     std::vector<double> rtf;
