@@ -365,3 +365,16 @@ def test_direct_residual_identified_vs_true(rt_cal, rt_id):
     ratio = [i / t for i, t in zip(id_peak, true_peak)]
     print(f"direct_ekf peak |estimate| true {true_peak}, identified {id_peak}, ratio {ratio}")
     assert max(ratio) <= 1.2
+
+
+def test_excitation_recording_with_shipped_config(work):
+    """An identification recording as a user makes it: excitation_ident with
+    config/detector_excitation.yaml (thresholds for that trajectory) runs to its end without a
+    reaction on a seed the thresholds were not derived from. With config/detector.yaml (the
+    rectangle's) direct_ekf's phi residual exceeds 0.678 Nm and the robot retracts at 1.77 s."""
+    run = record(work, "exid_shipped", str(REPO / "config" / "scenarios" / "excitation_ident.yaml"),
+                 ("seed=4",), REPO / "config" / "detector_excitation.yaml")
+    s = summary_of(run)
+    assert s["duration_s"] >= 19.9
+    for m, v in s["methods"].items():
+        assert v["false_positives"] == 0, (m, v)
