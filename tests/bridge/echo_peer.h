@@ -70,6 +70,9 @@ class EchoPeer {
     const pid_t pid = fork();
     if (pid == 0) {
       dup2(errfd, 2);
+      // The bridge must not inherit this peer's LCM socket (LCM opens it without CLOEXEC): an
+      // unread group socket still takes a copy of every datagram.
+      close_range(3, ~0U, 0);
       std::vector<char*> av;
       for (const auto& a : args) av.push_back(const_cast<char*>(a.c_str()));
       av.push_back(nullptr);

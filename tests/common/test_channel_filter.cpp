@@ -137,6 +137,33 @@ TEST_CASE("udpm: the kernel drops unsubscribed channels, subscribed ones all arr
   CHECK(socket_drops(fd) - drops0 == kN);
 }
 
+TEST_CASE("udpm: a group socket open before the instance (inherited, unregistered) is not taken",
+          "[channel_filter][lcm]") {
+  REQUIRE(std::getenv("REFLEX_IN_NETNS") != nullptr);
+  lcm::LCM other("");  // not marked for filtering: its receive socket must stay unfiltered
+  struct H {
+    int* n;
+    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
+  };
+  int got_other = 0, got_rx = 0;
+  H ho{&got_other}, hr{&got_rx};
+  REQUIRE(other.subscribe("CF_PRE", &H::on, &ho) != nullptr);
+  auto rx = make_lcm("", "test");
+  REQUIRE(subscribe(*rx, "CF_RX", &H::on, &hr) != nullptr);
+  INFO(channel_filter_note(*rx));
+  REQUIRE(channel_filter_fd(*rx) >= 0);
+  lcm::LCM tx("");
+  const char payload[32] = {};
+  tx.publish("CF_PRE", payload, sizeof payload);
+  tx.publish("CF_RX", payload, sizeof payload);
+  for (int i = 0; i < 100 && (got_other < 1 || got_rx < 1); ++i) {
+    other.handleTimeout(5);
+    poll(*rx, 5000);
+  }
+  CHECK(got_other == 1);  // the unregistered instance still gets its channel
+  CHECK(got_rx == 1);
+}
+
 TEST_CASE("channel filter stays off where it cannot apply", "[channel_filter]") {
   auto mem = make_lcm("memq://", "test");
   CHECK(channel_filter_fd(*mem) == -1);

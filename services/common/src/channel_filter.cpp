@@ -4,6 +4,7 @@
 #include <dirent.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cctype>
@@ -29,6 +30,7 @@ struct FilterState {
   in_addr group{};
   std::uint16_t port_be = 0;
   std::vector<std::string> channels;
+  std::vector<ino_t> preexisting;  // group:port sockets open before LCM made its own (inherited, ...)
   std::string note;
 };
 
@@ -68,14 +70,13 @@ bool parse_udpm(std::string url, in_addr& group, std::uint16_t& port_be, std::st
   return true;
 }
 
-// The udpm receive socket: a datagram socket bound to the group's address and port that no other
-// registered instance owns. LCM creates it on the first subscription.
-int find_receive_socket(const FilterState& st, std::string& why) {
-  std::vector<int> found;
+// Datagram sockets of this process bound to the group's address and port: (fd, inode).
+std::vector<std::pair<int, ino_t>> group_sockets(const FilterState& st, std::string& why) {
+  std::vector<std::pair<int, ino_t>> found;
   DIR* d = opendir("/proc/self/fd");
   if (!d) {
     why = "cannot list /proc/self/fd";
-    return -1;
+    return found;
   }
   while (dirent* e = readdir(d)) {
     char* end = nullptr;
@@ -90,14 +91,29 @@ int find_receive_socket(const FilterState& st, std::string& why) {
     if (getsockname(static_cast<int>(fd), reinterpret_cast<sockaddr*>(&a), &len) != 0 ||
         a.sin_family != AF_INET || a.sin_port != st.port_be || a.sin_addr.s_addr != st.group.s_addr)
       continue;
-    bool owned = false;
-    for (const auto& kv : g_filters) owned = owned || kv.second.fd == fd;
-    if (!owned) found.push_back(static_cast<int>(fd));
+    struct stat sb {};
+    if (fstat(static_cast<int>(fd), &sb) != 0) continue;
+    found.emplace_back(static_cast<int>(fd), sb.st_ino);
   }
   closedir(d);
+  return found;
+}
+
+// The udpm receive socket LCM made on the first subscription: bound to the group's address and
+// port, not open before this instance was marked (an inherited descriptor, another library's
+// socket) and not owned by another registered instance.
+int find_receive_socket(const FilterState& st, std::string& why) {
+  std::vector<int> found;
+  for (const auto& [fd, ino] : group_sockets(st, why)) {
+    if (std::find(st.preexisting.begin(), st.preexisting.end(), ino) != st.preexisting.end()) continue;
+    bool owned = false;
+    for (const auto& kv : g_filters) owned = owned || kv.second.fd == fd;
+    if (!owned) found.push_back(fd);
+  }
   if (found.size() != 1) {
-    why = found.empty() ? "no udpm receive socket found"
-                        : "several unowned udpm receive sockets in this process (ambiguous)";
+    if (why.empty())
+      why = found.empty() ? "no udpm receive socket found"
+                          : "several new udpm receive sockets in this process (ambiguous)";
     return -1;
   }
   return found[0];
@@ -181,6 +197,7 @@ void enable_channel_filter(lcm::LCM& lcm, const std::string& url) {
     return;
   }
   st.enabled = true;
+  for (const auto& fi : group_sockets(st, why)) st.preexisting.push_back(fi.second);
   st.note = "LCM channel filter: no subscription yet";
 }
 

@@ -23,7 +23,9 @@
 namespace reflex::service {
 
 // Marks `lcm`, made for `url` ("" = $LCM_DEFAULT_URL, then LCM's default), for kernel-side channel
-// filtering (make_lcm does this). No effect for non-udpm URLs or with REFLEX_LCM_FILTER=0.
+// filtering (make_lcm does this), before its first subscription: group sockets already open then
+// (e.g. inherited across exec) are never taken for its own. No effect for non-udpm URLs or with
+// REFLEX_LCM_FILTER=0.
 // The mark holds until forget_channel_filter, which must run before `lcm` is destroyed (make_lcm's
 // deleter does it), so that a later instance at the same address is not taken for this one.
 void enable_channel_filter(lcm::LCM& lcm, const std::string& url);
