@@ -374,7 +374,9 @@ int Bridge::run() {
     if (motion_->note()[0] != '\0' && status_.msg().detail.find(motion_->note()) == std::string::npos)
       set_state(status_.state(), status_.msg().detail + "; " + motion_->note());
     if (k_ % 100 == 0) update_rtt_counters();  // a 4000-bin scan: not every sample
+    // The bridge's end of the loop is past the answer: a due status goes out here.
     status_.maybe_publish(service::mono_us());
+    status_.publish_if_due();
   }
   update_rtt_counters();
   set_state(status_.state() == status_t::OK ? status_t::STOPPED : status_.state(),

@@ -179,7 +179,8 @@ int main(int argc, char** argv) {
   const std::int64_t t_start = service::mono_us();
   node.status().publish();
   while (!service::stop_requested()) {
-    if (!service::poll(*lcm, 10000)) {
+    bool got = false;
+    if (!service::poll(*lcm, node.status().idle_wait_us(10000), &got)) {
       std::cerr << kProg << ": LCM error\n";
       node.status().set_state(reflex::status_t::FAULT, "LCM error");
       node.status().publish();
@@ -187,6 +188,7 @@ int main(int argc, char** argv) {
     }
     const std::int64_t now = service::mono_us();
     node.tick(now);
+    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
     if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
   }
   node.status().set_state(reflex::status_t::STOPPED, "stopped");

@@ -52,12 +52,14 @@ int main(int argc, char** argv) {
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   const std::int64_t t_start = service::mono_us();
   while (!service::stop_requested()) {
-    if (!service::poll(*lcm, 5000)) {
+    bool got = false;
+    if (!service::poll(*lcm, node.status().idle_wait_us(5000), &got)) {
       std::cerr << kProg << ": LCM error\n";
       return 3;
     }
     const std::int64_t now = service::mono_us();
     node.tick(now);
+    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
     if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
   }
   node.status().set_state(status_t::STOPPED, "stopped");

@@ -60,12 +60,14 @@ int main(int argc, char** argv) {
     const std::int64_t now0 = service::mono_us();
     const std::int64_t wait_us =
         std::max<std::int64_t>(0, std::min<std::int64_t>(node.machine().timeout_deadline_us() - now0, 20000));
-    if (!service::poll(*lcm, wait_us)) {
+    bool got = false;
+    if (!service::poll(*lcm, node.status().idle_wait_us(wait_us), &got)) {
       std::cerr << kProg << ": LCM error\n";
       return 1;
     }
     const std::int64_t now = service::mono_us();
     node.tick(now);
+    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
     if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
   }
   node.status().publish();

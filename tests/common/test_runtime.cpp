@@ -64,3 +64,46 @@ TEST_CASE("status publisher counts and publishes", "[runtime]") {
   REQUIRE(poll(*lcm, 100000));
   CHECK(seen == 1);
 }
+
+TEST_CASE("status publisher: periodic status waits for an idle moment, state changes do not",
+          "[runtime]") {
+  auto lcm = make_lcm("memq://", "test");
+  int seen = 0;
+  struct H {
+    int* n;
+    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
+  } h{&seen};
+  lcm->subscribe("REFLEX_STATUS", &H::on, &h);
+  auto drain = [&] {
+    while (lcm->handleTimeout(0) > 0) {
+    }
+  };
+  StatusPublisher st(*lcm, "unit");
+  const std::int64_t t0 = mono_us();
+  st.maybe_publish(t0);  // initial state: published at once
+  drain();
+  REQUIRE(seen == 1);
+  CHECK(st.idle_wait_us(5000) == 5000);
+  const std::int64_t last = st.msg().publish_mono_us;
+  st.maybe_publish(last + 150000);  // due (period 100 ms), but not sent from the sample path
+  drain();
+  CHECK(seen == 1);
+  CHECK(st.idle_wait_us(5000) == StatusPublisher::kIdleProbeUs);
+  st.publish_if_due();  // the main loop's idle moment
+  drain();
+  CHECK(seen == 2);
+  CHECK(st.idle_wait_us(5000) == 5000);
+  st.publish_if_due();  // nothing due: nothing sent
+  drain();
+  CHECK(seen == 2);
+  // Never idle: sent once a second period has passed.
+  st.maybe_publish(st.msg().publish_mono_us + 150000);
+  st.maybe_publish(st.msg().publish_mono_us + 200000);
+  drain();
+  CHECK(seen == 3);
+  // A state change goes out at once.
+  st.set_state(reflex::status_t::STOPPED, "stop");
+  st.maybe_publish(st.msg().publish_mono_us + 1);
+  drain();
+  CHECK(seen == 4);
+}

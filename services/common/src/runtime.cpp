@@ -172,20 +172,33 @@ void StatusPublisher::publish() {
   ++msg_.seq;
   last_pub_us_ = msg_.publish_mono_us;
   dirty_ = false;
+  due_ = false;
 }
 
 void StatusPublisher::maybe_publish(std::int64_t now, std::int64_t period_us) {
-  if (dirty_ || now - last_pub_us_ >= period_us) publish();
+  if (dirty_ || now - last_pub_us_ >= 2 * period_us) {
+    publish();
+  } else if (now - last_pub_us_ >= period_us) {
+    due_ = true;
+  }
 }
 
-bool poll(lcm::LCM& lcm, std::int64_t timeout_us) {
+void StatusPublisher::publish_if_due() {
+  if (due_ || dirty_) publish();
+}
+
+bool poll(lcm::LCM& lcm, std::int64_t timeout_us, bool* handled) {
+  if (handled) *handled = false;
   pollfd pfd{lcm.getFileno(), POLLIN, 0};
   if (timeout_us < 0) timeout_us = 0;
   const timespec ts{static_cast<time_t>(timeout_us / 1000000),
                     static_cast<long>((timeout_us % 1000000) * 1000)};
   const int r = ::ppoll(&pfd, 1, &ts, nullptr);
   if (r < 0) return errno == EINTR;
-  if (r > 0 && (pfd.revents & POLLIN)) return lcm.handle() == 0;
+  if (r > 0 && (pfd.revents & POLLIN)) {
+    if (handled) *handled = true;
+    return lcm.handle() == 0;
+  }
   return true;
 }
 

@@ -89,8 +89,20 @@ class StatusPublisher {
   void set_utime(std::int64_t utime) { msg_.utime = utime; }
   // Publishes now.
   void publish();
-  // Publishes if period_us passed since the last one, or if the state changed since.
+  // A state change publishes at once. The periodic publication (period_us since the last one) is
+  // only marked due: publish_if_due() sends it when the service is idle, so that it stays off the
+  // sample's critical path (a status message wakes the detector and safety, which subscribe to
+  // it). Overdue by a second period (no idle moment, e.g. a lockstep run at full speed), it is
+  // published here.
   void maybe_publish(std::int64_t now_mono_us, std::int64_t period_us = 100000);
+  // Call when the service's poll timed out (nothing in flight): sends a due periodic status.
+  void publish_if_due();
+  // [us] Poll timeout for the main loop: short while a status is due, so that an idle gap (a
+  // realtime sample chain takes well under 1 ms) is noticed; otherwise the given timeout.
+  std::int64_t idle_wait_us(std::int64_t timeout_us) const {
+    return due_ && timeout_us > kIdleProbeUs ? kIdleProbeUs : timeout_us;
+  }
+  static constexpr std::int64_t kIdleProbeUs = 200;
   const reflex::status_t& msg() const { return msg_; }
 
  private:
@@ -98,10 +110,12 @@ class StatusPublisher {
   reflex::status_t msg_;
   std::int64_t last_pub_us_ = 0;
   bool dirty_ = true;
+  bool due_ = false;
 };
 
 // Waits up to timeout_us for LCM traffic and dispatches it. Returns false on an LCM error.
-bool poll(lcm::LCM& lcm, std::int64_t timeout_us);
+// handled (optional): whether a message was dispatched (false: the wait timed out).
+bool poll(lcm::LCM& lcm, std::int64_t timeout_us, bool* handled = nullptr);
 
 // Installs SIGINT/SIGTERM handlers that set a flag; stop_requested() reads it.
 void install_signal_handlers();
