@@ -219,7 +219,7 @@ void Bridge::publish_truth(std::int64_t k, const SampleTruth& tr) {
   m.n_bodies = static_cast<std::int16_t>(m.bodies.size());
   m.loop_closure_err_m = tr.loop_closure_err_m;
   m.publish_mono_us = service::mono_us();
-  lcm_.publish(service::channel::kTruth, &m);
+  service::publish_encoded(lcm_, service::channel::kTruth, m, pub_buf_);
 }
 
 void Bridge::sample(std::int64_t k) {
@@ -256,7 +256,7 @@ void Bridge::sample(std::int64_t k) {
       imu_msg_.omega_S_radps[i] = out.w[i];
     }
     imu_msg_.publish_mono_us = service::mono_us();
-    lcm_.publish(service::channel::kImu, &imu_msg_);
+    service::publish_encoded(lcm_, service::channel::kImu, imu_msg_, pub_buf_);
   }
   joints_msg_.utime = k * 1000;
   joints_msg_.seq = k;
@@ -266,7 +266,7 @@ void Bridge::sample(std::int64_t k) {
     joints_msg_.tau_m_Nm[i] = tau_meas[i];
   }
   joints_msg_.publish_mono_us = service::mono_us();
-  lcm_.publish(service::channel::kJoints, &joints_msg_);
+  service::publish_encoded(lcm_, service::channel::kJoints, joints_msg_, pub_buf_);
   joints_pub_mono_us_[static_cast<std::size_t>(k % kPubRing)] = joints_msg_.publish_mono_us;
   joints_pub_seq_[static_cast<std::size_t>(k % kPubRing)] = k;
   status_.inc(c_samples_);

@@ -85,6 +85,7 @@ class Bridge {
   reflex::joints_t joints_msg_;
   reflex::imu_t imu_msg_;
   reflex::truth_t truth_msg_;
+  std::vector<std::uint8_t> pub_buf_ = std::vector<std::uint8_t>(4096);  // encode buffer (publish_encoded)
   Vec3 q_prev_ = Vec3::Zero();
 
   std::int64_t k_ = 0;                 // current sample

@@ -138,12 +138,7 @@ void DetectorNode::publish_wrench(const reflex::state_t& s) {
     }
   }
   w.publish_mono_us = service::mono_us();
-  const int len = w.encode(buf_.data(), 0, static_cast<int>(buf_.size()));
-  if (len < 0) {
-    status_.inc(c_encode_fail);
-    return;
-  }
-  lcm_.publish(service::channel::kWrench, buf_.data(), static_cast<unsigned>(len));
+  if (!service::publish_encoded(lcm_, service::channel::kWrench, w, buf_)) status_.inc(c_encode_fail);
 }
 
 void DetectorNode::publish_event(const reflex::state_t& s, int i) {

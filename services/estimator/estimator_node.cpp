@@ -101,11 +101,7 @@ void EstimatorNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&
   m.imu_fresh = out_.imu_fresh;
   m.flags = out_.flags | (too_old ? core::kFlagStale : 0);
   m.publish_mono_us = service::mono_us();
-  const int n = m.encode(buf_.data(), 0, static_cast<int>(buf_.size()));
-  if (n > 0) {
-    lcm_.publish(service::channel::kState, buf_.data(), static_cast<unsigned>(n));
-    ++published_;
-  }
+  if (service::publish_encoded(lcm_, service::channel::kState, m, buf_)) ++published_;
 
   last_sample_stale_ = (m.flags & core::kFlagStale) != 0;
   last_sample_bad_ = !ok || out_.fk_status != 0 || !out_.filter_valid;

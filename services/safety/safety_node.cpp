@@ -161,10 +161,7 @@ void SafetyNode::publish(const core::SafetyCommand& c) {
   }
   if (c.reason && msg_.reason != *c.reason) msg_.reason = *c.reason;
   msg_.publish_mono_us = service::mono_us();
-  int need = msg_.getEncodedSize();
-  if (need > static_cast<int>(buf_.size())) buf_.resize(static_cast<std::size_t>(need) * 2);
-  const int len = msg_.encode(buf_.data(), 0, static_cast<int>(buf_.size()));
-  if (len >= 0) lcm_.publish(service::channel::kSafety, buf_.data(), static_cast<unsigned>(len));
+  service::publish_encoded(lcm_, service::channel::kSafety, msg_, buf_);
 }
 
 void SafetyNode::update_status() {

@@ -121,6 +121,19 @@ bool poll(lcm::LCM& lcm, std::int64_t timeout_us, bool* handled = nullptr);
 void install_signal_handlers();
 bool stop_requested();
 
+// Encodes msg into buf, which grows only when too small (the 1 kHz path does not allocate once
+// warm; lcm::LCM::publish(channel, &msg) allocates a buffer per call), and publishes it.
+// False if encoding or sending failed.
+template <class T>
+bool publish_encoded(lcm::LCM& lcm, const char* channel, const T& msg, std::vector<std::uint8_t>& buf) {
+  const int need = msg.getEncodedSize();
+  if (need < 0) return false;
+  if (static_cast<std::size_t>(need) > buf.size()) buf.resize(static_cast<std::size_t>(need) * 2);
+  const int len = msg.encode(buf.data(), 0, static_cast<int>(buf.size()));
+  if (len < 0) return false;
+  return lcm.publish(channel, buf.data(), static_cast<unsigned>(len)) == 0;
+}
+
 // Decodes an LCM message safely: false (no exception escapes) on truncated or foreign data.
 template <class T>
 bool decode(const lcm::ReceiveBuffer* rbuf, T& out) {
