@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
                              "sim.friction_timeconst_s=" + std::to_string(2e-3 / cfg.substeps)});
     if (cfg.where == kSplit)
       cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(last_cpu)});
-    std::vector<double> rtf;
+    std::vector<double> rtf, rtf_whole;
     for (int rep = 0; rep < 3; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
       auto r = peer.run(cmd);
@@ -129,15 +129,23 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
         return 1;
       }
-      std::printf("%s, run %d: %.0f samples in %.3f s wall, %lld answered -> %.1fx real time\n",
-                  what.c_str(), rep, dur * 1000, r.wall_s, static_cast<long long>(r.answered),
-                  dur / r.wall_s);
-      rtf.push_back(dur / r.wall_s);
+      // Real-time factor of the stepping: sample time over wall time from the first joints
+      // sample to the last. The whole run (fork to exit, with the bridge's start-up: MJCF, MuJoCo
+      // model, LCM self-test) is printed beside it.
+      const double step_rtf = (r.last_seq - r.first_seq) * 1e-3 / (r.last_joints_s - r.first_joints_s);
+      std::printf("%s, run %d: %.0f samples, %lld answered: stepping %.1fx real time; whole run "
+                  "%.3f s wall incl. start-up -> %.1fx\n",
+                  what.c_str(), rep, dur * 1000, static_cast<long long>(r.answered), step_rtf,
+                  r.wall_s, dur / r.wall_s);
+      rtf.push_back(step_rtf);
+      rtf_whole.push_back(dur / r.wall_s);
     }
     if (qos_fd >= 0) close(qos_fd);
     std::sort(rtf.begin(), rtf.end());
-    std::printf("bench-bridge: %s: median real-time factor %.1fx (lockstep, %s, minimal echo peer; "
-                "goal >= 20x)\n", what.c_str(), rtf[1], url);
+    std::sort(rtf_whole.begin(), rtf_whole.end());
+    std::printf("bench-bridge: %s: median real-time factor %.1fx stepping, %.1fx whole %.0f s runs "
+                "(lockstep, %s, minimal echo peer; goal >= 20x)\n",
+                what.c_str(), rtf[1], rtf_whole[1], dur, url);
   }
   unsetenv("REFLEX_LCM_FILTER");
   sched_setaffinity(0, sizeof all, &all);

@@ -32,7 +32,10 @@ struct RunResult {
   std::vector<reflex::status_t> status;
   std::vector<std::string> imu_raw, joints_raw;  // encoded bytes, in arrival order
   std::int64_t answered = 0;
-  double wall_s = 0.0;
+  double wall_s = 0.0;  // fork to exit and the final drain: includes the bridge's start-up
+  // Wall time between the first and the last joints sample received: the stepping alone.
+  double first_joints_s = -1.0, last_joints_s = -1.0;
+  std::int64_t first_seq = -1, last_seq = -1;
 };
 
 class EchoPeer {
@@ -118,6 +121,13 @@ class EchoPeer {
   void on_joints(const lcm::ReceiveBuffer* rb, const std::string&) {
     reflex::joints_t j;
     if (j.decode(rb->data, 0, rb->data_size) < 0) return;
+    const double now = now_s();
+    if (res_.first_seq < 0) {
+      res_.first_seq = j.seq;
+      res_.first_joints_s = now;
+    }
+    res_.last_seq = j.seq;
+    res_.last_joints_s = now;
     if (record) res_.joints_raw.emplace_back(static_cast<const char*>(rb->data), rb->data_size);
     reflex::safety_cmd_t c{};
     c.utime = j.utime;
