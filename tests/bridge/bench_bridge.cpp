@@ -1,19 +1,19 @@
 // bench-bridge: the bridge alone in lockstep with a minimal echo peer over udpm (run it inside
 // tools/netns-run): prints the real-time factor (sample time / wall time). Goal >= 20x.
-#include <sched.h>
-#include <cstdint>
-#include <cstring>
-#include <cerrno>
-#include <unistd.h>
 #include <fcntl.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
 #include "bridge.h"
+#include "../common/cpu_affinity.h"
 #include "echo_peer.h"
 #include "reflex/config/robot_yaml.h"
 
@@ -59,15 +59,9 @@ int main(int argc, char** argv) {
     std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
                 sample_cost_us(scen, ss));
   const double dur = argc > 2 ? std::atof(argv[2]) : 4.0;
-  // Two placements: the kernel's, and bridge + peer on one CPU (how the tools place the real-time
-  // pipeline, see tools/reflex_tools/rtprio.py): the lockstep round trip is strictly sequential,
-  // so a same-CPU hand-over beats a cross-CPU wake-up.
-  cpu_set_t all;
-  sched_getaffinity(0, sizeof all, &all);
-  int last_cpu = -1;
-  for (int c = 0; c < CPU_SETSIZE; ++c)
-    if (CPU_ISSET(c, &all)) last_cpu = c;
-  // Placements: the kernel's; bridge + peer on one CPU; the peer on the first CPU and the bridge
+  // Placements: the kernel's; bridge + peer on one CPU (how the tools place the real-time pipeline,
+  // see tools/reflex_tools/rtprio.py: the lockstep round trip is strictly sequential, so a
+  // same-CPU hand-over beats a cross-CPU wake-up); the peer on the first CPU and the bridge
   // on the last (its remaining substeps then overlap the peer's answer). The kernel-side channel
   // filter (channel_filter.h) on and, for comparison, off (REFLEX_LCM_FILTER=0, read by the peer
   // and inherited by the bridge child). Idle polling: /dev/cpu_dma_latency held at 0 (PM QoS, as
@@ -79,14 +73,12 @@ int main(int argc, char** argv) {
     bool filter, idle_poll;
     int substeps = 0;  // 0: the scenario's; else sim.substeps (the fidelity/speed trade-off)
   };
-  int first_cpu = -1;
-  for (int c = 0; c < CPU_SETSIZE && first_cpu < 0; ++c)
-    if (CPU_ISSET(c, &all)) first_cpu = c;
+  const reflex::bench::Affinity cpus;
   const Config configs[] = {{kKernel, true, false}, {kOneCpu, false, false}, {kOneCpu, true, false},
                             {kKernel, true, true},  {kOneCpu, true, true},   {kSplit, true, true},
                             {kOneCpu, true, true, 2}};
   for (const Config& cfg : configs) {
-    if (cfg.where != kKernel && CPU_COUNT(&all) < 2) continue;
+    if (cfg.where != kKernel && cpus.count() < 2) continue;
     int qos_fd = -1;
     if (cfg.idle_poll) {
       qos_fd = open("/dev/cpu_dma_latency", O_WRONLY);
@@ -98,12 +90,9 @@ int main(int argc, char** argv) {
         continue;
       }
     }
-    cpu_set_t mine = all;
-    if (cfg.where != kKernel) {
-      CPU_ZERO(&mine);
-      CPU_SET(cfg.where == kSplit ? first_cpu : last_cpu, &mine);
-    }
-    sched_setaffinity(0, sizeof mine, &mine);  // the bridge child inherits it (split: taskset)
+    // the bridge child inherits the placement (split: taskset moves it to the last CPU)
+    if (cfg.where == kKernel) cpus.restore();
+    else reflex::bench::Affinity::pin(cfg.where == kSplit ? cpus.first() : cpus.last());
     if (cfg.filter) unsetenv("REFLEX_LCM_FILTER");
     else setenv("REFLEX_LCM_FILTER", "0", 1);
     const std::string what =
@@ -120,7 +109,7 @@ int main(int argc, char** argv) {
                              "sim.eq_timeconst_s=" + std::to_string(2e-3 / cfg.substeps), "--set",
                              "sim.friction_timeconst_s=" + std::to_string(2e-3 / cfg.substeps)});
     if (cfg.where == kSplit)
-      cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(last_cpu)});
+      cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(cpus.last())});
     std::vector<double> rtf, rtf_whole;
     for (int rep = 0; rep < 3; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
@@ -148,6 +137,6 @@ int main(int argc, char** argv) {
                 what.c_str(), rtf[1], rtf_whole[1], dur, url);
   }
   unsetenv("REFLEX_LCM_FILTER");
-  sched_setaffinity(0, sizeof all, &all);
+  cpus.restore();
   return 0;
 }

@@ -23,6 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "cpu_affinity.h"
+
 namespace {
 
 std::int64_t mono_ns() {
@@ -38,12 +40,7 @@ struct Placement {
 };
 
 void place(const Placement& p, int stage) {
-  if (p.one_cpu) {
-    cpu_set_t s;
-    CPU_ZERO(&s);
-    CPU_SET(p.cpu, &s);
-    sched_setaffinity(0, sizeof s, &s);
-  }
+  if (p.one_cpu) reflex::bench::Affinity::pin(p.cpu);
   if (p.fifo_base > 0) {
     sched_param sp{};
     sp.sched_priority = p.fifo_base + stage;
@@ -171,13 +168,9 @@ int main(int argc, char** argv) {
   }
   const int rounds_fast = argc > 1 ? std::atoi(argv[1]) : 20000;
   const int rounds_paced = argc > 2 ? std::atoi(argv[2]) : 10000;
-  cpu_set_t all;
-  sched_getaffinity(0, sizeof all, &all);
-  int last = -1;
-  for (int c = 0; c < CPU_SETSIZE; ++c)
-    if (CPU_ISSET(c, &all)) last = c;
+  const reflex::bench::Affinity cpus;
   const bool fifo = fifo_permitted();
-  std::printf("bench-transport: %s, %d CPUs, SCHED_FIFO %s\n", url, CPU_COUNT(&all),
+  std::printf("bench-transport: %s, %d CPUs, SCHED_FIFO %s\n", url, cpus.count(),
               fifo ? "permitted" : "not permitted");
   struct Case {
     const char* what;
@@ -189,15 +182,15 @@ int main(int argc, char** argv) {
   for (const Case& c : cases)
     for (int paced = 0; paced < 2; ++paced)
       for (int one = 0; one < 2; ++one) {
-        if (one && CPU_COUNT(&all) < 2) continue;
+        if (one && cpus.count() < 2) continue;
         Placement p;
         p.one_cpu = one != 0;
-        p.cpu = last;
+        p.cpu = cpus.last();
         p.fifo_base = (paced && fifo) ? 20 : 0;  // realtime pacing as the tools run it
         Result r;
         const int rounds = paced ? rounds_paced : rounds_fast;
         const bool ok = run(c.stages, c.extra, paced != 0, rounds, p, r);
-        sched_setaffinity(0, sizeof all, &all);
+        cpus.restore();
         sched_param sp{};
         sched_setscheduler(0, SCHED_OTHER, &sp);
         if (!ok) {

@@ -23,6 +23,7 @@ namespace {
 constexpr std::uint32_t kUdpHeader = 8;       // [bytes] the filter sees the UDP header first
 constexpr std::uint32_t kLcmShortHeader = 8;  // magic "LC02" + sequence number
 constexpr std::uint32_t kLcmShortMagic = 0x4c433032;  // "LC02" big-endian (one datagram)
+constexpr const char* kLcmDefaultGroup = "239.255.76.67:7667";  // LCM's udpm default
 
 struct FilterState {
   bool enabled = false;
@@ -49,7 +50,7 @@ bool plain_channel(const std::string& c) {
 bool parse_udpm(std::string url, in_addr& group, std::uint16_t& port_be, std::string& why) {
   if (url.empty()) {
     const char* env = std::getenv("LCM_DEFAULT_URL");
-    url = env && *env ? env : "udpm://239.255.76.67:7667";
+    url = env && *env ? env : std::string("udpm://") + kLcmDefaultGroup;
   }
   const std::string scheme = "udpm://";
   if (url.rfind(scheme, 0) != 0) {
@@ -58,7 +59,7 @@ bool parse_udpm(std::string url, in_addr& group, std::uint16_t& port_be, std::st
   }
   std::string net = url.substr(scheme.size());
   net = net.substr(0, net.find('?'));
-  if (net.empty()) net = "239.255.76.67:7667";
+  if (net.empty()) net = kLcmDefaultGroup;
   const auto colon = net.find(':');
   const std::string addr = net.substr(0, colon);
   const int port = colon == std::string::npos ? 7667 : std::atoi(net.c_str() + colon + 1);
@@ -154,21 +155,14 @@ std::vector<sock_filter> channel_filter_program(const std::vector<std::string>& 
     std::vector<std::uint8_t> b(c.begin(), c.end());
     b.push_back(0);
     std::vector<std::pair<sock_filter, std::uint32_t>> cmp;  // load, expected value
-    for (std::size_t off = 0; off < b.size();) {
+    for (std::size_t off = 0, n = 0; off < b.size(); off += n) {
       const std::size_t rest = b.size() - off;
+      n = rest >= 4 ? 4 : rest >= 2 ? 2 : 1;
+      std::uint32_t v = 0;
+      for (std::size_t i = 0; i < n; ++i) v = (v << 8) | b[off + i];  // big-endian, as BPF loads
+      const std::uint16_t size = n == 4 ? BPF_W : n == 2 ? BPF_H : BPF_B;
       const std::uint32_t k = kUdpHeader + kLcmShortHeader + static_cast<std::uint32_t>(off);
-      if (rest >= 4) {
-        cmp.push_back({BPF_STMT(BPF_LD | BPF_W | BPF_ABS, k),
-                       (std::uint32_t{b[off]} << 24) | (std::uint32_t{b[off + 1]} << 16) |
-                           (std::uint32_t{b[off + 2]} << 8) | b[off + 3]});
-        off += 4;
-      } else if (rest >= 2) {
-        cmp.push_back({BPF_STMT(BPF_LD | BPF_H | BPF_ABS, k), (std::uint32_t{b[off]} << 8) | b[off + 1]});
-        off += 2;
-      } else {
-        cmp.push_back({BPF_STMT(BPF_LD | BPF_B | BPF_ABS, k), b[off]});
-        off += 1;
-      }
+      cmp.push_back({BPF_STMT(BPF_LD | size | BPF_ABS, k), v});
     }
     const std::size_t block_len = 2 * cmp.size() + 1;  // load + jeq per chunk, then accept
     for (std::size_t i = 0; i < cmp.size(); ++i) {
