@@ -39,14 +39,15 @@ const char* kUsage =
     "      --robust: Huber loss.\n"
     "  reflex-calib dynamics --log LOG --robot ROBOT.yaml --out DYN.yaml [--start S]\n"
     "               [--duration S] [--cutoff HZ] [--holdout F] [--torque-hold S]\n"
-    "               [--free-platform-mass] [--quiet]\n"
+    "               [--free-platform-mass] [--signals encoders|truth] [--quiet]\n"
     "      theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
     "      writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
     "      theta4 (platform mass) is not separable from mass at the link-2 tips and is kept\n"
     "      from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the model at t_k\n"
     "      is compared with (1 - S) tau_k + S tau_(k-1) (0: torque measured at the stamp;\n"
     "      a command held over the next period acts about 0.5 later); --torque-hold auto:\n"
-    "      S estimated from the log (best torque fit), reported.\n"
+    "      S estimated from the log (best torque fit), reported. --signals truth (sim logs):\n"
+    "      from REFLEX_TRUTH's state and applied torque instead, the model's error floor.\n"
     "  reflex-calib excitation --robot ROBOT.yaml --out EXC.yaml [--seed N] [--starts K]\n"
     "               [--iterations N] [--harmonics H] [--base-frequency HZ] [--duration S]\n"
     "               [--ramp S] [--amplitude X_M,Y_M,PHI_DEG] [--max-speed MPS] [--max-accel MPS2]\n"
@@ -68,6 +69,7 @@ struct Args {
   std::string cmd, log, robot, out;
   bool bias = false, time_offset = false, robust = false, quiet = false;
   bool free_platform_mass = false;
+  bool truth = false;  // dynamics --signals truth
   double torque_hold = 0.0;
   double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
   // excitation
@@ -104,7 +106,7 @@ Args parse(int argc, const char* const* argv) {
         "--duration", "--cutoff", "--quiet"}},
       {"dynamics",
        {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout",
-        "--torque-hold", "--free-platform-mass", "--quiet"}},
+        "--torque-hold", "--free-platform-mass", "--signals", "--quiet"}},
       {"excitation",
        {"--robot", "--out", "--seed", "--starts", "--iterations", "--harmonics",
         "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
@@ -137,6 +139,12 @@ Args parse(int argc, const char* const* argv) {
     else if (f == "--torque-hold") {
       const std::string v = value();
       a.torque_hold = v == "auto" ? -1.0 : to_number(f, v);
+    }
+    else if (f == "--signals") {
+      const std::string v = value();
+      if (v != "encoders" && v != "truth")
+        throw UsageError(f + ": expected 'encoders' or 'truth', got '" + v + "'");
+      a.truth = v == "truth";
     }
     else if (f == "--start") a.start_s = to_number(f, value());
     else if (f == "--duration" && a.cmd == "excitation") a.exc_duration_s = to_number(f, value());
@@ -240,6 +248,7 @@ int run_dynamics(const Args& a, std::ostream& out) {
   opt.holdout_fraction = a.holdout;
   opt.torque_hold_shift = a.torque_hold;
   opt.fix_platform_mass = !a.free_platform_mass;
+  opt.from_truth = a.truth;
   if (!a.quiet)
     out << "reflex-calib dynamics: " << log.joints.size() << " joint samples ("
         << log.n_malformed << " malformed skipped)\n";

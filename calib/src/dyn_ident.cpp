@@ -129,10 +129,16 @@ const char* param_name(int i) { return i >= 0 && i < kP ? kNames[i] : "?"; }
 DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
                                  const DynIdentOptions& opt, std::ostream* progress) {
   const auto t_start = Clock::now();
-  if (log.joints.empty())
+  if (opt.from_truth && log.truth.empty())
+    throw CalibError("log '" + log.path + "' has no " + kTruthChannel +
+                     " messages: identification from ground truth needs a sim log");
+  if (!opt.from_truth && log.joints.empty())
     throw CalibError("log '" + log.path + "' has no " + kJointsChannel +
                      " messages (joints_t with q_a, qd_a, tau_m): nothing to identify from");
-  const PlatformTrajectory tr = platform_trajectory(model, log.joints, opt.trajectory);
+  const PlatformTrajectory tr = opt.from_truth
+                                    ? truth_trajectory(model, log.truth)
+                                    : platform_trajectory(model, log.joints, opt.trajectory);
+  const bool parallel_filter = opt.parallel_filter && !opt.from_truth;
   const std::size_t n = tr.size();
   const std::size_t trim = static_cast<std::size_t>(std::lround(opt.trim_s / tr.h_s));
   if (n <= 2 * trim + 2)
@@ -141,7 +147,7 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
   // signals are band-limited to the cutoff: decimate to its Nyquist rate (Gautier), so that the
   // residuals stay roughly uncorrelated and sigma^2 (Y^T Y)^-1 does not understate the std devs.
   const std::size_t decim =
-      opt.parallel_filter
+      parallel_filter
           ? std::max<std::size_t>(1, static_cast<std::size_t>(0.5 / (opt.trajectory.cutoff_hz * tr.h_s)))
           : 1;
   std::vector<std::size_t> idx;
@@ -178,7 +184,7 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
                              : tr.tau_m_Nm[i];
       yg[i] = tau - model.motor_torque(ws, ws.g_x);
     }
-    if (opt.parallel_filter) {
+    if (parallel_filter) {
       const auto sos =
           butterworth_lowpass(opt.trajectory.order, opt.trajectory.cutoff_hz, 1.0 / tr.h_s);
       std::vector<double> sig(n);

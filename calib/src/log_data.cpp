@@ -6,6 +6,7 @@
 
 #include "reflex/imu_t.hpp"
 #include "reflex/joints_t.hpp"
+#include "reflex/truth_t.hpp"
 
 namespace reflex::calib {
 
@@ -61,10 +62,27 @@ LogData read_log(const std::string& path) {
         s.omega_S_radps[j] = m.omega_S_radps[j];
       }
       out.imu.push_back(s);
+    } else if (ev->channel == kTruthChannel) {
+      reflex::truth_t m;
+      if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.x_E) || !finite3(m.xd_E) ||
+          !finite3(m.xdd_E) || !finite3(m.tau_m_Nm)) {
+        ++out.n_malformed;
+        continue;
+      }
+      TruthSample s;
+      s.utime = m.utime;
+      for (int j = 0; j < 3; ++j) {
+        s.x[j] = m.x_E[j];
+        s.xd[j] = m.xd_E[j];
+        s.xdd[j] = m.xdd_E[j];
+        s.tau_m_Nm[j] = m.tau_m_Nm[j];
+      }
+      out.truth.push_back(s);
     }
   }
   sort_unique(out.joints);
   sort_unique(out.imu);
+  sort_unique(out.truth);
   return out;
 }
 
@@ -81,6 +99,7 @@ void crop_log(LogData& log, double start_s, double duration_s) {
   };
   keep(log.joints);
   keep(log.imu);
+  keep(log.truth);
 }
 
 }  // namespace reflex::calib

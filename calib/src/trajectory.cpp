@@ -174,4 +174,42 @@ PlatformTrajectory platform_trajectory(const core::Model& model,
   return tr;
 }
 
+PlatformTrajectory truth_trajectory(const core::Model& model, const std::vector<TruthSample>& truth) {
+  if (truth.size() < 10)
+    throw CalibError(std::string("too few ") + kTruthChannel + " samples (" +
+                     std::to_string(truth.size()) + "): ground truth exists in sim logs only");
+  PlatformTrajectory tr;
+  tr.t0_us = truth.front().utime;
+  tr.h_s = 1e-6 * static_cast<double>(truth[1].utime - truth[0].utime);
+  for (std::size_t i = 1; i < truth.size(); ++i)
+    if (truth[i].utime - truth[i - 1].utime != truth[1].utime - truth[0].utime) {
+      std::ostringstream s;
+      s << kTruthChannel << " is not on a uniform grid at sample " << i << " (utime "
+        << truth[i].utime << ")";
+      throw CalibError(s.str());
+    }
+  const std::size_t n = truth.size();
+  tr.valid.assign(n, 1);
+  tr.source.resize(n);
+  tr.q_a.assign(n, core::Vec3::Zero());
+  tr.qd_a = tr.qdd_a = tr.tau_m_Nm = tr.x = tr.xd = tr.xdd = tr.q_a;
+  core::Workspace ws;
+  for (std::size_t i = 0; i < n; ++i) {
+    const TruthSample& s = truth[i];
+    if (!model.kinematics(s.x, s.xd, ws))
+      throw CalibError("kinematics failed at truth sample " + std::to_string(i));
+    tr.source[i] = static_cast<int>(i);
+    tr.x[i] = s.x;
+    tr.xd[i] = s.xd;
+    tr.xdd[i] = s.xdd;
+    tr.tau_m_Nm[i] = s.tau_m_Nm;
+    for (int c = 0; c < core::kNumChains; ++c) {
+      tr.q_a[i][c] = ws.q[3 * c];
+      tr.qd_a[i][c] = ws.qd[3 * c];
+    }
+    tr.qdd_a[i] = ws.J_qa_x * s.xdd + ws.Jd_qa_x * s.xd;
+  }
+  return tr;
+}
+
 }  // namespace reflex::calib

@@ -168,9 +168,10 @@ TEST_CASE("Model consistency and loop closure on the fast rectangle", "[bridge][
   // torque (~0.6 Nm) at breakaway, so it gets a looser bound.
   CHECK(err_sliding < 0.01 * peak);
   if (cm == "tanh") CHECK(err_max < 0.01 * peak);
-  // All joint friction applied explicitly: 0.11 % measured (0.64 % while MuJoCo integrated the
-  // viscous and the tanh's linear part as implicit damping and reported the explicit qacc).
-  if (cm == "tanh") CHECK(err_max < 0.003 * peak);
+  // All joint friction applied explicitly and each chain's own th1, th3 (Model::chain_kappa):
+  // 0.070 % measured (0.113 % with th1, th3 shared by chains of unequal link 1; 0.64 % while
+  // MuJoCo integrated the viscous and the tanh's linear part as implicit damping).
+  if (cm == "tanh") CHECK(err_max < 0.001 * peak);
   if (cm == "frictionloss") CHECK(err_max < 0.05 * peak);
   CHECK(loop_max < 1e-4);
 }

@@ -103,6 +103,16 @@ TEST_CASE("cli bad input: missing channel", "[cli][bad]") {
     CHECK(r.err.find("REFLEX_JOINTS") != std::string::npos);
     CHECK_FALSE(exists(out));
   }
+  // Ground truth exists in sim logs only.
+  so.write_joints = true;
+  so.write_truth = false;
+  const std::string log3 = log_file("notruth.lcm", so);
+  r = cli({"dynamics", "--log", log3, "--robot", robot, "--out", out, "--signals", "truth"});
+  CHECK(r.rc == 1);
+  CHECK(r.err.find("REFLEX_TRUTH") != std::string::npos);
+  CHECK_FALSE(exists(out));
+  CHECK(cli({"dynamics", "--log", log3, "--robot", robot, "--out", out, "--signals", "imu"}).rc == 2);
+  std::remove(log3.c_str());
   r = cli({"thresholds", "--log", log2, "--out", out});
   CHECK(r.rc == 1);
   CHECK(r.err.find("REFLEX_WRENCH") != std::string::npos);

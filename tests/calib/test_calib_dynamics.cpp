@@ -23,7 +23,7 @@ core::RobotConfig true_robot() {
 }
 
 DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
-                   bool estimate_hold = false) {
+                   bool estimate_hold = false, bool from_truth = false) {
   const std::string path = test::tmp_path("dyn.lcm");
   test::write_synthetic_log(path, truth, so);
   const LogData log = read_log(path);
@@ -33,6 +33,7 @@ DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
   // separate them through the chains' length differences).
   DynIdentOptions opt;
   opt.fix_platform_mass = false;
+  opt.from_truth = from_truth;
   return estimate_hold ? identify_dynamics_estimating_hold(nominal, log, opt, nullptr)
                        : identify_dynamics(nominal, log, opt, nullptr);
 }
@@ -50,6 +51,21 @@ TEST_CASE("noise-free excitation: exact parameter recovery", "[dynamics]") {
     CHECK(std::abs(r.theta[j] - th[j]) <= 1e-6 * std::max(1.0, std::abs(th[j])));
   }
   for (int j = 0; j < 3; ++j) CHECK(r.validation[j].nrmse < 1e-6);
+}
+
+TEST_CASE("from ground truth (REFLEX_TRUTH): exact parameter recovery, unfiltered", "[dynamics]") {
+  const core::RobotConfig truth = true_robot();
+  test::SynthOptions so;
+  so.duration_s = 12.0;
+  so.write_imu = false;
+  so.noise = true;  // the encoders and tau_m are noisy; the truth channel is not and is used
+  const DynIdentResult r = run(so, truth, false, true);
+  const core::VecP th = truth.dynamics.theta();
+  for (int j = 0; j < core::kNumParams; ++j) {
+    INFO(param_name(j) << ": " << r.theta[j] << " vs " << th[j]);
+    CHECK(std::abs(r.theta[j] - th[j]) <= 1e-6 * std::max(1.0, std::abs(th[j])));
+  }
+  CHECK(r.n_train > 8000);  // every 1 ms sample, no decimation (nothing is filtered)
 }
 
 TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples before it acts",

@@ -281,14 +281,46 @@ def test_dynamics_friction_within_10pct_but_active_viscous(identified):
     assert not bad, f"(chain, index, true, identified): {bad}"
 
 
-@pytest.mark.xfail(reason="not determined by 20 s of excitation: active viscous friction is "
-                          "0.0008-0.0017 Nm s/rad (< 0.005 Nm at the joint rates) against 0.02 Nm "
-                          "torque noise; reflex-calib reports 1 sigma = 0.0008-0.0012 Nm s/rad "
-                          "(rel std 22-56 %), identified 0.0024 / 0.0036 / 0.0014", strict=False)
+@pytest.mark.xfail(reason="not determined by 20 s of this sim's excitation: the simulator's own "
+                          "Euler discretisation (4 substeps) moves chains 2 and 3 by -0.0007 / "
+                          "-0.0005 Nm s/rad even from ground truth (test_dynamics_from_truth), and "
+                          "the torque and encoder noise give 1 sigma = 0.0008-0.0011; identified "
+                          "0.0016 / 0.0005 / 0.0001, true 0.00165 / 0.00076 / 0.00107", strict=False)
 def test_dynamics_active_viscous_within_10pct(identified):
     dyn, _ = identified
     bad = friction_errors(dyn, (0,))
     assert not bad, f"(chain, index, true, identified): {bad}"
+
+
+@pytest.fixture(scope="session")
+def identified_truth(exid, work) -> tuple[dict, str]:
+    out = work / "dyn_truth.yaml"
+    p, _ = calib("dynamics", "--log", exid / "run.lcmlog", "--robot", NOMINAL_ROBOT, "--out", out,
+                 "--signals", "truth", "--quiet")
+    assert p.returncode == 0, p.stderr
+    return yaml.safe_load(out.read_text())["dynamics"], p.stdout
+
+
+def test_dynamics_from_truth(identified_truth):
+    """The model's own floor on the sim: identified from REFLEX_TRUTH (state at t_k and the torque
+    applied from t_k, no filter, no timing). Inertial parameters within 0.1 % and passive friction
+    within 2 % (measured 0.04 % and 1.0 %: the core model with each chain's own th1, th3 matches
+    the simulated bodies; sharing them had cost passive viscous friction 2-6 %). The active
+    viscous values are printed: the sim's Euler steps leave an apparent -0.0004 / -0.0007 /
+    -0.0005 Nm s/rad there at 4 substeps (-0.0001 / -0.00015 / -0.0001 at 20), which bounds what any
+    identification from this sim's logs can reach."""
+    dyn, report = identified_truth
+    theta, fr = true_dynamics()
+    err = [dyn["inertial"][k] / theta[k] - 1.0 for k in (0, 1, 2, 4)]
+    print(f"theta relative errors from truth {err}")
+    assert max(map(abs, err)) <= 1e-3, report
+    rmse = [float(v) for v in re.findall(r"joint \d\s+[0-9.]+\s+[0-9.]+\s+([0-9.]+)", report)]
+    assert len(rmse) == 3 and max(rmse) < 0.003, report
+    bad = [(i, k, fr[i][k], dyn["friction"][i][k]) for i in range(3) for k in (1, 2, 3)
+           if abs(dyn["friction"][i][k] - fr[i][k]) > (0.02 * fr[i][k] if fr[i][k] else 0.001)]
+    assert not bad, f"(chain, index, true, identified): {bad}"
+    print("active viscous from truth:", [dyn["friction"][i][0] for i in range(3)],
+          "true:", [fr[i][0] for i in range(3)])
 
 
 def test_dynamics_active_viscous_small(identified):

@@ -157,6 +157,43 @@ TEST_CASE("free motion of the model conserves kinetic energy", "[dynamics]") {
   CHECK(worst < 1e-8);
 }
 
+TEST_CASE("M_x gives each body's kinetic energy, chains of unequal link-1 length included",
+          "[dynamics]") {
+  // The bench's link 1s differ by up to 0.9 mm. 0.5 xd^T M_x xd must equal the bodies' own
+  // kinetic energy (mass properties of the robot file, identical links), with th1, th3 shared at
+  // the mean link-1 length (Model::chain_kappa). Without the per-chain terms: 1.6 % here.
+  RobotConfig cfg = bench_cfg();
+  cfg.chains[0].l1_m += 0.02;  // exaggerate the bench's differences
+  cfg.chains[2].l1_m -= 0.015;
+  double l1 = 0;
+  for (const auto& ch : cfg.chains) l1 += ch.l1_m / 3;
+  cfg.dynamics.inertial = minimal_inertial(cfg.mass, cfg.com, l1);
+  const Model m(cfg);
+  const MassConfig& ms = cfg.mass;
+  const ComConfig& c = cfg.com;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Workspace ws;
+  double worst = 0;
+  for (const Vec3& x : task_grid(m, 5, 3)) {
+    const Vec3 xd(u(rng), u(rng), 2.0 * u(rng));
+    REQUIRE(m.kinematics(x, xd, ws));
+    m.dynamics(ws);
+    double T = 0.5 * ms.mP_kg * xd.head<2>().squaredNorm() + 0.5 * ms.IP_kgm2 * xd[2] * xd[2];
+    for (int i = 0; i < 3; ++i) {
+      const double a = ws.alpha[i], b = ws.beta[i];
+      const double ad = ws.qd[3 * i], bd = ad + ws.qd[3 * i + 1];
+      T += 0.5 * (ms.I1_kgm2 + ms.m1_kg * c.s1_m * c.s1_m) * ad * ad;
+      const Vec2 v2 = cfg.chains[i].l1_m * ad * Vec2(-std::sin(a), std::cos(a)) +
+                      c.s2_m * bd * Vec2(-std::sin(b), std::cos(b));
+      T += 0.5 * ms.m2_kg * v2.squaredNorm() + 0.5 * ms.I2_kgm2 * bd * bd;
+    }
+    worst = std::max(worst, std::abs(Model::kinetic_energy(ws) - T) / T);
+  }
+  INFO("largest relative kinetic-energy difference " << worst);
+  CHECK(worst < 1e-12);
+}
+
 TEST_CASE("per-sample model calls do not allocate", "[dynamics]") {
   const Model m(bench_cfg());
   Workspace ws;

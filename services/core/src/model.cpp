@@ -34,8 +34,15 @@ inline Mat23 coupling_jacobian(const Vec2& Rc) {
 }  // namespace
 
 Model::Model(const RobotConfig& cfg) : cfg_(cfg) {
-  for (int i = 0; i < kNumChains; ++i)
+  double l1 = 0.0;
+  for (const ChainConfig& ch : cfg_.chains) l1 += ch.l1_m / kNumChains;
+  const double s2 = cfg_.com.s2_m;
+  for (int i = 0; i < kNumChains; ++i) {
     c_E_[i] = cfg_.platform.joint_radius_m * e(cfg_.platform.joint_angles_rad[i]);
+    const double li = cfg_.chains[i].l1_m;
+    lambda_[i] = li / l1;
+    kappa_[i] = s2 > 0.0 ? (li * li - l1 * l1) / (l1 * s2) : 0.0;
+  }
 }
 
 IkStatus Model::inverse_kinematics(const Vec3& x, Vec9& q) const {
@@ -173,9 +180,10 @@ void Model::dynamics(Workspace& ws) const {
     const double q2 = ws.q[3 * i + 1];
     const double qd1 = ws.qd[3 * i], qd2 = ws.qd[3 * i + 1];
     const double c2 = std::cos(q2), s2 = std::sin(q2);
+    const double th1i = th1 + kappa_[i] * th3, th3i = lambda_[i] * th3;  // chain_kappa
     Mat2 M;
-    M << th1 + 2.0 * th3 * c2, th2 + th3 * c2, th2 + th3 * c2, th2;
-    const double h = -th3 * s2;
+    M << th1i + 2.0 * th3i * c2, th2 + th3i * c2, th2 + th3i * c2, th2;
+    const double h = -th3i * s2;
     Mat2 C;  // Christoffel form: Mdot - 2C skew-symmetric
     C << h * qd2, h * (qd1 + qd2), -h * qd1, 0.0;
     ws.M_x.noalias() += J.transpose() * M * J;
@@ -221,9 +229,10 @@ void Model::regressor_x(const Workspace& ws, const Vec3& xdd, Mat3P& Y) const {
     const Vec2 t2(qdd[1], qdd[0] + qdd[1]);
     const Vec2 t3(2.0 * c2 * qdd[0] + c2 * qdd[1] - s2 * (2.0 * qd1 * qd2 + qd2 * qd2),
                   c2 * qdd[0] + s2 * qd1 * qd1);
+    // th1_i t1 + th3_i t3 = th1 t1 + th3 (kappa_i t1 + lambda_i t3) (chain_kappa).
     Y.col(0).noalias() += J.transpose() * t1;
     Y.col(1).noalias() += J.transpose() * t2;
-    Y.col(2).noalias() += J.transpose() * t3;
+    Y.col(2).noalias() += J.transpose() * (kappa_[i] * t1 + lambda_[i] * t3);
     const int o = kNumInertial + kNumFrictionPerChain * i;
     Y.col(o + 0) = J.row(0).transpose() * qd1;
     Y.col(o + 1) = J.row(1).transpose() * qd2;

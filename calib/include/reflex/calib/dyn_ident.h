@@ -44,6 +44,9 @@ struct DynIdentOptions {
   // content above the joint signals' cutoff (controller reaction to encoder noise, Coulomb steps)
   // leaves both sides alike. Uses trajectory.cutoff_hz / order.
   bool parallel_filter = true;
+  // Sim logs only: identify from REFLEX_TRUTH (state at t_k, applied torque; no filter, no hold)
+  // instead of the encoders and the logged torque. What remains is the model's own error.
+  bool from_truth = false;
 };
 
 struct DynIdentResult {

@@ -20,6 +20,7 @@ class CalibError : public std::runtime_error {
 
 inline constexpr const char* kJointsChannel = "REFLEX_JOINTS";
 inline constexpr const char* kImuChannel = "REFLEX_IMU";
+inline constexpr const char* kTruthChannel = "REFLEX_TRUTH";  // sim bridge only
 
 struct JointSample {
   std::int64_t utime = 0;  // [us] sample time
@@ -34,15 +35,24 @@ struct ImuSample {
   core::Vec3 omega_S_radps = core::Vec3::Zero();
 };
 
+// The simulator's ground truth of one sample (truth_t): the state at t_k and the torque applied
+// from t_k on, for which eq. (1) holds exactly at t_k.
+struct TruthSample {
+  std::int64_t utime = 0;  // [us]
+  core::Vec3 x = core::Vec3::Zero(), xd = core::Vec3::Zero(), xdd = core::Vec3::Zero();  // world 0
+  core::Vec3 tau_m_Nm = core::Vec3::Zero();
+};
+
 struct LogData {
   std::string path;
   std::vector<JointSample> joints;  // sorted by utime, duplicates removed
   std::vector<ImuSample> imu;       // sorted by utime, duplicates removed
+  std::vector<TruthSample> truth;   // sorted by utime, duplicates removed (sim logs only)
   std::size_t n_malformed = 0;      // messages on the wanted channels that failed to decode
   std::size_t n_events = 0;         // all events in the file
 };
 
-// Reads REFLEX_JOINTS and REFLEX_IMU from an LCM log file. Throws CalibError if the file cannot
+// Reads REFLEX_JOINTS, REFLEX_IMU and REFLEX_TRUTH from an LCM log file. Throws CalibError if the file cannot
 // be opened. Missing channels give empty vectors (the calibration names what it lacks).
 LogData read_log(const std::string& path);
 

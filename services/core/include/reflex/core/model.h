@@ -117,10 +117,17 @@ class Model {
 
   // Platform coupling joint c_i in the platform frame.
   const Vec2& platform_joint(int i) const { return c_E_[i]; }
+  // Chain i's own th1, th3 from the shared ones: identical links on link 1s of different length
+  // l1_i (the bench's differ by up to 0.16 %) give th1_i = th1 + m2 (l1_i^2 - l1^2) and
+  // th3_i = th3 l1_i / l1 about the mean l1; with m2 = th3 / (l1 s2) both stay linear in theta:
+  // th1_i = th1 + kappa_i th3, th3_i = lambda_i th3 (s2 = com.s2_m, a length, not identified).
+  double chain_kappa(int i) const { return kappa_[i]; }
+  double chain_lambda(int i) const { return lambda_[i]; }
 
  private:
   RobotConfig cfg_;
   std::array<Vec2, kNumChains> c_E_{};
+  std::array<double, kNumChains> kappa_{}, lambda_{};  // see chain_kappa
 };
 
 }  // namespace reflex::core

@@ -71,7 +71,9 @@ struct ChainFriction {
 };
 
 struct DynamicsConfig {
-  std::array<double, kNumInertial> inertial{};  // th1..th5 [kg m^2, kg m^2, kg m^2, kg, kg m^2]
+  // th1..th5 [kg m^2, kg m^2, kg m^2, kg, kg m^2], th1 and th3 at the chains' mean link-1 length
+  // (each chain's own follow from it, see Model::chain_inertial).
+  std::array<double, kNumInertial> inertial{};
   std::array<ChainFriction, kNumChains> friction{};
   // [rad/s] Coulomb sign smoothed as tanh(qd / eps); small, > 0.
   double coulomb_smoothing_radps = 1e-2;
