@@ -1,6 +1,8 @@
 #include "reflex/calib/log_data.h"
 
 #include <algorithm>
+#include <cmath>
+#include <initializer_list>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -20,9 +22,17 @@ void sort_unique(std::vector<S>& v) {
           v.end());
 }
 
-bool finite3(const double* v) {
-  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+// Decodes ev into m; false if it does not decode or one of the given 3-vectors (fields of m) is
+// not finite.
+template <class M>
+bool decode(const lcm::LogEvent* ev, M& m, std::initializer_list<const double*> vecs) {
+  if (m.decode(ev->data, 0, ev->datalen) < 0) return false;
+  for (const double* v : vecs)
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2])) return false;
+  return true;
 }
+
+core::Vec3 vec3(const double* v) { return core::Vec3(v[0], v[1], v[2]); }
 
 }  // namespace
 
@@ -35,49 +45,25 @@ LogData read_log(const std::string& path) {
     ++out.n_events;
     if (ev->channel == kJointsChannel) {
       reflex::joints_t m;  // not value-initialised: see CMakeLists (strict aliasing)
-      if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.q_a_rad) ||
-          !finite3(m.qd_a_radps) || !finite3(m.tau_m_Nm)) {
+      if (!decode(ev, m, {m.q_a_rad, m.qd_a_radps, m.tau_m_Nm})) {
         ++out.n_malformed;
         continue;
       }
-      JointSample s;
-      s.utime = m.utime;
-      for (int j = 0; j < 3; ++j) {
-        s.q_a_rad[j] = m.q_a_rad[j];
-        s.qd_a_radps[j] = m.qd_a_radps[j];
-        s.tau_m_Nm[j] = m.tau_m_Nm[j];
-      }
-      out.joints.push_back(s);
+      out.joints.push_back({m.utime, vec3(m.q_a_rad), vec3(m.qd_a_radps), vec3(m.tau_m_Nm)});
     } else if (ev->channel == kImuChannel) {
       reflex::imu_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.f_S_mps2) ||
-          !finite3(m.omega_S_radps)) {
+      if (!decode(ev, m, {m.f_S_mps2, m.omega_S_radps})) {
         ++out.n_malformed;
         continue;
       }
-      ImuSample s;
-      s.utime = m.utime;
-      for (int j = 0; j < 3; ++j) {
-        s.f_S_mps2[j] = m.f_S_mps2[j];
-        s.omega_S_radps[j] = m.omega_S_radps[j];
-      }
-      out.imu.push_back(s);
+      out.imu.push_back({m.utime, vec3(m.f_S_mps2), vec3(m.omega_S_radps)});
     } else if (ev->channel == kTruthChannel) {
       reflex::truth_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0 || !finite3(m.x_E) || !finite3(m.xd_E) ||
-          !finite3(m.xdd_E) || !finite3(m.tau_m_Nm)) {
+      if (!decode(ev, m, {m.x_E, m.xd_E, m.xdd_E, m.tau_m_Nm})) {
         ++out.n_malformed;
         continue;
       }
-      TruthSample s;
-      s.utime = m.utime;
-      for (int j = 0; j < 3; ++j) {
-        s.x[j] = m.x_E[j];
-        s.xd[j] = m.xd_E[j];
-        s.xdd[j] = m.xdd_E[j];
-        s.tau_m_Nm[j] = m.tau_m_Nm[j];
-      }
-      out.truth.push_back(s);
+      out.truth.push_back({m.utime, vec3(m.x_E), vec3(m.xd_E), vec3(m.xdd_E), vec3(m.tau_m_Nm)});
     }
   }
   sort_unique(out.joints);

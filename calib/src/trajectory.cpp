@@ -178,36 +178,54 @@ PlatformTrajectory truth_trajectory(const core::Model& model, const std::vector<
   if (truth.size() < 10)
     throw CalibError(std::string("too few ") + kTruthChannel + " samples (" +
                      std::to_string(truth.size()) + "): ground truth exists in sim logs only");
+  // Grid from the median period. Nothing is filtered, so a sample the logger dropped is only not
+  // fitted, and neither is the one after it (the torque hold may reach back one sample).
+  std::vector<std::int64_t> dts(truth.size() - 1);
+  for (std::size_t i = 0; i + 1 < truth.size(); ++i) dts[i] = truth[i + 1].utime - truth[i].utime;
+  std::nth_element(dts.begin(), dts.begin() + dts.size() / 2, dts.end());
+  const std::int64_t h_us = dts[dts.size() / 2];
+  if (h_us <= 0) throw CalibError(std::string(kTruthChannel) + " utimes do not increase");
+  const std::int64_t t0 = truth.front().utime;
+  const std::size_t n = static_cast<std::size_t>((truth.back().utime - t0) / h_us) + 1;
   PlatformTrajectory tr;
-  tr.t0_us = truth.front().utime;
-  tr.h_s = 1e-6 * static_cast<double>(truth[1].utime - truth[0].utime);
-  for (std::size_t i = 1; i < truth.size(); ++i)
-    if (truth[i].utime - truth[i - 1].utime != truth[1].utime - truth[0].utime) {
-      std::ostringstream s;
-      s << kTruthChannel << " is not on a uniform grid at sample " << i << " (utime "
-        << truth[i].utime << ")";
-      throw CalibError(s.str());
-    }
-  const std::size_t n = truth.size();
-  tr.valid.assign(n, 1);
-  tr.source.resize(n);
+  tr.t0_us = t0;
+  tr.h_s = 1e-6 * static_cast<double>(h_us);
+  tr.valid.assign(n, 0);
+  tr.source.assign(n, -1);
   tr.q_a.assign(n, core::Vec3::Zero());
   tr.qd_a = tr.qdd_a = tr.tau_m_Nm = tr.x = tr.xd = tr.xdd = tr.q_a;
   core::Workspace ws;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < truth.size(); ++i) {
     const TruthSample& s = truth[i];
+    if ((s.utime - t0) % h_us != 0) {
+      std::ostringstream m;
+      m << kTruthChannel << " sample " << i << " (utime " << s.utime << ") is off the "
+        << h_us << " us grid";
+      throw CalibError(m.str());
+    }
+    const std::size_t k = static_cast<std::size_t>((s.utime - t0) / h_us);
     if (!model.kinematics(s.x, s.xd, ws))
       throw CalibError("kinematics failed at truth sample " + std::to_string(i));
-    tr.source[i] = static_cast<int>(i);
-    tr.x[i] = s.x;
-    tr.xd[i] = s.xd;
-    tr.xdd[i] = s.xdd;
-    tr.tau_m_Nm[i] = s.tau_m_Nm;
+    tr.source[k] = static_cast<int>(i);
+    tr.x[k] = s.x;
+    tr.xd[k] = s.xd;
+    tr.xdd[k] = s.xdd;
+    tr.tau_m_Nm[k] = s.tau_m_Nm;
     for (int c = 0; c < core::kNumChains; ++c) {
-      tr.q_a[i][c] = ws.q[3 * c];
-      tr.qd_a[i][c] = ws.qd[3 * c];
+      tr.q_a[k][c] = ws.q[3 * c];
+      tr.qd_a[k][c] = ws.qd[3 * c];
     }
-    tr.qdd_a[i] = ws.J_qa_x * s.xdd + ws.Jd_qa_x * s.xd;
+    tr.qdd_a[k] = ws.J_qa_x * s.xdd + ws.Jd_qa_x * s.xd;
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    if (tr.source[k] >= 0) {
+      tr.valid[k] = k == 0 || tr.source[k - 1] >= 0;
+      continue;
+    }
+    ++tr.n_missing;  // a reachable state for the model calls: the previous sample's
+    tr.x[k] = tr.x[k - 1], tr.xd[k] = tr.xd[k - 1], tr.xdd[k] = tr.xdd[k - 1];
+    tr.tau_m_Nm[k] = tr.tau_m_Nm[k - 1];
+    tr.q_a[k] = tr.q_a[k - 1], tr.qd_a[k] = tr.qd_a[k - 1], tr.qdd_a[k] = tr.qdd_a[k - 1];
   }
   return tr;
 }

@@ -59,13 +59,27 @@ TEST_CASE("from ground truth (REFLEX_TRUTH): exact parameter recovery, unfiltere
   so.duration_s = 12.0;
   so.write_imu = false;
   so.noise = true;  // the encoders and tau_m are noisy; the truth channel is not and is used
-  const DynIdentResult r = run(so, truth, false, true);
+  const std::string path = test::tmp_path("dyn_truth.lcm");
+  test::write_synthetic_log(path, truth, so);
+  LogData log = read_log(path);
+  std::remove(path.c_str());
+  const core::Model nominal(core::RobotConfig::imes_bench());
+  DynIdentOptions opt;
+  opt.fix_platform_mass = false;
+  opt.from_truth = true;
+  const DynIdentResult r = identify_dynamics(nominal, log, opt, nullptr);
+  // Samples the logger dropped are skipped (with the one after each gap), nothing else changes.
+  log.truth.erase(log.truth.begin() + 3000, log.truth.begin() + 3005);
+  log.truth.erase(log.truth.begin() + 6000);
+  const DynIdentResult rg = identify_dynamics(nominal, log, opt, nullptr);
   const core::VecP th = truth.dynamics.theta();
   for (int j = 0; j < core::kNumParams; ++j) {
-    INFO(param_name(j) << ": " << r.theta[j] << " vs " << th[j]);
+    INFO(param_name(j) << ": " << r.theta[j] << " / " << rg.theta[j] << " vs " << th[j]);
     CHECK(std::abs(r.theta[j] - th[j]) <= 1e-6 * std::max(1.0, std::abs(th[j])));
+    CHECK(std::abs(rg.theta[j] - th[j]) <= 1e-6 * std::max(1.0, std::abs(th[j])));
   }
   CHECK(r.n_train > 8000);  // every 1 ms sample, no decimation (nothing is filtered)
+  CHECK(rg.n_train + rg.n_validation == r.n_train + r.n_validation - 8);
 }
 
 TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples before it acts",

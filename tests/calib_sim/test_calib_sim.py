@@ -186,15 +186,18 @@ def true_dynamics() -> tuple[list, list]:
     return theta, r["dynamics"]["friction"]
 
 
-@pytest.fixture(scope="session")
-def identified(exid, work) -> tuple[dict, str]:
-    out = work / "dyn.yaml"
-    # The bridge logs the torque command it then holds over the next 1 ms sample (zero-order
-    # hold): its timing is estimated from the log (test_dynamics_torque_hold checks it).
+def identify(exid: Path, out: Path, *flags) -> tuple[dict, str]:
     p, _ = calib("dynamics", "--log", exid / "run.lcmlog", "--robot", NOMINAL_ROBOT, "--out", out,
-                 "--torque-hold", "auto", "--quiet")
+                 *flags, "--quiet")
     assert p.returncode == 0, p.stderr
     return yaml.safe_load(out.read_text())["dynamics"], p.stdout
+
+
+@pytest.fixture(scope="session")
+def identified(exid, work) -> tuple[dict, str]:
+    # The bridge logs the torque command it then holds over the next 1 ms sample (zero-order
+    # hold): its timing is estimated from the log (test_dynamics_torque_hold checks it).
+    return identify(exid, work / "dyn.yaml", "--torque-hold", "auto")
 
 
 def test_dynamics_validation_nrmse(identified):
@@ -294,11 +297,7 @@ def test_dynamics_active_viscous_within_10pct(identified):
 
 @pytest.fixture(scope="session")
 def identified_truth(exid, work) -> tuple[dict, str]:
-    out = work / "dyn_truth.yaml"
-    p, _ = calib("dynamics", "--log", exid / "run.lcmlog", "--robot", NOMINAL_ROBOT, "--out", out,
-                 "--signals", "truth", "--quiet")
-    assert p.returncode == 0, p.stderr
-    return yaml.safe_load(out.read_text())["dynamics"], p.stdout
+    return identify(exid, work / "dyn_truth.yaml", "--signals", "truth")
 
 
 def test_dynamics_from_truth(identified_truth):

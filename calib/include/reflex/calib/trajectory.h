@@ -54,8 +54,9 @@ PlatformTrajectory platform_trajectory(const core::Model& model,
 
 // The same arrays from the simulator's ground truth (REFLEX_TRUTH: pose, velocity and the
 // instantaneous acceleration at t_k, the torque applied from t_k on), unfiltered. For measuring
-// the model's own error floor on sim logs, below which no signal processing can go. Throws
-// CalibError if there is no truth or it is not on a uniform grid.
+// the model's own error floor on sim logs, below which no signal processing can go. Samples the
+// logger dropped are not valid (nor the next one). Throws CalibError if there is no truth or a
+// sample is off the grid.
 PlatformTrajectory truth_trajectory(const core::Model& model, const std::vector<TruthSample>& truth);
 
 }  // namespace reflex::calib
