@@ -72,7 +72,7 @@ struct ChainFriction {
 
 struct DynamicsConfig {
   // th1..th5 [kg m^2, kg m^2, kg m^2, kg, kg m^2], th1 and th3 at the chains' mean link-1 length
-  // (each chain's own follow from it, see Model::chain_inertial).
+  // (each chain's own follow from them, see Model::chain_kappa).
   std::array<double, kNumInertial> inertial{};
   std::array<ChainFriction, kNumChains> friction{};
   // [rad/s] Coulomb sign smoothed as tanh(qd / eps); small, > 0.
