@@ -17,9 +17,7 @@ core::RobotConfig simulated_model_config(const core::RobotConfig& robot) {
   core::RobotConfig c = robot;
   // th1, th3 at the mean link-1 length, as the robot-file loader derives them (Model::chain_kappa
   // gives each chain its own).
-  double l1 = 0.0;
-  for (const core::ChainConfig& ch : robot.chains) l1 += ch.l1_m / core::kNumChains;
-  c.dynamics.inertial = core::minimal_inertial(robot.mass, robot.com, l1);
+  c.dynamics.inertial = core::minimal_inertial(robot.mass, robot.com, robot.mean_l1_m());
   return c;
 }
 

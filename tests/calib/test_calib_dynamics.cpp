@@ -22,12 +22,15 @@ core::RobotConfig true_robot() {
   return r;
 }
 
-DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
-                   bool estimate_hold = false, bool from_truth = false) {
+LogData synth_log(const test::SynthOptions& so, const core::RobotConfig& truth) {
   const std::string path = test::tmp_path("dyn.lcm");
   test::write_synthetic_log(path, truth, so);
-  const LogData log = read_log(path);
+  LogData log = read_log(path);
   std::remove(path.c_str());
+  return log;
+}
+
+DynIdentResult identify(const LogData& log, bool estimate_hold = false, bool from_truth = false) {
   const core::Model nominal(core::RobotConfig::imes_bench());
   // The true theta4 differs from the nominal one here: identify all five (noise-free data
   // separate them through the chains' length differences).
@@ -36,6 +39,11 @@ DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
   opt.from_truth = from_truth;
   return estimate_hold ? identify_dynamics_estimating_hold(nominal, log, opt, nullptr)
                        : identify_dynamics(nominal, log, opt, nullptr);
+}
+
+DynIdentResult run(const test::SynthOptions& so, const core::RobotConfig& truth,
+                   bool estimate_hold = false) {
+  return identify(synth_log(so, truth), estimate_hold);
 }
 
 }  // namespace
@@ -59,19 +67,12 @@ TEST_CASE("from ground truth (REFLEX_TRUTH): exact parameter recovery, unfiltere
   so.duration_s = 12.0;
   so.write_imu = false;
   so.noise = true;  // the encoders and tau_m are noisy; the truth channel is not and is used
-  const std::string path = test::tmp_path("dyn_truth.lcm");
-  test::write_synthetic_log(path, truth, so);
-  LogData log = read_log(path);
-  std::remove(path.c_str());
-  const core::Model nominal(core::RobotConfig::imes_bench());
-  DynIdentOptions opt;
-  opt.fix_platform_mass = false;
-  opt.from_truth = true;
-  const DynIdentResult r = identify_dynamics(nominal, log, opt, nullptr);
+  LogData log = synth_log(so, truth);
+  const DynIdentResult r = identify(log, false, true);
   // Samples the logger dropped are skipped (with the one after each gap), nothing else changes.
   log.truth.erase(log.truth.begin() + 3000, log.truth.begin() + 3005);
   log.truth.erase(log.truth.begin() + 6000);
-  const DynIdentResult rg = identify_dynamics(nominal, log, opt, nullptr);
+  const DynIdentResult rg = identify(log, false, true);
   const core::VecP th = truth.dynamics.theta();
   for (int j = 0; j < core::kNumParams; ++j) {
     INFO(param_name(j) << ": " << r.theta[j] << " / " << rg.theta[j] << " vs " << th[j]);

@@ -84,8 +84,7 @@ core::RobotConfig read_robot(Reader& r) {
     }
     m.finish();
   }
-  double l1_mean = 0;
-  for (const auto& ch : cfg.chains) l1_mean += ch.l1_m / core::kNumChains;
+  const double l1_mean = cfg.mean_l1_m();
   // Defaults of the minimal parameters follow the mass properties unless given explicitly.
   cfg.dynamics.inertial = core::minimal_inertial(cfg.mass, cfg.com, l1_mean);
   cfg.dynamics.first_moment_link1_kgm = cfg.mass.m1_kg * cfg.com.s1_m + cfg.mass.m2_kg * l1_mean;

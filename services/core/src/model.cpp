@@ -34,8 +34,7 @@ inline Mat23 coupling_jacobian(const Vec2& Rc) {
 }  // namespace
 
 Model::Model(const RobotConfig& cfg) : cfg_(cfg) {
-  double l1 = 0.0;
-  for (const ChainConfig& ch : cfg_.chains) l1 += ch.l1_m / kNumChains;
+  const double l1 = cfg_.mean_l1_m();
   const double s2 = cfg_.com.s2_m;
   for (int i = 0; i < kNumChains; ++i) {
     c_E_[i] = cfg_.platform.joint_radius_m * e(cfg_.platform.joint_angles_rad[i]);

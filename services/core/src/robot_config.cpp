@@ -35,6 +35,12 @@ std::array<double, kNumInertial> minimal_inertial(const MassConfig& m, const Com
           m.m2_kg * l1_m * c.s2_m, m.mP_kg, m.IP_kgm2};
 }
 
+double RobotConfig::mean_l1_m() const {
+  double l1 = 0.0;
+  for (const ChainConfig& ch : chains) l1 += ch.l1_m / kNumChains;
+  return l1;
+}
+
 RobotConfig RobotConfig::imes_bench() {
   RobotConfig r;
   const double base[3][2] = {{0.6877, 0.0}, {-0.3541, 0.5948}, {-0.3283, -0.5801}};
@@ -48,7 +54,7 @@ RobotConfig RobotConfig::imes_bench() {
     r.chains[i].l2_m = l2[i];
     r.chains[i].elbow = 1;
   }
-  const double l1_mean = (l1[0] + l1[1] + l1[2]) / 3.0;
+  const double l1_mean = r.mean_l1_m();
   r.dynamics.inertial = minimal_inertial(r.mass, r.com, l1_mean);
   r.dynamics.friction[0] = {0.00165, 0.0983, 0.565, 0.0};
   r.dynamics.friction[1] = {0.00076, 0.2236, 0.645, 0.0381};

@@ -116,6 +116,9 @@ struct RobotConfig {
   LimitsConfig limits{};
   Vec3 home_x{0.0, 0.0, 0.0};  // [m, m, rad] home pose, must be reachable and non-singular
 
+  // [m] the chains' mean link-1 length: th1, th3 refer to it (Model::chain_kappa).
+  double mean_l1_m() const;
+
   // The IMES bench with identified link lengths (testbench.md), minimal parameters from `mass`.
   static RobotConfig imes_bench();
 };
