@@ -2,6 +2,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -116,6 +117,8 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
     const std::int64_t k0 = std::llround(fc.imu_drop_start_s[i] * 1000.0);
     imu_drops_.emplace_back(k0, k0 + std::llround(fc.imu_drop_ms[i]));
   }
+  for (double t : fc.nan_imu_s) nan_imu_k_.push_back(std::llround(t * 1000.0));
+  for (double t : fc.nan_joints_s) nan_joints_k_.push_back(std::llround(t * 1000.0));
   service::subscribe(lcm_, service::channel::kSafety, &Bridge::on_safety, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   truth_msg_.bodies.reserve(kNumBodies);
@@ -174,6 +177,11 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     }
     if (answered_) return;  // duplicate answer
     answered_ = true;
+  } else if (c.answers_seq > k_ || c.answers_seq <= last_answered_seq_) {
+    // Realtime: only an answer to a sample published here, newer than the one applied last. (Only
+    // the safety service's authenticated commands reach this handler at all.)
+    status_.inc(c_late_);
+    return;
   }
   if (const char* why = validate(c)) {
     status_.inc(c_bad_);
@@ -257,6 +265,9 @@ void Bridge::sample(std::int64_t k) {
       imu_msg_.f_S_mps2[i] = out.f[i];
       imu_msg_.omega_S_radps[i] = out.w[i];
     }
+    if (std::find(nan_imu_k_.begin(), nan_imu_k_.end(), out.k) != nan_imu_k_.end()) {
+      imu_msg_.f_S_mps2[0] = imu_msg_.omega_S_radps[0] = std::nan("");  // fault drill
+    }
     imu_msg_.publish_mono_us = service::mono_us();
     service::publish_encoded(lcm_, service::channel::kImu, imu_msg_, pub_buf_);
   }
@@ -266,6 +277,9 @@ void Bridge::sample(std::int64_t k) {
     joints_msg_.q_a_rad[i] = q[i];
     joints_msg_.qd_a_radps[i] = qd[i];
     joints_msg_.tau_m_Nm[i] = tau_meas[i];
+  }
+  if (std::find(nan_joints_k_.begin(), nan_joints_k_.end(), k) != nan_joints_k_.end()) {
+    joints_msg_.q_a_rad[0] = joints_msg_.qd_a_radps[0] = std::nan("");  // fault drill, torques finite
   }
   joints_msg_.publish_mono_us = service::mono_us();
   service::publish_encoded(lcm_, service::channel::kJoints, joints_msg_, pub_buf_);

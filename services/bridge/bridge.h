@@ -78,6 +78,7 @@ class Bridge {
   core::DelayLine<ImuSample, 64> imu_delay_;
   // Fault drill: IMU samples k in [first, second) are measured but not published (sim.faults).
   std::vector<std::pair<std::int64_t, std::int64_t>> imu_drops_;
+  std::vector<std::int64_t> nan_imu_k_, nan_joints_k_;  // fault drill: samples published as NaN
   service::StatusPublisher status_;
   core::Workspace ws_, ws_truth_;
   core::TrajectorySample ref_;

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   service::install_signal_handlers();
-  auto lcm = service::make_lcm(f.lcm_url, prog);
+  auto lcm = service::make_lcm(f, prog, service::Source::kBridge);
   try {
     bridge::Bridge b(opt, *lcm);
     std::cerr << prog << ": " << service::channel_filter_note(*lcm) << "\n";

@@ -65,6 +65,10 @@ void read_faults(Reader r, FaultConfig& f) {
   get_number_or_list(r, "imu_drop_ms", f.imu_drop_ms);
   for (double v : f.imu_drop_start_s) r.check_range("imu_drop_start_s", v, 0.0, 3600.0);
   for (double v : f.imu_drop_ms) r.check_range("imu_drop_ms", v, 0.0, 10000.0);
+  if (r.has("nan_imu_s")) get_number_or_list(r, "nan_imu_s", f.nan_imu_s);
+  if (r.has("nan_joints_s")) get_number_or_list(r, "nan_joints_s", f.nan_joints_s);
+  for (double v : f.nan_imu_s) r.check_range("nan_imu_s", v, 0.0, 3600.0);
+  for (double v : f.nan_joints_s) r.check_range("nan_joints_s", v, 0.0, 3600.0);
   const std::size_t n = f.imu_drop_start_s.size(), m = f.imu_drop_ms.size();
   if (n == 0 && m > 0)
     r.fail("imu_drop_start_s", "burst start(s) [s] with imu_drop_ms", "nothing");

@@ -52,6 +52,11 @@ struct SimImuConfig {
 struct FaultConfig {
   std::vector<double> imu_drop_start_s;  // [s] burst starts, >= 0 (YAML: a number or a list)
   std::vector<double> imu_drop_ms;       // [ms] burst lengths, 0..10000 (one for all, or one each)
+  // A faulty sensor: the IMU sample (angular rate and specific force) or the joints sample
+  // (angles and velocities; torques stay finite) measured at these sample times [s] is published
+  // with NaN values. 0..3600 each.
+  std::vector<double> nan_imu_s;
+  std::vector<double> nan_joints_s;
 };
 
 struct SimConfig {

@@ -161,7 +161,7 @@ void DetectorNode::publish_event(const reflex::state_t& s, int i) {
   c.class_confidence = m.classification.confidence;
   c.publish_mono_us = service::mono_us();
   (void)s;
-  lcm_.publish(service::channel::kContact, &c);
+  if (!service::publish_encoded(lcm_, service::channel::kContact, c, buf_)) status_.inc(c_encode_fail);
 }
 
 void DetectorNode::tick(std::int64_t now_mono_us) { status_.maybe_publish(now_mono_us); }

@@ -172,7 +172,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const core::Model model(robot);
-  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  auto lcm = service::make_lcm(f, kProg, service::Source::kDetector);
   detector::DetectorNode node(*lcm, model, cfg);
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();

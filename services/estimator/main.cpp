@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
     std::cerr << kProg << ": " << e.what() << "\n";
     return 1;
   }
-  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  auto lcm = service::make_lcm(f, kProg, service::Source::kEstimator);
   service::install_signal_handlers();
   estimator::EstimatorNode node(*lcm, robot, cfg);
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";

@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
     std::cerr << kProg << ": config error: " << e.what() << "\n";
     return 2;
   }
-  auto lcm = service::make_lcm(f.lcm_url, kProg);
+  auto lcm = service::make_lcm(f, kProg, service::Source::kSafety);
   safety::SafetyNode node(*lcm, cfg, mode == "lockstep");
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();

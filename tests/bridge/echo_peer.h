@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "reflex/imu_t.hpp"
-#include "reflex/service/channel_filter.h"
+#include "reflex/service/runtime.h"
 #include "reflex/joints_t.hpp"
 #include "reflex/safety_cmd_t.hpp"
 #include "reflex/status_t.hpp"

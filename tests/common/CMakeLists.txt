@@ -1,4 +1,4 @@
-add_executable(test_common test_lcmtypes.cpp test_runtime.cpp test_latency_histogram.cpp)
+add_executable(test_common test_lcmtypes.cpp test_runtime.cpp test_latency_histogram.cpp test_auth.cpp)
 target_link_libraries(test_common PRIVATE reflex_service reflex_catch_main)
 catch_discover_tests(test_common)
 
@@ -12,3 +12,7 @@ catch_discover_tests(test_channel_filter)
 # LCM udpm floor on this machine (benchmark, run inside tools/netns-run; `make bench` does).
 add_executable(bench-transport bench_transport.cpp)
 target_link_libraries(bench-transport PRIVATE lcm)
+
+# Sign + verify cost per message (benchmark; `make bench`).
+add_executable(bench-auth bench_auth.cpp)
+target_link_libraries(bench-auth PRIVATE reflex_service)

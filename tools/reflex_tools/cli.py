@@ -32,6 +32,20 @@ def parser() -> argparse.ArgumentParser:
     up.add_argument("--lcm-url", help="LCM URL (default: launch file, then LCM_DEFAULT_URL)")
     up.add_argument("--var", action="append", default=[], metavar="K=V", help="launch-file variable ${K}")
     up.add_argument("--log-dir", help="also write each process's output to DIR/NAME.log")
+    up.add_argument("--keys", help="deployment key file (default $REFLEX_KEYS; --isolated: ephemeral keys)")
+
+    ky = sub.add_parser("keys", help="create a deployment key file (mode 0600) for authenticated messages")
+    ky.add_argument("--out", required=True, help="key file to write")
+    ky.add_argument("--only", help="comma-separated sources (default: bridge,estimator,detector,safety,operator)")
+    ky.add_argument("--window-ms", type=int, help="accepted clock difference between hosts [ms] (default 2000)")
+    ky.add_argument("--force", action="store_true", help="replace an existing file")
+
+    rs = sub.add_parser("reset", help="operator reset of a latched stop (signed with the operator's key)")
+    rs.add_argument("--operator", required=True, help="operator name (recorded in the safety's status)")
+    rs.add_argument("--reason", default="", help="why")
+    rs.add_argument("--keys", help="key file holding the operator key (default $REFLEX_KEYS)")
+    rs.add_argument("--lcm-url", help="LCM URL (default LCM_DEFAULT_URL)")
+    rs.add_argument("--timeout", type=float, default=2.0, help="wait for the safety's answer [s]")
 
     sc = sub.add_parser("scenario", help="run one scenario or the suite")
     ssub = sc.add_subparsers(dest="scmd", required=True)
@@ -100,6 +114,11 @@ def main(argv=None) -> int:
         from .up import main_up
 
         return main_up(args)
+
+    if args.cmd in ("keys", "reset"):
+        from . import security
+
+        return security.main_keys(args) if args.cmd == "keys" else security.main_reset(args)
 
     if args.cmd == "scenario":
         if not args.no_isolate and not netns.in_netns():

@@ -4,7 +4,7 @@ SPEC:
   kill:SERVICE[@T]          SIGKILL estimator|detector|safety at sample time T [s] (default 1.0)
   flood:CHANNEL[@T][:RATE]  from T, publish malformed and foreign messages on CHANNEL at RATE [1/s]
                             (default 2000) until the end of the run
-  nan:imu|joints[@T]        publish an IMU (or joints) sample with NaN values for the next sample at T
+  nan:imu|joints[@T]        the bridge publishes its IMU (or joints) sample of sample time T with NaN values
   drop:imu[@T][:MS]         asks the bridge to drop MS ms (default 20) of IMU samples from T
                             (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms; repeat the
                             fault for several bursts, sent as lists)
@@ -73,13 +73,20 @@ def parse_faults(specs) -> list[Fault]:
 
 def bridge_sets(faults: list[Fault]) -> list[str]:
     """Bridge-side faults passed as scenario overrides."""
+    out = []
     drops = [f for f in faults if f.kind == "drop"]
-    if not drops:
-        return []
-    # several drop:imu faults -> one list per key (the bridge takes a number or a list)
-    starts = ", ".join(f"{f.at_s:g}" for f in drops)
-    lengths = ", ".join(f"{(f.arg if f.arg is not None else 20):g}" for f in drops)
-    return [f"sim.faults.imu_drop_start_s=[{starts}]", f"sim.faults.imu_drop_ms=[{lengths}]"]
+    if drops:
+        # several drop:imu faults -> one list per key (the bridge takes a number or a list)
+        starts = ", ".join(f"{f.at_s:g}" for f in drops)
+        lengths = ", ".join(f"{(f.arg if f.arg is not None else 20):g}" for f in drops)
+        out += [f"sim.faults.imu_drop_start_s=[{starts}]", f"sim.faults.imu_drop_ms=[{lengths}]"]
+    # A NaN sample comes from the robot's own (faulty) sensor: only the bridge can publish it,
+    # every other publisher of REFLEX_IMU / REFLEX_JOINTS is rejected by authentication.
+    for target in ("imu", "joints"):
+        ts = [f for f in faults if f.kind == "nan" and f.target == target]
+        if ts:
+            out.append(f"sim.faults.nan_{target}_s=[{', '.join(f'{f.at_s:g}' for f in ts)}]")
+    return out
 
 
 class FaultPlan:
@@ -137,8 +144,7 @@ class FaultPlan:
                 th.start()
                 self.threads.append(th)
             elif f.kind == "nan":
-                self._nan(f)
-                launcher.say("fault", f"NaN {f.target} sample injected at {f.fired_us / 1e6:.3f} s")
+                launcher.say("fault", f"the bridge publishes the {f.target} sample of {f.at_s:.3f} s with NaN values")
             elif f.kind == "drop":
                 ms = f.arg if f.arg is not None else 20
                 launcher.say("fault", f"bridge drops IMU samples in [{f.at_s:.3f}, {f.at_s + ms / 1e3:.3f}) s")
@@ -183,27 +189,6 @@ class FaultPlan:
             elif d < -0.1:
                 nxt = time.monotonic()
 
-    def _nan(self, f: Fault):
-        import lcm
-
-        t = ensure_types()
-        lc = lcm.LCM(self.url) if self.url else lcm.LCM()
-        if f.target == "imu":
-            m = t.imu_t()
-            m.f_S_mps2 = [math.nan, 0.0, 9.81]
-            m.omega_S_radps = [math.nan, 0.0, 0.0]
-        else:
-            m = t.joints_t()
-            m.q_a_rad = [math.nan, 0.0, 0.0]
-            m.qd_a_radps = [math.nan, 0.0, 0.0]
-            m.tau_m_Nm = [math.nan, 0.0, 0.0]
-        # a sample for the next sample time, as a faulty sensor would deliver it
-        m.utime = int(self.latest_us) + 1000
-        m.seq = int(self.latest_seq or 0) + 1
-        m.publish_mono_us = int(time.monotonic() * 1e6)
-        lc.publish("REFLEX_IMU" if f.target == "imu" else "REFLEX_JOINTS", m.encode())
-        f.sent += 1
-
     def stop(self):
         self._stop.set()
         for th in self.threads:
@@ -241,7 +226,8 @@ class FaultPlan:
             elif f.kind == "flood":
                 r["sent"] = f.sent
                 r["counted_in_status"] = {svc: {k: v for k, v in st["counters"].items()
-                                                if any(w in k for w in ("malformed", "drop", "foreign", "bad", "reject"))}
+                                                if any(w in k for w in ("malformed", "drop", "foreign", "bad", "reject", "auth_"))
+                                                and k != "auth_ok"}
                                           for svc, st in log.status.items()}
                 r["service_exits"] = exits
                 r["detected_direct_ekf"] = summary["methods"]["direct_ekf"]["detected"]

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import yaml
 
+from .auth import EphemeralKeys
+from .netns import in_netns
 from .paths import REPO, bin_dir, ensure_types, lcm_tool
 
 COLORS = ["36", "33", "35", "32", "34", "31", "96", "93"]
@@ -128,8 +130,16 @@ class StatusWatch:
 class Launcher:
     def __init__(self, specs: list[ProcSpec], lcm_url: str | None = None, ready_timeout_s: float = 15.0,
                  stop_timeout_s: float = 3.0, log_dir: str | Path | None = None, out=None,
-                 prefix_color: bool | None = None):
+                 prefix_color: bool | None = None, keys_path: str | Path | None = None):
         self.specs = specs
+        # The services authenticate every message (docs/security.md): a deployment key file
+        # (--keys / $REFLEX_KEYS), or, for a simulated run in its own namespace, ephemeral keys
+        # that live as long as the launch.
+        self._ephemeral = None
+        self.keys_path = str(keys_path or os.environ.get("REFLEX_KEYS") or "") or None
+        if self.keys_path is None and in_netns():
+            self._ephemeral = EphemeralKeys()
+            self.keys_path = str(self._ephemeral.path)
         self.lcm_url = lcm_url
         self.ready_timeout_s = float(ready_timeout_s)
         self.stop_timeout_s = float(stop_timeout_s)
@@ -175,6 +185,8 @@ class Launcher:
         env = dict(os.environ)
         if self.lcm_url:
             env["LCM_DEFAULT_URL"] = self.lcm_url
+        if self.keys_path:
+            env["REFLEX_KEYS"] = self.keys_path
         env.update(spec.env)
         env.setdefault("PYTHONUNBUFFERED", "1")
         return env
@@ -266,6 +278,9 @@ class Launcher:
         if self.watch:
             self.watch.close()
             self.watch = None
+        if self._ephemeral and names is None:
+            self._ephemeral.close()
+            self._ephemeral = None
 
     def kill(self, name: str, sig=signal.SIGKILL):
         """Fault drill: kill one child on purpose (not counted as a failure)."""

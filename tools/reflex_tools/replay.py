@@ -3,7 +3,8 @@ REFLEX_TRUTH for the analysis) with lcm-logplayer into freshly started estimator
 services inside a private namespace, records their outputs and compares them with the recorded ones:
 same detection events at the same sample times, wrenches within 1e-9.
 
-lcm-logplayer has no lockstep: it plays at the recorded pace times --speed (a lockstep run was
+The player (reflex_tools.player: lcm-logplayer's pacing, with each message re-signed for the replay's
+keys, docs/security.md) has no lockstep: it plays at the recorded pace times --speed (a lockstep run was
 recorded faster than real time, so speed 1 already replays it at that pace). Equality needs
 event-driven services that pair inputs by utime; the speeds at which it holds are reported.
 """
@@ -115,7 +116,7 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
                 continue
             rest.append(a)
         det_args = ["--config", str(detector_config)] + rest
-    # lcm-logplayer has no lockstep and its pace is the recording's: the input-timing checks (wall-clock
+    # the player has no lockstep and its pace is the recording's: the input-timing checks (wall-clock
     # timeouts, and the safety's joints-vs-wrench sample lag, which lockstep keeps at one sample) only
     # measure the replay's own timing offline, so they are widened unless strict_timing; the other
     # checks (seq gaps, non-finite values, upstream status) stay.
@@ -130,7 +131,8 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
         ProcSpec("safety", str(service_exe("safety")), safety_args, quiet=not echo),
         ProcSpec("detector", str(service_exe("detector")), det_args, quiet=not echo),
         ProcSpec("estimator", str(service_exe("estimator")), est_args, quiet=not echo),
-        ProcSpec("player", "lcm-logplayer", ["-s", f"{speed:g}", "-e", INPUTS, f"--lcm-url={url}", str(log_path)],
+        ProcSpec("player", sys.executable, ["-m", "reflex_tools.player", "--speed", f"{speed:g}", "--channels",
+                                            INPUTS.strip("^$"), f"--lcm-url={url}", str(log_path)],
                  ready="none", ends_run=True, quiet=not echo),
     ]
     launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3, out=sys.stderr)

@@ -41,7 +41,8 @@ def main_up(args) -> int:
     prio = rtprio.pipeline_priority(realtime, "reflex up", out=sys.stdout)
     rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex up") if prio else None)
     launcher = Launcher(specs, lcm_url=url, ready_timeout_s=float(opts.get("ready_timeout_s", 15)),
-                        stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir)
+                        stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir,
+                        keys_path=getattr(args, "keys", None))
     with rtprio.IdlePolling(prio is not None, "reflex up", out=sys.stdout):
         rc = launcher.run()
     if launcher.failed:

@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <map>
+#include <mutex>
 
 namespace reflex::service {
 
@@ -28,6 +30,7 @@ void usage(const std::string& program, const std::string& description,
             << "  --lcm-url URL          LCM URL (default: $LCM_DEFAULT_URL, then LCM's default udpm)\n"
             << "  --config FILE          service configuration (YAML)\n"
             << "  --robot FILE           robot description (YAML)\n"
+            << "  --keys FILE            deployment key file (default: $REFLEX_KEYS; `reflex keys` makes one)\n"
             << "  --set KEY=VALUE        override a config value (dotted key, YAML value); repeatable\n"
             << "  --max-runtime S        exit after S seconds of wall time (0: run until signalled)\n";
   for (const auto& f : extra) {
@@ -77,6 +80,8 @@ CommonFlags parse_flags(int argc, char** argv, const std::string& program,
       f.config_path = value(a);
     } else if (a == "--robot") {
       f.robot_path = value(a);
+    } else if (a == "--keys") {
+      f.keys_path = value(a);
     } else if (a == "--set") {
       f.sets.push_back(value(a));
     } else if (a == "--max-runtime") {
@@ -119,9 +124,36 @@ std::string resolve_path(const std::string& p, const std::string& source_dir) {
   return access(alt.c_str(), R_OK) == 0 ? alt : p;
 }
 
+namespace {
+struct AuthEntry {
+  std::unique_ptr<Authenticator> auth;
+  std::vector<std::shared_ptr<void>> contexts;
+};
+std::mutex g_auth_mu;
+std::map<const lcm::LCM*, AuthEntry>& auth_registry() {
+  static std::map<const lcm::LCM*, AuthEntry> m;
+  return m;
+}
+}  // namespace
+
+Authenticator* authenticator(const lcm::LCM& lcm) {
+  // One lookup per message; the map holds one entry per service instance.
+  std::lock_guard<std::mutex> g(g_auth_mu);
+  auto& m = auth_registry();
+  auto it = m.find(&lcm);
+  return it == m.end() ? nullptr : it->second.auth.get();
+}
+
+void detail::keep_alive(const lcm::LCM& lcm, std::shared_ptr<void> ctx) {
+  std::lock_guard<std::mutex> g(g_auth_mu);
+  auth_registry()[&lcm].contexts.push_back(std::move(ctx));
+}
+
 void LcmDeleter::operator()(lcm::LCM* lcm) const {
   forget_channel_filter(*lcm);
   delete lcm;
+  std::lock_guard<std::mutex> g(g_auth_mu);
+  auth_registry().erase(lcm);
 }
 
 LcmPtr make_lcm(const std::string& url, const std::string& program) {
@@ -137,7 +169,42 @@ LcmPtr make_lcm(const std::string& url, const std::string& program) {
   return lcm;
 }
 
-StatusPublisher::StatusPublisher(lcm::LCM& lcm, std::string service) : lcm_(lcm) {
+LcmPtr make_lcm(const CommonFlags& flags, const std::string& program, Source self) {
+  std::string keys = flags.keys_path;
+  if (keys.empty()) {
+    const char* env = std::getenv("REFLEX_KEYS");
+    if (env) keys = env;
+  }
+  std::string url = flags.lcm_url;
+  if (url.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    if (env) url = env;
+  }
+  std::unique_ptr<Authenticator> auth;
+  if (keys.empty()) {
+    if (url.rfind("memq://", 0) != 0) {
+      std::cerr << program << ": no key file: pass --keys FILE or set REFLEX_KEYS (make one with "
+                   "`reflex keys --out FILE`); the pipeline's messages are authenticated\n";
+      std::exit(2);
+    }
+  } else {
+    try {
+      auth = std::make_unique<Authenticator>(load_key_file(keys), self);
+    } catch (const std::exception& e) {
+      std::cerr << program << ": " << e.what() << "\n";
+      std::exit(2);
+    }
+  }
+  LcmPtr lcm = make_lcm(flags.lcm_url, program);
+  if (auth) {
+    std::lock_guard<std::mutex> g(g_auth_mu);
+    auth_registry()[lcm.get()].auth = std::move(auth);
+  }
+  return lcm;
+}
+
+StatusPublisher::StatusPublisher(lcm::LCM& lcm, std::string service)
+    : lcm_(lcm), auth_(authenticator(lcm)) {
   msg_.service = std::move(service);
   msg_.state = reflex::status_t::STARTING;
   msg_.n_counters = 0;
@@ -146,6 +213,19 @@ StatusPublisher::StatusPublisher(lcm::LCM& lcm, std::string service) : lcm_(lcm)
   msg_.cycle_time_us_last = 0;
   msg_.cycle_time_us_max = 0;
   msg_.overruns = 0;
+  buf_.resize(4096);
+  if (auth_) {
+    c_auth_ = add_counter(std::string("auth_") + Authenticator::verdict_name(Authenticator::kOk));
+    for (int v = 1; v < Authenticator::kNumVerdicts; ++v)
+      add_counter(std::string("auth_") + Authenticator::verdict_name(v));
+    msg_.detail.reserve(512);
+  }
+}
+
+void StatusPublisher::sync_auth() {
+  if (!auth_) return;
+  for (int v = 0; v < Authenticator::kNumVerdicts; ++v)
+    msg_.counter_values[static_cast<std::size_t>(c_auth_ + v)] = auth_->count(v);
 }
 
 int StatusPublisher::add_counter(const std::string& name) {
@@ -156,9 +236,12 @@ int StatusPublisher::add_counter(const std::string& name) {
 }
 
 void StatusPublisher::set_state(std::int8_t state, const std::string& detail) {
-  if (state != msg_.state || detail != msg_.detail) dirty_ = true;
+  if (state != msg_.state || msg_.detail.compare(0, detail_len_, detail) != 0 ||
+      detail.size() != detail_len_)
+    dirty_ = true;
   msg_.state = state;
   msg_.detail = detail;
+  detail_len_ = detail.size();
 }
 
 void StatusPublisher::cycle_time(double us) {
@@ -168,7 +251,12 @@ void StatusPublisher::cycle_time(double us) {
 
 void StatusPublisher::publish() {
   msg_.publish_mono_us = mono_us();
-  lcm_.publish(channel::kStatus, &msg_);
+  sync_auth();
+  // The service's own detail, then what authentication dropped last (a second source named).
+  msg_.detail.resize(detail_len_);
+  if (auth_ && !auth_->note().empty()) msg_.detail.append(detail_len_ ? "; " : "").append(auth_->note());
+  publish_encoded(lcm_, channel::kStatus, msg_, buf_);
+  msg_.detail.resize(detail_len_);
   ++msg_.seq;
   last_pub_us_ = msg_.publish_mono_us;
   dirty_ = false;
@@ -176,6 +264,10 @@ void StatusPublisher::publish() {
 }
 
 void StatusPublisher::maybe_publish(std::int64_t now, std::int64_t period_us) {
+  if (auth_ && auth_->note_version() != note_version_) {  // a new kind of rejection: say it now
+    note_version_ = auth_->note_version();
+    dirty_ = true;
+  }
   if (dirty_ || now - last_pub_us_ >= 2 * period_us) {
     publish();
   } else if (now - last_pub_us_ >= period_us) {

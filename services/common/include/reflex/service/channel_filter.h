@@ -37,15 +37,7 @@ void forget_channel_filter(const lcm::LCM& lcm);
 // otherwise be dropped silently).
 void widen_channel_filter(lcm::LCM& lcm, const std::string& channel);
 
-// lcm.subscribe with the filter widened to the channel. Services subscribe through this only.
-template <class H>
-lcm::Subscription* subscribe(lcm::LCM& lcm, const std::string& channel,
-                             void (H::*handler)(const lcm::ReceiveBuffer*, const std::string&),
-                             H* obj) {
-  lcm::Subscription* s = lcm.subscribe(channel, handler, obj);
-  if (s) widen_channel_filter(lcm, channel);
-  return s;
-}
+// service::subscribe (runtime.h) subscribes and widens the filter; services subscribe through it.
 
 // The filtered receive socket of `lcm`, or -1 (no filter). For diagnostics and tests.
 int channel_filter_fd(const lcm::LCM& lcm);

@@ -10,6 +10,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "reflex/service/auth.h"
 #include "reflex/service/channel_filter.h"
 #include "reflex/status_t.hpp"
 
@@ -42,6 +43,7 @@ struct CommonFlags {
   std::string lcm_url;       // --lcm-url; empty: LCM_DEFAULT_URL, then LCM's default
   std::string config_path;   // --config FILE (service config YAML)
   std::string robot_path;    // --robot FILE (robot description YAML)
+  std::string keys_path;     // --keys FILE (deployment key file); empty: $REFLEX_KEYS
   std::vector<std::string> sets;  // --set dotted.key=value (repeatable)
   double max_runtime_s = 0;  // --max-runtime S: exit 0 after S seconds of wall time (0: forever)
   std::vector<std::pair<std::string, std::string>> extra;  // service-specific --key value
@@ -72,6 +74,56 @@ struct LcmDeleter {
 };
 using LcmPtr = std::unique_ptr<lcm::LCM, LcmDeleter>;
 LcmPtr make_lcm(const std::string& url, const std::string& program);
+// The service processes' LCM: as above, and every message it sends is signed as `self`, every
+// subscription accepts only authenticated messages from the channel's source (auth.h). Keys come
+// from --keys, else $REFLEX_KEYS; without a key file it exits 2 (a service never runs
+// unauthenticated on a network), except on memq:// (in-process, nobody else can publish).
+LcmPtr make_lcm(const CommonFlags& flags, const std::string& program, Source self);
+
+// The authenticator of `lcm` (nullptr: this instance neither signs nor verifies).
+Authenticator* authenticator(const lcm::LCM& lcm);
+
+namespace detail {
+template <class H>
+struct AuthedHandler {
+  Authenticator* auth;
+  int slot;
+  H* obj;
+  void (H::*fn)(const lcm::ReceiveBuffer*, const std::string&);
+  static void dispatch(const lcm::ReceiveBuffer* rb, const std::string& ch, AuthedHandler* h) {
+    std::size_t len = 0;
+    Source src = Source::kNone;
+    if (h->auth->verify(h->slot, static_cast<const std::uint8_t*>(rb->data), rb->data_size,
+                        mono_us(), &len, &src) != Authenticator::kOk)
+      return;  // dropped and counted; the handler never sees it
+    lcm::ReceiveBuffer r = *rb;
+    r.data_size = static_cast<std::uint32_t>(len);
+    SourceScope scope(src);
+    (h->obj->*h->fn)(&r, ch);
+  }
+};
+// Keeps a subscription's trampoline context alive as long as the instance (start-up only).
+void keep_alive(const lcm::LCM& lcm, std::shared_ptr<void> ctx);
+}  // namespace detail
+
+// lcm.subscribe with the kernel channel filter widened to the channel and, on an authenticating
+// instance, verification in front of the handler. Services subscribe through this only.
+template <class H>
+lcm::Subscription* subscribe(lcm::LCM& lcm, const std::string& channel,
+                             void (H::*handler)(const lcm::ReceiveBuffer*, const std::string&),
+                             H* obj) {
+  lcm::Subscription* s = nullptr;
+  if (Authenticator* a = authenticator(lcm)) {
+    auto ctx = std::make_shared<detail::AuthedHandler<H>>(
+        detail::AuthedHandler<H>{a, a->channel_slot(channel), obj, handler});
+    s = lcm.subscribeFunction(channel, &detail::AuthedHandler<H>::dispatch, ctx.get());
+    detail::keep_alive(lcm, ctx);
+  } else {
+    s = lcm.subscribe(channel, handler, obj);
+  }
+  if (s) widen_channel_filter(lcm, channel);
+  return s;
+}
 
 // Status message with named counters; publish() stamps seq/publish time.
 class StatusPublisher {
@@ -106,8 +158,14 @@ class StatusPublisher {
   const reflex::status_t& msg() const { return msg_; }
 
  private:
+  void sync_auth();
   lcm::LCM& lcm_;
   reflex::status_t msg_;
+  std::vector<std::uint8_t> buf_;
+  Authenticator* auth_ = nullptr;  // its counters and note go into every status
+  int c_auth_ = -1;                // first of the auth_<verdict> counters
+  std::size_t detail_len_ = 0;     // length of the service's own detail (the auth note follows)
+  std::uint64_t note_version_ = 0; // of the auth note last published
   std::int64_t last_pub_us_ = 0;
   bool dirty_ = true;
   bool due_ = false;
@@ -124,14 +182,19 @@ bool stop_requested();
 // Encodes msg into buf, which grows only when too small (the 1 kHz path does not allocate once
 // warm; lcm::LCM::publish(channel, &msg) allocates a buffer per call), and publishes it.
 // False if encoding or sending failed.
+// On an authenticating instance the message is signed (auth.h trailer). Every publication of a
+// service goes through here.
 template <class T>
 bool publish_encoded(lcm::LCM& lcm, const char* channel, const T& msg, std::vector<std::uint8_t>& buf) {
   const int need = msg.getEncodedSize();
   if (need < 0) return false;
-  if (static_cast<std::size_t>(need) > buf.size()) buf.resize(static_cast<std::size_t>(need) * 2);
+  const std::size_t room = static_cast<std::size_t>(need) + kTrailerBytes;
+  if (room > buf.size()) buf.resize(room * 2);
   const int len = msg.encode(buf.data(), 0, static_cast<int>(buf.size()));
   if (len < 0) return false;
-  return lcm.publish(channel, buf.data(), static_cast<unsigned>(len)) == 0;
+  std::size_t n = static_cast<std::size_t>(len);
+  if (Authenticator* a = authenticator(lcm)) n = a->sign(channel, buf.data(), n);
+  return lcm.publish(channel, buf.data(), static_cast<unsigned>(n)) == 0;
 }
 
 // Decodes an LCM message safely: false (no exception escapes) on truncated or foreign data.
