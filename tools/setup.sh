@@ -6,7 +6,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 
 APT_PKGS=(g++ cmake ninja-build pkg-config libeigen3-dev libceres-dev libmujoco-dev catch2
-          libyaml-cpp-dev libqhull-dev openjdk-17-jdk xvfb xauth iproute2 util-linux python3-venv)
+          libyaml-cpp-dev libqhull-dev libsodium-dev openjdk-17-jdk xvfb xauth iproute2 util-linux python3-venv)
 PY_REQ="$here/tools/requirements.txt"
 
 missing=()

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <lcm/lcm-cpp.hpp>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -42,15 +43,21 @@ class EchoPeer {
  public:
   // Return false to leave sample k unanswered; may edit the command.
   std::function<bool(std::int64_t k, reflex::safety_cmd_t& cmd)> hook;
-  // Called after answering sample k (e.g. to publish garbage).
+  // Called after sample k (answered or not; e.g. to publish garbage).
   std::function<void(std::int64_t k, lcm::LCM& lcm)> after;
   bool record = true;
   bool spin = false;  // busy-poll instead of blocking (benchmark: no wake-up latency)
 
   // minimal: subscribe to REFLEX_JOINTS only (the benchmark's peer), record nothing else.
   // The peer filters its channels in the kernel as the services do (channel_filter.h).
+  // The peer signs as the safety service with a test key file that the bridge child gets too
+  // (REFLEX_KEYS): the bridge obeys only authenticated safety commands.
   explicit EchoPeer(const std::string& url = "", bool minimal = false) : lcm_(url) {
     service::enable_channel_filter(lcm_, url);
+    keys_path_ = test_key_file();
+    service::attach_authenticator(
+        lcm_, std::make_unique<service::Authenticator>(service::load_key_file(keys_path_),
+                                                       service::Source::kSafety));
     service::subscribe(lcm_, "REFLEX_JOINTS", &EchoPeer::on_joints, this);
     if (minimal) {
       record = false;
@@ -60,7 +67,24 @@ class EchoPeer {
     service::subscribe(lcm_, "REFLEX_TRUTH", &EchoPeer::on_truth, this);
     service::subscribe(lcm_, "REFLEX_STATUS", &EchoPeer::on_status, this);
   }
-  ~EchoPeer() { service::forget_channel_filter(lcm_); }
+  ~EchoPeer() {
+    service::forget_authenticator(lcm_);
+    service::forget_channel_filter(lcm_);
+  }
+  // A key file with every source's key (mode 0600), the same for every peer of this process.
+  static std::string test_key_file() {
+    static const std::string path = [] {
+      const std::string p = "/tmp/reflex_echo_peer_keys_" + std::to_string(getpid());
+      std::ofstream f(p);
+      const char* names[] = {"bridge", "estimator", "detector", "safety", "operator"};
+      for (int i = 0; i < 5; ++i) f << names[i] << " " << std::string(64, static_cast<char>('a' + i)) << "\n";
+      f.close();
+      chmod(p.c_str(), 0600);
+      return p;
+    }();
+    return path;
+  }
+  const std::string& keys_path() const { return keys_path_; }
   EchoPeer(const EchoPeer&) = delete;
   EchoPeer& operator=(const EchoPeer&) = delete;
   bool good() const { return lcm_.good(); }
@@ -76,6 +100,7 @@ class EchoPeer {
       // The bridge must not inherit this peer's LCM socket (LCM opens it without CLOEXEC): an
       // unread group socket still takes a copy of every datagram.
       close_range(3, ~0U, 0);
+      setenv("REFLEX_KEYS", keys_path_.c_str(), 1);
       std::vector<char*> av;
       for (const auto& a : args) av.push_back(const_cast<char*>(a.c_str()));
       av.push_back(nullptr);
@@ -137,10 +162,11 @@ class EchoPeer {
     c.mode = reflex::safety_cmd_t::RUN;
     c.latched = false;
     for (int i = 0; i < 3; ++i) c.direction[i] = c.distance[i] = 0.0;
-    if (hook && !hook(j.seq, c)) return;
-    lcm_.publish("REFLEX_SAFETY", &c);
-    ++res_.answered;
-    if (after) after(j.seq, lcm_);
+    if (!hook || hook(j.seq, c)) {
+      service::publish_encoded(lcm_, "REFLEX_SAFETY", c, cmd_buf_);
+      ++res_.answered;
+    }
+    if (after) after(j.seq, lcm_);  // also for samples left unanswered
   }
   void on_imu(const lcm::ReceiveBuffer* rb, const std::string&) {
     if (record) res_.imu_raw.emplace_back(static_cast<const char*>(rb->data), rb->data_size);
@@ -154,6 +180,8 @@ class EchoPeer {
     if (s.decode(rb->data, 0, rb->data_size) >= 0) res_.status.push_back(s);
   }
   lcm::LCM lcm_;
+  std::string keys_path_;
+  std::vector<std::uint8_t> cmd_buf_ = std::vector<std::uint8_t>(1024);
   RunResult res_;
   std::int64_t seq_ = 0;
 };

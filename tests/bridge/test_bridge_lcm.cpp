@@ -262,8 +262,13 @@ TEST_CASE("Bad input: malformed messages counted and NaN command stops and confi
     EchoPeer peer;
     peer.after = [](std::int64_t k, lcm::LCM& l) {
       if (k == 100 || k == 101) {
-        const char junk[] = "not a safety command";
-        l.publish("REFLEX_SAFETY", junk, sizeof junk);
+        // Unsigned junk is dropped by authentication; signed junk (a key holder's bug) reaches
+        // the decoder, which counts it.
+        std::uint8_t junk[128] = "not a safety command";
+        const std::size_t n = sizeof "not a safety command";
+        l.publish("REFLEX_SAFETY", junk, n);
+        const std::size_t m = reflex::service::authenticator(l)->sign("REFLEX_SAFETY", junk, n);
+        l.publish("REFLEX_SAFETY", junk, static_cast<unsigned>(m));
       }
     };
     peer.hook = [](std::int64_t k, safety_cmd_t& c) {
@@ -277,6 +282,7 @@ TEST_CASE("Bad input: malformed messages counted and NaN command stops and confi
     const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=0.7"}));
     REQUIRE(r.exit_code == 0);
     CHECK(counter(r, "malformed_msgs") == 2);
+    CHECK(counter(r, "auth_unauthenticated") == 2);
     CHECK(counter(r, "rejected_cmds") == 1);
     bool reported = false;
     for (const auto& s : r.status)
@@ -470,4 +476,67 @@ TEST_CASE("Realtime mode runs at 1 kHz on the monotonic clock and reports overru
   std::printf("[realtime] 500 samples in %.3f s wall, %lld overruns, max cycle %.0f us\n", r.wall_s,
               static_cast<long long>(r.status.back().overruns), r.status.back().cycle_time_us_max);
   CHECK(r.status.back().overruns >= 0);
+}
+
+// Issue 19, finding 2: in realtime the bridge applied every valid-looking command, so a rogue RUN
+// resumed a latched HOLD and, with the safety dead, fed the watchdog and pressed on.
+TEST_CASE("A rogue's RUN neither resumes a held robot nor feeds the watchdog", "[bridge][lcm][auth]") {
+  require_netns();
+  // The rogue knows the protocol and the sample numbers but not the keys: its own key, signing as
+  // the safety, and plain unsigned messages.
+  const std::string rogue_keys = "/tmp/reflex_rogue_keys_" + std::to_string(getpid());
+  {
+    std::ofstream f(rogue_keys);
+    f << "safety " << std::string(64, '7') << "\n";
+  }
+  chmod(rogue_keys.c_str(), 0600);
+  lcm::LCM rogue("");
+  reflex::service::attach_authenticator(
+      rogue, std::make_unique<reflex::service::Authenticator>(reflex::service::load_key_file(rogue_keys),
+                                                              reflex::service::Source::kSafety));
+  std::vector<std::uint8_t> buf(1024);
+  auto rogue_run = [&](std::int64_t k, lcm::LCM&) {
+    if (k < 300) return;
+    safety_cmd_t c{};
+    c.utime = k * 1000;
+    c.answers_seq = k;
+    c.seq = k;
+    c.mode = safety_cmd_t::RUN;
+    reflex::service::publish_encoded(rogue, "REFLEX_SAFETY", c, buf);  // signed, wrong key
+    rogue.publish("REFLEX_SAFETY", &c);                                // unsigned
+  };
+  auto at_rest_after = [](const RunResult& r, std::int64_t k0) {
+    double vmax = 0;
+    for (const auto& t : r.truth)
+      if (t.seq > k0) vmax = std::max(vmax, speed(t));
+    return vmax;
+  };
+  SECTION("held by the safety") {
+    EchoPeer peer;
+    peer.hook = [](std::int64_t k, safety_cmd_t& c) {
+      if (k >= 300) {
+        c.mode = safety_cmd_t::HOLD;
+        c.latched = true;
+      }
+      return true;
+    };
+    peer.after = rogue_run;
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=0.8"}, {"--mode", "realtime"}));
+    REQUIRE(r.exit_code == 0);
+    std::printf("[rogue, held] max speed after 0.45 s %.2e m/s; bridge dropped %lld bad-MAC, %lld unsigned\n",
+                at_rest_after(r, 450), static_cast<long long>(counter(r, "auth_bad_mac")),
+                static_cast<long long>(counter(r, "auth_unauthenticated")));
+    CHECK(at_rest_after(r, 450) < 1e-3);
+    CHECK(counter(r, "auth_bad_mac") >= 400);
+    CHECK(counter(r, "auth_unauthenticated") >= 400);
+  }
+  SECTION("safety dead") {
+    EchoPeer peer;
+    peer.hook = [](std::int64_t k, safety_cmd_t&) { return k < 300; };
+    peer.after = rogue_run;
+    const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=0.8"}, {"--mode", "realtime"}));
+    CHECK(counter(r, "watchdog_stops") == 1);
+    CHECK(at_rest_after(r, 450) < 1e-3);
+  }
+  unlink(rogue_keys.c_str());
 }

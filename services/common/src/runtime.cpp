@@ -144,6 +144,16 @@ Authenticator* authenticator(const lcm::LCM& lcm) {
   return it == m.end() ? nullptr : it->second.auth.get();
 }
 
+void attach_authenticator(const lcm::LCM& lcm, std::unique_ptr<Authenticator> auth) {
+  std::lock_guard<std::mutex> g(g_auth_mu);
+  auth_registry()[&lcm].auth = std::move(auth);
+}
+
+void forget_authenticator(const lcm::LCM& lcm) {
+  std::lock_guard<std::mutex> g(g_auth_mu);
+  auth_registry().erase(&lcm);
+}
+
 void detail::keep_alive(const lcm::LCM& lcm, std::shared_ptr<void> ctx) {
   std::lock_guard<std::mutex> g(g_auth_mu);
   auth_registry()[&lcm].contexts.push_back(std::move(ctx));
@@ -196,10 +206,7 @@ LcmPtr make_lcm(const CommonFlags& flags, const std::string& program, Source sel
     }
   }
   LcmPtr lcm = make_lcm(flags.lcm_url, program);
-  if (auth) {
-    std::lock_guard<std::mutex> g(g_auth_mu);
-    auth_registry()[lcm.get()].auth = std::move(auth);
-  }
+  if (auth) attach_authenticator(*lcm, std::move(auth));
   return lcm;
 }
 

@@ -82,6 +82,11 @@ LcmPtr make_lcm(const CommonFlags& flags, const std::string& program, Source sel
 
 // The authenticator of `lcm` (nullptr: this instance neither signs nor verifies).
 Authenticator* authenticator(const lcm::LCM& lcm);
+// Makes `lcm` sign and verify with `auth` (make_lcm(flags, ...) does this); before its first
+// subscription. For peers that are not services (tests, benchmarks, drivers). The entry goes when
+// the instance is destroyed through LcmDeleter, or with forget_authenticator.
+void attach_authenticator(const lcm::LCM& lcm, std::unique_ptr<Authenticator> auth);
+void forget_authenticator(const lcm::LCM& lcm);
 
 namespace detail {
 template <class H>
