@@ -146,6 +146,7 @@ int Authenticator::channel_slot(const std::string& channel) {
   Slot s;
   s.channel = channel;
   s.allowed = allowed_sources(channel);
+  s.takeover_us = channel == "REFLEX_RESET" ? 0 : keys_.takeover_us;
   slots_.push_back(s);
   return static_cast<int>(slots_.size() - 1);
 }
@@ -225,7 +226,7 @@ int Authenticator::verify(int slot, const std::uint8_t* data, std::size_t size,
   } else {
     for (int i = 0; i < st.n_retired; ++i)
       if (st.retired[static_cast<std::size_t>(i)] == session) return reject(sl, kReplayed, s, session);
-    if (st.have && now_mono_us - st.last_mono_us < keys_.takeover_us) {
+    if (st.have && now_mono_us - st.last_mono_us < sl.takeover_us) {
       st.second_session = session;
       return reject(sl, kSecondSession, s, session);
     }

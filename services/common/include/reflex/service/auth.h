@@ -19,7 +19,8 @@
 // with a valid MAC under that source's key, a wall time within the window of its own clock, and
 // a counter above the last one of the session it follows. A second session of the same source
 // (a second publisher with the same key, or a replayed recording) is dropped and named in the
-// receiver's status until the current session has been silent for takeover_us.
+// receiver's status until the current session has been silent for takeover_us (REFLEX_RESET:
+// each reset is a new one-shot session, followed at once; a retired session never again).
 #pragma once
 
 #include <array>
@@ -121,6 +122,9 @@ class Authenticator {
   struct Slot {
     std::string channel;
     std::uint32_t allowed = 0;
+    // [us] silence before a new session is followed: the key file's takeover for streams, 0 for
+    // REFLEX_RESET (every reset is its own short-lived operator session).
+    std::int64_t takeover_us = 0;
     std::array<Stream, kNumSources> s{};
     int last_reject = -1;  // verdict of the last rejection noted
     Source last_reject_src = Source::kNone;
