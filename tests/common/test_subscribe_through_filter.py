@@ -13,7 +13,8 @@ DIRECT = re.compile(r"\.\s*subscribe\s*\(|->\s*subscribe\s*\(")
 def test_services_subscribe_only_through_the_filter():
     offenders = []
     for p in sorted((REPO / "services").rglob("*")):
-        if p.suffix not in (".cpp", ".h", ".hpp") or p.name == "channel_filter.h":
+        # the mechanism itself: channel_filter.h, and runtime.h's service::subscribe
+        if p.suffix not in (".cpp", ".h", ".hpp") or p.name in ("channel_filter.h", "runtime.h"):
             continue
         for n, line in enumerate(p.read_text().splitlines(), 1):
             if DIRECT.search(line) and "service::subscribe" not in line:

@@ -36,7 +36,9 @@ def test_flood_imu_nothing_crashes_and_detection_works(need_services, tmp_path):
         assert "SIGKILL" not in e and "SIGSEGV" not in e and "SIGABRT" not in e, (n, e)
     assert s["methods"]["direct_ekf"]["detected"]
     est = s["log"]["status"].get("estimator", {}).get("counters", {})
-    assert any(v > 0 for k, v in est.items() if any(w in k for w in ("malformed", "foreign", "drop", "bad"))), est
+    # unsigned flood datagrams are dropped by authentication before decoding (docs/security.md)
+    assert any(v > 0 for k, v in est.items()
+               if any(w in k for w in ("malformed", "foreign", "drop", "bad", "auth_unauthenticated"))), est
 
 
 def test_nan_joints_stops_with_reason(need_services, tmp_path):
