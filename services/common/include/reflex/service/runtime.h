@@ -111,6 +111,13 @@ struct AuthedHandler {
 void keep_alive(const lcm::LCM& lcm, std::shared_ptr<void> ctx);
 }  // namespace detail
 
+// In a REFLEX_STATUS handler: the status names the service that signed it (true as well on an
+// instance that does not authenticate). Any service may publish status, but only its own.
+inline bool status_is_from(const std::string& service_name) {
+  const Source s = current_source();
+  return s == Source::kNone || service_name == source_name(s);
+}
+
 // lcm.subscribe with the kernel channel filter widened to the channel and, on an authenticating
 // instance, verification in front of the handler. Services subscribe through this only.
 template <class H>
