@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .logread import MODE_NAMES, Log, read_log
+from .logread import MODE_NAMES, Log, LogError, read_log, require_channels
 
 METHODS = ["direct_ekf", "direct_numeric", "mo_k20", "mo_k100", "mo_k135", "mo_k200", "mo_k500"]
 ORACLE = "oracle"
@@ -324,6 +324,7 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
 
     integrity = {
         "counts": log.counts, "malformed": log.malformed, "duplicates": log.duplicates,
+        "truncated": log.truncated,
         "gaps": {"joints": seq_gaps(jt["seq"]), "truth": seq_gaps(tr["seq"]),
                  "imu": seq_gaps(log.imu["seq"]), "state": seq_gaps(st["seq"]),
                  "safety": seq_gaps(sf["seq"])},
@@ -344,9 +345,12 @@ def derive_thresholds(log: Log | str, factor: float = 2.0, methods=None, skip_s:
     """Thresholds per method from a contact-free log: the largest |estimate| per axis times the
     safety factor (paper V-C: "a safety factor of 2 to the maximum estimated external forces").
     The first skip_s of sample time (start-up, filters settling at rest) is left out, as
-    `reflex-detector derive-thresholds --skip-s` does."""
+    `reflex-detector derive-thresholds --skip-s` does. LogError (naming the log) when it is not a
+    complete log with finite REFLEX_WRENCH estimates after skip_s (of each method asked for):
+    thresholds are never derived from an empty, foreign or cut-short recording."""
     if isinstance(log, str):
         log = read_log(log)
+    require_channels(log, ["REFLEX_WRENCH"], "deriving thresholds (the detector's estimates)")
     out = {}
     for name, ser in log.methods.items():
         if methods and name not in methods:
@@ -356,6 +360,11 @@ def derive_thresholds(log: Log | str, factor: float = 2.0, methods=None, skip_s:
         w = ser.wrench[keep]
         if len(w):
             out[name] = [float(factor * v) for v in np.max(np.abs(w), axis=0)]
+    lacking = [m for m in methods if m not in out] if methods else ([] if out else ["any method"])
+    if lacking:
+        what = ", ".join(lacking)
+        raise LogError(f"{log.path}: no finite REFLEX_WRENCH estimates of {what} after the first "
+                       f"{skip_s:g} s of sample time to derive thresholds from", "foreign")
     return out
 
 

@@ -67,6 +67,10 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--calib-yaml", help="calibrated robot YAML (the 'after' model)")
     rp.add_argument("--scenario", default="")
     rp.add_argument("--thresholds", help="YAML with thresholds: {method: [fx, fy, mz]} to apply offline")
+    rp.add_argument("--allow-truncated", action="store_true",
+                    help="report on a log whose last event is incomplete (a recording cut short by a "
+                         "crash): its complete events are used, with a warning; without it such a "
+                         "log is refused like an empty or corrupt one")
 
     rl = sub.add_parser("replay", help="replay a log's measurement channels into fresh services")
     rl.add_argument("log")
@@ -94,6 +98,20 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    from .logread import InputError, LogError
+
+    try:
+        return _main(args)
+    except InputError as e:
+        # a missing, empty, truncated, corrupt or foreign input: one line, no traceback, exit 2
+        msg = str(e)
+        if isinstance(e, LogError) and e.kind == "truncated" and args.cmd == "report":
+            msg += "; --allow-truncated reports on them"
+        print(f"reflex {args.cmd}: error: {msg}", file=sys.stderr)
+        return 2
+
+
+def _main(args) -> int:
     from . import netns
 
     if args.cmd == "up":
@@ -139,9 +157,11 @@ def main(argv=None) -> int:
         return main_report(args)
 
     if args.cmd == "replay":
+        from .replay import check_inputs, main_replay
+
         if not args.no_isolate and not netns.in_netns():
+            check_inputs(args)   # refuse bad input before setting up a namespace
             netns.reexec_isolated()
-        from .replay import main_replay
 
         return main_replay(args)
 

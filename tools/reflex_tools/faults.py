@@ -218,7 +218,7 @@ class FaultPlan:
         from . import analysis
         from .logread import read_log
 
-        log = read_log(log_path)
+        log = read_log(log_path, allow_truncated=True)
         out = []
         for f in self.faults:
             r = {"spec": f.spec, "fired_s": None if f.fired_us is None else f.fired_us / 1e6}

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis
+from . import analysis, atomic
 from .launch import Launcher, ProcSpec
-from .logread import read_log
+from .logread import InputError, check_input_file, read_log, require_channels, scan_log
 from .netns import in_netns, isolated_url, write_pidfile
 from .paths import have_services, service_exe
 from .scenario import LOGGER_URL_OPTS, logger_spec, with_url_opts
@@ -141,7 +141,26 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
     return {"speed": speed, "exit_status": rc, "failure": launcher.failed, "wall_s": wall, "log": str(rec)}
 
 
+def check_inputs(args):
+    """InputError (naming the file and what is wrong) unless the log is a complete LCM log with the
+    channels a replay plays (joints, IMU) and, to compare against, the recorded outputs (wrench,
+    safety; not needed with --detector-config: tuning offline), and the other inputs are usable."""
+    log = scan_log(args.log, ["REFLEX_JOINTS", "REFLEX_IMU", "REFLEX_WRENCH", "REFLEX_SAFETY"])
+    require_channels(log, ["REFLEX_JOINTS", "REFLEX_IMU"], "the replay (the measurements it plays)")
+    if not args.detector_config:
+        require_channels(log, ["REFLEX_WRENCH", "REFLEX_SAFETY"],
+                         "the comparison with the recorded outputs (or give --detector-config)")
+    else:
+        check_input_file(args.detector_config, "a detector config file")
+    for sp in args.speed or []:
+        if not (sp > 0 and sp <= 1000):
+            raise InputError(f"--speed {sp:g}: expected a playback speed in (0, 1000]")
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(f"--out {args.out}: exists and is not a directory")
+
+
 def main_replay(args) -> int:
+    check_inputs(args)
     missing = have_services(("estimator", "detector", "safety"))
     if missing:
         print(f"reflex replay: missing service executables {missing}", file=sys.stderr)
@@ -173,7 +192,7 @@ def replay_speeds(log_path: Path, out: Path, speeds, detector_config=None, stric
            "equal_at_speeds": [r["speed"] for r in results if r["equal"]],
            "all_equal": all(r["equal"] for r in results), "strict_timing": strict_timing}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "replay.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
+    atomic.write_text(out / "replay.json", json.dumps(res, indent=2, default=str) + "\n")
     return res
 
 

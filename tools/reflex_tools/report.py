@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from . import analysis
-from .logread import read_log
+from . import analysis, atomic
+from .logread import InputError, Log, LogError, check_input_file, read_log, require_channels
 from .paths import REPO
 
 AXES = ["x", "y", "phi"]
@@ -72,7 +73,7 @@ def fig_accel(log, out: Path, title: str = "") -> Path | None:
                      "(paper Fig. 4/8)")
     fig.tight_layout()
     p = out / "accel.png"
-    fig.savefig(p, dpi=110)
+    atomic.save_figure(fig, p, dpi=110)
     plt.close(fig)
     return p
 
@@ -124,7 +125,7 @@ def fig_forces(log, summary: dict, out: Path, title: str = "", window_ms=(-40.0,
                      "(paper Fig. 5/10)")
     fig.tight_layout()
     p = out / "forces.png"
-    fig.savefig(p, dpi=110)
+    atomic.save_figure(fig, p, dpi=110)
     plt.close(fig)
     return p
 
@@ -160,20 +161,35 @@ def imu_model(x, xd, xdd, p_S_E, euler_xyz_deg, g=(0.0, 0.0, -9.81)):
     return f, w
 
 
-def fig_calib(calib_log: str, before_yaml: str, after_yaml: str | None, out: Path) -> Path | None:
-    log = read_log(calib_log)
-    if not len(log.imu["seq"]):
-        return None
-    before = yaml.safe_load(Path(before_yaml).read_text())["imu"]
-    after = yaml.safe_load(Path(after_yaml).read_text())["imu"] if after_yaml else None
-    if len(log.truth["seq"]):
-        src = log.truth
-        kin = (src["x"].reshape(-1, 3), src["xd"].reshape(-1, 3), src["xdd"].reshape(-1, 3))
-        kseq, kut = src["seq"], src["utime"]
-    else:
-        st = log.state
-        raise SystemExit("reflex report: a calibration log without REFLEX_TRUTH needs the state's pose "
-                         "(not implemented for real logs yet)") if not len(st["seq"]) else None
+def load_imu_mounting(path) -> dict:
+    """The `imu:` block (position_m, euler_xyz_deg: 3 finite numbers each) of a robot YAML;
+    InputError naming the file and key otherwise."""
+    p = str(path)
+    check_input_file(p, "a robot YAML file")
+    try:
+        doc = yaml.safe_load(Path(p).read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise InputError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    imu = doc.get("imu") if isinstance(doc, dict) else None
+    if not isinstance(imu, dict):
+        raise InputError(f"{p}: key 'imu': expected a mapping with position_m and euler_xyz_deg, "
+                         f"got {type(imu).__name__ if imu is not None else 'nothing'}")
+    for k in ("position_m", "euler_xyz_deg"):
+        v = imu.get(k)
+        if not (isinstance(v, list) and len(v) == 3 and all(_finite_number(x) for x in v)):
+            raise InputError(f"{p}: key 'imu.{k}': expected a list of 3 finite numbers, got {v!r}")
+    return imu
+
+
+def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) -> Path | None:
+    log = calib_log if isinstance(calib_log, Log) else read_log(calib_log)
+    require_channels(log, ["REFLEX_IMU", "REFLEX_TRUTH"], "the IMU calibration figure (the "
+                     "pose from the simulator's truth; real logs are not supported yet)")
+    before = load_imu_mounting(before_yaml)
+    after = load_imu_mounting(after_yaml) if after_yaml else None
+    src = log.truth
+    kin = (src["x"].reshape(-1, 3), src["xd"].reshape(-1, 3), src["xdd"].reshape(-1, 3))
+    kut = src["utime"]
     # IMU utime = sample time it measured at: pair by utime
     common, i_i, i_k = np.intersect1d(log.imu["utime"], kut, return_indices=True)
     meas_f = log.imu["f"].reshape(-1, 3)[i_i]
@@ -198,16 +214,17 @@ def fig_calib(calib_log: str, before_yaml: str, after_yaml: str | None, out: Pat
     axs[0].set_title("IMU: measured vs modelled before/after calibration (paper Fig. 7)")
     fig.tight_layout()
     p = out / "imu_calib.png"
-    fig.savefig(p, dpi=110)
+    atomic.save_figure(fig, p, dpi=110)
     plt.close(fig)
     return p
 
 
-def figures(log_path: str, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
+def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
             title_prefix: str = "") -> list[Path]:
+    """The figures of a log (a path or a read Log) into out; each is written whole or not at all."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    log = read_log(log_path)
+    log = log_path if isinstance(log_path, Log) else read_log(log_path)
     if summary is None:
         summary = analysis.analyse(log)
     made = []
@@ -224,18 +241,58 @@ def figures(log_path: str, out, summary: dict | None = None, calib_log=None, cal
     return made
 
 
+def _finite_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def load_thresholds(path) -> dict:
+    """{method: [fx N, fy N, mz Nm]} from a YAML file (a detector config's `thresholds:` or the
+    mapping itself); InputError naming the file and the entry otherwise."""
+    p = str(path)
+    check_input_file(p, "a thresholds file")
+    try:
+        doc = yaml.safe_load(Path(p).read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise InputError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    thr = doc.get("thresholds", doc) if isinstance(doc, dict) else doc
+    if not isinstance(thr, dict) or not thr:
+        raise InputError(f"{p}: expected a mapping {{method: [fx N, fy N, mz Nm]}} (or a detector "
+                         f"config with thresholds:), got {type(thr).__name__ if thr is not None else 'nothing'}")
+    for m, v in thr.items():
+        if not (isinstance(v, list) and len(v) == 3 and all(_finite_number(x) and x > 0 for x in v)):
+            raise InputError(f"{p}: thresholds.{m}: expected 3 finite numbers > 0 [fx N, fy N, mz Nm], "
+                             f"got {v!r}")
+    return {str(m): [float(x) for x in v] for m, v in thr.items()}
+
+
 def main_report(args) -> int:
+    # every input is checked before anything is written
+    log = read_log(args.log, allow_truncated=args.allow_truncated)
+    require_channels(log, ["REFLEX_WRENCH"], "the detection analysis (the detector's estimates)")
+    if log.truncated:
+        print(f"reflex report: warning: {log.truncated['message']}; reporting on those "
+              "(--allow-truncated)", file=sys.stderr)
+    thr = load_thresholds(args.thresholds) if args.thresholds else None
+    calib = None
+    if args.calib_yaml and not args.calib_log:
+        raise InputError(f"--calib-yaml {args.calib_yaml}: needs --calib-log (the log the "
+                         "calibration figure is drawn from)")
+    if args.calib_log:
+        calib = read_log(args.calib_log)
+        require_channels(calib, ["REFLEX_IMU", "REFLEX_TRUTH"], "the IMU calibration figure (the pose "
+                         "from the simulator's truth; real logs are not supported yet)")
+        if args.calib_yaml:
+            load_imu_mounting(args.calib_yaml)
     out = Path(args.out) if args.out else Path(args.log).resolve().parent
-    out.mkdir(parents=True, exist_ok=True)
-    thr = None
-    if args.thresholds:
-        doc = yaml.safe_load(Path(args.thresholds).read_text()) or {}
-        thr = doc.get("thresholds", doc)
-    summ = analysis.analyse(args.log, scenario=args.scenario or Path(args.log).resolve().parent.name,
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a directory")
+    summ = analysis.analyse(log, scenario=args.scenario or Path(args.log).resolve().parent.name,
                             thresholds=thr)
-    (out / "report_summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+    out.mkdir(parents=True, exist_ok=True)
+    made = figures(log, out, summ, calib_log=calib, calib_yaml=args.calib_yaml)
+    atomic.write_text(out / "report_summary.json", json.dumps(summ, indent=2) + "\n")
     print(analysis.one_screen(summ))
-    for p in figures(args.log, out, summ, calib_log=args.calib_log, calib_yaml=args.calib_yaml):
+    for p in made:
         print("figure:", p)
     print("summary:", out / "report_summary.json")
     return 0

@@ -13,10 +13,11 @@ from pathlib import Path
 
 import yaml
 
-from . import analysis
+from . import analysis, atomic
 from . import rtprio
 from .faults import FaultPlan, bridge_sets, parse_faults
 from .launch import Launcher, ProcSpec
+from .logread import read_log
 from .netns import in_netns, isolated_url, write_pidfile
 from .paths import REPO, have_services, lcm_tool, service_exe
 
@@ -290,7 +291,10 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     log_path = out / "run.lcmlog"
     if not log_path.exists():
         raise SystemExit(f"reflex: no log written ({launcher.failed or 'logger failed'}); see {out}/logger.log")
-    summary = analysis.analyse(str(log_path), scenario=scen.stem, seed=seed, mode=mode, wall_s=wall,
+    # the run's own recording: a logger killed mid-write leaves an incomplete last event, which is
+    # dropped and named in summary.log.truncated; an empty or unreadable log stops here (LogError)
+    summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
+                               seed=seed, mode=mode, wall_s=wall,
                                thresholds=thresholds_override)
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(),
                       "commands": {s.name: [s.command] + s.args for s in specs},
@@ -300,5 +304,5 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary

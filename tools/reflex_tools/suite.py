@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import analysis
+from . import analysis, atomic
 from .paths import REPO
 from .scenario import CONTACT_FREE, CONTACT_SCENARIOS, run_scenario
 
@@ -57,8 +57,8 @@ def write_detector_config(thresholds: dict, path: Path, base: Path | None = None
     if base.exists():
         doc = yaml.safe_load(base.read_text()) or {}
     doc["thresholds"] = {m: [round(float(v), 6) for v in t] for m, t in thresholds.items()}
-    path.write_text("# thresholds derived by `reflex scenario suite` from contact_free_rectangle (factor "
-                    "applied)\n" + yaml.safe_dump(doc, sort_keys=False))
+    atomic.write_text(path, "# thresholds derived by `reflex scenario suite` from contact_free_rectangle "
+                      "(factor applied)\n" + yaml.safe_dump(doc, sort_keys=False))
 
 
 def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
@@ -84,7 +84,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
     det_cfg = out / "detector_thresholds.yaml"
     write_detector_config(thr_all, det_cfg)
-    (out / "thresholds.json").write_text(json.dumps(thr_all, indent=2) + "\n")
+    atomic.write_text(out / "thresholds.json", json.dumps(thr_all, indent=2) + "\n")
     log("thresholds (factor %.1f): " % factor + ", ".join(f"{m} {v[0]:.1f}/{v[1]:.1f} N {v[2]:.2f} Nm"
                                                           for m, v in thr_all.items()))
     # 2. contact scenarios with those thresholds
