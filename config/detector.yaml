@@ -9,7 +9,8 @@
 # simulation 7.5 N / 0.5 Nm).
 primary_method: direct_ekf        # method whose events the safety service reacts to
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
-episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode
+episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode,
+                                  # (0, 10]; ranges of every key: core/detector.h and core/isolation.h
 max_dt_s: 0.05                    # [s] larger sample gap restarts the observers
 coulomb_smoothing_radps: 0.03     # [rad/s] Coulomb tanh(qd/eps) of the detector's model (0: the robot
                                   # file's 0.001); ~3x the encoder-difference rate noise, see detector.h

@@ -1,5 +1,7 @@
 # reflex-safety configuration (core::SafetyConfig, services/core/include/reflex/core/safety.h).
-primary_method: direct_ekf        # contact events of this method trigger the reaction
+primary_method: direct_ekf        # contact events of this method trigger the reaction: direct_ekf,
+                                  # direct_numeric or mo_k<gain> as the detector names it (mo_k135); one
+                                  # the detector does not run stops at the first wrench
 collision_reaction: retract       # stop | retract (along the estimated external wrench, away from the contact)
 clamping_reaction: release        # release (reverse the approach motion) | retract | stop
 retract_distance_m: 0.02          # [m] translational retract displacement (Delta x = direction .* distance)
@@ -14,3 +16,4 @@ stale_wall_realtime_us: 5000      # [us] wall time a joints sample may wait for 
 stale_wall_lockstep_us: 500000    # [us] the same in --mode lockstep (generous: a busy machine must not trip it)
 max_seq_gap: 2                    # [samples] missing joints / wrench samples tolerated in a row
 upstream_services: [bridge, estimator, detector]  # STALE / FAULT from these stops and latches
+                                                  # (non-empty; each of bridge, estimator, detector once)

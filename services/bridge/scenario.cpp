@@ -14,9 +14,13 @@ namespace {
 void read_limits(Reader& r, core::MotionLimits& m) {
   double rate_dps = m.max_rate_radps / kDegToRad, acc_dps2 = m.max_angacc_radps2 / kDegToRad;
   r.get_positive("max_speed_mps", m.max_speed_mps);
+  r.check_range("max_speed_mps", m.max_speed_mps, 0.0, 10.0);
   r.get_positive("max_accel_mps2", m.max_accel_mps2);
+  r.check_range("max_accel_mps2", m.max_accel_mps2, 0.0, 1000.0);
   r.get_positive("max_rate_dps", rate_dps);
+  r.check_range("max_rate_dps", rate_dps, 0.0, 3600.0);
   r.get_positive("max_angacc_dps2", acc_dps2);
+  r.check_range("max_angacc_dps2", acc_dps2, 0.0, 1e6);
   m.max_rate_radps = rate_dps * kDegToRad;
   m.max_angacc_radps2 = acc_dps2 * kDegToRad;
 }
@@ -33,12 +37,12 @@ void read_imu(Reader r, SimImuConfig& c) {
   double bacc_g = n.accel_bias_max / core::kStandardGravity;
   double bgyro_dps = n.gyro_bias_max / kDegToRad;
   double gres_dps = n.gyro_resolution / kDegToRad;
-  r.get_nonnegative("accel_noise_ug_per_rthz", acc_ug);
-  r.get_nonnegative("gyro_noise_dps_per_rthz", gyro_dps);
+  r.get_range("accel_noise_ug_per_rthz", acc_ug, 0.0, 1e5);
+  r.get_range("gyro_noise_dps_per_rthz", gyro_dps, 0.0, 10.0);
   r.get_range("accel_bias_max_g", bacc_g, 0.0, 1.0);
   r.get_range("gyro_bias_max_dps", bgyro_dps, 0.0, 100.0);
-  r.get_nonnegative("accel_resolution_mps2", n.accel_resolution);
-  r.get_nonnegative("gyro_resolution_dps", gres_dps);
+  r.get_range("accel_resolution_mps2", n.accel_resolution, 0.0, 1.0);
+  r.get_range("gyro_resolution_dps", gres_dps, 0.0, 1.0);
   r.get_range("noise_bandwidth_hz", n.noise_bandwidth_hz, 1.0, 10000.0);
   n.accel_noise_density = acc_ug * 1e-6 * core::kStandardGravity;
   n.gyro_noise_density = gyro_dps * kDegToRad;
@@ -78,11 +82,14 @@ void read_faults(Reader r, FaultConfig& f) {
 
 void read_sim(Reader r, SimConfig& s) {
   r.get_range("substeps", s.substeps, 1, 20);
-  r.get_positive("eq_timeconst_s", s.eq_timeconst_s);
+  r.get_range("eq_timeconst_s", s.eq_timeconst_s, 0.0, 0.1);
   r.get_positive("eq_dampratio", s.eq_dampratio);
+  r.check_range("eq_dampratio", s.eq_dampratio, 0.0, 10.0);
   r.get("eq_solimp", s.eq_solimp);
-  for (int i = 0; i < 2; ++i) r.check_range("eq_solimp", s.eq_solimp[i], 0.0001, 0.99999);
-  r.get_positive("friction_timeconst_s", s.friction_timeconst_s);
+  for (int i = 0; i < 2; ++i)
+    r.check_range("eq_solimp[" + std::to_string(i) + "]", s.eq_solimp[i], 0.0001, 0.99999);
+  r.check_range("eq_solimp[2]", s.eq_solimp[2], 0.0, 1.0);
+  r.get_range("friction_timeconst_s", s.friction_timeconst_s, 0.0, 0.1);
   // Euler with a constraint time constant below 2 steps diverges (MuJoCo's refsafe rule).
   const double dt_sub = 1e-3 / s.substeps;
   if (s.eq_timeconst_s < 2.0 * dt_sub - 1e-12)
@@ -96,13 +103,13 @@ void read_sim(Reader r, SimConfig& s) {
   {
     Reader e = r.child("encoder");
     double noise_deg = s.encoder.noise_rad / kDegToRad, res_deg = s.encoder.resolution_rad / kDegToRad;
-    e.get_nonnegative("noise_deg", noise_deg);
-    e.get_nonnegative("resolution_deg", res_deg);
+    e.get_range("noise_deg", noise_deg, 0.0, 10.0);
+    e.get_range("resolution_deg", res_deg, 0.0, 10.0);
     s.encoder.noise_rad = noise_deg * kDegToRad;
     s.encoder.resolution_rad = res_deg * kDegToRad;
     e.finish();
   }
-  r.get_nonnegative("torque_noise_Nm", s.torque.noise_Nm);
+  r.get_range("torque_noise_Nm", s.torque.noise_Nm, 0.0, 100.0);
   read_imu(r.child("imu"), s.imu);
   {
     Reader g = r.child("geometry");
@@ -121,18 +128,23 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
   read_limits(r, t.limits);
   r.get_range("start_dwell_s", t.start_dwell_s, 0.0, 100.0);
   r.get("center_m", t.center_m);
+  r.check_each("center_m", t.center_m, -1.0, 1.0);
   r.get("size_m", t.size_m);
-  r.check_range("size_m", t.size_m.minCoeff(), 0.0, 1.0);
+  r.check_each("size_m", t.size_m, 0.0, 1.0);
   r.get("corner_phi_deg", t.corner_phi_deg);
   if (t.corner_phi_deg.size() != 4)
     r.fail("corner_phi_deg", "a list of 4 angles [deg]",
            "a list of " + std::to_string(t.corner_phi_deg.size()));
+  r.check_each("corner_phi_deg", t.corner_phi_deg, -180.0, 180.0);
   r.get_range("laps", t.laps, 1, 1000);
   r.get_range("dwell_s", t.dwell_s, 0.0, 100.0);
   r.get("waypoints", t.waypoints);
   if (t.waypoints.size() < 3 || t.waypoints.size() % 3 != 0)
     r.fail("waypoints", "a flat list [x m, y m, phi deg, ...] of 3 per point, at least one point",
            "a list of " + std::to_string(t.waypoints.size()));
+  for (std::size_t i = 0; i < t.waypoints.size(); ++i)
+    r.check_range("waypoints[" + std::to_string(i) + "]", t.waypoints[i], i % 3 == 2 ? -180.0 : -1.0,
+                  i % 3 == 2 ? 180.0 : 1.0);
   {
     Reader f = r.child("fourier");
     core::FourierConfig& c = t.fourier;
@@ -145,9 +157,11 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
     f.get("amplitude_m_m_deg", amp_deg);
     f.get_range("base_frequency_hz", c.base_frequency_hz, 0.01, 10.0);
     f.get_range("harmonics", c.harmonics, 1, 20);
-    f.get("duration_s", c.duration_s);
+    f.get_range("duration_s", c.duration_s, 0.0, 3600.0);
     f.get_positive("ramp_s", c.ramp_s);
+    f.check_range("ramp_s", c.ramp_s, 0.0, 100.0);
     f.get("seed", seed);
+    f.check_nonnegative("seed", static_cast<double>(seed));
     // Explicit coefficients (reflex-calib excitation): flat [x m, y m, phi deg] per harmonic.
     std::vector<double> sin_flat, cos_flat;
     f.get("sin_m_m_deg", sin_flat);
@@ -166,10 +180,18 @@ void read_trajectory(Reader r, TrajectoryConfig& t) {
         c.sin_coeffs[k] = Vec3(sin_flat[3 * k], sin_flat[3 * k + 1], sin_flat[3 * k + 2] * kDegToRad);
         c.cos_coeffs[k] = Vec3(cos_flat[3 * k], cos_flat[3 * k + 1], cos_flat[3 * k + 2] * kDegToRad);
       }
+      for (std::size_t i = 0; i < 3 * H; ++i) {
+        const double lim = i % 3 == 2 ? 180.0 : 1.0;  // [m, m, deg]
+        f.check_range("sin_m_m_deg[" + std::to_string(i) + "]", sin_flat[i], -lim, lim);
+        f.check_range("cos_m_m_deg[" + std::to_string(i) + "]", cos_flat[i], -lim, lim);
+      }
     }
     if (!(c.duration_s > 2.0 * c.ramp_s))
       f.fail("duration_s", "> 2 ramp_s = " + std::to_string(2.0 * c.ramp_s), std::to_string(c.duration_s));
-    for (int i = 0; i < 3; ++i) f.check_nonnegative("amplitude_m_m_deg", amp_deg[i]);
+    f.check_each("center_m", center, -1.0, 1.0);
+    f.check_range("center_phi_deg", center_phi_deg, -180.0, 180.0);
+    for (int i = 0; i < 3; ++i)
+      f.check_range("amplitude_m_m_deg[" + std::to_string(i) + "]", amp_deg[i], 0.0, i < 2 ? 1.0 : 180.0);
     c.center = Vec3(center[0], center[1], center_phi_deg * kDegToRad);
     c.amplitude = Vec3(amp_deg[0], amp_deg[1], amp_deg[2] * kDegToRad);
     c.seed = static_cast<std::uint64_t>(seed);
@@ -209,11 +231,13 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     o.get("shape", ob.shape);
     o.check_one_of("shape", ob.shape, {"cylinder"});
     o.get("position_m", ob.position_m);
+    o.check_each("position_m", ob.position_m, -2.0, 2.0);
     o.get_range("radius_m", ob.radius_m, 0.001, 0.5);
     o.get_range("stiffness_N_per_m", ob.stiffness_N_per_m, 1.0, 1e7);
     o.get_range("damping_Ns_per_m", ob.damping_Ns_per_m, 0.0, 1e5);
     o.get_range("friction_coeff", ob.friction_coeff, 0.0, 2.0);
     o.get_positive("friction_velocity_mps", ob.friction_velocity_mps);
+    o.check_range("friction_velocity_mps", ob.friction_velocity_mps, 0.0, 10.0);
     o.finish();
   }
   {
@@ -228,7 +252,8 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     mv.finish();
     Vec3 maxd(rc.max_distance[0], rc.max_distance[1], rc.max_distance[2] / kDegToRad);
     re.get("max_distance_m_m_deg", maxd);
-    for (int i = 0; i < 3; ++i) re.check_nonnegative("max_distance_m_m_deg", maxd[i]);
+    for (int i = 0; i < 3; ++i)
+      re.check_range("max_distance_m_m_deg[" + std::to_string(i) + "]", maxd[i], 0.0, i < 2 ? 1.0 : 180.0);
     rc.max_distance = Vec3(maxd[0], maxd[1], maxd[2] * kDegToRad);
     re.finish();
   }
@@ -244,6 +269,7 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     ct.get("bandwidth_hz", f_hz);
     ct.get("damping_ratio", zeta);
     ct.get_positive("max_torque_Nm", cc.max_torque_Nm);
+    ct.check_range("max_torque_Nm", cc.max_torque_Nm, 0.0, 1000.0);
     ct.get("friction_compensation", cc.friction_compensation);
     for (int i = 0; i < 3; ++i) {
       ct.check_range("bandwidth_hz", f_hz[i], 0.1, 100.0);

@@ -24,25 +24,28 @@ using core::Vec3;
 struct ObstacleConfig {
   bool enabled = false;
   std::string shape = "cylinder";     // only "cylinder" (a circle in the motion plane)
-  Vec2 position_m{0.5, 0.0};          // [m] axis in world x-y
+  Vec2 position_m{0.5, 0.0};          // [m] axis in world x-y, each in [-2, 2]
   double radius_m = 0.04;             // [m] > 0
   double stiffness_N_per_m = 75000.0; // [N/m] > 0 (ISO/TS 15066 hand: 75 N/mm)
   double damping_Ns_per_m = 100.0;    // [N s/m] >= 0 (damping ratio ~0.2 for a few kg)
   double friction_coeff = 0.0;        // [-] tangential Coulomb coefficient, 0..2
-  double friction_velocity_mps = 0.05;// [m/s] tanh smoothing of the friction, > 0
+  double friction_velocity_mps = 0.05;// [m/s] tanh smoothing of the friction, (0, 10]
 };
 
 // Contact geometry of the robot bodies (radii in the plane; lengths come from the robot file).
 struct BodyGeometryConfig {
-  double platform_radius_m = 0.13;  // [m] > joint radius: the platform disc
-  double link1_radius_m = 0.025;    // [m] capsule radius of link 1, > 0
-  double link2_radius_m = 0.02;     // [m] capsule radius of link 2, > 0
+  double platform_radius_m = 0.13;  // [m] the platform disc, [0.01, 0.5]
+  double link1_radius_m = 0.025;    // [m] capsule radius of link 1, [0.001, 0.2]
+  double link2_radius_m = 0.02;     // [m] capsule radius of link 2, [0.001, 0.2]
 };
 
 struct SimImuConfig {
-  Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of testbench.md
-  Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E
+  Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of testbench.md, |p| <= 1
+  Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E, each in [-90, 90]
   int delay_ms = 0;                        // [ms] transport delay, 0..50 (bench: 3-4)
+  // YAML: accel_noise_ug_per_rthz [0, 1e5], gyro_noise_dps_per_rthz [0, 10], accel_bias_max_g
+  // [0, 1], gyro_bias_max_dps [0, 100], accel_resolution_mps2 [0, 1], gyro_resolution_dps [0, 1],
+  // noise_bandwidth_hz [1, 1e4]
   core::ImuNoiseConfig noise{};
 };
 
@@ -59,10 +62,11 @@ struct SimConfig {
   // term and rely on the solref stabilisation, so the time constant bounds both the closure
   // error and how far the simulated acceleration departs from the rigid closed-chain one.
   int substeps = 4;                      // MuJoCo steps per 1 ms sample, 1..20
-  double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, >= 2 dt
-  double eq_dampratio = 1.0;             // [-] solref damping ratio, > 0
-  Vec3 eq_solimp{0.9999, 0.9999, 0.001}; // solimp d0, dwidth, width
-  double friction_timeconst_s = 5e-4;    // [s] solref of the joint frictionloss constraints, >= 2 dt
+  // (YAML sim.encoder noise_deg, resolution_deg [deg] in [0, 10]; sim.torque_noise_Nm in [0, 100])
+  double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, [2 dt, 0.1]
+  double eq_dampratio = 1.0;             // [-] solref damping ratio, (0, 10]
+  Vec3 eq_solimp{0.9999, 0.9999, 0.001}; // solimp d0, dwidth in [1e-4, 0.99999], width [m] in [0, 1]
+  double friction_timeconst_s = 5e-4;    // [s] solref of the joint frictionloss constraints, [2 dt, 0.1]
 
   // Coulomb friction at q_i1, q_i2: "tanh" applies the robot file's law c tanh(qd / eps) as a
   // joint force (what the core model assumes: model-consistent); "frictionloss" uses MuJoCo's
@@ -78,48 +82,56 @@ struct SimConfig {
 struct TrajectoryConfig {
   std::string type = "rectangle";  // rectangle | p2p | fourier | hold
   core::MotionLimits limits{};     // max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2
-  double start_dwell_s = 0.2;      // [s] rest at the start (estimators settle), >= 0
-  // rectangle: centre, size, platform angle at each of the 4 corners, laps, dwell per corner
+  double start_dwell_s = 0.2;      // [s] rest at the start (estimators settle), [0, 100]
+  // rectangle: centre [m] in [-1, 1], size [m] in [0, 1], platform angle [deg] in [-180, 180] at
+  // each of the 4 corners, laps 1..1000, dwell per corner [s] in [0, 100]
   Vec2 center_m{0.0, 0.0};
   Vec2 size_m{0.4, 0.4};
   std::vector<double> corner_phi_deg{0.0, 0.0, 0.0, 0.0};
   int laps = 2;
   double dwell_s = 0.0;
-  // p2p: flat list of waypoints [x m, y m, phi deg, ...] starting with the start pose
+  // p2p: flat list of waypoints [x m, y m, phi deg, ...] starting with the start pose (x, y in
+  // [-1, 1] m, phi in [-180, 180] deg)
   std::vector<double> waypoints{0.0, 0.0, 0.0, 0.1, 0.0, 0.0};
-  // fourier
+  // fourier (YAML in m, m, deg: centre in [-1, 1] m and [-180, 180] deg, amplitude in [0, 1] m and
+  // [0, 180] deg, explicit coefficients within +-1 m / +-180 deg, duration_s (2 ramp_s, 3600],
+  // ramp_s (0, 100], base_frequency_hz [0.01, 10], harmonics 1..20, seed >= 0)
   core::FourierConfig fourier{};
 };
 
 struct ReactionConfig {
-  double max_decel_mps2 = 20.0;        // [m/s^2] stop deceleration, > 0
-  double max_angdecel_radps2 = 100.0;  // [rad/s^2] > 0
+  double max_decel_mps2 = 20.0;        // [m/s^2] stop deceleration, [0.1, 1000]
+  double max_angdecel_radps2 = 100.0;  // [rad/s^2] YAML max_angdecel_dps2 [deg/s^2] in [1, 1e5]
   core::MotionLimits move{0.2, 2.0, 0.5, 5.0};  // retract / release / resume moves
-  Vec3 max_distance{0.2, 0.2, 0.5};    // [m, m, rad] largest accepted retract/release component
+  // [m, m, rad] largest accepted retract/release component; YAML [m, m, deg] in [0, 1] m, [0, 180] deg
+  Vec3 max_distance{0.2, 0.2, 0.5};
 };
 
 struct LockstepConfig {
-  double first_wait_ms = 200.0;   // [ms] wall wait for an answer while answers arrive, > 0
-  double missing_wait_ms = 1.0;   // [ms] wall wait per sample once answers are missing, > 0
-  double total_timeout_s = 3.0;   // [s] no answer at all for this long ends the run (exit 1), > 0
+  double first_wait_ms = 200.0;   // [ms] wall wait for an answer while answers arrive, [0.01, 6e4]
+  double missing_wait_ms = 1.0;   // [ms] wall wait per sample once answers are missing, [0, 1000]
+  double total_timeout_s = 3.0;   // [s] no answer at all for this long ends the run (exit 1), [0.01, 3600]
   // [us] busy-poll this long before blocking for the answer, >= 0. Saves a wake-up per sample on
   // an idle multi-core machine; on a loaded 2-core one it made lockstep 2x slower (measured).
+  // [0, 1e4].
   double spin_us = 0.0;
 };
 
 struct ScenarioConfig {
   std::string file;                // where it was read from
   std::string name;                // file stem
-  std::uint64_t seed = 1;
-  double duration_s = 10.0;        // [s] sample time; the bridge exits 0 after it
+  std::uint64_t seed = 1;          // YAML: an integer >= 0
+  double duration_s = 10.0;        // [s] sample time; the bridge exits 0 after it, [0.001, 3600]
   std::string robot;               // robot file ("" -> default / --robot)
-  double approach_speed_mps = 0.0; // [m/s] if > 0 the p2p speed limit (contact scenarios)
+  double approach_speed_mps = 0.0; // [m/s] if > 0 the p2p speed limit (contact scenarios), [0, 3]
   SimConfig sim{};
   TrajectoryConfig trajectory{};
   ObstacleConfig obstacle{};
   ReactionConfig reaction{};
+  // YAML controller: bandwidth_hz [0.1, 100] and damping_ratio [0.05, 5] per axis (kp, kd from
+  // them), max_torque_Nm (0, 1000], friction_compensation
   core::ControllerConfig controller{};
-  double watchdog_ms = 10.0;       // [ms] of sample time without a valid command -> stop, > 0
+  double watchdog_ms = 10.0;       // [ms] of sample time without a valid command -> stop, [1, 1e4]
   LockstepConfig lockstep{};
 };
 

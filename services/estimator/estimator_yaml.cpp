@@ -3,11 +3,15 @@
 namespace reflex::estimator {
 
 namespace {
+// [SI^2] largest variance accepted (q_acc's default is 1e5 (m/s^2)^2); P stays well conditioned.
+constexpr double kMaxVariance = 1e10;
+
 void positive3(config::Reader& r, const std::string& key, const core::Vec3& v, bool strict) {
   for (int i = 0; i < 3; ++i) {
     if (strict) r.check_positive(key, v[i]);
     else r.check_nonnegative(key, v[i]);
   }
+  r.check_each(key, v, 0.0, kMaxVariance);
 }
 }  // namespace
 
@@ -19,6 +23,7 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     core::EkfConfig& f = e.ekf;
     k.get_range("sample_time_s", f.sample_time_s, 1e-5, 1.0);
     k.get_positive("p0", f.p0);
+    k.check_range("p0", f.p0, 0.0, kMaxVariance);
     k.get("q_pose", f.q_pose);
     positive3(k, "q_pose", f.q_pose, false);
     k.get("q_vel", f.q_vel);
@@ -33,9 +38,11 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     positive3(k, "r_acc", f.r_acc, true);
     k.get("bias_states", f.bias_states);
     k.get_positive("p0_bias_acc", f.p0_bias_acc);
+    k.check_range("p0_bias_acc", f.p0_bias_acc, 0.0, 1e3);
     k.get_positive("p0_bias_gyro", f.p0_bias_gyro);
-    k.get_nonnegative("q_bias_acc", f.q_bias_acc);
-    k.get_nonnegative("q_bias_gyro", f.q_bias_gyro);
+    k.check_range("p0_bias_gyro", f.p0_bias_gyro, 0.0, 1e3);
+    k.get_range("q_bias_acc", f.q_bias_acc, 0.0, 1.0);
+    k.get_range("q_bias_gyro", f.q_bias_gyro, 0.0, 1.0);
     k.get("joseph_form", f.joseph_form);
     k.get_range("observability_period", f.observability_period, 1, 1e6);
     k.get_range("observability_tol", f.observability_tol, 1e-300, 1.0);
@@ -52,6 +59,7 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     config::Reader k = r.child("fk");
     k.get_range("max_iterations", e.fk.max_iterations, 1, 1000);
     k.get_positive("tolerance", e.fk.tolerance);
+    k.check_range("tolerance", e.fk.tolerance, 0.0, 1e-3);
     k.finish();
   }
   {
@@ -63,15 +71,18 @@ ServiceConfig read_estimator_config(config::Reader& r) {
       k.fail("history_samples", "at least imu_delay_ms / sample time + 2 (the re-filter window)",
              std::to_string(e.history_samples));
     k.get_positive("imu_pair_tolerance_us", e.imu_pair_tolerance_us);
+    k.check_range("imu_pair_tolerance_us", e.imu_pair_tolerance_us, 0.0, 1e6);
     k.get_positive("imu_stale_ms", e.imu_stale_ms);
+    k.check_range("imu_stale_ms", e.imu_stale_ms, 0.0, 1e4);
     k.get_range("max_gap_samples", e.max_gap_samples, 1, 1e9);
     k.finish();
   }
   {
     config::Reader k = r.child("service");
     k.get_positive("input_timeout_ms", c.input_timeout_ms);
-    k.get_nonnegative("max_input_age_ms", c.max_input_age_ms);
-    k.get_positive("status_period_ms", c.status_period_ms);
+    k.check_range("input_timeout_ms", c.input_timeout_ms, 0.0, 3.6e6);
+    k.get_range("max_input_age_ms", c.max_input_age_ms, 0.0, 1e4);
+    k.get_range("status_period_ms", c.status_period_ms, 1.0, 6e4);
     k.finish();
   }
   r.finish();

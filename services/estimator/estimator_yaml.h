@@ -12,12 +12,12 @@ namespace reflex::estimator {
 
 struct ServiceConfig {
   core::EstimatorConfig est{};
-  // [ms] wall time without any joint sample after which the service reports STALE, > 0.
+  // [ms] wall time without any joint sample after which the service reports STALE, (0, 3.6e6].
   double input_timeout_ms = 100.0;
   // [ms] a joint sample whose publish_mono_us is older than this on arrival is stale (same-host
-  // monotonic clocks); 0 disables the check (log replay, hardware on another host), >= 0.
+  // monotonic clocks); 0 disables the check (log replay, hardware on another host), [0, 1e4].
   double max_input_age_ms = 0.0;
-  // [ms] status message period (also published on every state change), > 0.
+  // [ms] status message period (also published on every state change), [1, 6e4].
   double status_period_ms = 100.0;
 };
 

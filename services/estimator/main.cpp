@@ -43,8 +43,8 @@ int main(int argc, char** argv) {
     cfg = estimator::load_estimator_config(
         resolve(f.config_path, "config/estimator.yaml"), f.sets);
   } catch (const config::ConfigError& e) {
-    std::cerr << kProg << ": " << e.what() << "\n";
-    return 1;
+    std::cerr << kProg << ": config error: " << e.what() << "\n";
+    return 2;  // as the other services: a config error exits 2
   }
   auto lcm = service::make_lcm(f.lcm_url, kProg);
   service::install_signal_handlers();

@@ -258,3 +258,70 @@ TEST_CASE("Contact wrench (eq. 2) closes eq. (1) while pressed against the obsta
     CHECK(std::abs(res[2]) < 0.01 * F_ext.head<2>().norm() * 0.1);
   }
 }
+
+TEST_CASE("Scenario config: shipped files load, a value beyond any key's bound is refused by name",
+          "[bridge][scenario][config]") {
+  for (const char* n : {"contact_free_rectangle", "platform_collision", "link1_collision",
+                        "link2_collision", "chain_clamping", "excitation", "excitation_ident"}) {
+    INFO(n);
+    CHECK_NOTHROW(scenario(n));
+  }
+  // (scenario, override beyond the documented range in scenario.h / core headers, key named)
+  const char* cases[][3] = {
+      {"platform_collision", "duration_s=1e300", "duration_s"},
+      {"platform_collision", "watchdog_ms=1e300", "watchdog_ms"},
+      {"platform_collision", "approach_speed_mps=5", "approach_speed_mps"},
+      {"platform_collision", "seed=-1", "seed"},
+      {"platform_collision", "trajectory.max_speed_mps=1e300", "trajectory.max_speed_mps"},
+      {"platform_collision", "trajectory.max_accel_mps2=1e4", "trajectory.max_accel_mps2"},
+      {"platform_collision", "trajectory.max_rate_dps=1e4", "trajectory.max_rate_dps"},
+      {"platform_collision", "trajectory.max_angacc_dps2=1e7", "trajectory.max_angacc_dps2"},
+      {"platform_collision", "trajectory.start_dwell_s=1e300", "trajectory.start_dwell_s"},
+      {"platform_collision", "trajectory.waypoints=[0, 0, 0, 5, 0, 0]", "trajectory.waypoints[3]"},
+      {"platform_collision", "trajectory.waypoints=[0, 0, 0, 0, 0, 400]", "trajectory.waypoints[5]"},
+      {"contact_free_rectangle", "trajectory.center_m=[3, 0]", "trajectory.center_m[0]"},
+      {"contact_free_rectangle", "trajectory.size_m=[0.4, 5]", "trajectory.size_m[1]"},
+      {"contact_free_rectangle", "trajectory.corner_phi_deg=[0, 0, 0, 1e300]",
+       "trajectory.corner_phi_deg[3]"},
+      {"excitation", "trajectory.fourier.duration_s=1e300", "trajectory.fourier.duration_s"},
+      {"excitation", "trajectory.fourier.ramp_s=1e3", "trajectory.fourier.ramp_s"},
+      {"excitation", "trajectory.fourier.center_m=[0, 2]", "trajectory.fourier.center_m[1]"},
+      {"excitation", "trajectory.fourier.center_phi_deg=1e3", "trajectory.fourier.center_phi_deg"},
+      {"excitation", "trajectory.fourier.amplitude_m_m_deg=[0.1, 0.1, 1e3]",
+       "trajectory.fourier.amplitude_m_m_deg[2]"},
+      {"excitation", "trajectory.fourier.seed=-3", "trajectory.fourier.seed"},
+      {"platform_collision", "sim.eq_timeconst_s=1", "sim.eq_timeconst_s"},
+      {"platform_collision", "sim.eq_dampratio=1e300", "sim.eq_dampratio"},
+      {"platform_collision", "sim.eq_solimp=[0.9, 0.9, 5]", "sim.eq_solimp[2]"},
+      {"platform_collision", "sim.friction_timeconst_s=1", "sim.friction_timeconst_s"},
+      {"platform_collision", "sim.encoder.noise_deg=1e300", "sim.encoder.noise_deg"},
+      {"platform_collision", "sim.encoder.resolution_deg=20", "sim.encoder.resolution_deg"},
+      {"platform_collision", "sim.torque_noise_Nm=1e300", "sim.torque_noise_Nm"},
+      {"platform_collision", "sim.imu.accel_noise_ug_per_rthz=1e300", "sim.imu.accel_noise_ug_per_rthz"},
+      {"platform_collision", "sim.imu.gyro_noise_dps_per_rthz=100", "sim.imu.gyro_noise_dps_per_rthz"},
+      {"platform_collision", "sim.imu.accel_resolution_mps2=5", "sim.imu.accel_resolution_mps2"},
+      {"platform_collision", "sim.imu.gyro_resolution_dps=5", "sim.imu.gyro_resolution_dps"},
+      {"platform_collision", "obstacle.position_m=[1e300, 0]", "obstacle.position_m[0]"},
+      {"platform_collision", "obstacle.friction_velocity_mps=1e300", "obstacle.friction_velocity_mps"},
+      {"platform_collision", "reaction.max_distance_m_m_deg=[0.1, 0.1, 1e300]",
+       "reaction.max_distance_m_m_deg[2]"},
+      {"platform_collision", "reaction.move.max_speed_mps=1e300", "reaction.move.max_speed_mps"},
+      {"platform_collision", "controller.max_torque_Nm=1e300", "controller.max_torque_Nm"},
+  };
+  for (const auto& c : cases) {
+    INFO(c[1]);
+    const std::string file = repo(std::string("config/scenarios/") + c[0] + ".yaml");
+    CHECK_THROWS_WITH(load_scenario(file, {c[1]}),
+                      Catch::StartsWith(file) && Catch::Contains(std::string("key '") + c[2] + "'"));
+  }
+  const std::string exc = repo("config/scenarios/excitation.yaml");
+  CHECK_THROWS_WITH(load_scenario(exc, {"trajectory.fourier.harmonics=1",
+                                        "trajectory.fourier.sin_m_m_deg=[5, 0, 0]",
+                                        "trajectory.fourier.cos_m_m_deg=[0, 0, 0]"}),
+                    Catch::Contains("key 'trajectory.fourier.sin_m_m_deg[0]'"));
+  // a directory, or no file at all: a config error naming the path (yaml-cpp alone aborts)
+  CHECK_THROWS_WITH(load_scenario(repo("config/scenarios"), {}),
+                    Catch::Contains(repo("config/scenarios") + ": cannot open file: is a directory"));
+  CHECK_THROWS_WITH(load_scenario(repo("config/scenarios/nope.yaml"), {}),
+                    Catch::Contains("nope.yaml: cannot open file: no such file"));
+}

@@ -165,3 +165,62 @@ TEST_CASE("detector: non-finite input and unreachable pose give NaN wrenches, no
   REQUIRE(r.out.m[2].wrench.norm() == 0.0);
   REQUIRE(r.out.m[0].wrench.norm() < 1e-6);
 }
+
+TEST_CASE("detector: method names a bank can produce", "[detector]") {
+  for (const char* ok : {"direct_ekf", "direct_numeric", "mo_k135", "mo_k12.5", "mo_k20", "mo_k10000"})
+    CHECK(is_method_name(ok));
+  // typos, other spellings of a gain, gains outside (0, kMaxMoGainPerS]
+  for (const char* bad : {"", "direct_ekff", "Direct_ekf", "mo_k", "mo_kabc", "mo_k135.0", "mo_k 135",
+                          "mo_k135x", "mo_k0", "mo_k-20", "mo_k1e+05", "mo_k20000", "mo_kinf",
+                          "mo_knan", "mo_k0x10", "mok135"})
+    CHECK_FALSE(is_method_name(bad));
+  // every name the bank builds passes
+  DetectorConfig c;
+  for (const auto& n : method_names(c)) CHECK(is_method_name(n));
+}
+
+TEST_CASE("detector: every numeric key has an upper bound", "[detector]") {
+  // (key, setter of a value above its bound): each is refused naming the key
+  struct Case {
+    const char* key;
+    void (*set)(DetectorConfig&);
+  };
+  const Case cases[] = {
+      {"episode_clear_s", [](DetectorConfig& c) { c.episode_clear_s = 1e300; }},
+      {"max_dt_s", [](DetectorConfig& c) { c.max_dt_s = 2.0; }},
+      {"coulomb_smoothing_radps", [](DetectorConfig& c) { c.coulomb_smoothing_radps = 11.0; }},
+      {"isolation_delay_s", [](DetectorConfig& c) { c.isolation_delay_s = 0.06; }},
+      {"mo_gains_per_s", [](DetectorConfig& c) {
+         c.mo_gains_per_s = {2e4};
+         c.thresholds = {{"direct_ekf", Vec3(1, 1, 1)}, {"direct_numeric", Vec3(1, 1, 1)},
+                         {"mo_k20000", Vec3(1, 1, 1)}};
+       }},
+      {"thresholds.direct_ekf", [](DetectorConfig& c) { c.thresholds["direct_ekf"][0] = 1e10; }},
+      {"isolation.noise_fraction", [](DetectorConfig& c) { c.isolation.noise_fraction = 1.5; }},
+      {"isolation.platform_max_radius_m", [](DetectorConfig& c) { c.isolation.platform_max_radius_m = 2; }},
+      {"isolation.line_uncertainty_m", [](DetectorConfig& c) { c.isolation.line_uncertainty_m = 2; }},
+      {"isolation.friction_coefficient", [](DetectorConfig& c) { c.isolation.friction_coefficient = 20; }},
+      {"isolation.link_margin_m", [](DetectorConfig& c) { c.isolation.link_margin_m = 2; }},
+      {"isolation.complexity_penalty", [](DetectorConfig& c) { c.isolation.complexity_penalty = 2e3; }},
+      {"isolation.infeasible_penalty", [](DetectorConfig& c) { c.isolation.infeasible_penalty = 2e3; }},
+      {"isolation.unknown_cost", [](DetectorConfig& c) { c.isolation.unknown_cost = 2e4; }},
+      {"classification.onset_fraction", [](DetectorConfig& c) { c.classification.onset_fraction = 1; }},
+      {"classification.rise_split_s", [](DetectorConfig& c) { c.classification.rise_split_s = 2; }},
+      {"classification.rise_scale_s", [](DetectorConfig& c) { c.classification.rise_scale_s = 2; }},
+      {"classification.speed_split_mps", [](DetectorConfig& c) { c.classification.speed_split_mps = 20; }},
+      {"classification.speed_scale_mps", [](DetectorConfig& c) { c.classification.speed_scale_mps = 20; }},
+      {"classification.speed_weight", [](DetectorConfig& c) { c.classification.speed_weight = 200; }},
+  };
+  for (const Case& k : cases) {
+    DetectorConfig c;
+    k.set(c);
+    INFO(k.key);
+    REQUIRE_THROWS_WITH(validate_detector_config(c), Catch::Contains(std::string("'") + k.key + "'"));
+  }
+  // the bounds themselves are accepted (closed upper ends)
+  DetectorConfig c;
+  c.episode_clear_s = 10.0;
+  c.max_dt_s = 1.0;
+  c.thresholds["direct_ekf"] = Vec3(kMaxThreshold, kMaxThreshold, kMaxThreshold);
+  REQUIRE_NOTHROW(validate_detector_config(c));
+}

@@ -218,3 +218,21 @@ TEST_CASE("detector config YAML: shipped file loads, unknown keys and bad values
   REQUIRE(c3.mo_gains_per_s == c2.mo_gains_per_s);
   REQUIRE(c3.isolation.platform_max_radius_m == c2.isolation.platform_max_radius_m);
 }
+
+TEST_CASE("detector config YAML: a time key without a physical bound is refused with file and key",
+          "[detector][config]") {
+  const std::string file = std::string(REFLEX_SOURCE_DIR) + "/config/detector.yaml";
+  std::string msg;
+  try {
+    detector::load_detector_config(file, {"episode_clear_s=1e300"});
+  } catch (const config::ConfigError& e) {
+    msg = e.what();
+  }
+  CHECK(msg.find(file) == 0);
+  CHECK(msg.find("'episode_clear_s'") != std::string::npos);
+  CHECK(msg.find("(0, 10]") != std::string::npos);
+  CHECK(msg.find("1e+300") != std::string::npos);
+  REQUIRE_THROWS_WITH(detector::load_detector_config(file, {"max_dt_s=5"}), Catch::Contains("max_dt_s"));
+  REQUIRE_THROWS_WITH(detector::load_detector_config(file, {"thresholds.mo_k135=[1e12, 1, 1]"}),
+                      Catch::Contains("thresholds.mo_k135"));
+}

@@ -206,6 +206,44 @@ TEST_CASE("service config: the shipped files load, unknown keys and bad values a
   CHECK_THROWS(estimator::load_estimator_config("/nonexistent/estimator.yaml", {}));
 }
 
+TEST_CASE("service config: every numeric key has a finite upper bound, named when exceeded") {
+  // one value beyond each key's documented upper bound (estimator_yaml.h, core/ekf.h, estimator.h)
+  const char* cases[][2] = {
+      {"ekf.sample_time_s=2", "ekf.sample_time_s"},
+      {"ekf.p0=1e300", "ekf.p0"},
+      {"ekf.q_pose=[1, 1e11, 1]", "ekf.q_pose[1]"},
+      {"ekf.q_vel=[1e11, 1, 1]", "ekf.q_vel[0]"},
+      {"ekf.q_acc=[1, 1, 1e300]", "ekf.q_acc[2]"},
+      {"ekf.r_pose=[1e11, 1, 1]", "ekf.r_pose[0]"},
+      {"ekf.r_gyro=[1e11, 1, 1]", "ekf.r_gyro[0]"},
+      {"ekf.r_acc=[1e11, 1, 1]", "ekf.r_acc[0]"},
+      {"ekf.p0_bias_acc=1e4", "ekf.p0_bias_acc"},
+      {"ekf.p0_bias_gyro=1e4", "ekf.p0_bias_gyro"},
+      {"ekf.q_bias_acc=2", "ekf.q_bias_acc"},
+      {"ekf.q_bias_gyro=2", "ekf.q_bias_gyro"},
+      {"ekf.observability_period=2000000", "ekf.observability_period"},
+      {"ekf.observability_tol=2", "ekf.observability_tol"},
+      {"numeric.cutoff_hz=1000", "numeric.cutoff_hz"},
+      {"fk.max_iterations=5000", "fk.max_iterations"},
+      {"fk.tolerance=1", "fk.tolerance"},
+      {"pairing.imu_delay_ms=2000", "pairing.imu_delay_ms"},
+      {"pairing.history_samples=1000", "pairing.history_samples"},
+      {"pairing.imu_pair_tolerance_us=1e7", "pairing.imu_pair_tolerance_us"},
+      {"pairing.imu_stale_ms=1e300", "pairing.imu_stale_ms"},
+      {"pairing.max_gap_samples=2e9", "pairing.max_gap_samples"},
+      {"service.input_timeout_ms=1e300", "service.input_timeout_ms"},
+      {"service.max_input_age_ms=1e5", "service.max_input_age_ms"},
+      {"service.status_period_ms=1e5", "service.status_period_ms"},
+  };
+  for (const auto& c : cases) {
+    INFO(c[0]);
+    CHECK_THROWS_WITH(estimator::load_estimator_config("", {c[0]}),
+                      Catch::Contains(std::string("key '") + c[1] + "'"));
+  }
+  // the replay's widened timeout stays valid
+  CHECK(estimator::load_estimator_config("", {"service.input_timeout_ms=60000"}).input_timeout_ms == 60000);
+}
+
 #ifdef REFLEX_ESTIMATOR_BIN
 TEST_CASE("reflex-estimator answers --help and refuses a bad config with exit != 0") {
   const std::string bin = REFLEX_ESTIMATOR_BIN;

@@ -301,3 +301,31 @@ TEST_CASE("safety config validation names the key", "[safety]") {
   c.retract_distance_m = 1.0;
   REQUIRE_THROWS_WITH(validate_safety_config(c), Catch::Contains("retract_distance_m"));
 }
+
+TEST_CASE("safety config: upstream_services and primary_method are checked", "[safety]") {
+  SafetyConfig c;
+  c.upstream_services = {"bridge", "estimtor", "detector"};
+  REQUIRE_THROWS_WITH(validate_safety_config(c),
+                      Catch::Contains("key 'upstream_services[1]': expected one of bridge, estimator, "
+                                      "detector, got 'estimtor'"));
+  c.upstream_services = {};
+  REQUIRE_THROWS_WITH(validate_safety_config(c),
+                      Catch::Contains("key 'upstream_services': expected a non-empty list"));
+  c.upstream_services = {"detector", "detector"};
+  REQUIRE_THROWS_WITH(validate_safety_config(c), Catch::Contains("upstream_services[1]"));
+  c.upstream_services = {"detector"};
+  REQUIRE_NOTHROW(validate_safety_config(c));
+  for (const char* bad : {"", "direct_ekff", "mo_k135.0", "mo_kx", "mo_k0", "mo_k1e9"}) {
+    c = SafetyConfig{};
+    c.primary_method = bad;
+    INFO(bad);
+    REQUIRE_THROWS_WITH(validate_safety_config(c),
+                        Catch::Contains("key 'primary_method': expected a detector method") &&
+                            Catch::Contains(std::string("got '") + bad + "'"));
+  }
+  for (const char* ok : {"direct_ekf", "direct_numeric", "mo_k135", "mo_k12.5"}) {
+    c = SafetyConfig{};
+    c.primary_method = ok;
+    REQUIRE_NOTHROW(validate_safety_config(c));
+  }
+}

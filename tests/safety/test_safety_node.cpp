@@ -162,4 +162,21 @@ TEST_CASE("safety config YAML: shipped file loads; errors name the key", "[safet
                       Catch::Contains("clamping_reaction"));
   REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"nope=1"}),
                       Catch::Contains("nope"));
+  // a typo in a list entry: file, key, expected set and actual value
+  const std::string file = root + "/config/safety.yaml";
+  std::string msg;
+  try {
+    safety::load_safety_config(file, {"upstream_services=[bridge, estimtor, detector]"});
+  } catch (const config::ConfigError& e) {
+    msg = e.what();
+  }
+  CHECK(msg == file + ": safety config: key 'upstream_services[1]': expected one of bridge, "
+                      "estimator, detector, got 'estimtor'");
+  REQUIRE_THROWS_WITH(safety::load_safety_config(file, {"upstream_services=[]"}),
+                      Catch::StartsWith(file) && Catch::Contains("an empty list"));
+  REQUIRE_THROWS_WITH(safety::load_safety_config(file, {"primary_method=direct_ekff"}),
+                      Catch::StartsWith(file) && Catch::Contains("'direct_ekff'"));
+  // a directory is a config error naming it, not an abort
+  REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config"),
+                      Catch::Contains(root + "/config: cannot open file: is a directory"));
 }

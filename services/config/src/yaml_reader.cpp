@@ -1,17 +1,30 @@
 #include "reflex/config/yaml_reader.h"
 
 #include <cmath>
+#include <filesystem>
 #include <sstream>
+#include <system_error>
 
 namespace reflex::config {
 
 YAML::Node load_file(const std::string& path) {
+  // yaml-cpp opens a directory and then throws std::ios_base::failure from inside the parser
+  // (uncaught: abort); refuse anything but a regular file first.
+  namespace fs = std::filesystem;
+  if (path.empty()) throw ConfigError("(empty path): cannot open file: no file name given");
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) throw ConfigError(path + ": cannot open file: no such file");
+  if (fs::is_directory(st)) throw ConfigError(path + ": cannot open file: is a directory, not a YAML file");
+  if (!fs::is_regular_file(st)) throw ConfigError(path + ": cannot open file: not a regular file");
   try {
     return YAML::LoadFile(path);
   } catch (const YAML::BadFile&) {
     throw ConfigError(path + ": cannot open file");
   } catch (const YAML::Exception& e) {
     throw ConfigError(path + ": YAML syntax error: " + e.what());
+  } catch (const std::exception& e) {
+    throw ConfigError(path + ": cannot read file: " + e.what());
   }
 }
 

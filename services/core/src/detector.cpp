@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <set>
 #include <sstream>
@@ -16,6 +17,17 @@ std::string mo_method_name(double k) {
   char buf[48];
   std::snprintf(buf, sizeof buf, "mo_k%g", k);
   return buf;
+}
+
+bool is_method_name(const std::string& name) {
+  if (name == "direct_ekf" || name == "direct_numeric") return true;
+  static const std::string kMo = "mo_k";
+  if (name.size() <= kMo.size() || name.compare(0, kMo.size(), kMo) != 0) return false;
+  const char* s = name.c_str() + kMo.size();
+  char* end = nullptr;
+  const double k = std::strtod(s, &end);
+  if (end == s || *end != '\0' || !(k > 0.0 && k <= kMaxMoGainPerS)) return false;
+  return mo_method_name(k) == name;  // the canonical spelling only
 }
 
 std::vector<std::string> method_names(const DetectorConfig& cfg) {
@@ -37,16 +49,22 @@ std::string num(double v) {
 void positive(const std::string& key, double v) {
   if (!(v > 0.0) || !std::isfinite(v)) bad(key, "a finite number > 0", num(v));
 }
-void nonneg(const std::string& key, double v) {
-  if (!(v >= 0.0) || !std::isfinite(v)) bad(key, "a finite number >= 0", num(v));
+// v in (lo, hi] (open_lo) or [lo, hi].
+void range(const std::string& key, double v, double lo, double hi, bool open_lo) {
+  const bool ok = (open_lo ? v > lo : v >= lo) && v <= hi;
+  if (!ok)
+    bad(key, std::string("a number in ") + (open_lo ? "(" : "[") + num(lo) + ", " + num(hi) + "]",
+        num(v));
 }
+void pos_max(const std::string& key, double v, double hi) { range(key, v, 0.0, hi, true); }
+void nonneg_max(const std::string& key, double v, double hi) { range(key, v, 0.0, hi, false); }
 }  // namespace
 
 void validate_detector_config(const DetectorConfig& c) {
   if (c.mo_gains_per_s.size() > static_cast<std::size_t>(kMaxMoGains))
     bad("mo_gains_per_s", "at most " + std::to_string(kMaxMoGains) + " gains",
         std::to_string(c.mo_gains_per_s.size()));
-  for (double k : c.mo_gains_per_s) positive("mo_gains_per_s", k);
+  for (double k : c.mo_gains_per_s) pos_max("mo_gains_per_s", k, kMaxMoGainPerS);
   const auto names = method_names(c);
   std::set<std::string> uniq(names.begin(), names.end());
   if (uniq.size() != names.size()) bad("mo_gains_per_s", "distinct gains", "a repeated gain");
@@ -56,34 +74,32 @@ void validate_detector_config(const DetectorConfig& c) {
   for (const auto& n : names) {
     auto it = c.thresholds.find(n);
     if (it == c.thresholds.end()) bad("thresholds." + n, "[fx N, fy N, mz Nm]", "missing");
-    for (int i = 0; i < 3; ++i) positive("thresholds." + n, it->second[i]);
+    for (int i = 0; i < 3; ++i) pos_max("thresholds." + n, it->second[i], kMaxThreshold);
   }
   for (const auto& [n, t] : c.thresholds)
     if (!uniq.count(n)) bad("thresholds." + n, "a method of the bank", "unknown method '" + n + "'");
-  positive("episode_clear_s", c.episode_clear_s);
-  positive("max_dt_s", c.max_dt_s);
-  nonneg("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
-  nonneg("isolation_delay_s", c.isolation_delay_s);
-  if (c.isolation_delay_s > 0.05) bad("isolation_delay_s", "a number in [0, 0.05]", num(c.isolation_delay_s));
+  pos_max("episode_clear_s", c.episode_clear_s, 10.0);
+  pos_max("max_dt_s", c.max_dt_s, 1.0);
+  nonneg_max("coulomb_smoothing_radps", c.coulomb_smoothing_radps, 10.0);
+  nonneg_max("isolation_delay_s", c.isolation_delay_s, 0.05);
   const auto& is = c.isolation;
-  positive("isolation.noise_fraction", is.noise_fraction);
-  if (is.noise_fraction > 1.0) bad("isolation.noise_fraction", "a number in (0, 1]", num(is.noise_fraction));
-  positive("isolation.platform_max_radius_m", is.platform_max_radius_m);
-  nonneg("isolation.line_uncertainty_m", is.line_uncertainty_m);
-  nonneg("isolation.friction_coefficient", is.friction_coefficient);
-  nonneg("isolation.link_margin_m", is.link_margin_m);
-  nonneg("isolation.complexity_penalty", is.complexity_penalty);
-  nonneg("isolation.infeasible_penalty", is.infeasible_penalty);
-  positive("isolation.unknown_cost", is.unknown_cost);
+  pos_max("isolation.noise_fraction", is.noise_fraction, 1.0);
+  pos_max("isolation.platform_max_radius_m", is.platform_max_radius_m, 1.0);
+  nonneg_max("isolation.line_uncertainty_m", is.line_uncertainty_m, 1.0);
+  nonneg_max("isolation.friction_coefficient", is.friction_coefficient, 10.0);
+  nonneg_max("isolation.link_margin_m", is.link_margin_m, 1.0);
+  nonneg_max("isolation.complexity_penalty", is.complexity_penalty, 1e3);
+  nonneg_max("isolation.infeasible_penalty", is.infeasible_penalty, 1e3);
+  pos_max("isolation.unknown_cost", is.unknown_cost, 1e4);
   const auto& cl = c.classification;
   positive("classification.onset_fraction", cl.onset_fraction);
   if (cl.onset_fraction >= 1.0)
     bad("classification.onset_fraction", "a number in (0, 1)", num(cl.onset_fraction));
-  positive("classification.rise_split_s", cl.rise_split_s);
-  positive("classification.rise_scale_s", cl.rise_scale_s);
-  nonneg("classification.speed_split_mps", cl.speed_split_mps);
-  positive("classification.speed_scale_mps", cl.speed_scale_mps);
-  nonneg("classification.speed_weight", cl.speed_weight);
+  pos_max("classification.rise_split_s", cl.rise_split_s, 1.0);
+  pos_max("classification.rise_scale_s", cl.rise_scale_s, 1.0);
+  nonneg_max("classification.speed_split_mps", cl.speed_split_mps, 10.0);
+  pos_max("classification.speed_scale_mps", cl.speed_scale_mps, 10.0);
+  nonneg_max("classification.speed_weight", cl.speed_weight, 100.0);
 }
 
 std::string detector_config_yaml(const DetectorConfig& c, const std::string& comment) {

@@ -1,9 +1,12 @@
 #include "reflex/core/safety.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+
+#include "reflex/core/detector.h"
 
 namespace reflex::core {
 
@@ -61,7 +64,25 @@ const char* status_name(int s) {
 }  // namespace
 
 void validate_safety_config(const SafetyConfig& c) {
-  if (c.primary_method.empty()) bad("primary_method", "a method name", "''");
+  if (!is_method_name(c.primary_method))
+    bad("primary_method",
+        "a detector method: direct_ekf, direct_numeric or mo_k<gain> (0 < gain <= " +
+            num(kMaxMoGainPerS) + " 1/s, spelled as the detector does, e.g. mo_k135)",
+        "'" + c.primary_method + "'");
+  const auto& known = known_upstream_services();
+  std::string known_list;
+  for (const auto& k : known) known_list += (known_list.empty() ? "" : ", ") + k;
+  if (c.upstream_services.empty())
+    bad("upstream_services", "a non-empty list of " + known_list, "an empty list");
+  for (std::size_t i = 0; i < c.upstream_services.size(); ++i) {
+    const std::string& u = c.upstream_services[i];
+    const std::string key = "upstream_services[" + std::to_string(i) + "]";
+    if (std::find(known.begin(), known.end(), u) == known.end())
+      bad(key, "one of " + known_list, "'" + u + "'");
+    if (std::find(c.upstream_services.begin(), c.upstream_services.begin() + i, u) !=
+        c.upstream_services.begin() + i)
+      bad(key, "each service once", "'" + u + "' again");
+  }
   if (c.collision_reaction != "stop" && c.collision_reaction != "retract")
     bad("collision_reaction", "stop or retract", "'" + c.collision_reaction + "'");
   if (c.clamping_reaction != "stop" && c.clamping_reaction != "retract" &&

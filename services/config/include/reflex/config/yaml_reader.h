@@ -18,7 +18,8 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Loads a YAML file; a missing/unreadable/unparsable file throws ConfigError naming it.
+// Loads a YAML file; a missing, unreadable or unparsable file, a directory or any other
+// non-regular file throws ConfigError naming it.
 YAML::Node load_file(const std::string& path);
 
 // Applies `dotted.key=value` overrides (value in YAML syntax) onto a mapping node.
@@ -57,6 +58,12 @@ class Reader {
   void check_range(const std::string& key, double v, double lo, double hi) const;
   void check_one_of(const std::string& key, const std::string& v,
                     const std::vector<std::string>& allowed) const;
+  // check_range on every element (a fixed-size vector or std::vector), named key[i].
+  template <class V>
+  void check_each(const std::string& key, const V& v, double lo, double hi) const {
+    for (int i = 0; i < static_cast<int>(v.size()); ++i)
+      check_range(key + "[" + std::to_string(i) + "]", static_cast<double>(v[i]), lo, hi);
+  }
   // get() followed by its check, for the common read-and-bound pair.
   template <class T>
   void get_positive(const std::string& key, T& out, bool required = false) {

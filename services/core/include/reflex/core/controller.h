@@ -13,7 +13,7 @@ namespace reflex::core {
 struct ControllerConfig {
   Vec3 kp{15791.4, 15791.4, 15791.4};  // [1/s^2] per axis (x, y, phi); (2 pi 20 Hz)^2, > 0
   Vec3 kd{226.2, 226.2, 226.2};        // [1/s] 2 * 0.9 * omega, > 0
-  double max_torque_Nm = 40.0;         // [Nm] |tau_m,i| limit per active joint, > 0 (the fast
+  double max_torque_Nm = 40.0;         // [Nm] |tau_m,i| limit per active joint, (0, 1000] (the fast
                                        // rectangle needs 18 Nm; bounds the push after a contact)
   bool friction_compensation = true;   // feed forward F_fr_x at the measured velocity
 };

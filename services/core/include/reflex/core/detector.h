@@ -32,13 +32,21 @@ constexpr int kMaxMoGains = 8;
 constexpr int kMaxMethods = 2 + kMaxMoGains;
 constexpr int kMethodDirectEkf = 0;
 constexpr int kMethodDirectNumeric = 1;
+// [1/s] largest MO gain: a time constant of 0.1 ms, a tenth of the 1 kHz sample period (beyond
+// it the observer is just the raw momentum residual).
+constexpr double kMaxMoGainPerS = 1e4;
+// [N, N, Nm] largest threshold component: 1e9 is the "method off" idiom of contact-free
+// recordings (tests/calib_sim), anything physical is far below.
+constexpr double kMaxThreshold = 1e9;
 
 struct DetectorConfig {
-  // [1/s] MO bank gains K_o = k I, each > 0, at most kMaxMoGains, distinct names (Table II).
+  // [1/s] MO bank gains K_o = k I, each in (0, kMaxMoGainPerS], at most kMaxMoGains, distinct
+  // names (Table II).
   std::vector<double> mo_gains_per_s{20.0, 100.0, 135.0, 200.0, 500.0};
-  // Method whose events carry `primary` (the safety service reacts to it).
+  // Method whose events carry `primary` (the safety service reacts to it); one of the bank's.
   std::string primary_method = "direct_ekf";
-  // [N, N, Nm] per method; every method of the bank needs one, each component > 0.
+  // [N, N, Nm] per method; every method of the bank needs one, each component in
+  // (0, kMaxThreshold].
   // Shipped defaults: see config/detector.yaml (paper sim 7.5 N / 0.5 Nm for direct_ekf,
   // Table II for the MO until derived from a contact-free sim log).
   std::map<std::string, Vec3> thresholds{
@@ -46,12 +54,13 @@ struct DetectorConfig {
       {"mo_k20", Vec3(13.0, 13.0, 0.8)},     {"mo_k100", Vec3(22.0, 22.0, 2.0)},
       {"mo_k135", Vec3(29.0, 29.0, 2.6)},    {"mo_k200", Vec3(43.0, 43.0, 3.8)},
       {"mo_k500", Vec3(108.0, 108.0, 9.2)}};
-  // [s] a contact episode of a method ends after this long with no component exceeding, > 0.
+  // [s] a contact episode of a method ends after this long with no component exceeding,
+  // (0, 10] (a new event per 10 s of contact at the least).
   double episode_clear_s = 0.2;
-  // [s] a larger gap between samples restarts the MO bank, > 0.
+  // [s] a larger gap between samples restarts the MO bank, (0, 1].
   double max_dt_s = 0.05;
-  // [rad/s] Coulomb sign smoothing tanh(qd / eps) of the detector's model, >= 0; 0 keeps the robot
-  // file's value. The encoder-difference joint rates are noisy (~0.01 rad/s at 4e-4 deg, 1 kHz):
+  // [rad/s] Coulomb sign smoothing tanh(qd / eps) of the detector's model, [0, 10]; 0 keeps the
+  // robot file's value. The encoder-difference joint rates are noisy (~0.01 rad/s at 4e-4 deg, 1 kHz):
   // with a much smaller eps the modelled Coulomb torque flips sign at random near rest, which is
   // the largest contact-free error of the direct method in simulation.
   double coulomb_smoothing_radps = 0.0;
@@ -63,6 +72,10 @@ struct DetectorConfig {
 
 // "mo_k20" for 20, "mo_k12.5" for 12.5.
 std::string mo_method_name(double gain_per_s);
+// Whether a detector bank can produce `name`: direct_ekf, direct_numeric, or mo_method_name(k)
+// of a gain k in (0, kMaxMoGainPerS], written as mo_method_name writes it ("mo_k135", not
+// "mo_k135.0"). Which gains a detector runs is in its own config (validate_detector_config).
+bool is_method_name(const std::string& name);
 // All method names of the bank in index order.
 std::vector<std::string> method_names(const DetectorConfig& cfg);
 // Throws std::invalid_argument naming the key, the expected and the actual value.

@@ -23,21 +23,22 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 // Filter tuning. Defaults are the paper's (eq. 11, P0 = 0.1 I); bias states off.
 // Q and R are per-sample (discrete) covariances, as in the paper.
 struct EkfConfig {
-  double sample_time_s = 1e-3;                 // [s] T of eq. (6), > 0
-  double p0 = 0.1;                             // [SI^2] initial variance of x, xd, xdd (P0 = p0 I), > 0
-  Vec3 q_pose{0.1e-1, 0.1e-1, 0.1e-1};         // [m^2, m^2, rad^2] process noise on x_E, >= 0
-  Vec3 q_vel{1e1, 1e1, 1e1};                   // [(m/s)^2, .., (rad/s)^2] on xd_E, >= 0
-  Vec3 q_acc{1e5, 1e5, 1e5};                   // [(m/s^2)^2, .., (rad/s^2)^2] on xdd_E, >= 0
-  Vec3 r_pose{1.2e-1, 1.2e-1, 1.2e-1};         // [m^2, m^2, rad^2] FK pose measurement, > 0
-  Vec3 r_gyro{1.6e-3, 1.6e-3, 1.6e-3};         // [(rad/s)^2] gyroscope, > 0
-  Vec3 r_acc{7e-2, 7e-2, 7e-2};                // [(m/s^2)^2] accelerometer, > 0
+  // Ranges as the estimator's config reader checks them (variances at most 1e10).
+  double sample_time_s = 1e-3;                 // [s] T of eq. (6), [1e-5, 1]
+  double p0 = 0.1;                             // [SI^2] initial variance of x, xd, xdd (P0 = p0 I), (0, 1e10]
+  Vec3 q_pose{0.1e-1, 0.1e-1, 0.1e-1};         // [m^2, m^2, rad^2] process noise on x_E, [0, 1e10]
+  Vec3 q_vel{1e1, 1e1, 1e1};                   // [(m/s)^2, .., (rad/s)^2] on xd_E, [0, 1e10]
+  Vec3 q_acc{1e5, 1e5, 1e5};                   // [(m/s^2)^2, .., (rad/s^2)^2] on xdd_E, [0, 1e10]
+  Vec3 r_pose{1.2e-1, 1.2e-1, 1.2e-1};         // [m^2, m^2, rad^2] FK pose measurement, (0, 1e10]
+  Vec3 r_gyro{1.6e-3, 1.6e-3, 1.6e-3};         // [(rad/s)^2] gyroscope, (0, 1e10]
+  Vec3 r_acc{7e-2, 7e-2, 7e-2};                // [(m/s^2)^2] accelerometer, (0, 1e10]
 
   // Beyond the paper: accelerometer and gyroscope bias as random walks (NX = 15).
   bool bias_states = false;                    // off reproduces the paper
-  double p0_bias_acc = 0.16;                   // [(m/s^2)^2] initial variance, (0.04 g)^2 ~ 0.154, > 0
-  double p0_bias_gyro = 2.8e-3;                // [(rad/s)^2] initial variance, (3 deg/s)^2 ~ 2.74e-3, > 0
-  double q_bias_acc = 1e-9;                    // [(m/s^2)^2] random-walk variance per sample, >= 0
-  double q_bias_gyro = 1e-11;                  // [(rad/s)^2] random-walk variance per sample, >= 0
+  double p0_bias_acc = 0.16;                   // [(m/s^2)^2] initial variance, (0.04 g)^2 ~ 0.154, (0, 1e3]
+  double p0_bias_gyro = 2.8e-3;                // [(rad/s)^2] initial variance, (3 deg/s)^2 ~ 2.74e-3, (0, 1e3]
+  double q_bias_acc = 1e-9;                    // [(m/s^2)^2] random-walk variance per sample, [0, 1]
+  double q_bias_gyro = 1e-11;                  // [(rad/s)^2] random-walk variance per sample, [0, 1]
 
   // Covariance update: Joseph form (robust, keeps P symmetric positive semi-definite) or the
   // short form of Algorithm 1 line 7 followed by symmetrisation.
@@ -46,7 +47,7 @@ struct EkfConfig {
   // Local observability (paper III-B): Kalman rank criterion of (A, C_k) every this many
   // samples (>= 1); rank threshold on sigma_min / sigma_max of the normalised observability
   // matrix (numerical rank of a matrix with ~1e2 rows: ~1e-14; 1e-12 leaves margin).
-  int observability_period = 10;               // [samples], >= 1
+  int observability_period = 10;               // [samples], [1, 1e6]
   double observability_tol = 1e-12;            // [-] sigma_min / sigma_max threshold, in (0, 1)
 };
 

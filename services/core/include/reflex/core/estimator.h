@@ -32,16 +32,16 @@ struct EstimatorConfig {
   FkOptions fk{};
   // [ms] expected IMU transport delay (0 in the default sim, 3-4 on the bench): an estimate
   // counts as IMU-fresh if an IMU sample no older than this (plus the pairing tolerance) has
-  // been fused. The fusion itself needs no delay value: it pairs by utime. >= 0.
+  // been fused. The fusion itself needs no delay value: it pairs by utime. [0, 1000].
   double imu_delay_ms = 0.0;
   // [samples] re-filter window: IMU samples up to history_samples - 2 joint samples late are
   // still fused. 2 .. kMaxHistory.
   int history_samples = 16;
-  // [us] an IMU sample pairs with the joint sample whose utime is within this, > 0.
+  // [us] an IMU sample pairs with the joint sample whose utime is within this, (0, 1e6].
   double imu_pair_tolerance_us = 500.0;
-  // [ms] sample-time age of the newest fused IMU sample beyond which the estimate is stale, > 0.
+  // [ms] sample-time age of the newest fused IMU sample beyond which the estimate is stale, (0, 1e4].
   double imu_stale_ms = 20.0;
-  // [samples] seq/utime gaps up to this are predicted through; longer ones re-initialise, >= 1.
+  // [samples] seq/utime gaps up to this are predicted through; longer ones re-initialise, [1, 1e9].
   int max_gap_samples = 200;
 };
 

@@ -42,26 +42,26 @@ namespace reflex::core {
 
 struct IsolationConfig {
   double noise_fraction = 0.25;          // [-] per-axis noise = this * primary threshold, (0, 1]
-  double platform_max_radius_m = 0.005;  // [m] largest line-of-action distance from the platform origin, > 0
+  double platform_max_radius_m = 0.005;  // [m] largest line-of-action distance from the platform origin, (0, 1]
   // [m] uncertainty of the estimated line of action: the moment noise grows as
-  // sigma_m^2 + (line_uncertainty_m |f|)^2 (the EKF's angular acceleration lags at an impact).
+  // sigma_m^2 + (line_uncertainty_m |f|)^2 (the EKF's angular acceleration lags at an impact), [0, 1].
   double line_uncertainty_m = 0.01;
-  double friction_coefficient = 0.5;     // [-] mu of a link contact, >= 0
-  double link_margin_m = 0.03;           // [m] implied point may lie this far beyond a link end, >= 0
-  double complexity_penalty = 2.0;       // [-] cost per free parameter, >= 0
-  double infeasible_penalty = 16.0;      // [-] cost if the implied contact is off the body, >= 0
-  double unknown_cost = 40.0;            // [-] best cost above this: body "unknown", > 0
+  double friction_coefficient = 0.5;     // [-] mu of a link contact, [0, 10]
+  double link_margin_m = 0.03;           // [m] implied point may lie this far beyond a link end, [0, 1]
+  double complexity_penalty = 2.0;       // [-] cost per free parameter, [0, 1000]
+  double infeasible_penalty = 16.0;      // [-] cost if the implied contact is off the body, [0, 1000]
+  double unknown_cost = 40.0;            // [-] best cost above this: body "unknown", (0, 1e4]
 };
 
 struct ClassifierConfig {
   // Defaults tuned on the simulation's four contact scenarios (75 N/mm contact stiffness,
   // collisions at 0.45 m/s rise in 1 ms, the elbow clamp at 0.2 m/s in 3 ms): see the report.
   double onset_fraction = 0.35;   // [-] of the threshold: rise is timed from below this, (0, 1)
-  double rise_split_s = 0.002;    // [s] rise time where both classes are equally likely, > 0
-  double rise_scale_s = 0.0007;   // [s] logistic width of the rise-time feature, > 0
-  double speed_split_mps = 0.3;   // [m/s] platform speed where the speed feature is neutral, >= 0
-  double speed_scale_mps = 0.08;  // [m/s] logistic width of the speed feature, > 0
-  double speed_weight = 1.0;      // [-] weight of the speed feature, >= 0 (0: rise time only)
+  double rise_split_s = 0.002;    // [s] rise time where both classes are equally likely, (0, 1]
+  double rise_scale_s = 0.0007;   // [s] logistic width of the rise-time feature, (0, 1]
+  double speed_split_mps = 0.3;   // [m/s] platform speed where the speed feature is neutral, [0, 10]
+  double speed_scale_mps = 0.08;  // [m/s] logistic width of the speed feature, (0, 10]
+  double speed_weight = 1.0;      // [-] weight of the speed feature, [0, 100] (0: rise time only)
 };
 
 constexpr int kNumCandidates = 1 + 2 * kNumChains;  // platform, link 1 x3, link 2 x3

@@ -27,8 +27,8 @@ enum class FkStatus : int { kConverged = 0, kNotConverged = 1, kNearSingular = 2
 enum class IkStatus : int { kOk = 0, kUnreachable = 1 };
 
 struct FkOptions {
-  int max_iterations = 20;    // Newton-Raphson cap
-  double tolerance = 1e-12;   // [m^2] on the constraint residual |C_i - B_i|^2 - l2^2
+  int max_iterations = 20;    // Newton-Raphson cap, [1, 1000] (estimator config)
+  double tolerance = 1e-12;   // [m^2] on the constraint residual |C_i - B_i|^2 - l2^2, (0, 1e-3]
   double singular_det = 0.02; // below this normalised |det| the solve is refused (near singular)
 };
 

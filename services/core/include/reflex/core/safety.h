@@ -41,8 +41,18 @@ enum class SafetyState : int { kStarting = 0, kRun = 1, kReacting = 2, kHold = 3
 const char* safety_state_name(SafetyState s);
 const char* safety_mode_name(SafetyMode m);
 
+// Services whose status the safety may watch (upstream_services): the pipeline's producers.
+inline const std::vector<std::string>& known_upstream_services() {
+  static const std::vector<std::string> k{"bridge", "estimator", "detector"};
+  return k;
+}
+
 struct SafetyConfig {
-  std::string primary_method = "direct_ekf";   // method whose contacts trigger a reaction
+  // Method whose contacts trigger a reaction: a name a detector bank can produce (direct_ekf,
+  // direct_numeric, mo_k<gain> with 0 < gain <= 1e4 1/s, spelled as the detector spells it:
+  // core::is_method_name). The safety cannot see the detector's config: a method that detector
+  // does not run is caught at the first wrench (a latched STOP "primary method ... missing").
+  std::string primary_method = "direct_ekf";
   std::string collision_reaction = "retract";  // "stop" or "retract"
   std::string clamping_reaction = "release";   // "release", "retract" or "stop"
   double retract_distance_m = 0.02;    // [m] translational retract displacement, 0..0.2
@@ -58,7 +68,8 @@ struct SafetyConfig {
   std::int64_t stale_wall_realtime_us = 5000;     // [us] wall timeout per sample, --mode realtime
   std::int64_t stale_wall_lockstep_us = 500000;   // [us] wall timeout per sample, --mode lockstep
   int max_seq_gap = 2;                 // [samples] missing samples tolerated in a row, >= 0
-  // Services whose STALE / FAULT status trips the stop.
+  // Services whose STALE / FAULT status trips the stop: non-empty, each of
+  // known_upstream_services() at most once.
   std::vector<std::string> upstream_services{"bridge", "estimator", "detector"};
 };
 // Throws std::invalid_argument naming key, expected and actual value.

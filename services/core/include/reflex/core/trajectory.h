@@ -24,10 +24,11 @@ struct TrajectorySample {
 void smoothstep(double u, double& s, double& sd, double& sdd);
 
 struct MotionLimits {
-  double max_speed_mps = 1.0;       // [m/s] translational speed |(xd, yd)|, > 0
-  double max_accel_mps2 = 5.0;      // [m/s^2] translational acceleration |(xdd, ydd)|, > 0
-  double max_rate_radps = 2.0;      // [rad/s] |phid|, > 0
-  double max_angacc_radps2 = 20.0;  // [rad/s^2] |phidd|, > 0
+  // Ranges as the scenario reader checks them (YAML max_rate_dps, max_angacc_dps2 in deg).
+  double max_speed_mps = 1.0;       // [m/s] translational speed |(xd, yd)|, (0, 10]
+  double max_accel_mps2 = 5.0;      // [m/s^2] translational acceleration |(xdd, ydd)|, (0, 1000]
+  double max_rate_radps = 2.0;      // [rad/s] |phid|, (0, 3600 deg/s]
+  double max_angacc_radps2 = 20.0;  // [rad/s^2] |phidd|, (0, 1e6 deg/s^2]
 };
 
 // Rest-to-rest straight move x0 -> x1 with a sin^2 acceleration pulse, cruise, and the mirrored
