@@ -1,4 +1,4 @@
 # Runtime shared by the service processes (flags, LCM poll loop, status).
-add_library(reflex_service STATIC src/runtime.cpp src/channel_filter.cpp)
+add_library(reflex_service STATIC src/runtime.cpp src/channel_filter.cpp src/log_reader.cpp)
 target_include_directories(reflex_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(reflex_service PUBLIC reflex_lcmtypes reflex_config lcm Threads::Threads)

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "detector_yaml.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/thresholds.h"
+#include "reflex/service/log_reader.h"
 
 namespace {
 
@@ -67,34 +69,74 @@ int derive_thresholds(const reflex::service::CommonFlags& f, const std::string& 
   }
   core::ThresholdAccumulator acc;
   std::int64_t n_msgs = 0, n_bad = 0, n_skipped = 0;
+  // Each log must be a complete LCM log (service::LogReader checks every length against the file
+  // size: lcm::LogFile dies on a lying one and reads a cut file as a shorter good one) with
+  // REFLEX_WRENCH estimates after --skip-s; thresholds are never derived from anything less.
+  // A bad log exits 2 with the file and what is wrong, and nothing is written.
   for (const std::string& path : logs) {
-  lcm::LogFile lf(path, "r");
-  if (!lf.good()) {
-    std::cerr << kProg << ": cannot read LCM log '" << path << "'\n";
-    return 1;
-  }
-  std::int64_t first_utime = -1;
-  for (const lcm::LogEvent* ev = lf.readNextEvent(); ev; ev = lf.readNextEvent()) {
-    if (ev->channel != service::channel::kWrench) continue;
-    reflex::wrench_t w;
-    bool ok = false;
+    std::map<std::string, std::int64_t> channels;  // events per channel
+    std::int64_t wrench_ok = 0, wrench_bad = 0, used = 0;
     try {
-      ok = w.decode(ev->data, 0, ev->datalen) >= 0;
-    } catch (...) {
-      ok = false;
+      service::LogReader lf(path);
+      service::LogEvent ev;
+      std::int64_t first_utime = -1;
+      while (lf.next(ev)) {
+        ++channels[ev.channel];
+        if (ev.channel != service::channel::kWrench) continue;
+        reflex::wrench_t w;
+        bool ok = false;
+        try {
+          ok = w.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) >= 0;
+        } catch (...) {
+          ok = false;
+        }
+        if (!ok) {
+          ++wrench_bad;
+          continue;
+        }
+        ++wrench_ok;
+        if (first_utime < 0) first_utime = w.utime;
+        if (static_cast<double>(w.utime - first_utime) < skip_s * 1e6) {
+          ++n_skipped;
+          continue;
+        }
+        ++used;
+        for (const auto& e : w.methods)
+          acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
+      }
+    } catch (const service::LogError& e) {
+      std::cerr << kProg << ": derive-thresholds: " << e.what() << "\n";
+      return 2;
     }
-    if (!ok) {
-      ++n_bad;
-      continue;
+    std::string ours, others;
+    std::int64_t n_other = 0;
+    for (const auto& [ch, n] : channels) {
+      const bool reflex_ch = ch.rfind("REFLEX_", 0) == 0;
+      std::string& list = reflex_ch ? ours : others;
+      if (!reflex_ch) n_other += n;
+      list += (list.empty() ? "" : ", ") + ch + (reflex_ch ? "" : " (" + std::to_string(n) + ")");
     }
-    if (first_utime < 0) first_utime = w.utime;
-    if (static_cast<double>(w.utime - first_utime) < skip_s * 1e6) {
-      ++n_skipped;
-      continue;
+    std::string why;
+    if (ours.empty())
+      why = "no REFLEX_* channels (a valid LCM log of " + std::to_string(n_other) + " events on " +
+            std::to_string(channels.size()) + " other channel(s): " + others + "): not a reflex recording";
+    else if (wrench_ok == 0 && wrench_bad > 0)
+      why = "channel REFLEX_WRENCH has " + std::to_string(wrench_bad) +
+            " message(s) but none decodes as its reflex type (foreign or other version)";
+    else if (wrench_ok == 0)
+      why = "lacks channel REFLEX_WRENCH (has: " + ours + "), needed for deriving thresholds";
+    else if (used == 0) {
+      std::ostringstream os;
+      os << "no REFLEX_WRENCH estimates after the first " << skip_s
+         << " s of sample time to derive thresholds from";
+      why = os.str();
     }
-    ++n_msgs;
-    for (const auto& e : w.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
-  }
+    if (!why.empty()) {
+      std::cerr << kProg << ": derive-thresholds: " << path << ": " << why << "\n";
+      return 2;
+    }
+    n_msgs += used;
+    n_bad += wrench_bad;
   }
   const auto names = core::method_names(cfg);
   const auto thr = acc.thresholds(factor);
@@ -108,8 +150,9 @@ int derive_thresholds(const reflex::service::CommonFlags& f, const std::string& 
   for (const auto& n : names) {
     auto it = thr.find(n);
     if (it == thr.end() || acc.samples(n) == 0) {
-      std::cerr << kProg << ": method '" << n << "' has no samples in " << log << "\n";
-      return 1;
+      std::cerr << kProg << ": derive-thresholds: method '" << n << "' has no samples in " << log
+                << "\n";
+      return 2;
     }
     core::Vec3 t = it->second;
     for (int a = 0; a < 3; ++a)

@@ -2,6 +2,7 @@
 derivation on a missing, empty, text, random, truncated, corrupt or foreign log exit 2 with one line
 naming the file and what is wrong, print no traceback and write nothing. The log reader checks every
 event's lengths against the file size (an event claiming 2 GB is refused, not allocated)."""
+import math
 import os
 import random
 import struct
@@ -255,3 +256,57 @@ def test_length_claim_is_not_allocated(tmp_path, good):
                        timeout=60)
     assert r.returncode == 3, (r.returncode, r.stdout, r.stderr)
     assert want in r.stdout
+
+
+@pytest.fixture
+def detector_exe():
+    from reflex_tools import paths
+
+    exe = paths.service_exe("detector")
+    if not os.access(exe, os.X_OK):
+        pytest.skip(f"reflex-detector not built ({exe})")
+    return exe
+
+
+def _derive(exe, log, out, cfg):
+    return subprocess.run([str(exe), "derive-thresholds", "--log", str(log), "--out", str(out),
+                           "--config", str(cfg)], capture_output=True, text=True, timeout=60)
+
+
+@pytest.fixture(scope="module")
+def bank3(tmp_path_factory):
+    """A detector config whose bank is the step log's methods (direct_ekf, direct_numeric, mo_k135)."""
+    p = tmp_path_factory.mktemp("cfg") / "detector3.yaml"
+    p.write_text("mo_gains_per_s: [135]\n")
+    return p
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_detector_derive_thresholds_refuses(case, tmp_path, good, detector_exe, bank3):
+    """`reflex-detector derive-thresholds` (C++, service::LogReader): the same bad logs, exit 2,
+    one line naming the file, no thresholds file (an event claiming 2 GB crashed it: SIGSEGV)."""
+    log, want = _make(case, tmp_path, good)
+    out = tmp_path / "thr.yaml"
+    r = _derive(detector_exe, log, out, bank3)
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"reflex-detector: derive-thresholds: {log}: "), r.stderr
+    assert want in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_detector_derive_thresholds_good_and_cut(tmp_path, good, detector_exe, bank3):
+    out = tmp_path / "thr.yaml"
+    r = _derive(detector_exe, good, out, bank3)
+    assert r.returncode == 0, r.stderr
+    import yaml
+
+    thr = yaml.safe_load(out.read_text())["thresholds"]
+    assert thr["direct_ekf"][0] == pytest.approx(2 * 50.0)        # factor 2 x the 50 N step
+    # the MO lag at the last contact sample (k 249, 99 ms after the onset at 150), eq. (4)
+    assert thr["mo_k135"][0] == pytest.approx(2 * 50.0 * (1 - math.exp(-135 * 0.099)), rel=1e-5)
+    # the same log cut in its last event: refused, nothing written (it wrote thresholds before)
+    cut, _ = _make("truncated_mid_event", tmp_path, good)
+    out2 = tmp_path / "thr2.yaml"
+    r = _derive(detector_exe, cut, out2, bank3)
+    assert r.returncode == 2 and "truncated at byte" in r.stderr and not out2.exists(), r.stderr
