@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from . import analysis, atomic
-from .logread import InputError, Log, LogError, check_input_file, read_log, require_channels
+from .logread import InputError, Log, check_input_file, read_log, require_channels
 from .paths import REPO
 
 AXES = ["x", "y", "phi"]
@@ -221,10 +221,11 @@ def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) ->
 
 def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
             title_prefix: str = "") -> list[Path]:
-    """The figures of a log (a path or a read Log) into out; each is written whole or not at all."""
+    """The figures of a log (a read Log, or the path of a run's own recording: a cut last event is
+    dropped, as scenario run does) into out; each is written whole or not at all."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    log = log_path if isinstance(log_path, Log) else read_log(log_path)
+    log = log_path if isinstance(log_path, Log) else read_log(log_path, allow_truncated=True)
     if summary is None:
         summary = analysis.analyse(log)
     made = []

@@ -328,7 +328,7 @@ def force_at(d: Path, s: dict, method: str):
     if key not in cache:
         from .logread import read_log
 
-        lg = read_log(str(d / "run.lcmlog"))
+        lg = read_log(str(d / "run.lcmlog"), allow_truncated=True)   # the run's own recording
         cache[key] = (lg.truth["utime"], lg.truth["force"])
     u, f = cache[key]
     i = np.searchsorted(u, int(round(t * 1e6)))
