@@ -224,6 +224,11 @@ def test_report_truncated_allowed_with_warning(tmp_path, good, capsys):
     full = logread.read_log(str(good))
     assert sum(lg.events.values()) == sum(full.events.values()) - 1
     assert lg.truncated["complete_events"] == sum(lg.events.values())
+    # a log cut inside its first event has nothing to report on: refused with the flag too
+    first = tmp_path / "first.lcmlog"
+    first.write_bytes(good.read_bytes()[:20])
+    r = _cli_here(capsys, "report", first, "--out", tmp_path / "rep3", "--allow-truncated")
+    _refused(r, first, "truncated at byte 0: an incomplete event header (20 of 28 bytes)", "report")
     # a garbage or wrongly-sized event is never "truncated": still refused with the flag
     log2, _ = _make("claims_2GB_mid", tmp_path, good)
     r = _cli_here(capsys, "report", log2, "--out", tmp_path / "rep2", "--allow-truncated")
