@@ -14,6 +14,7 @@ import sys
 import time
 
 from . import auth
+from .logread import LogError, iter_events
 
 
 def main(argv=None) -> int:
@@ -40,31 +41,31 @@ def main(argv=None) -> int:
     signers: dict[str, auth.Signer] = {}
     pat = re.compile(a.channels)
     lc = lcm.LCM(a.lcm_url) if a.lcm_url else lcm.LCM()
-    try:
-        log = lcm.EventLog(a.log, "r")
-    except OSError as e:
-        print(f"reflex-player: {a.log}: {e}", file=sys.stderr)
-        return 2
     t0_wall = None
     t0_log = None
     n = 0
-    for ev in log:
-        if not pat.fullmatch(ev.channel):
+    try:
+        events = list(iter_events(a.log))  # framing checked before anything is played
+    except LogError as e:
+        print(f"reflex-player: {e}", file=sys.stderr)
+        return 2
+    for ts, channel, data in events:
+        if not pat.fullmatch(channel):
             continue
-        srcs = auth.CHANNEL_SOURCES.get(ev.channel)
+        srcs = auth.CHANNEL_SOURCES.get(channel)
         if not srcs or len(srcs) != 1:
             continue   # only single-source measurement channels are replayed
         src = next(iter(srcs))
         if src not in signers:
             signers[src] = auth.Signer(keys, src)
         if t0_wall is None:
-            t0_wall, t0_log = time.monotonic(), ev.timestamp
-        due = t0_wall + (ev.timestamp - t0_log) / 1e6 / a.speed
+            t0_wall, t0_log = time.monotonic(), ts
+        due = t0_wall + (ts - t0_log) / 1e6 / a.speed
         d = due - time.monotonic()
         if d > 0:
             time.sleep(d)
-        msg, _ = auth.split(bytes(ev.data))
-        lc.publish(ev.channel, signers[src].sign(ev.channel, msg))
+        msg, _ = auth.split(bytes(data))
+        lc.publish(channel, signers[src].sign(channel, msg))
         n += 1
     print(f"reflex-player: {n} messages played", file=sys.stderr)
     return 0
