@@ -1,0 +1,204 @@
+"""Is a recorded log complete? Counts, per channel and per publisher, the messages the log holds
+against what the publishers sent.
+
+Every message type starts with int64 utime, int64 seq (after LCM's 8-byte fingerprint), and every
+publisher numbers its messages 0, 1, 2, ... without gaps: the bridge its joints / truth (sample k)
+and IMU samples, the estimator its states, the detector its wrenches and contact events, the
+safety service its commands, every service its status messages (REFLEX_STATUS: one publisher per
+`service`). A missing seq below the highest one recorded is a lost message. Losses at the tail are
+caught by the publishers' own counters in their last status (every service publishes one on
+exit, and the recorder is the last process stopped): bridge `samples` (one joints and one truth
+message per sample), `imu_dropped` (IMU samples a fault drill withheld: never sent), estimator
+`published`, detector `samples` (one wrench each) and `contact_events`, safety `commands`; the
+estimator's newest fused `imu_seq` bounds the IMU.
+
+    python -m reflex_tools.recordcheck LOG [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+from collections import defaultdict
+
+from .paths import ensure_types
+
+# channel -> (type name, status service, counter giving the number sent; None: seq only)
+PUBLISHERS = {
+    "REFLEX_JOINTS": ("joints_t", "bridge", "samples"),
+    "REFLEX_TRUTH": ("truth_t", "bridge", "samples"),
+    "REFLEX_IMU": ("imu_t", "bridge", None),
+    "REFLEX_STATE": ("state_t", "estimator", "published"),
+    "REFLEX_WRENCH": ("wrench_t", "detector", "samples"),
+    "REFLEX_CONTACT": ("contact_t", "detector", "contact_events"),
+    "REFLEX_SAFETY": ("safety_cmd_t", "safety", "commands"),
+    "REFLEX_RESET": ("reset_t", None, None),
+}
+STATUS = "REFLEX_STATUS"
+MAX_GAPS = 20   # gap ranges listed per publisher (the counts are always complete)
+
+
+def _gaps(seqs: set, expected: int, limit: int = MAX_GAPS) -> list:
+    """[first, last] ranges of 0..expected-1 that are not in seqs (at most `limit`)."""
+    out = []
+    k = 0
+    for s in sorted(x for x in seqs if 0 <= x < expected) + [expected]:
+        if s > k:
+            out.append([k, s - 1])
+            if len(out) >= limit:
+                break
+        k = s + 1
+    return out
+
+
+def _entry(seqs: set, n: int, dups: int, sent=None, extra_missing: int = 0) -> dict:
+    """recorded / expected for one publisher. expected: the highest seq recorded + 1, or the
+    publisher's own count if that is higher; seqs below 0 (not ours) are ignored."""
+    top = max(seqs) + 1 if seqs else 0
+    expected = max(top, int(sent) if sent is not None else 0) - extra_missing
+    recorded = len([s for s in seqs if s >= 0])
+    e = {"recorded": recorded, "expected": expected, "missing": max(0, expected - recorded)}
+    if dups:
+        e["duplicates"] = dups
+    if e["missing"]:
+        e["gaps"] = _gaps(seqs, expected + extra_missing)
+    if n != recorded + dups:
+        e["messages"] = n
+    return e
+
+
+def check(path: str) -> dict:
+    """The completeness of the log at `path`: {"channels": {channel: {recorded, expected, missing,
+    [duplicates], [gaps]}}, "status": {service: ...}, "other": {channel: n}, "foreign": {channel: n},
+    "recorded", "expected", "missing", "complete"}."""
+    import lcm
+
+    t = ensure_types()
+    fp = {ch: getattr(t, name)._get_packed_fingerprint() for ch, (name, _, _) in PUBLISHERS.items()}
+    status_fp = t.status_t._get_packed_fingerprint()
+    seqs = defaultdict(set)
+    dups = defaultdict(int)
+    n = defaultdict(int)
+    foreign = defaultdict(int)
+    other = defaultdict(int)
+    last_status = {}                 # service -> (seq, decoded status)
+    imu_fused_max = -1
+    log = lcm.EventLog(str(path), "r")
+    try:
+        for ev in log:
+            ch, data = ev.channel, ev.data
+            if ch == STATUS:
+                try:
+                    m = t.status_t.decode(data)
+                except Exception:    # foreign or damaged: not a status of ours
+                    foreign[ch] += 1
+                    continue
+                key = (ch, m.service)
+                n[key] += 1
+                if m.seq in seqs[key]:
+                    dups[key] += 1
+                seqs[key].add(m.seq)
+                if m.service not in last_status or m.seq > last_status[m.service][0]:
+                    last_status[m.service] = (m.seq, m)
+                continue
+            if ch not in fp:
+                other[ch] += 1
+                continue
+            if len(data) < 24 or data[:8] != fp[ch]:
+                foreign[ch] += 1
+                continue
+            seq = struct.unpack_from(">q", data, 16)[0]
+            key = (ch, "")
+            n[key] += 1
+            if seq in seqs[key]:
+                dups[key] += 1
+            seqs[key].add(seq)
+            if ch == "REFLEX_STATE" and len(data) >= 40:   # utime, seq, answers_seq, imu_seq
+                imu_fused_max = max(imu_fused_max, struct.unpack_from(">q", data, 32)[0])
+    finally:
+        log.close()
+
+    def counter(service, name):
+        st = last_status.get(service)
+        if st is None or name is None:
+            return None
+        c = dict(zip(st[1].counter_names, st[1].counter_values))
+        return c.get(name)
+
+    channels = {}
+    for ch, (_, svc, cname) in PUBLISHERS.items():
+        key = (ch, "")
+        sent = counter(svc, cname)
+        if ch == "REFLEX_IMU":
+            # sent up to the newest sample the estimator fused; a drill's withheld samples never were
+            withheld = counter("bridge", "imu_dropped") or 0
+            if n[key] == 0 and imu_fused_max < 0:
+                continue
+            channels[ch] = _entry(seqs[key], n[key], dups[key], sent=imu_fused_max + 1,
+                                  extra_missing=withheld)
+            if withheld:
+                channels[ch]["withheld_by_drill"] = withheld
+            continue
+        if n[key] == 0 and not sent:
+            continue
+        channels[ch] = _entry(seqs[key], n[key], dups[key], sent=sent)
+    status = {svc: _entry(seqs[(STATUS, svc)], n[(STATUS, svc)], dups[(STATUS, svc)])
+              for svc in sorted(last_status)}
+    rec = sum(e["recorded"] for e in channels.values()) + sum(e["recorded"] for e in status.values())
+    exp = sum(e["expected"] for e in channels.values()) + sum(e["expected"] for e in status.values())
+    miss = sum(e["missing"] for e in channels.values()) + sum(e["missing"] for e in status.values())
+    return {"channels": channels, "status": status, "other": dict(other), "foreign": dict(foreign),
+            "recorded": rec, "expected": exp, "missing": miss, "complete": miss == 0}
+
+
+def format_table(res: dict) -> str:
+    rows = [(ch, e) for ch, e in res["channels"].items()] + \
+           [(f"{STATUS}[{svc}]", e) for svc, e in res["status"].items()]
+    w = max([len(r[0]) for r in rows] + [10])
+    lines = [f"{'channel':<{w}}  {'recorded':>9} {'expected':>9} {'missing':>8}"]
+    for name, e in rows:
+        note = ""
+        if e.get("gaps"):
+            g = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in e["gaps"][:6])
+            note = f"  gaps {g}" + (" ..." if len(e["gaps"]) > 6 else "")
+        if e.get("duplicates"):
+            note += f"  duplicates {e['duplicates']}"
+        lines.append(f"{name:<{w}}  {e['recorded']:>9} {e['expected']:>9} {e['missing']:>8}{note}")
+    lines.append(f"{'total':<{w}}  {res['recorded']:>9} {res['expected']:>9} {res['missing']:>8}"
+                 f"  {'complete' if res['complete'] else 'INCOMPLETE'}")
+    for ch, k in sorted(res["other"].items()):
+        lines.append(f"{ch:<{w}}  {k:>9} (other channel: no seq check)")
+    for ch, k in sorted(res["foreign"].items()):
+        lines.append(f"{ch:<{w}}  {k:>9} (foreign or undecodable on this channel)")
+    return "\n".join(lines)
+
+
+def one_line(res: dict) -> str:
+    """The run's record in one line (the CLI prints it after the summary)."""
+    r = res.get("recorder", {})
+    drops = f"; recorder: kernel drops {r['kernel_drops']}" if "kernel_drops" in r else ""
+    if res["complete"]:
+        return f"record    complete: {res['recorded']} of {res['expected']} messages{drops}"
+    worst = [(e["missing"], ch) for ch, e in res["channels"].items() if e["missing"]] + \
+            [(e["missing"], f"{STATUS}[{svc}]") for svc, e in res["status"].items() if e["missing"]]
+    what = ", ".join(f"{ch} {m}" for m, ch in sorted(worst, reverse=True)[:4])
+    return f"record    INCOMPLETE: {res['missing']} of {res['expected']} messages missing ({what}){drops}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="recordcheck", description=__doc__.split("\n")[0])
+    ap.add_argument("log")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    a = ap.parse_args(argv)
+    try:
+        res = check(a.log)
+    except (OSError, ValueError) as e:
+        print(f"recordcheck: {a.log}: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(res, indent=2) if a.json else format_table(res))
+    return 0 if res["complete"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
