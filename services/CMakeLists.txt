@@ -1,7 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(config)
 add_subdirectory(common)
-foreach(svc bridge estimator detector safety)
+foreach(svc bridge estimator detector safety recorder)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${svc}/CMakeLists.txt)
     add_subdirectory(${svc})
   endif()

@@ -1,0 +1,3 @@
+add_executable(test_record test_record.cpp)
+target_link_libraries(test_record PRIVATE reflex_record lcm reflex_catch_main)
+catch_discover_tests(test_record)
