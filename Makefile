@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: all setup build test ctest pytest demo bench bench-latency clean
+.PHONY: all setup build test ctest pytest demo bench bench-latency bench-record clean
 
 all: build
 
@@ -34,6 +34,10 @@ bench: build
 # Pipeline latency over udpm in an isolated namespace, realtime mode (>= 60 s).
 bench-latency: build
 	@.venv/bin/python -m reflex_tools.bench_latency
+
+# Recording completeness over udpm, realtime: 2 x 60 s, recorded vs expected per channel.
+bench-record: build
+	@.venv/bin/python -m reflex_tools.bench_record --seconds 60 --runs 2
 
 clean:
 	rm -rf $(BUILD)

@@ -109,6 +109,18 @@ def test_trailing_bytes_duplicates_foreign_and_other_channels(tmp_path):
     assert r["complete"]
 
 
+def test_a_junk_seq_far_ahead_does_not_make_losses(tmp_path):
+    """A stranger's joints message with seq 1e18 (issue 19, finding 6) is out of range of the
+    bridge's own count: it neither counts as recorded nor raises the expected count."""
+    ev = pipeline(n=50)
+    ev.append(("REFLEX_JOINTS", msg("joints_t", 10**18).encode()))
+    ev.append(("REFLEX_JOINTS", msg("joints_t", -5).encode()))
+    r = recordcheck.check(write(tmp_path / "f.lcmlog", ev))
+    j = r["channels"]["REFLEX_JOINTS"]
+    assert (j["recorded"], j["expected"], j["missing"], j["out_of_range"]) == (50, 50, 0, 2)
+    assert r["complete"]
+
+
 def test_a_missing_log_is_an_error(tmp_path, capsys):
     assert recordcheck.main([str(tmp_path / "none.lcmlog")]) == 2
     assert "none.lcmlog" in capsys.readouterr().err

@@ -117,6 +117,10 @@ def main(argv=None) -> int:
             from .analysis import one_screen
 
             print(one_screen(summ))
+            if summ.get("record"):
+                from .recordcheck import one_line
+
+                print(one_line(summ["record"]))
             if summ.get("faults"):
                 print("faults:", json.dumps(summ["faults"], indent=1, default=str))
             print(f"summary: {Path(args.out) / 'summary.json'}   log: {Path(args.out) / 'run.lcmlog'}")

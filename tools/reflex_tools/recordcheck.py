@@ -10,7 +10,8 @@ caught by the publishers' own counters in their last status (every service publi
 exit, and the recorder is the last process stopped): bridge `samples` (one joints and one truth
 message per sample), `imu_dropped` (IMU samples a fault drill withheld: never sent), estimator
 `published`, detector `samples` (one wrench each) and `contact_events`, safety `commands`; the
-estimator's newest fused `imu_seq` bounds the IMU.
+estimator's newest fused `imu_seq` bounds the IMU. A message counts by its fingerprint and seq
+(not decoded); a seq far beyond its publisher's own count is out of range, not a message of it.
 
     python -m reflex_tools.recordcheck LOG [--json]
 """
@@ -37,6 +38,9 @@ PUBLISHERS = {
 }
 STATUS = "REFLEX_STATUS"
 MAX_GAPS = 20   # gap ranges listed per publisher (the counts are always complete)
+# [messages] a seq this far beyond the publisher's own count (its last status) is not its own: the
+# count lags the newest message by at most a status period (~100 messages at 1 kHz)
+OUT_OF_RANGE = 1000
 
 
 def _gaps(seqs: set, expected: int, limit: int = MAX_GAPS) -> list:
@@ -52,19 +56,23 @@ def _gaps(seqs: set, expected: int, limit: int = MAX_GAPS) -> list:
     return out
 
 
-def _entry(seqs: set, n: int, dups: int, sent=None, extra_missing: int = 0) -> dict:
+def _entry(seqs: set, dups: int, sent=None, extra_missing: int = 0) -> dict:
     """recorded / expected for one publisher. expected: the highest seq recorded + 1, or the
-    publisher's own count if that is higher; seqs below 0 (not ours) are ignored."""
-    top = max(seqs) + 1 if seqs else 0
+    publisher's own count if that is higher. A seq below 0, or more than OUT_OF_RANGE beyond the
+    publisher's own count, is no message of that publisher's numbering (junk or a stranger's):
+    counted as out_of_range, not as recorded, and it does not raise the expected count."""
+    limit = int(sent) + OUT_OF_RANGE if sent is not None else None
+    ours = {x for x in seqs if x >= 0 and (limit is None or x < limit)}
+    top = max(ours) + 1 if ours else 0
     expected = max(top, int(sent) if sent is not None else 0) - extra_missing
-    recorded = len([s for s in seqs if s >= 0])
+    recorded = len(ours)
     e = {"recorded": recorded, "expected": expected, "missing": max(0, expected - recorded)}
     if dups:
         e["duplicates"] = dups
+    if len(seqs) > len(ours):
+        e["out_of_range"] = len(seqs) - len(ours)
     if e["missing"]:
-        e["gaps"] = _gaps(seqs, expected + extra_missing)
-    if n != recorded + dups:
-        e["messages"] = n
+        e["gaps"] = _gaps(ours, expected + extra_missing)
     return e
 
 
@@ -135,15 +143,15 @@ def check(path: str) -> dict:
             withheld = counter("bridge", "imu_dropped") or 0
             if n[key] == 0 and imu_fused_max < 0:
                 continue
-            channels[ch] = _entry(seqs[key], n[key], dups[key], sent=imu_fused_max + 1,
+            channels[ch] = _entry(seqs[key], dups[key], sent=imu_fused_max + 1,
                                   extra_missing=withheld)
             if withheld:
                 channels[ch]["withheld_by_drill"] = withheld
             continue
         if n[key] == 0 and not sent:
             continue
-        channels[ch] = _entry(seqs[key], n[key], dups[key], sent=sent)
-    status = {svc: _entry(seqs[(STATUS, svc)], n[(STATUS, svc)], dups[(STATUS, svc)])
+        channels[ch] = _entry(seqs[key], dups[key], sent=sent)
+    status = {svc: _entry(seqs[(STATUS, svc)], dups[(STATUS, svc)])
               for svc in sorted(last_status)}
     rec = sum(e["recorded"] for e in channels.values()) + sum(e["recorded"] for e in status.values())
     exp = sum(e["expected"] for e in channels.values()) + sum(e["expected"] for e in status.values())
@@ -164,6 +172,8 @@ def format_table(res: dict) -> str:
             note = f"  gaps {g}" + (" ..." if len(e["gaps"]) > 6 else "")
         if e.get("duplicates"):
             note += f"  duplicates {e['duplicates']}"
+        if e.get("out_of_range"):
+            note += f"  out of range {e['out_of_range']}"
         lines.append(f"{name:<{w}}  {e['recorded']:>9} {e['expected']:>9} {e['missing']:>8}{note}")
     lines.append(f"{'total':<{w}}  {res['recorded']:>9} {res['expected']:>9} {res['missing']:>8}"
                  f"  {'complete' if res['complete'] else 'INCOMPLETE'}")

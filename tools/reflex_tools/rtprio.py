@@ -17,7 +17,9 @@ everything else stay unpinned. Putting them on the pipeline's CPU too measured f
 inter-processor wake-ups: p50 175-210 / p99 330-490 us over 4 x 10 s) but lost log messages:
 lcm-logger's receive and handler threads then cannot run side by side, and after any stall of
 more than 5 ms (30 messages, LCM's default subscription queue) its receive thread queues past
-the limit before the handler runs (35 of 60 500 joint samples missing in 60 s).
+the limit before the handler runs (35 of 60 500 joint samples missing in 60 s). (The recorder is
+now reflex-record: one thread reading the socket on its own 5 ms timer, so the pipeline's
+datagrams wake no recorder thread at all; docs/design.md, "Recording".)
 REFLEX_PIPELINE_CPU=N picks the CPU (default: the last one this process may use, when it may use
 at least two), `off` leaves placement to the kernel.
 
@@ -36,7 +38,7 @@ import struct
 import subprocess
 import sys
 
-DEFAULT_PRIORITY = 20        # above the logger's 10 (it must not starve the pipeline)
+DEFAULT_PRIORITY = 20        # above the recorder's 10 (it must not starve the pipeline)
 PIPELINE = ("bridge", "estimator", "detector", "safety")
 _allowed_cache: dict = {}
 

@@ -1,5 +1,5 @@
 """`reflex scenario run` and `reflex scenario suite`: the whole pipeline as separate processes over
-LCM udpm (inside a private network namespace), every channel recorded with lcm-logger, then the
+LCM udpm (inside a private network namespace), every channel recorded by reflex-record, then the
 analysis of the recorded log (analysis.py) into summary.json."""
 from __future__ import annotations
 
@@ -18,12 +18,16 @@ from . import rtprio
 from .faults import FaultPlan, bridge_sets, parse_faults
 from .launch import Launcher, ProcSpec
 from .netns import in_netns, isolated_url, write_pidfile
-from .paths import REPO, have_services, lcm_tool, service_exe
+from . import recordcheck
+from .paths import REPO, bin_dir, have_services, lcm_tool, service_exe
 
 CONTACT_SCENARIOS = ["platform_collision", "link1_collision", "link2_collision", "chain_clamping"]
 CONTACT_FREE = "contact_free_rectangle"
-# recv_buf_size: the logger must not drop while the lockstep pipeline runs many times real time
+# recv_buf_size: for lcm-logger (REFLEX_RECORDER=lcm-logger), whose kernel buffer it sets; reflex-record
+# takes RECORDER_RCVBUF (it accepts the option too)
 LOGGER_URL_OPTS = "recv_buf_size=16777216"
+RECORDER_RCVBUF = 64 << 20   # [bytes] about 5 s of the 1 kHz pipeline's datagrams (kernel truesize)
+RECORDER_DRAIN_MS = 5        # [ms] reflex-record --drain-ms (REFLEX_RECORD_DRAIN_MS overrides)
 
 
 def scenario_path(name: str) -> Path:
@@ -120,15 +124,59 @@ class Progress:
             self.stream.flush()
 
 
+def recorder_exe() -> Path:
+    """reflex-record: from $REFLEX_BIN (with the services), else this repository's build."""
+    for cand in (bin_dir() / "reflex-record", REPO / "build" / "bin" / "reflex-record"):
+        if os.access(cand, os.X_OK):
+            return cand
+    raise SystemExit(f"reflex: reflex-record not found in {bin_dir()} nor {REPO / 'build' / 'bin'} "
+                     "(build it: make build)")
+
+
+def recorder_name() -> str:
+    """REFLEX_RECORDER: reflex-record (default) or lcm-logger (kept for comparison: it loses
+    messages after any stall of more than about 5 ms, docs/design.md "Recording")."""
+    name = os.environ.get("REFLEX_RECORDER", "reflex-record").strip() or "reflex-record"
+    if name not in ("reflex-record", "lcm-logger"):
+        raise SystemExit(f"reflex: REFLEX_RECORDER={name!r}: expected reflex-record or lcm-logger")
+    return name
+
+
 def logger_spec(path: Path, url: str) -> ProcSpec:
-    """lcm-logger for every channel. LCM drops a subscription's messages beyond its queue capacity
-    when the handler thread does not get the CPU (seen here under load: whole bursts missing from
-    the log with no kernel UDP drops), so the logger runs at real-time priority where allowed."""
-    args = ["-f", "-q", "--flush-interval=50", f"--lcm-url={url}", str(path)]
+    """The run's recorder for every channel: reflex-record (its counters go to
+    <path>.stats.json), or lcm-logger with REFLEX_RECORDER=lcm-logger. Either runs at SCHED_FIFO 10
+    where allowed (below the pipeline, above everything else), unpinned. reflex-record takes a
+    64 MiB kernel receive buffer, so a stall of the recorder only delays the datagrams; lcm-logger
+    moves them into LCM's 30-message subscription queue at once and drops beyond it."""
+    path = Path(path)
+    if recorder_name() == "lcm-logger":
+        cmd, args = lcm_tool("lcm-logger"), ["-f", "-q", "--flush-interval=50", f"--lcm-url={url}", str(path)]
+    else:
+        cmd, args = str(recorder_exe()), ["--out", str(path), "--force", f"--lcm-url={url}",
+                                          "--rcvbuf", str(RECORDER_RCVBUF), "--stats", str(stats_path(path)),
+                                          "--drain-ms", os.environ.get("REFLEX_RECORD_DRAIN_MS", str(RECORDER_DRAIN_MS))]
     chrt = shutil.which("chrt")
     if chrt and os.environ.get("REFLEX_LOGGER_RT", "1") == "1" and _rt_allowed(chrt):
-        return ProcSpec("logger", chrt, ["-f", "10", lcm_tool("lcm-logger")] + args, ready="delay:0.3")
-    return ProcSpec("logger", "lcm-logger", args, ready="delay:0.3")
+        return ProcSpec("logger", chrt, ["-f", "10", cmd] + args, ready="delay:0.3")
+    return ProcSpec("logger", cmd, args, ready="delay:0.3")
+
+
+def stats_path(log_path: Path) -> Path:
+    return Path(str(log_path) + ".stats.json")
+
+
+def record_summary(log_path: Path) -> dict:
+    """summary.json's "record": the log checked against every publisher's seq (recordcheck) and
+    the recorder's own counters (kernel drops, datagrams that were not LCM) when it wrote them."""
+    rec = recordcheck.check(str(log_path))
+    rec["recorder"] = {"name": recorder_name()}
+    st = stats_path(log_path)
+    if recorder_name() == "reflex-record":
+        try:
+            rec["recorder"].update(json.loads(st.read_text()))
+        except (OSError, ValueError) as e:
+            rec["recorder"]["error"] = f"{st}: {e}"
+    return rec
 
 
 def _rt_allowed(chrt) -> bool:
@@ -224,9 +272,10 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
 def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
                  echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
-                 robot=None) -> dict:
+                 robot=None, on_start=None) -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
-    and returns its summary (also written to out/summary.json)."""
+    and returns its summary (also written to out/summary.json). on_start(spec, popen): called
+    after each process started (drills and benchmarks, e.g. bench_record's stalls)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scen = scenario_path(name)
@@ -250,6 +299,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
 
     def start_one(spec, i):
         p = orig_start_one(spec, i)
+        if on_start is not None:
+            on_start(spec, p)
         if spec.name == "bridge":
             t_bridge["start"] = time.monotonic()
             plan.start(launcher)
@@ -273,6 +324,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
         bar.update(t_s)
         plan.tick(launcher)
 
+    stats_path(out / "run.lcmlog").unlink(missing_ok=True)   # the recorder writes it at its end
     udp0 = udp_errors()
     # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
     realtime_rt = mode == "realtime" and any(os.path.basename(s.command) in ("chrt", "taskset")
@@ -298,6 +350,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
                                    if k in udp1}
     summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}
+    summary["record"] = record_summary(log_path)
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
