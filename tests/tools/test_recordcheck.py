@@ -99,12 +99,13 @@ def test_trailing_bytes_duplicates_foreign_and_other_channels(tmp_path):
     ev = pipeline(n=20, trailer=trailer)
     ev.append(("REFLEX_JOINTS", msg("joints_t", 3).encode() + trailer))   # sample 3 again
     ev.append(("REFLEX_JOINTS", b"\x00" * 8 + bytes(40)))          # wrong fingerprint
+    ev.append(("REFLEX_JOINTS", msg("joints_t", 7).encode()[:60]))   # cut short (a flood drill's)
     ev.append(("REFLEX_STATUS", b"junk"))
     ev.append(("SOMETHING_ELSE", b"abc"))
     r = recordcheck.check(write(tmp_path / "e.lcmlog", ev))
     j = r["channels"]["REFLEX_JOINTS"]
     assert (j["recorded"], j["expected"], j["missing"], j["duplicates"]) == (20, 20, 0, 1)
-    assert r["foreign"] == {"REFLEX_JOINTS": 1, "REFLEX_STATUS": 1}
+    assert r["foreign"] == {"REFLEX_JOINTS": 2, "REFLEX_STATUS": 1}
     assert r["other"] == {"SOMETHING_ELSE": 1}
     assert r["complete"]
 
@@ -119,6 +120,18 @@ def test_a_junk_seq_far_ahead_does_not_make_losses(tmp_path):
     j = r["channels"]["REFLEX_JOINTS"]
     assert (j["recorded"], j["expected"], j["missing"], j["out_of_range"]) == (50, 50, 0, 2)
     assert r["complete"]
+
+
+def test_imu_bounded_by_the_bridge_when_the_estimator_died(tmp_path):
+    """kill:estimator: its last fused imu_seq is early; the IMU samples after it are the bridge's
+    own (bounded by its sample count), not out of range."""
+    ev = [e for e in pipeline(n=3000) if not (e[0] == "REFLEX_STATE" and T.state_t.decode(e[1]).seq >= 500)]
+    ev = [e for e in ev if not (e[0] == "REFLEX_STATUS" and T.status_t.decode(e[1]).service == "estimator"
+                                and T.status_t.decode(e[1]).seq == 1)]
+    r = recordcheck.check(write(tmp_path / "g.lcmlog", ev))
+    imu = r["channels"]["REFLEX_IMU"]
+    assert (imu["recorded"], imu["expected"], imu["missing"]) == (3000, 3000, 0) and "out_of_range" not in imu
+    assert r["channels"]["REFLEX_STATE"]["expected"] == 500 and r["complete"]
 
 
 def test_a_missing_log_is_an_error(tmp_path, capsys):

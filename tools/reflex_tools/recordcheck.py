@@ -11,7 +11,8 @@ exit, and the recorder is the last process stopped): bridge `samples` (one joint
 message per sample), `imu_dropped` (IMU samples a fault drill withheld: never sent), estimator
 `published`, detector `samples` (one wrench each) and `contact_events`, safety `commands`; the
 estimator's newest fused `imu_seq` bounds the IMU. A message counts by its fingerprint and seq
-(not decoded); a seq far beyond its publisher's own count is out of range, not a message of it.
+and length (not decoded: shorter than the type's shortest encoding is foreign); a seq far beyond
+its publisher's own count is out of range, not a message of it.
 
     python -m reflex_tools.recordcheck LOG [--json]
 """
@@ -56,12 +57,14 @@ def _gaps(seqs: set, expected: int, limit: int = MAX_GAPS) -> list:
     return out
 
 
-def _entry(seqs: set, dups: int, sent=None, extra_missing: int = 0) -> dict:
+def _entry(seqs: set, dups: int, sent=None, extra_missing: int = 0, bound=None) -> dict:
     """recorded / expected for one publisher. expected: the highest seq recorded + 1, or the
-    publisher's own count if that is higher. A seq below 0, or more than OUT_OF_RANGE beyond the
-    publisher's own count, is no message of that publisher's numbering (junk or a stranger's):
-    counted as out_of_range, not as recorded, and it does not raise the expected count."""
-    limit = int(sent) + OUT_OF_RANGE if sent is not None else None
+    publisher's own count `sent` if that is higher. A seq below 0, or more than OUT_OF_RANGE beyond
+    `bound` (default `sent`: the publisher's own count), is no message of that publisher's
+    numbering (junk or a stranger's): counted as out_of_range, not as recorded, and it does not
+    raise the expected count."""
+    bound = sent if bound is None else bound
+    limit = int(bound) + OUT_OF_RANGE if bound is not None else None
     ours = {x for x in seqs if x >= 0 and (limit is None or x < limit)}
     top = max(ours) + 1 if ours else 0
     expected = max(top, int(sent) if sent is not None else 0) - extra_missing
@@ -84,6 +87,8 @@ def check(path: str) -> dict:
 
     t = ensure_types()
     fp = {ch: getattr(t, name)._get_packed_fingerprint() for ch, (name, _, _) in PUBLISHERS.items()}
+    # a default message (empty strings and arrays) is the shortest valid encoding: shorter is cut
+    minlen = {ch: len(getattr(t, name)().encode()) for ch, (name, _, _) in PUBLISHERS.items()}
     status_fp = t.status_t._get_packed_fingerprint()
     seqs = defaultdict(set)
     dups = defaultdict(int)
@@ -113,7 +118,7 @@ def check(path: str) -> dict:
             if ch not in fp:
                 other[ch] += 1
                 continue
-            if len(data) < 24 or data[:8] != fp[ch]:
+            if len(data) < minlen[ch] or data[:8] != fp[ch]:
                 foreign[ch] += 1
                 continue
             seq = struct.unpack_from(">q", data, 16)[0]
@@ -143,8 +148,10 @@ def check(path: str) -> dict:
             withheld = counter("bridge", "imu_dropped") or 0
             if n[key] == 0 and imu_fused_max < 0:
                 continue
-            channels[ch] = _entry(seqs[key], dups[key], sent=imu_fused_max + 1,
-                                  extra_missing=withheld)
+            # IMU sample k is never published after joint sample k: the bridge's count bounds it
+            samples = counter("bridge", "samples")
+            channels[ch] = _entry(seqs[key], dups[key], sent=imu_fused_max + 1, extra_missing=withheld,
+                                  bound=max(samples or 0, imu_fused_max + 1))
             if withheld:
                 channels[ch]["withheld_by_drill"] = withheld
             continue
