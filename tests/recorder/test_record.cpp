@@ -6,6 +6,7 @@
 
 #include <cstdio>
 #include <cstring>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -255,6 +256,47 @@ TEST_CASE("udpm URLs: the recorder's options, and clear errors") {
   CHECK(err.find("recv_buf_size 'big'") != std::string::npos);
   CHECK_FALSE(parse_udpm_url("udpm://239.255.76.67:7667?bogus=1", u, err));
   CHECK(err.find("unknown option 'bogus'") != std::string::npos);
+}
+
+TEST_CASE("mutated datagrams: every message given out lies inside what was fed, sizes agree") {
+  // Short and fragmented messages with random bytes changed, cut or extended (run under ASan
+  // this also checks no read outside the datagram).
+  std::mt19937 rng(19);
+  Reassembler r;
+  std::vector<Bytes> seeds = {short_dgram("REFLEX_JOINTS", payload(200, 1))};
+  for (auto& f : fragments("REFLEX_BIG", payload(5000, 2), 9, 1400)) seeds.push_back(f);
+  std::int64_t out_msgs = 0;
+  for (int i = 0; i < 200000; ++i) {
+    Bytes d = seeds[rng() % seeds.size()];
+    const int edits = 1 + static_cast<int>(rng() % 4);
+    for (int e = 0; e < edits; ++e) {
+      switch (rng() % 3) {
+        case 0:
+          if (!d.empty()) d[rng() % d.size()] = static_cast<std::uint8_t>(rng());
+          break;
+        case 1:
+          d.resize(rng() % (d.size() + 1));
+          break;
+        default:
+          d.resize(d.size() + rng() % 64, static_cast<std::uint8_t>(rng()));
+      }
+    }
+    Message m;
+    if (!r.feed(d.data(), d.size(), rng() % 3, i, m)) continue;
+    ++out_msgs;
+    REQUIRE(m.channel.size() <= kMaxChannel);
+    REQUIRE(m.size <= kMaxFragmentedBytes);
+    const bool in_dgram = m.data >= d.data() && m.data + m.size <= d.data() + d.size();
+    if (!in_dgram) REQUIRE(m.size > 0);  // reassembled: in the reassembler's own buffer
+  }
+  const ParseCounters& c = r.counters();
+  CHECK(c.datagrams == 200000);
+  CHECK(out_msgs == c.short_messages + c.fragmented_messages);
+  // each datagram is a short message, a fragment, not LCM or a malformed short message
+  CHECK(c.short_messages + c.fragments + c.not_lcm <= c.datagrams);
+  CHECK(c.datagrams <= c.short_messages + c.fragments + c.not_lcm + c.malformed);
+  CHECK(c.fragmented_messages > 0);
+  CHECK(c.malformed > 0);
 }
 
 TEST_CASE("channel counts") {
