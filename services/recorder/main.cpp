@@ -36,8 +36,8 @@ constexpr int kBatch = 64;                   // datagrams per recvmmsg
 constexpr std::size_t kDatagramMax = 65536;  // [bytes] largest UDP payload + 1
 constexpr std::int64_t kDefaultRcvbuf = 64LL << 20;  // [bytes] about 5 s of the pipeline at 1 kHz
 
-std::atomic<int> g_signal{0};
-void on_signal(int s) { g_signal = s; }
+std::atomic<int> g_signals{0};
+void on_signal(int) { ++g_signals; }
 
 std::int64_t now_us(clockid_t c) {
   timespec t{};
@@ -63,6 +63,9 @@ void usage(std::ostream& o) {
     << "  --drain-ms MS       read the socket every MS ms (default 5): a publisher's datagram then\n"
     << "                      wakes nobody, the receive buffer holds it until the next read; 0: wake\n"
     << "                      on each datagram\n"
+    << "  --linger-ms MS      after SIGINT/SIGTERM, record MS ms more (default 250): the last\n"
+    << "                      messages of publishers stopped at the same moment; a second signal\n"
+    << "                      ends at once\n"
     << "  --duration S        stop after S seconds (default: until SIGINT/SIGTERM)\n"
     << "  --stats FILE        write the counters as JSON at the end\n"
     << "  --help              this text\n";
@@ -117,7 +120,7 @@ int main(int argc, char** argv) {
   using namespace reflex::record;
   std::string out, url, stats_path;
   bool force = false;
-  long long rcvbuf = 0, flush_ms = 500, drain_ms = 5;
+  long long rcvbuf = 0, flush_ms = 500, drain_ms = 5, linger_ms = 250;
   double duration_s = 0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -164,6 +167,12 @@ int main(int argc, char** argv) {
       const std::string v = value("--drain-ms");
       if (!parse_int(v, 0, 1000, drain_ms)) {
         std::cerr << kProg << ": --drain-ms '" << v << "': expected milliseconds in 0..1000\n";
+        return 2;
+      }
+    } else if (a == "--linger-ms") {
+      const std::string v = value("--linger-ms");
+      if (!parse_int(v, 0, 60000, linger_ms)) {
+        std::cerr << kProg << ": --linger-ms '" << v << "': expected milliseconds in 0..60000\n";
         return 2;
       }
     } else if (a == "--duration") {
@@ -272,9 +281,12 @@ int main(int argc, char** argv) {
   const std::int64_t t_end = duration_s > 0 ? t0 + static_cast<std::int64_t>(duration_s * 1e6) : -1;
   std::int64_t last_flush = t0;
   bool stopping = false;
+  std::int64_t t_linger_end = -1;  // set by the first signal
   for (;;) {
     std::int64_t now = now_us(CLOCK_MONOTONIC);
-    if (g_signal || (t_end > 0 && now >= t_end)) stopping = true;
+    const int sigs = g_signals.load();
+    if (sigs > 0 && t_linger_end < 0) t_linger_end = now + linger_ms * 1000;
+    if (sigs > 1 || (sigs > 0 && now >= t_linger_end) || (t_end > 0 && now >= t_end)) stopping = true;
     if (!stopping && drain_ms > 0) {
       // Timer-driven: a publisher's datagram finds no waiter on the socket, so it wakes nobody.
       const timespec ts{static_cast<time_t>(drain_ms / 1000), static_cast<long>(drain_ms % 1000) * 1000000};
@@ -282,6 +294,7 @@ int main(int argc, char** argv) {
     } else if (!stopping) {
       std::int64_t wait_us = 100000;  // bounded: a signal between the check and the poll
       if (t_end > 0) wait_us = std::min(wait_us, t_end - now);
+      if (t_linger_end > 0) wait_us = std::min(wait_us, t_linger_end - now);
       pollfd p{fd, POLLIN, 0};
       const int r = poll(&p, 1, static_cast<int>(std::max<std::int64_t>(0, wait_us) / 1000 + 1));
       if (r < 0 && errno != EINTR) {

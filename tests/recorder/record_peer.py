@@ -1,7 +1,7 @@
 """Drives reflex-record on a udpm group (run inside tools/netns-run): publishes a known set of
 messages with Python LCM, including a fragmented one, messages with bytes after their encoding and
 a non-LCM datagram, stalls the recorder with SIGSTOP in the middle of a burst, stops it with
-SIGINT, and prints JSON: what was sent (hex) and the recorder's output.
+SIGINT (and publishes once more right after), and prints JSON: what was sent (hex) and the recorder's output.
 
     record_peer.py RECORDER OUT_LOG [--burst N] [--stall-ms MS] [--rcvbuf BYTES]
 """
@@ -57,6 +57,8 @@ def main():
     pub("REFLEX_LAST", b"last")
     time.sleep(0.2)
     rec.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    pub("REFLEX_AFTER_STOP", b"sent as the others stop")  # inside the recorder's 250 ms linger
     _, err = rec.communicate(timeout=20)
     print(json.dumps({"sent": sent, "rc": rec.returncode, "stderr": err, "burst_s": burst_s}))
 

@@ -51,8 +51,9 @@ def test_every_message_verbatim_through_a_stall(recorder, tmp_path):
     ev = events(out)
     got = [(ch, data.hex()) for _, _, ch, data in ev if ch != "LCM_SELF_TEST"]
     sent = [tuple(s) for s in res["sent"]]
-    assert len(sent) == 5000 + 5
+    assert len(sent) == 5000 + 6
     assert got == sent                                      # all, in order, byte for byte
+    assert got[-1][0] == "REFLEX_AFTER_STOP"                # sent 50 ms after SIGINT: still recorded
     assert [e[0] for e in ev] == list(range(len(ev)))      # eventnum from 0
     now_us = time.time() * 1e6
     assert all(abs(e[1] - now_us) < 600e6 for e in ev)      # the kernel's receive time (wall clock)
@@ -89,7 +90,7 @@ def test_lcm_logplayer_replays_the_log_verbatim(recorder, tmp_path):
     def content(p):
         return [(ch, d) for _, _, ch, d in events(p) if ch != "LCM_SELF_TEST"]
 
-    assert content(again) == content(orig) and len(content(orig)) == 305
+    assert content(again) == content(orig) and len(content(orig)) == 306
 
 
 def test_bad_arguments_are_refused_with_the_reason(recorder, tmp_path):

@@ -7,7 +7,7 @@ and IMU samples, the estimator its states, the detector its wrenches and contact
 safety service its commands, every service its status messages (REFLEX_STATUS: one publisher per
 `service`). A missing seq below the highest one recorded is a lost message. Losses at the tail are
 caught by the publishers' own counters in their last status (every service publishes one on
-exit, and the recorder is the last process stopped): bridge `samples` (one joints and one truth
+exit; the recorder keeps recording 250 ms after it is told to stop, which the launcher does last): bridge `samples` (one joints and one truth
 message per sample), `imu_dropped` (IMU samples a fault drill withheld: never sent), estimator
 `published`, detector `samples` (one wrench each) and `contact_events`, safety `commands`; the
 estimator's newest fused `imu_seq` bounds the IMU. A message counts by its fingerprint and seq
