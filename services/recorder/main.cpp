@@ -15,6 +15,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
@@ -34,7 +35,7 @@ const char* kProg = "reflex-record";
 constexpr const char* kLcmDefaultUrl = "udpm://239.255.76.67:7667?ttl=0";
 constexpr int kBatch = 64;                   // datagrams per recvmmsg
 constexpr std::size_t kDatagramMax = 65536;  // [bytes] largest UDP payload + 1
-constexpr std::int64_t kDefaultRcvbuf = 64LL << 20;  // [bytes] about 5 s of the pipeline at 1 kHz
+constexpr std::int64_t kDefaultRcvbuf = 64LL << 20;  // [bytes] ~17 s of the 1 kHz pipeline (design.md)
 
 std::atomic<int> g_signals{0};
 void on_signal(int) { ++g_signals; }

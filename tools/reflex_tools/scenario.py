@@ -26,7 +26,8 @@ CONTACT_FREE = "contact_free_rectangle"
 # recv_buf_size: for lcm-logger (REFLEX_RECORDER=lcm-logger), whose kernel buffer it sets; reflex-record
 # takes RECORDER_RCVBUF (it accepts the option too)
 LOGGER_URL_OPTS = "recv_buf_size=16777216"
-RECORDER_RCVBUF = 64 << 20   # [bytes] about 5 s of the 1 kHz pipeline's datagrams (kernel truesize)
+RECORDER_RCVBUF = 64 << 20   # [bytes] about 17 s of the 1 kHz pipeline's datagrams (the kernel's limit is
+#                              twice this; it charges 0.8-1.3 KB per datagram)
 RECORDER_DRAIN_MS = 5        # [ms] reflex-record --drain-ms (REFLEX_RECORD_DRAIN_MS overrides)
 
 
