@@ -8,6 +8,16 @@ lcm_wrap_types(
   DESTINATION ${CMAKE_BINARY_DIR}/lcmgen
   ${REFLEX_LCM_FILES})
 
+# lcm-gen 1.5.3's C++ decoders can be crashed by one datagram (a string length < 1, a negative
+# array count): mend_lcm_decoders.cmake adds the missing checks to each header as a second step of
+# lcm-gen's own command (APPEND), so every regeneration is mended, and fails the build if the
+# generated code no longer has the form it mends. The Python and Java decoders raise instead.
+foreach(_hdr IN LISTS reflex_cpp_headers)
+  add_custom_command(OUTPUT ${_hdr} APPEND
+    COMMAND ${CMAKE_COMMAND} -DHEADER=${_hdr} -P ${CMAKE_CURRENT_SOURCE_DIR}/mend_lcm_decoders.cmake
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/mend_lcm_decoders.cmake)
+endforeach()
+
 lcm_add_library(reflex_lcmtypes CPP ${reflex_cpp_headers})
 target_include_directories(reflex_lcmtypes INTERFACE $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/lcmgen>)
 target_link_libraries(reflex_lcmtypes INTERFACE lcm)

@@ -1,5 +1,6 @@
 // Message contracts: every type round-trips through encode/decode, and truncated or foreign
-// buffers fail to decode cleanly (negative return, no crash, no exception escaping).
+// buffers fail to decode cleanly (negative return, no crash, no exception escaping), as do
+// lying string lengths and array counts (the decoders are mended at build time).
 #include <catch2/catch.hpp>
 
 #include <vector>
@@ -13,6 +14,7 @@
 #include "reflex/status_t.hpp"
 #include "reflex/truth_t.hpp"
 #include "reflex/wrench_t.hpp"
+#include "../lcmtypes/lcm_layout.h"
 
 namespace {
 
@@ -85,4 +87,66 @@ TEST_CASE("every message type round-trips and rejects truncated or foreign data"
   check_type(st, r);
   check_type(t, st);
   check_type(w.methods[0], t);
+}
+
+namespace {
+
+// Sets each string length of m's encoding to 0, -1, INT32_MIN and one past the buffer, and each
+// array count to -1 and its minimum: decode() must return -1 (not throw, not read past the end).
+template <class T>
+void check_lying_lengths(const T& m, std::size_t n_fields) {
+  const std::vector<uint8_t> enc = reflex::lcm_layout::encode(m);
+  bool ok = false;
+  const auto fields = reflex::lcm_layout::length_fields<T>(enc, ok);
+  REQUIRE(ok);  // tests/lcmtypes/lcm_layout.h matches the .lcm
+  REQUIRE(fields.size() == n_fields);
+  for (const auto& f : fields) {
+    const auto left = static_cast<std::int64_t>(enc.size() - f.offset - f.width);
+    const std::vector<std::int64_t> bad =
+        f.width == 4 ? std::vector<std::int64_t>{INT32_MIN, 0, -1, left + 1}
+                     : std::vector<std::int64_t>{-1, f.width == 2 ? INT16_MIN : INT8_MIN};
+    for (std::int64_t v : bad) {
+      std::vector<uint8_t> b = enc;
+      reflex::lcm_layout::write_be(b.data() + f.offset, f.width, v);
+      T t;
+      INFO(T::getTypeName() << ": " << (f.width == 4 ? "string length " : "array count ") << v
+                            << " at byte " << f.offset);
+      CHECK(try_decode(b, b.size(), t) == -1);
+    }
+  }
+}
+
+}  // namespace
+
+TEST_CASE("lying string lengths and array counts are rejected by every decoder", "[lcmtypes]") {
+  // lcm-gen 1.5.3 alone: a string length of 0 or -1 throws out of decode() and 0x80000000 reads
+  // 2 GB (SIGSEGV); a negative count throws. lcmtypes/mend_lcm_decoders.cmake adds the checks.
+  reflex::state_t s{};
+  s.n_states = 9;
+  s.p_diag.assign(9, 0.5);
+  check_lying_lengths(s, 1);
+  reflex::wrench_entry_t e{};
+  e.method = "direct_ekf";
+  check_lying_lengths(e, 1);
+  reflex::wrench_t w{};
+  w.n_methods = 2;
+  w.methods = {e, e};
+  w.methods[1].method = "";
+  check_lying_lengths(w, 3);
+  reflex::contact_t c{};
+  c.method = "mo_k135"; c.body = "platform"; c.contact_class = "collision";
+  check_lying_lengths(c, 3);
+  reflex::safety_cmd_t cmd{};
+  cmd.reason = "contact";
+  check_lying_lengths(cmd, 1);
+  reflex::reset_t r{};
+  r.operator_name = "op"; r.reason = "cleared";
+  check_lying_lengths(r, 2);
+  reflex::status_t st{};
+  st.service = "safety"; st.detail = "ok"; st.n_counters = 2;
+  st.counter_names = {"samples", ""}; st.counter_values = {10, 1};
+  check_lying_lengths(st, 5);
+  reflex::truth_t t{};
+  t.n_bodies = 1; t.bodies = {"chain1_link2"};
+  check_lying_lengths(t, 2);
 }
