@@ -10,7 +10,7 @@ add_library(reflex_calib STATIC
   src/excitation.cpp
   src/cli.cpp)
 target_include_directories(reflex_calib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(reflex_calib PUBLIC reflex_core reflex_config reflex_lcmtypes lcm Ceres::ceres)
+target_link_libraries(reflex_calib PUBLIC reflex_core reflex_config reflex_lcmtypes reflex_service lcm Ceres::ceres)
 # LCM's generated C++ decodes double arrays through int64_t pointers (lcm_coretypes.h); with
 # strict aliasing GCC -O2 may then read the value-initialised zeros instead (seen: joints_t
 # decoded with q_a = 0). Everything that includes LCM types builds without strict aliasing.

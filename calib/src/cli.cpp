@@ -11,8 +11,6 @@
 #include <string>
 #include <vector>
 
-#include <lcm/lcm-cpp.hpp>
-
 #include "reflex/calib/dyn_ident.h"
 #include "reflex/calib/excitation.h"
 #include "reflex/calib/imu_calib.h"
@@ -62,12 +60,17 @@ const char* kUsage =
     "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
     "      axis x factor; writes the detector config's `thresholds:` key.\n"
     "\n"
-    "Exit status 0 on success; 1 if the input cannot be calibrated (missing channel, too short,\n"
-    "not exciting enough, unwritable output; no output file is written); 2 on usage errors.\n";
+    "\n"
+    "Logs are read through service::LogReader: a missing, empty, cut, corrupt or non-LCM log is\n"
+    "refused with the byte offset; --allow-truncated (imu, dynamics, thresholds) reads a log cut\n"
+    "in its last event (a recording killed at the end) up to it, with a warning.\n"
+    "Exit status 0 on success; 1 if the input cannot be calibrated (bad log, missing channel, too\n"
+    "short, not exciting enough, unwritable output; no output file is written); 2 on usage errors.\n";
 
 struct Args {
   std::string cmd, log, robot, out;
   bool bias = false, time_offset = false, robust = false, quiet = false;
+  bool allow_truncated = false;  // a log cut in its last event is read up to it
   bool free_platform_mass = false;
   bool truth = false;  // dynamics --signals truth
   double torque_hold = 0.0;
@@ -103,15 +106,15 @@ Args parse(int argc, const char* const* argv) {
   const std::map<std::string, std::set<std::string>> allowed = {
       {"imu",
        {"--log", "--robot", "--out", "--bias", "--time-offset", "--robust", "--start",
-        "--duration", "--cutoff", "--quiet"}},
+        "--duration", "--cutoff", "--quiet", "--allow-truncated"}},
       {"dynamics",
        {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout",
-        "--torque-hold", "--free-platform-mass", "--signals", "--quiet"}},
+        "--torque-hold", "--free-platform-mass", "--signals", "--quiet", "--allow-truncated"}},
       {"excitation",
        {"--robot", "--out", "--seed", "--starts", "--iterations", "--harmonics",
         "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
         "--max-rate", "--max-angacc", "--quiet"}},
-      {"thresholds", {"--log", "--out", "--factor", "--quiet"}}};
+      {"thresholds", {"--log", "--out", "--factor", "--quiet", "--allow-truncated"}}};
   auto integer = [](const std::string& flag, const std::string& v, long lo, long hi) {
     const double d = to_number(flag, v);
     if (d != std::floor(d) || d < lo || d > hi)
@@ -135,6 +138,7 @@ Args parse(int argc, const char* const* argv) {
     else if (f == "--time-offset") a.time_offset = true;
     else if (f == "--robust") a.robust = true;
     else if (f == "--quiet") a.quiet = true;
+    else if (f == "--allow-truncated") a.allow_truncated = true;
     else if (f == "--free-platform-mass") a.free_platform_mass = true;
     else if (f == "--torque-hold") {
       const std::string v = value();
@@ -205,6 +209,11 @@ void check_writable(const std::string& path) {
                      "' does not exist or is not writable");
 }
 
+void warn_truncated(const std::string& truncated, std::ostream& out) {
+  if (!truncated.empty())
+    out << "reflex-calib: warning: " << truncated << "; calibrating from the events before it\n";
+}
+
 std::string header(const Args& a) {
   return "# reflex-calib " + a.cmd + " from log " + a.log + "\n";
 }
@@ -212,7 +221,8 @@ std::string header(const Args& a) {
 int run_imu(const Args& a, std::ostream& out) {
   const core::RobotConfig cfg = config::load_robot(a.robot);
   const core::Model model(cfg);
-  LogData log = read_log(a.log);
+  LogData log = read_log(a.log, a.allow_truncated);
+  warn_truncated(log.truncated, out);
   crop_log(log, a.start_s, a.duration_s);
   ImuCalibOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
@@ -241,7 +251,8 @@ int run_imu(const Args& a, std::ostream& out) {
 int run_dynamics(const Args& a, std::ostream& out) {
   const core::RobotConfig cfg = config::load_robot(a.robot);
   const core::Model model(cfg);
-  LogData log = read_log(a.log);
+  LogData log = read_log(a.log, a.allow_truncated);
+  warn_truncated(log.truncated, out);
   crop_log(log, a.start_s, a.duration_s);
   DynIdentOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
@@ -296,24 +307,23 @@ int run_excitation(const Args& a, std::ostream& out) {
 }
 
 int run_thresholds(const Args& a, std::ostream& out) {
-  lcm::LogFile file(a.log, "r");
-  if (!file.good()) throw CalibError("cannot open LCM log '" + a.log + "'");
   core::ThresholdAccumulator acc;
   std::size_t n_msgs = 0, n_bad = 0;
-  while (const lcm::LogEvent* ev = file.readNextEvent()) {
-    if (ev->channel != "REFLEX_WRENCH") continue;
+  const std::string truncated = for_each_event(a.log, a.allow_truncated, [&](const service::LogEvent& ev) {
+    if (ev.channel != "REFLEX_WRENCH") return;
     reflex::wrench_t m;
-    if (m.decode(ev->data, 0, ev->datalen) < 0) {
+    if (m.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) < 0) {
       ++n_bad;
-      continue;
+      return;
     }
     ++n_msgs;
     for (const auto& e : m.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
-  }
+  });
+  warn_truncated(truncated, out);
   if (n_msgs == 0)
-    throw CalibError("log '" + a.log +
-                     "' has no REFLEX_WRENCH messages (wrench_t): record the detector's output "
-                     "during a contact-free run");
+    throw CalibError("log '" + a.log + "' has no REFLEX_WRENCH messages (wrench_t" +
+                     (n_bad ? ", " + std::to_string(n_bad) + " malformed" : std::string()) +
+                     "): record the detector's output during a contact-free run");
   const auto th = acc.thresholds(a.factor);
   if (th.empty()) throw CalibError("REFLEX_WRENCH messages carry no method estimates");
   std::ostringstream c;

@@ -1,6 +1,6 @@
 // reflex-calib command line: success writes a loadable fragment; every bad-input class (missing
-// channel, short log, non-exciting motion, unwritable output) exits != 0, names what is missing
-// and writes nothing.
+// channel, short log, non-exciting motion, unwritable output; a missing, empty, truncated,
+// corrupt or foreign log) exits != 0, names what is missing and writes nothing.
 #include <catch2/catch.hpp>
 
 #include <sys/stat.h>
@@ -12,7 +12,10 @@
 #include <yaml-cpp/yaml.h>
 
 #include "reflex/calib/cli.h"
+#include "reflex/joints_t.hpp"
+#include "reflex/status_t.hpp"
 #include "synth.h"
+#include "../lcmtypes/lcm_layout.h"
 
 using namespace reflex;
 using namespace reflex::calib;
@@ -173,4 +176,136 @@ TEST_CASE("cli bad input: unwritable output", "[cli][bad]") {
     CHECK_FALSE(exists(out));
   }
   for (const auto& p : {log, robot}) std::remove(p.c_str());
+}
+
+namespace {
+
+std::string file_bytes(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::string write_bytes(const std::string& name, const std::string& bytes) {
+  const std::string p = test::tmp_path(name);
+  std::ofstream(p, std::ios::binary) << bytes;
+  return p;
+}
+
+// Every log-reading command on `log`: exit 1, the message contains each of `says`, no output.
+void expect_refused(const std::string& log, const std::string& robot,
+                    std::initializer_list<std::string> says) {
+  const std::string out = test::tmp_path("refused.yaml");
+  for (const char* cmd : {"imu", "dynamics", "thresholds"}) {
+    std::vector<std::string> args = {cmd, "--log", log, "--out", out};
+    if (std::string(cmd) != "thresholds") args.insert(args.end(), {"--robot", robot});
+    const Run r = cli(args);
+    INFO(cmd << ": " << r.err);
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.err, Catch::Contains(log));
+    for (const auto& s : says) CHECK_THAT(r.err, Catch::Contains(s));
+    CHECK_THAT(r.err, Catch::Contains("no output written"));
+    CHECK_FALSE(exists(out));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("cli bad input: missing, empty, truncated, corrupt or foreign log", "[cli][bad]") {
+  const std::string robot = robot_file();
+  test::SynthOptions so;
+  so.duration_s = 0.2;
+  const std::string good_path = log_file("good_short.lcm", so);
+  const std::string good = file_bytes(good_path);
+  std::remove(good_path.c_str());
+  REQUIRE(good.size() > 1000);
+
+  SECTION("missing") {
+    expect_refused(test::tmp_path("no_such.lcm"), robot, {"cannot open LCM log", "no such file"});
+  }
+  SECTION("a directory") { expect_refused("/tmp", robot, {"cannot open LCM log", "is a directory"}); }
+  SECTION("empty") {
+    const std::string p = write_bytes("empty.lcm", "");
+    expect_refused(p, robot, {"empty file (0 bytes)"});
+    std::remove(p.c_str());
+  }
+  SECTION("truncated inside the last event") {
+    const std::string p = write_bytes("truncated.lcm", good.substr(0, good.size() - 10));
+    expect_refused(p, robot, {"truncated at byte", "--allow-truncated"});
+    std::remove(p.c_str());
+  }
+  SECTION("truncated inside an event header") {
+    const std::string p = write_bytes("truncated_header.lcm", good + good.substr(0, 20));
+    expect_refused(p, robot, {"truncated at byte " + std::to_string(good.size()), "incomplete event header"});
+    std::remove(p.c_str());
+  }
+  SECTION("random bytes") {
+    std::mt19937 rng(7);
+    std::string noise(4096, '\0');
+    for (char& c : noise) c = static_cast<char>(rng());
+    const std::string p = write_bytes("random.lcm", noise);
+    expect_refused(p, robot, {"not an LCM log (no event sync word 0xEDA1DA01 at byte 0"});
+    std::remove(p.c_str());
+  }
+  SECTION("garbage after the events") {
+    const std::string p = write_bytes("garbage.lcm", good + std::string(64, 'x'));
+    expect_refused(p, robot, {"corrupt at byte " + std::to_string(good.size())});
+    std::remove(p.c_str());
+  }
+  SECTION("a lying data length in the middle") {
+    // The second event claims 0x7fffffff bytes (LCM's reader overflows its allocation size).
+    const std::size_t at = 28 + 13 + static_cast<std::size_t>(reflex::joints_t{}.getEncodedSize());
+    std::string bad = good;
+    REQUIRE(bad.compare(at, 4, "\xED\xA1\xDA\x01") == 0);
+    for (int i = 0; i < 4; ++i) bad[at + 24 + i] = static_cast<char>(i == 0 ? 0x7f : 0xff);
+    const std::string p = write_bytes("lying.lcm", bad);
+    expect_refused(p, robot, {"corrupt at byte " + std::to_string(at), "2147483647 bytes"});
+    std::remove(p.c_str());
+  }
+  SECTION("foreign: a valid log without the needed channels") {
+    std::string log;
+    reflex::status_t st{};
+    st.service = "other_app";
+    std::vector<std::uint8_t> buf(static_cast<std::size_t>(st.getEncodedSize()));
+    st.encode(buf.data(), 0, static_cast<int>(buf.size()));
+    for (int i = 0; i < 50; ++i) {
+      reflex::lcm_layout::append_log_event(log, i, 1000 * i, "OTHER_STATUS", buf.data(), buf.size());
+      // and a foreign type on the channels the calibration reads
+      for (const char* ch : {"REFLEX_JOINTS", "REFLEX_IMU", "REFLEX_WRENCH"})
+        reflex::lcm_layout::append_log_event(log, i, 1000 * i, ch, buf.data(), buf.size());
+    }
+    const std::string p = write_bytes("foreign.lcm", log);
+    const std::string out = test::tmp_path("foreign.yaml");
+    for (const char* cmd : {"imu", "dynamics"}) {
+      const Run r = cli({cmd, "--log", p, "--robot", robot, "--out", out});
+      INFO(r.err);
+      CHECK(r.rc == 1);
+      CHECK_THAT(r.err, Catch::Contains("has no REFLEX_JOINTS messages"));
+      CHECK_FALSE(exists(out));
+    }
+    const Run r = cli({"thresholds", "--log", p, "--out", out});
+    INFO(r.err);
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.err, Catch::Contains("has no REFLEX_WRENCH messages (wrench_t, 50 malformed)"));
+    CHECK_FALSE(exists(out));
+    std::remove(p.c_str());
+  }
+  std::remove(robot.c_str());
+}
+
+TEST_CASE("cli: --allow-truncated calibrates from the events before a cut last event", "[cli]") {
+  test::SynthOptions so;
+  so.duration_s = 6.0;
+  const std::string full = log_file("cut_full.lcm", so), robot = robot_file();
+  const std::string bytes = file_bytes(full);
+  const std::string log = write_bytes("cut.lcm", bytes.substr(0, bytes.size() - 5));
+  const std::string out = test::tmp_path("cut.yaml");
+  Run r = cli({"imu", "--log", log, "--robot", robot, "--out", out, "--quiet"});
+  CHECK(r.rc == 1);
+  CHECK_FALSE(exists(out));
+  r = cli({"imu", "--log", log, "--robot", robot, "--out", out, "--quiet", "--allow-truncated"});
+  INFO(r.out << r.err);
+  CHECK(r.rc == 0);
+  CHECK_THAT(r.out, Catch::Contains("warning") && Catch::Contains("truncated at byte"));
+  CHECK(YAML::LoadFile(out)["imu"]["position_m"][0].as<double>() == Approx(0.075).margin(1e-5));
+  for (const auto& p : {full, log, robot, out}) std::remove(p.c_str());
 }

@@ -1,13 +1,15 @@
 // Recorded LCM logs as arrays for offline calibration. Only the channels the calibration needs
-// are decoded; malformed messages are counted and skipped, never fatal.
+// are decoded; malformed messages are counted and skipped, never fatal (a broken log is).
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "reflex/core/robot_config.h"
+#include "reflex/service/log_reader.h"
 
 namespace reflex::calib {
 
@@ -50,11 +52,20 @@ struct LogData {
   std::vector<TruthSample> truth;   // sorted by utime, duplicates removed (sim logs only)
   std::size_t n_malformed = 0;      // messages on the wanted channels that failed to decode
   std::size_t n_events = 0;         // all events in the file
+  std::string truncated;            // allow_truncated: what a cut last event lost ("" if none)
 };
 
-// Reads REFLEX_JOINTS, REFLEX_IMU and REFLEX_TRUTH from an LCM log file. Throws CalibError if the file cannot
-// be opened. Missing channels give empty vectors (the calibration names what it lacks).
-LogData read_log(const std::string& path);
+// Calls fn for every event of the LCM log at `path` (service::LogReader). Throws CalibError if
+// the file is missing, empty, not an LCM log, or has a corrupt or truncated event (the message
+// names the file and byte offset); allow_truncated: a cut last event ends the log instead.
+// Returns what a cut last event lost ("" if none).
+std::string for_each_event(const std::string& path, bool allow_truncated,
+                           const std::function<void(const service::LogEvent&)>& fn);
+
+// Reads REFLEX_JOINTS, REFLEX_IMU and REFLEX_TRUTH from an LCM log file through for_each_event
+// (same refusals; LogData::truncated says what a cut last event lost). Missing channels give
+// empty vectors (the calibration names what it lacks).
+LogData read_log(const std::string& path, bool allow_truncated = false);
 
 // Keeps the samples with utime in [t_first + start_s, t_first + start_s + duration_s]
 // (duration_s <= 0: to the end); t_first is the first joint sample.
