@@ -39,3 +39,6 @@ service:
   input_timeout_ms: 100.0       # [ms] wall time without joint samples: status STALE
   max_input_age_ms: 0.0         # [ms] joint sample older than this on arrival (0: off)
   status_period_ms: 100.0       # [ms]
+window:                         # plausibility of the REFLEX_JOINTS / REFLEX_IMU streams
+  max_seq_jump: 1000            # [samples] a seq further ahead / behind is rejected, never adopted
+  max_utime_jump_us: 1000000    # [us] the same for utime

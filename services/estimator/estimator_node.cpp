@@ -6,7 +6,12 @@ namespace reflex::estimator {
 
 EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
                              const ServiceConfig& cfg)
-    : lcm_(lcm), cfg_(cfg), est_(robot, cfg.est), status_(lcm, "estimator") {
+    : lcm_(lcm),
+      cfg_(cfg),
+      est_(robot, cfg.est),
+      status_(lcm, "estimator"),
+      joints_guard_(cfg.window),
+      imu_guard_(cfg.window) {
   c_samples_ = status_.add_counter("samples");
   c_imu_ = status_.add_counter("imu_samples");
   c_imu_fused_ = status_.add_counter("imu_fused");
@@ -24,6 +29,12 @@ EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
   c_imu_gaps_ = status_.add_counter("imu_seq_gaps");
   c_imu_gap_events_ = status_.add_counter("imu_gap_events");
   c_imu_gap_max_ = status_.add_counter("imu_gap_max");
+  const char* kinds[] = {"duplicates", "out_of_order", "implausible", "restarts", "second_stream"};
+  for (int i = 0; i < 5; ++i) {
+    c_jg_[i] = status_.add_counter(std::string("joints_") + kinds[i]);
+    c_ig_[i] = status_.add_counter(std::string("imu_") + kinds[i]);
+  }
+  text_.reserve(1280);
   status_.set_state(reflex::status_t::STARTING, detail_);
 
   state_.n_states = static_cast<std::int8_t>(est_.n_states());
@@ -48,6 +59,19 @@ void EstimatorNode::on_imu(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     ++malformed_;
     return;
   }
+  const core::StreamVerdict v = imu_guard_.check(imu_.seq, imu_.utime);
+  const std::int64_t second = joints_guard_.counters().second_stream + imu_guard_.counters().second_stream;
+  if (second > second_seen_) {
+    second_seen_ = second;
+    last_second_mono_us_ = service::mono_us();
+  }
+  bool finite = true;
+  for (int i = 0; i < 3; ++i)
+    finite = finite && std::isfinite(imu_.f_S_mps2[i]) && std::isfinite(imu_.omega_S_radps[i]);
+  const bool in_window = v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder;
+  // Counted by the guard; a non-finite sample within the window still goes to the core, which
+  // rejects and counts it (a faulty sensor, see on_joints).
+  if (!core::StreamGuard::passes(v) && (finite || !in_window)) return;
   core::ImuSample s;
   s.utime_us = imu_.utime;
   s.seq = imu_.seq;
@@ -64,6 +88,25 @@ void EstimatorNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&
     ++malformed_;
     return;
   }
+  const core::StreamVerdict v = joints_guard_.check(joints_.seq, joints_.utime);
+  const std::int64_t second = joints_guard_.counters().second_stream + imu_guard_.counters().second_stream;
+  if (second > second_seen_) {
+    second_seen_ = second;
+    last_second_mono_us_ = t0;
+  }
+  bool finite = true;
+  for (int i = 0; i < 3; ++i)
+    finite = finite && std::isfinite(joints_.q_a_rad[i]) && std::isfinite(joints_.qd_a_radps[i]) &&
+             std::isfinite(joints_.tau_m_Nm[i]);
+  const bool in_window = v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder;
+  if (!core::StreamGuard::passes(v) && (finite || !in_window)) {
+    // Duplicate, old or implausible: no state for it, the filter never sees it. (A non-finite
+    // sample within the window goes on: a sensor delivering NaN is faulty wherever its sample
+    // sits in the stream; the core rejects it, counts it and flags the state.)
+    tick(t0);
+    return;
+  }
+  if (v == core::StreamVerdict::kRestart) est_.reset();  // a new stream: start anew
   last_joints_mono_us_ = t0;
   core::JointSample s;
   s.utime_us = joints_.utime;
@@ -129,10 +172,48 @@ void EstimatorNode::update_counters() {
   status_.set_counter(c_imu_gaps_, c.imu_seq_gaps);
   status_.set_counter(c_imu_gap_events_, c.imu_gap_events);
   status_.set_counter(c_imu_gap_max_, c.imu_gap_max);
+  const core::StreamGuard::Counters* g[] = {&joints_guard_.counters(), &imu_guard_.counters()};
+  const std::array<int, 5>* slots[] = {&c_jg_, &c_ig_};
+  for (int k = 0; k < 2; ++k) {
+    const std::int64_t v[] = {g[k]->duplicates, g[k]->out_of_order, g[k]->implausible,
+                              g[k]->restarts, g[k]->second_stream};
+    for (int i = 0; i < 5; ++i) status_.set_counter((*slots[k])[i], v[i]);
+  }
+}
+
+void EstimatorNode::set_state_rejections(std::int8_t state, const char* prefix, std::int64_t now) {
+  const std::int64_t rej = rejected_total() + joints_guard_.counters().restarts + imu_guard_.counters().restarts;
+  const std::int64_t period = static_cast<std::int64_t>(cfg_.status_period_ms * 1e3);
+  // A restart is news at once; other rejections at most once per status period.
+  const std::int64_t restarts = joints_guard_.counters().restarts + imu_guard_.counters().restarts;
+  if (state == state_code_ && detail_ == nullptr && restarts == restarts_shown_ &&
+      (rej == rej_shown_ || now - rej_shown_us_ < period))
+    return;
+  restarts_shown_ = restarts;
+  rej_shown_ = rej;
+  rej_shown_us_ = now;
+  text_ = prefix;
+  if (joints_guard_.rejected() + joints_guard_.counters().restarts > 0) {
+    joints_guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_JOINTS");
+    text_ += rej_buf_.data();
+  }
+  if (imu_guard_.rejected() + imu_guard_.counters().restarts > 0) {
+    imu_guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_IMU");
+    if (text_.size() > std::char_traits<char>::length(prefix)) text_ += "; ";
+    text_ += rej_buf_.data();
+  }
+  state_code_ = state;
+  detail_ = nullptr;
+  status_.set_state(state, text_);
 }
 
 void EstimatorNode::tick(std::int64_t now) {
-  if (last_joints_mono_us_ < 0) {
+  const bool second_stream =
+      last_second_mono_us_ >= 0 &&
+      static_cast<double>(now - last_second_mono_us_) <= cfg_.input_timeout_ms * 1e3;
+  if (second_stream) {
+    set_state_rejections(reflex::status_t::FAULT, "second stream on the input: ", now);
+  } else if (last_joints_mono_us_ < 0) {
     set_state(reflex::status_t::STARTING, "waiting for joint samples");
   } else if (static_cast<double>(now - last_joints_mono_us_) > cfg_.input_timeout_ms * 1e3) {
     set_state(reflex::status_t::STALE, "no joint samples within service.input_timeout_ms");
@@ -142,6 +223,8 @@ void EstimatorNode::tick(std::int64_t now) {
     set_state(reflex::status_t::FAULT, "non-finite sensor sample rejected (IMU or joints)");
   } else if (last_sample_bad_) {
     set_state(reflex::status_t::FAULT, "last joint sample rejected or forward kinematics failed");
+  } else if (rejected_total() + joints_guard_.counters().restarts + imu_guard_.counters().restarts > 0) {
+    set_state_rejections(reflex::status_t::OK, "ok; rejected input: ", now);
   } else {
     set_state(reflex::status_t::OK, "ok");
   }

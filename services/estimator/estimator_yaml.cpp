@@ -74,6 +74,12 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     k.get_positive("status_period_ms", c.status_period_ms);
     k.finish();
   }
+  {
+    config::Reader k = r.child("window");
+    k.get_range("max_seq_jump", c.window.max_seq_jump, 1.0, 1e9);
+    k.get_range("max_utime_jump_us", c.window.max_utime_jump_us, 1.0, 1e12);
+    k.finish();
+  }
   r.finish();
   return c;
 }

@@ -7,6 +7,7 @@
 
 #include "reflex/config/yaml_reader.h"
 #include "reflex/core/estimator.h"
+#include "reflex/core/stream_guard.h"
 
 namespace reflex::estimator {
 
@@ -19,6 +20,9 @@ struct ServiceConfig {
   double max_input_age_ms = 0.0;
   // [ms] status message period (also published on every state change), > 0.
   double status_period_ms = 100.0;
+  // Plausibility window of the REFLEX_JOINTS and REFLEX_IMU streams (core/stream_guard.h):
+  // max_seq_jump [samples] 1..1e9, max_utime_jump_us [us] 1..1e12.
+  core::StreamWindow window{};
 };
 
 // Reads `r` (whole file); throws config::ConfigError naming file, key, expected, actual.

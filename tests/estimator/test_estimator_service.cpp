@@ -214,3 +214,103 @@ TEST_CASE("reflex-estimator answers --help and refuses a bad config with exit !=
   CHECK(std::system((bin + " --bogus > /dev/null 2>&1").c_str()) != 0);
 }
 #endif
+
+// Plausibility of the inputs (issue 19, finding 6).
+TEST_CASE("service: a junk joints sample (utime 8e18, seq 1e18) is rejected; the next one is used") {
+  Rig rig;
+  for (int k = 0; k < 50; ++k) rig.step(k);
+  joints_t junk = rig.joints(50);
+  junk.seq = 1000000000000000000LL;
+  junk.utime = 8000000000000000000LL;
+  rig.lcm.publish(service::channel::kJoints, &junk);
+  drain(rig.lcm);
+  CHECK(rig.sink.states.size() == 50);  // no state for it
+  for (int k = 50; k < 60; ++k) rig.step(k);
+  REQUIRE(rig.sink.states.size() == 60);  // recovered on the next valid sample
+  const state_t& s = rig.sink.states.back();
+  CHECK(s.answers_seq == 59);
+  CHECK(s.flags == 0);
+  CHECK(s.imu_fresh);
+  rig.node->tick(service::mono_us());
+  rig.node->status().publish();
+  drain(rig.lcm);
+  const status_t& st = rig.sink.statuses.back();
+  CHECK(st.state == int(status_t::OK));
+  CHECK(counter(st, "joints_implausible") == 1);
+  CHECK(counter(st, "samples") == 60);
+  CHECK(st.detail.find("rejected input: REFLEX_JOINTS: 1 implausible") != std::string::npos);
+  CHECK(st.detail.find("seq 1000000000000000000 utime 8000000000000000000 us") != std::string::npos);
+  // Junk IMU likewise.
+  imu_t bad = rig.imu(60);
+  bad.utime = 8000000000000000000LL;
+  rig.lcm.publish(service::channel::kImu, &bad);
+  drain(rig.lcm);
+  for (int k = 60; k < 70; ++k) rig.step(k);
+  CHECK(rig.sink.states.back().imu_seq == 69);
+  CHECK(rig.sink.states.back().flags == 0);
+}
+
+TEST_CASE("service: a duplicated joints datagram is counted, not a fault (was: STALE 'IMU stale')") {
+  Rig rig;
+  for (int k = 0; k < 50; ++k) rig.step(k);
+  const joints_t j = rig.joints(49);  // the same sample again
+  rig.lcm.publish(service::channel::kJoints, &j);
+  drain(rig.lcm);
+  CHECK(rig.sink.states.size() == 50);
+  CHECK(rig.node->status().state() == int(status_t::OK));
+  for (int k = 50; k < 60; ++k) rig.step(k);
+  CHECK(rig.node->status().state() == int(status_t::OK));
+  for (const auto& s : rig.sink.statuses) CHECK(s.state != int(status_t::STALE));
+  rig.node->status().publish();
+  drain(rig.lcm);
+  CHECK(counter(rig.sink.statuses.back(), "joints_duplicates") == 1);
+  CHECK(counter(rig.sink.statuses.back(), "stale") == 0);
+}
+
+TEST_CASE("service: a second, interleaved joints publisher is named (FAULT), not fused") {
+  Rig rig;
+  for (int k = 0; k < 1200; ++k) rig.step(k);
+  // Another publisher with its own progression (seq 3.., 1 ms apart) between the real samples.
+  for (int i = 0; i < 6; ++i) {
+    joints_t other = rig.joints(3 + i);
+    rig.lcm.publish(service::channel::kJoints, &other);
+    rig.step(1200 + i);
+  }
+  REQUIRE(rig.sink.states.size() == 1206);  // only the real stream was estimated
+  for (int i = 0; i < 6; ++i) CHECK(rig.sink.states[1200 + i].answers_seq == 1200 + i);
+  CHECK(rig.node->status().state() == int(status_t::FAULT));
+  CHECK(rig.node->status().msg().detail.find("second stream") != std::string::npos);
+  CHECK(rig.node->status().msg().detail.find("REFLEX_JOINTS") != std::string::npos);
+}
+
+TEST_CASE("service: a restarted joints producer is re-anchored after three samples, filter anew") {
+  Rig rig;
+  for (int k = 0; k < 100; ++k) rig.step(k);
+  // The producer restarts: seq and utime from 0 again (1 s behind the stream: implausible, until
+  // three consistent samples show it is the stream now).
+  auto restarted = [&](int k) {
+    imu_t m = rig.imu(k);
+    m.utime -= 1000000;
+    m.seq += 0;
+    joints_t j = rig.joints(k);
+    j.utime -= 1000000;
+    rig.lcm.publish(service::channel::kImu, &m);
+    rig.lcm.publish(service::channel::kJoints, &j);
+    drain(rig.lcm);
+  };
+  for (int k = 0; k < 2; ++k) restarted(k);
+  CHECK(rig.sink.states.size() == 100);
+  for (int k = 2; k < 40; ++k) restarted(k);
+  REQUIRE(rig.sink.states.size() == 138);
+  CHECK(rig.sink.states[100].answers_seq == 2);
+  CHECK(rig.sink.states.back().answers_seq == 39);
+  CHECK(rig.sink.states.back().utime == 39 * 1000);
+  CHECK(rig.sink.states.back().flags == 0);
+  rig.node->status().publish();
+  drain(rig.lcm);
+  const status_t& st = rig.sink.statuses.back();
+  CHECK(counter(st, "joints_restarts") == 1);
+  CHECK(counter(st, "filter_inits") == 2);
+  INFO(st.detail);
+  CHECK(st.detail.find("1 restarts") != std::string::npos);
+}

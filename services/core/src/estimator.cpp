@@ -18,6 +18,25 @@ Estimator::Estimator(const RobotConfig& robot, const EstimatorConfig& cfg)
       T_us_(std::max<std::int64_t>(1, std::llround(cfg.ekf.sample_time_s * 1e6))),
       x_seed_(robot.home_x) {}
 
+void Estimator::reset() {
+  head_ = 0;
+  count_ = 0;
+  dirty_age_ = -1;
+  n_pending_ = 0;
+  have_last_ = false;
+  last_utime_ = last_seq_ = 0;
+  newest_imu_utime_ = INT64_MIN;
+  first_utime_ = INT64_MIN;
+  newest_imu_seq_ = -1;
+  max_imu_seq_in_ = -1;
+  sticky_flags_ = 0;
+  obs_counter_ = 0;
+  last_good_ = StateEstimate{};
+  numeric_.reset();
+  f9_.valid.fill(false);
+  f15_.valid.fill(false);
+}
+
 void Estimator::attach(int age, const ImuSample& s) {
   Slot& sl = slots_[phys(age)];
   sl.meas.has_imu = true;

@@ -120,6 +120,9 @@ class Estimator {
   // Always fills out: on a rejected sample (non-finite, out of order) with the last good estimate,
   // this sample's utime/seq/tau and the flags. Returns false if the sample was rejected.
   bool process_joints(const JointSample& s, StateEstimate& out);
+  // Forget the streams (history, pending IMU samples, filter): the next joint sample starts anew,
+  // as after construction (a producer restart). Counters are kept. No allocation.
+  void reset();
 
   const EstimatorCounters& counters() const { return counters_; }
   const EstimatorConfig& config() const { return cfg_; }
