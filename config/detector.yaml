@@ -16,6 +16,12 @@ coulomb_smoothing_radps: 0.03     # [rad/s] Coulomb tanh(qd/eps) of the detector
 isolation_delay_s: 0.005          # [s] a contact event (describing detection sample k) is completed with
                                   # the isolation of the strongest direct_ekf sample in [k, k + 5 ms];
                                   # the safety reacts on sample k's exceeded flags without waiting
+upstream_stop_window_s: 0.3       # [s] contact is not evaluated (wrench NaN, no event) this long after a
+                                  # stop the detector did not cause (robot watchdog, safety fault stop):
+                                  # braking is no contact (detector_node.h)
+window:                           # plausibility of the REFLEX_STATE stream
+  max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted
+  max_utime_jump_us: 1000000      # [us] the same for utime
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
   # (2 x the largest |estimate| of `reflex scenario suite`'s contact-free rectangle, seed 1, on the
   # simulated bench; on hardware derive them with `reflex-calib thresholds --log LOG --factor 2`)

@@ -3,11 +3,13 @@
 #include <cmath>
 #include <cstring>
 
+#include "reflex/core/estimator.h"
+
 namespace reflex::detector {
 
 DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
                            const core::DetectorConfig& cfg)
-    : lcm_(lcm), det_(model, cfg), status_(lcm, "detector") {
+    : lcm_(lcm), det_(model, cfg), status_(lcm, "detector"), guard_(cfg.window) {
   c_samples = status_.add_counter("samples");
   c_malformed = status_.add_counter("malformed");
   c_nonfinite = status_.add_counter("nonfinite_input");
@@ -17,6 +19,14 @@ DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
   c_events = status_.add_counter("contact_events");
   c_upstream_flags = status_.add_counter("state_flags");
   c_encode_fail = status_.add_counter("encode_fail");
+  c_duplicates = status_.add_counter("duplicates");
+  c_implausible = status_.add_counter("implausible");
+  c_restarts = status_.add_counter("restarts");
+  c_second_stream = status_.add_counter("second_stream");
+  c_rejected_input = status_.add_counter("rejected_input");
+  c_not_evaluated = status_.add_counter("not_evaluated");
+  c_upstream_stops = status_.add_counter("upstream_stops");
+  stop_detail_.reserve(512);
 
   const int n = det_.num_methods();
   wrench_msg_.n_methods = static_cast<std::int16_t>(n);
@@ -54,6 +64,28 @@ void DetectorNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&)
     status_.inc(c_malformed);
     return;
   }
+  if (st.service == "bridge") {
+    const std::int8_t before = bridge_state_;
+    bridge_state_ = st.state;
+    const bool was_stopped = before == reflex::status_t::STOPPED || before == reflex::status_t::FAULT;
+    if (st.state == reflex::status_t::FAULT && before != reflex::status_t::FAULT) {
+      start_upstream_stop("bridge", st.detail);
+    } else if (st.state == reflex::status_t::STOPPED && !was_stopped && !primary_in_episode_) {
+      start_upstream_stop("bridge", st.detail);
+    } else if (st.state == reflex::status_t::OK && stop_until_us_ != INT64_MIN) {
+      stop_pending_ = false;  // resumed: contact is evaluated again
+      stop_until_us_ = INT64_MIN;
+      update_state();
+    }
+    return;
+  }
+  if (st.service == "safety") {
+    const std::int8_t before = safety_state_;
+    safety_state_ = st.state;
+    if (st.state == reflex::status_t::FAULT && before != reflex::status_t::FAULT)
+      start_upstream_stop("safety", st.detail);
+    return;
+  }
   if (st.service != "estimator") return;
   if (st.state != estimator_state_ || st.detail != estimator_detail_) {
     estimator_state_ = st.state;
@@ -62,12 +94,24 @@ void DetectorNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&)
   }
 }
 
+void DetectorNode::start_upstream_stop(const std::string& service, const std::string& detail) {
+  status_.inc(c_upstream_stops);
+  stop_pending_ = true;
+  stop_detail_ = service;
+  stop_detail_ += " ";
+  stop_detail_ += detail;
+  update_state();
+}
+
 void DetectorNode::update_state() {
   if (estimator_state_ == reflex::status_t::STALE || estimator_state_ == reflex::status_t::FAULT) {
     status_.set_state(reflex::status_t::STALE,
                       std::string("upstream estimator ") +
                           (estimator_state_ == reflex::status_t::STALE ? "STALE" : "FAULT") +
                           ": " + estimator_detail_);
+  } else if (second_stream_) {
+    guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_STATE");
+    status_.set_state(reflex::status_t::FAULT, std::string("second stream on the input: ") + rej_buf_.data());
   } else if (!have_state_) {
     status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
   } else if (last_status_ == core::DetectorStatus::kNonFinite) {
@@ -76,6 +120,17 @@ void DetectorNode::update_state() {
   } else if (last_status_ == core::DetectorStatus::kKinematics) {
     status_.set_state(reflex::status_t::FAULT,
                       "pose not reachable at seq " + std::to_string(last_bad_seq_));
+  } else if (last_status_ == core::DetectorStatus::kNotEvaluated && last_rejected_input_) {
+    status_.set_state(reflex::status_t::FAULT,
+                      "the estimator rejected the sensor sample of joints seq " +
+                          std::to_string(last_bad_seq_) + " (state flags): not evaluated");
+  } else if (stop_pending_ || stop_until_us_ != INT64_MIN) {
+    status_.set_state(reflex::status_t::OK,
+                      "contact not evaluated for " + std::to_string(det_.config().upstream_stop_window_s) +
+                          " s after a stop it did not cause: " + stop_detail_);
+  } else if (guard_.rejected() + guard_.counters().restarts > 0) {
+    guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_STATE");
+    status_.set_state(reflex::status_t::OK, std::string("ok; rejected input: ") + rej_buf_.data());
   } else {
     status_.set_state(reflex::status_t::OK, "");
   }
@@ -83,9 +138,28 @@ void DetectorNode::update_state() {
 
 void DetectorNode::process(const reflex::state_t& s) {
   const std::int64_t t0 = service::mono_us();
-  if (have_state_ && s.seq <= last_state_seq_) {
-    status_.inc(c_out_of_order);
-    return;
+  const core::StreamVerdict v = guard_.check(s.seq, s.utime);
+  const auto& g = guard_.counters();
+  status_.set_counter(c_duplicates, g.duplicates);
+  status_.set_counter(c_implausible, g.implausible);
+  status_.set_counter(c_restarts, g.restarts);
+  status_.set_counter(c_second_stream, g.second_stream);
+  if (g.second_stream > second_seen_) {
+    second_seen_ = g.second_stream;
+    if (!second_stream_) {
+      second_stream_ = true;
+      update_state();
+    }
+  }
+  if (!core::StreamGuard::passes(v)) {
+    // Duplicates count as out of order too (not ahead of the stream).
+    if (v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder)
+      status_.inc(c_out_of_order);
+    return;  // tick() names it in the detail
+  }
+  if (v == core::StreamVerdict::kRestart) {
+    det_.reset();  // the estimator's stream started anew
+    have_state_ = false;
   }
   if (have_state_ && s.seq != last_state_seq_ + 1) status_.inc(c_seq_gaps);
   if (s.flags != 0) status_.inc(c_upstream_flags);
@@ -98,6 +172,18 @@ void DetectorNode::process(const reflex::state_t& s) {
   }
   in_.utime_us = s.utime;
   in_.tag = s.answers_seq;
+  if (stop_pending_) {
+    stop_pending_ = false;
+    stop_until_us_ =
+        s.utime + static_cast<std::int64_t>(std::llround(det_.config().upstream_stop_window_s * 1e6));
+  }
+  const bool rejected_input = (s.flags & core::kFlagNonFinite) != 0;
+  const bool stopping = stop_until_us_ != INT64_MIN && s.utime < stop_until_us_;
+  if (stop_until_us_ != INT64_MIN && !stopping) {
+    stop_until_us_ = INT64_MIN;  // the window is over
+    update_state();
+  }
+  in_.evaluate = !rejected_input && !stopping;
   const core::DetectorStatus st = det_.step(in_, out_);
   if (st == core::DetectorStatus::kTimeOrder) {
     status_.inc(c_out_of_order);
@@ -109,10 +195,15 @@ void DetectorNode::process(const reflex::state_t& s) {
   status_.set_utime(s.utime);
   if (st == core::DetectorStatus::kNonFinite) status_.inc(c_nonfinite);
   if (st == core::DetectorStatus::kKinematics) status_.inc(c_kinematics);
+  if (st == core::DetectorStatus::kNotEvaluated) status_.inc(c_not_evaluated);
+  if (rejected_input) status_.inc(c_rejected_input);
   if (st != core::DetectorStatus::kOk) last_bad_seq_ = s.answers_seq;
-  const bool changed = st != last_status_ || status_.state() == reflex::status_t::STARTING;
+  const bool changed = st != last_status_ || status_.state() == reflex::status_t::STARTING ||
+                       (st == core::DetectorStatus::kNotEvaluated && rejected_input != last_rejected_input_);
   last_status_ = st;
+  if (st == core::DetectorStatus::kNotEvaluated) last_rejected_input_ = rejected_input;
   if (changed) update_state();
+  primary_in_episode_ = out_.m[det_.primary_index()].in_episode;
 
   // Completed events first (the safety service reacts on the wrench's exceeded flags of the
   // detection sample itself; the event refines the class / isolation, see detector.h).
@@ -164,6 +255,16 @@ void DetectorNode::publish_event(const reflex::state_t& s, int i) {
   lcm_.publish(service::channel::kContact, &c);
 }
 
-void DetectorNode::tick(std::int64_t now_mono_us) { status_.maybe_publish(now_mono_us); }
+void DetectorNode::tick(std::int64_t now_mono_us) {
+  // Rejected input goes into the detail at most every 100 ms (a flood of junk must not become a
+  // flood of status messages).
+  const std::int64_t rej = guard_.rejected() + guard_.counters().restarts;
+  if (rej != rej_shown_ && now_mono_us - rej_shown_us_ >= 100000) {
+    rej_shown_ = rej;
+    rej_shown_us_ = now_mono_us;
+    update_state();
+  }
+  status_.maybe_publish(now_mono_us);
+}
 
 }  // namespace reflex::detector

@@ -13,6 +13,13 @@ core::DetectorConfig read_detector_config(config::Reader& r) {
   r.get("max_dt_s", c.max_dt_s);
   r.get("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
   r.get("isolation_delay_s", c.isolation_delay_s);
+  r.get("upstream_stop_window_s", c.upstream_stop_window_s);
+  {
+    config::Reader w = r.child("window");
+    w.get("max_seq_jump", c.window.max_seq_jump);
+    w.get("max_utime_jump_us", c.window.max_utime_jump_us);
+    w.finish();
+  }
 
   // thresholds: per-method entries override the defaults; defaults of methods that are not in
   // the (possibly reconfigured) bank are dropped, entries from the file must name bank methods.

@@ -9,6 +9,7 @@
 
 #include "detector_node.h"
 #include "detector_yaml.h"
+#include "reflex/core/estimator.h"
 #include "reflex/config/robot_yaml.h"
 #include "synth.h"
 
@@ -217,4 +218,153 @@ TEST_CASE("detector config YAML: shipped file loads, unknown keys and bad values
   REQUIRE(c3.thresholds == c2.thresholds);
   REQUIRE(c3.mo_gains_per_s == c2.mo_gains_per_s);
   REQUIRE(c3.isolation.platform_max_radius_m == c2.isolation.platform_max_radius_m);
+}
+
+// Plausibility and faults (issue 19, findings 6 and 7).
+namespace {
+struct Bench {
+  lcm::LCM l{"memq://"};
+  const core::Model model{core::RobotConfig::imes_bench()};
+  core::Workspace ws;
+  std::unique_ptr<detector::DetectorNode> node;
+  Sink sink;
+  explicit Bench(const core::DetectorConfig& cfg = {}) {
+    node = std::make_unique<detector::DetectorNode>(l, model, cfg);
+    l.subscribe(service::channel::kWrench, &Sink::on_wrench, &sink);
+    l.subscribe(service::channel::kContact, &Sink::on_contact, &sink);
+  }
+  void state(int k, const Vec3& F = Vec3::Zero()) {
+    const reflex::state_t st = make_state(model, ws, k, F);
+    l.publish(service::channel::kState, &st);
+    drain(l);
+  }
+  void status(const char* service, std::int8_t state, const char* detail) {
+    reflex::status_t s{};
+    s.service = service;
+    s.state = state;
+    s.detail = detail;
+    s.n_counters = 0;
+    l.publish(service::channel::kStatus, &s);
+    drain(l);
+  }
+};
+}  // namespace
+
+TEST_CASE("detector node: a junk state is rejected and counted, the next one is evaluated",
+          "[detector][service][plausibility]") {
+  Bench b;
+  for (int k = 0; k < 100; ++k) b.state(k);
+  reflex::state_t junk = make_state(b.model, b.ws, 100, Vec3::Zero());
+  junk.seq = 1000000000000000000LL;
+  junk.utime = 8000000000000000000LL;
+  b.l.publish(service::channel::kState, &junk);
+  drain(b.l);
+  REQUIRE(b.sink.wrenches.size() == 100);  // nothing answers it
+  // A duplicated state datagram: counted, no second wrench, no fault.
+  const reflex::state_t dup = make_state(b.model, b.ws, 99, Vec3::Zero());
+  b.l.publish(service::channel::kState, &dup);
+  drain(b.l);
+  REQUIRE(b.sink.wrenches.size() == 100);
+  // Recovery: the next valid states are evaluated (before issue 19 the detector stayed wedged
+  // on utime 8e18 while reporting OK), a contact among them is detected.
+  for (int k = 100; k < 160; ++k) b.state(k, k >= 150 ? Vec3(0.0, 40.0, 0.0) : Vec3::Zero());
+  REQUIRE(b.sink.wrenches.size() == 160);
+  REQUIRE(b.sink.wrenches.back().answers_seq == 1159);
+  REQUIRE(!b.sink.contacts.empty());
+  REQUIRE(b.sink.contacts.front().answers_seq == 1150);
+  REQUIRE(b.node->counter(b.node->c_implausible) == 1);
+  REQUIRE(b.node->counter(b.node->c_duplicates) == 1);
+  b.node->tick(service::mono_us());
+  REQUIRE(b.node->status().state() == +reflex::status_t::OK);
+  REQUIRE(b.node->status().msg().detail.find("REFLEX_STATE: 1 implausible") != std::string::npos);
+}
+
+TEST_CASE("detector node: a state carrying a rejected sensor sample is a fault, never a contact",
+          "[detector][service][faults]") {
+  Bench b;
+  for (int k = 0; k < 100; ++k) b.state(k);
+  // The estimator rejected a NaN joint sample with finite torques: it passes the last good pose
+  // with the new sample's torques and flags it. Evaluated, torques that do not belong to the pose
+  // read as a contact.
+  reflex::state_t st = make_state(b.model, b.ws, 100, Vec3::Zero());
+  const double tau_bad[3] = {8.0, -8.0, 8.0};  // [Nm]
+  for (int a = 0; a < 3; ++a) st.tau_m_Nm[a] = tau_bad[a];
+  st.flags = core::kFlagNonFinite;
+  b.l.publish(service::channel::kState, &st);
+  drain(b.l);
+  REQUIRE(b.sink.wrenches.size() == 101);
+  for (const auto& e : b.sink.wrenches.back().methods) {
+    REQUIRE(std::isnan(e.wrench[0]));
+    REQUIRE(!e.exceeded[0]);
+  }
+  REQUIRE(b.node->status().state() == +reflex::status_t::FAULT);
+  REQUIRE(b.node->status().msg().detail.find("rejected the sensor sample of joints seq 1100") !=
+          std::string::npos);
+  for (int k = 101; k < 120; ++k) b.state(k);
+  REQUIRE(b.sink.contacts.empty());
+  REQUIRE(b.node->status().state() == +reflex::status_t::OK);
+  REQUIRE(std::isfinite(b.sink.wrenches.back().methods[0].wrench[0]));
+  // Evaluating that sample would have been a detection (the check can fail):
+  core::Detector det(b.model, core::DetectorConfig{});
+  core::DetectorOutput out;
+  core::DetectorInput in;
+  for (int a = 0; a < 3; ++a) {
+    in.x_E[a] = st.x_E[a];
+    in.xd_E[a] = st.xd_E[a];
+    in.xdd_ekf[a] = in.xdd_numeric[a] = st.xdd_ekf[a];
+    in.tau_m_Nm[a] = tau_bad[a];
+  }
+  det.step(in, out);
+  REQUIRE(out.m[0].axis >= 0);
+}
+
+TEST_CASE("detector node: braking on a stop the detector did not cause is not evaluated",
+          "[detector][service][faults]") {
+  core::DetectorConfig cfg;
+  cfg.upstream_stop_window_s = 0.05;
+  Bench b(cfg);
+  b.status("bridge", reflex::status_t::OK, "running");
+  for (int k = 0; k < 100; ++k) b.state(k);
+  // The robot side stops on its own (watchdog): the next 50 ms of samples are not evaluated, a
+  // "contact" among them (the braking transient) gives no event and no exceeded flag.
+  b.status("bridge", reflex::status_t::STOPPED, "watchdog: no valid safety command for 10 ms");
+  for (int k = 100; k < 150; ++k) b.state(k, Vec3(0.0, 40.0, 0.0));
+  REQUIRE(b.sink.contacts.empty());
+  for (int k = 100; k < 150; ++k) {
+    REQUIRE(std::isnan(b.sink.wrenches[k].methods[0].wrench[1]));
+    REQUIRE(!b.sink.wrenches[k].methods[0].exceeded[1]);
+  }
+  REQUIRE(b.node->counter(b.node->c_not_evaluated) == 50);
+  REQUIRE(b.node->status().msg().detail.find("not evaluated") != std::string::npos);
+  // After the window: evaluated again (a real contact now is detected).
+  for (int k = 150; k < 170; ++k) b.state(k, Vec3(0.0, 40.0, 0.0));
+  REQUIRE(!b.sink.contacts.empty());
+  REQUIRE(b.sink.contacts.front().answers_seq == 1150);
+  REQUIRE(b.node->status().state() == +reflex::status_t::OK);
+
+  // A stop following the detector's own detection (primary episode open) is evaluated as usual.
+  Bench c(cfg);
+  c.status("bridge", reflex::status_t::OK, "running");
+  for (int k = 0; k < 100; ++k) c.state(k, k >= 90 ? Vec3(0.0, 40.0, 0.0) : Vec3::Zero());
+  c.status("bridge", reflex::status_t::STOPPED, "RETRACT by safety");
+  for (int k = 100; k < 110; ++k) c.state(k, Vec3(0.0, 40.0, 0.0));
+  REQUIRE(c.node->counter(c.node->c_not_evaluated) == 0);
+  REQUIRE(std::isfinite(c.sink.wrenches.back().methods[0].wrench[1]));
+  // The safety's fault stop (FAULT) is a stop the detector did not cause, whatever is open.
+  c.status("safety", reflex::status_t::FAULT, "REACTING (latched): upstream estimator STALE");
+  c.state(110, Vec3(0.0, 40.0, 0.0));
+  REQUIRE(c.node->counter(c.node->c_not_evaluated) == 1);
+}
+
+TEST_CASE("detector node: a second, interleaved state stream is named (FAULT)",
+          "[detector][service][plausibility]") {
+  Bench b;
+  for (int k = 0; k < 1200; ++k) b.state(k);
+  for (int i = 0; i < 5; ++i) {
+    b.state(2 + i);  // another estimator's progression
+    b.state(1200 + i);
+  }
+  REQUIRE(b.sink.wrenches.size() == 1205);
+  REQUIRE(b.node->status().state() == +reflex::status_t::FAULT);
+  REQUIRE(b.node->status().msg().detail.find("second stream") != std::string::npos);
 }

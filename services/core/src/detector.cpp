@@ -64,6 +64,13 @@ void validate_detector_config(const DetectorConfig& c) {
   positive("max_dt_s", c.max_dt_s);
   nonneg("coulomb_smoothing_radps", c.coulomb_smoothing_radps);
   nonneg("isolation_delay_s", c.isolation_delay_s);
+  nonneg("upstream_stop_window_s", c.upstream_stop_window_s);
+  if (c.upstream_stop_window_s > 10.0)
+    bad("upstream_stop_window_s", "a number in [0, 10]", num(c.upstream_stop_window_s));
+  if (c.window.max_seq_jump < 1 || c.window.max_seq_jump > 1000000000)
+    bad("window.max_seq_jump", "an integer in [1, 1e9]", std::to_string(c.window.max_seq_jump));
+  if (c.window.max_utime_jump_us < 1 || c.window.max_utime_jump_us > 1000000000000LL)
+    bad("window.max_utime_jump_us", "an integer in [1, 1e12]", std::to_string(c.window.max_utime_jump_us));
   if (c.isolation_delay_s > 0.05) bad("isolation_delay_s", "a number in [0, 0.05]", num(c.isolation_delay_s));
   const auto& is = c.isolation;
   positive("isolation.noise_fraction", is.noise_fraction);
@@ -105,6 +112,11 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
      << "  # [rad/s] Coulomb tanh(qd/eps) of the detector's model; 0: the robot file's\n";
   os << "isolation_delay_s: " << num(c.isolation_delay_s)
      << "  # [s] isolation window after a detection before its contact event is complete\n";
+  os << "upstream_stop_window_s: " << num(c.upstream_stop_window_s)
+     << "  # [s] contact not evaluated this long after a stop the detector did not cause\n";
+  os << "window:  # plausibility of the REFLEX_STATE stream\n"
+     << "  max_seq_jump: " << c.window.max_seq_jump << "  # [samples]\n"
+     << "  max_utime_jump_us: " << c.window.max_utime_jump_us << "  # [us]\n";
   os << thresholds_yaml(c.thresholds);
   const auto& is = c.isolation;
   os << "isolation:\n"
@@ -186,7 +198,9 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
   const bool finite = in.x_E.allFinite() && in.xd_E.allFinite() && in.xdd_ekf.allFinite() &&
                       in.xdd_numeric.allFinite() && in.tau_m_Nm.allFinite();
   DetectorStatus st = DetectorStatus::kOk;
-  if (!finite) {
+  if (!in.evaluate) {
+    st = DetectorStatus::kNotEvaluated;
+  } else if (!finite) {
     st = DetectorStatus::kNonFinite;
   } else if (!model_.kinematics(in.x_E, in.xd_E, ws_)) {
     st = DetectorStatus::kKinematics;
@@ -200,8 +214,9 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
       MethodOutput& m = out.m[i];
       m.wrench.setConstant(nan);
       m.threshold = thr_[i];
-      m.exceeded.fill(true);
-      m.axis = 0;
+      // Bad input: every flag set (downstream fails safe); not evaluated: none (no contact).
+      m.exceeded.fill(st != DetectorStatus::kNotEvaluated);
+      m.axis = st != DetectorStatus::kNotEvaluated ? 0 : -1;
       m.in_episode = in_episode_[i];
     }
     for (auto& o : mo_) o.reset();

@@ -13,6 +13,12 @@
 // sample k. The event carries sample k's utime, tag (joints seq), axis and wrench, the class from
 // the rise up to k, and the isolation of the strongest direct_ekf sample in [k, k + delay].
 // isolation_delay_s = 0 completes the event at sample k itself.
+//
+// Samples that are not evaluated (DetectorInput::evaluate false): the caller knows the sample is
+// no measurement of contact -- the estimator rejected its sensor sample, or the robot is braking
+// on a stop the detector did not cause (the braking's acceleration step is a transient of the
+// estimates, not a contact). Their wrenches are NaN (downstream: no estimate), they open no
+// episode and no event, the observers restart.
 // Set up once; step() never allocates.
 #pragma once
 
@@ -25,6 +31,7 @@
 #include "reflex/core/isolation.h"
 #include "reflex/core/model.h"
 #include "reflex/core/momentum_observer.h"
+#include "reflex/core/stream_guard.h"
 
 namespace reflex::core {
 
@@ -57,8 +64,14 @@ struct DetectorConfig {
   double coulomb_smoothing_radps = 0.0;
   // [s] isolation window after the detection before the contact event is complete, 0..0.05.
   double isolation_delay_s = 0.005;
+  // [s] sample time after a stop the detector did not cause (the robot side or the safety
+  // reporting it, see detector_node.h) during which contact is not evaluated, 0..10: covers the
+  // braking (1.41 m/s at 20 m/s^2: 70 ms) and the estimates' transients at its start and end.
+  double upstream_stop_window_s = 0.3;
   IsolationConfig isolation{};
   ClassifierConfig classification{};
+  // Plausibility window of the REFLEX_STATE stream (stream_guard.h), used by the service.
+  StreamWindow window{};
 };
 
 // "mo_k20" for 20, "mo_k12.5" for 12.5.
@@ -79,6 +92,7 @@ struct DetectorInput {
   Vec3 xdd_numeric = Vec3::Zero();
   Vec3 tau_m_Nm = Vec3::Zero();   // [Nm] motor torques, joint side
   std::int64_t tag = 0;           // caller's id of the sample (the joints seq), echoed in events
+  bool evaluate = true;           // false: not a contact measurement (see above)
 };
 
 struct MethodOutput {
@@ -103,6 +117,7 @@ enum class DetectorStatus : int {
   kNonFinite = 1,   // input had NaN/Inf: wrenches NaN, no events, MO bank restarted
   kKinematics = 2,  // pose not reachable: wrenches NaN, no events, MO bank restarted
   kTimeOrder = 3,   // utime not increasing: sample ignored, outputs unchanged
+  kNotEvaluated = 4,  // DetectorInput::evaluate false: wrenches NaN, no events, MO bank restarted
 };
 
 struct DetectorOutput {
