@@ -9,8 +9,15 @@ release_rotation_rad: 0.05        # [rad] rotational release displacement
 release_length_m: 0.2             # [m] RELEASE reverses the approach: d = -(xd, yd, 0.2 m * phid) normalised
 release_min_speed_mps: 0.01       # [m/s] slower at the detection: release along the wrench instead
 reaction_duration_s: 1.0          # [s] sample time the reaction is commanded before the latched HOLD
-stale_sample_us: 5000             # [us] newest joints utime - newest wrench utime above this: stop
-stale_wall_realtime_us: 5000      # [us] wall time a joints sample may wait for its wrench (--mode realtime)
+# The safety's own deadline: budgets between the host's producer pauses (5-7 ms seen) and the
+# robot-side watchdog (the bridge's watchdog_ms: 10 ms), so that its STOP comes first.
+stale_sample_us: 8000             # [us] newest joints utime - newest wrench utime above this: stop
+stale_wall_realtime_us: 8000      # [us] wall time a joints sample may wait for its wrench (--mode realtime)
 stale_wall_lockstep_us: 500000    # [us] the same in --mode lockstep (generous: a busy machine must not trip it)
+joints_silence_realtime_us: 10000 # [us] no joints sample for longer: stop (the robot-side watchdog's 10 ms; --mode realtime)
+joints_silence_lockstep_us: 500000  # [us] the same in --mode lockstep
 max_seq_gap: 2                    # [samples] missing joints / wrench samples tolerated in a row
+window:                           # plausibility of the joints stream and of the answers to it
+  max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted
+  max_utime_jump_us: 1000000      # [us] the same for utime
 upstream_services: [bridge, estimator, detector]  # STALE / FAULT from these stops and latches

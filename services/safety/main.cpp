@@ -54,19 +54,22 @@ int main(int argc, char** argv) {
   const std::int64_t t_start = service::mono_us();
   node.status().publish();
   while (!service::stop_requested()) {
-    // Wait for traffic or the pending sample's wall deadline, whichever is first: no periodic
+    // Wait for traffic or the next wall deadline (the oldest pending sample's, the joints stream's
+    // silence), whichever is first: no periodic
     // ticks (on the pinned realtime CPU each would preempt the pipeline). 20 ms at most, for the
     // status publication and the --max-runtime check.
     const std::int64_t now0 = service::mono_us();
     const std::int64_t wait_us =
-        std::max<std::int64_t>(0, std::min<std::int64_t>(node.machine().timeout_deadline_us() - now0, 20000));
+        std::max<std::int64_t>(0, std::min<std::int64_t>(node.wake_deadline_us() - now0, 20000));
     bool got = false;
-    if (!service::poll(*lcm, node.status().idle_wait_us(wait_us), &got)) {
+    const std::int64_t timeout_us = node.status().idle_wait_us(wait_us);
+    if (!service::poll(*lcm, timeout_us, &got)) {
       std::cerr << kProg << ": LCM error\n";
       return 1;
     }
     const std::int64_t now = service::mono_us();
-    node.tick(now);
+    // Woken by the timeout, how late: a host pause (SafetyNode::tick).
+    node.tick(now, got ? 0 : now - (now0 + timeout_us));
     if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
     if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
   }

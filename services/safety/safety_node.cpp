@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "reflex/contact_t.hpp"
+#include "reflex/core/estimator.h"
 #include "reflex/joints_t.hpp"
 #include "reflex/reset_t.hpp"
 #include "reflex/status_t.hpp"
@@ -15,7 +16,10 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
   c_malformed_ = status_.add_counter("malformed");
   for (const char* n : {"wrenches", "joints", "contacts", "commands", "resets_accepted",
                         "resets_refused", "trips_stale", "trips_seq_gap", "trips_nonfinite",
-                        "trips_upstream", "timeouts_answered", "reactions", "out_of_order"})
+                        "trips_upstream", "timeouts_answered", "reactions", "out_of_order",
+                        "duplicates", "implausible", "implausible_answers", "second_stream",
+                        "restarts", "trips_silence", "answered_latched", "unanswered_lost",
+                        "trips_sensor", "pauses_excused"})
     c_.push_back(status_.add_counter(n));
   msg_.utime = msg_.seq = msg_.answers_seq = msg_.publish_mono_us = 0;
   msg_.mode = reflex::safety_cmd_t::HOLD;
@@ -23,7 +27,10 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
   for (int i = 0; i < 3; ++i) msg_.direction[i] = msg_.distance[i] = 0.0;
   msg_.reason.reserve(512);
   buf_.resize(2048);
-  status_.set_state(reflex::status_t::STARTING, "waiting for the detector's first wrench");
+  base_detail_.reserve(512);
+  detail_.reserve(1536);
+  base_detail_ = "waiting for the detector's first wrench";
+  status_.set_state(reflex::status_t::STARTING, base_detail_);
   service::subscribe(lcm_, service::channel::kJoints, &SafetyNode::on_joints, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   service::subscribe(lcm_, service::channel::kWrench, &SafetyNode::on_wrench, this)
@@ -44,6 +51,19 @@ void SafetyNode::on_state(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     status_.inc(c_malformed_);
     return;
   }
+  if (!sm_.plausible_answer(state_msg_.answers_seq, state_msg_.utime, "state")) {
+    update_status();
+    return;
+  }
+  if (state_msg_.flags & core::kFlagNonFinite) {
+    // The estimator rejected a sensor sample: a sensor fault, whatever the detector makes of the
+    // sample (the state arrives here before the detector's wrench for it).
+    sm_.on_sensor_fault(state_msg_.answers_seq, state_msg_.utime,
+                        "the estimator rejected a non-finite sensor sample (state flags)");
+    answer_due(service::mono_us());
+    update_status();
+    return;
+  }
   const int i = static_cast<int>(((state_msg_.answers_seq % kXdRing) + kXdRing) % kXdRing);
   xd_seq_[i] = state_msg_.answers_seq;
   xd_[i] = core::Vec3(state_msg_.xd_E[0], state_msg_.xd_E[1], state_msg_.xd_E[2]);
@@ -57,7 +77,9 @@ void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     status_.inc(c_malformed_);
     return;
   }
-  sm_.on_joints(j.seq, j.utime, service::mono_us());
+  const std::int64_t now = service::mono_us();
+  sm_.on_joints(j.seq, j.utime, now);
+  answer_due(now);
   update_status();
 }
 
@@ -91,9 +113,12 @@ void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       if (e.exceeded[a] || !(std::abs(e.wrench[a]) <= e.threshold[a])) win_.primary_exceeded = true;
     }
   }
-  sm_.on_wrench(win_, service::mono_us(), cmd_);
-  publish(cmd_);
-  status_.set_utime(w.utime);
+  const std::int64_t now = service::mono_us();
+  if (sm_.on_wrench(win_, now, cmd_)) {
+    publish(cmd_);
+    status_.set_utime(w.utime);
+  }
+  answer_due(now);
   update_status();
 }
 
@@ -120,6 +145,7 @@ void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) 
     in.xd_E = xd_[i];
   }
   sm_.on_contact(in);
+  answer_due(service::mono_us());
   update_status();
 }
 
@@ -132,6 +158,7 @@ void SafetyNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   }
   if (s.service == "safety") return;
   sm_.on_status(s.service, s.state, s.detail);
+  answer_due(service::mono_us());
   update_status();
 }
 
@@ -145,8 +172,17 @@ void SafetyNode::on_reset(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   sm_.on_reset(r.operator_name, r.reason);
   update_status();
   // The reset's outcome goes out now, refused or not, with its reason.
-  status_.set_state(status_.state(), sm_.last_reset_result());
+  base_detail_ = sm_.last_reset_result();
+  status_.set_state(status_.state(), base_detail_);
   status_.publish();
+}
+
+void SafetyNode::answer_due(std::int64_t now) {
+  while (sm_.check_timeout(now, cmd_)) publish(cmd_);
+}
+
+std::int64_t SafetyNode::wake_deadline_us() const {
+  return std::min(sm_.timeout_deadline_us(), sm_.silence_deadline_us());
 }
 
 void SafetyNode::publish(const core::SafetyCommand& c) {
@@ -169,32 +205,62 @@ void SafetyNode::update_status() {
   const std::int64_t v[] = {n.wrenches,        n.joints,        n.contacts,       n.commands,
                             n.resets_accepted, n.resets_refused, n.trips_stale,   n.trips_seq_gap,
                             n.trips_nonfinite, n.trips_upstream, n.timeouts_answered, n.reactions,
-                            n.out_of_order};
+                            n.out_of_order,    n.duplicates,    n.implausible,    n.implausible_answers,
+                            n.second_stream,   n.restarts,      n.trips_silence,  n.answered_latched,
+                            n.unanswered_lost, n.trips_sensor, n.pauses_excused};
   for (std::size_t i = 0; i < c_.size(); ++i) status_.set_counter(c_[i], v[i]);
   if (sm_.state() == shown_state_ && sm_.fault_latched() == shown_fault_) return;
   shown_state_ = sm_.state();
   shown_fault_ = sm_.fault_latched();
+  std::int8_t st = reflex::status_t::OK;
   switch (shown_state_) {
     case core::SafetyState::kStarting:
-      status_.set_state(reflex::status_t::STARTING, "waiting for the detector's first wrench");
+      st = reflex::status_t::STARTING;
+      base_detail_ = "waiting for the detector's first wrench";
       break;
     case core::SafetyState::kRun:
-      status_.set_state(reflex::status_t::OK, "RUN");
+      base_detail_ = "RUN";
       break;
     case core::SafetyState::kReacting:
     case core::SafetyState::kHold:
-      status_.set_state(shown_fault_ ? reflex::status_t::FAULT : reflex::status_t::STOPPED,
-                        std::string(core::safety_state_name(shown_state_)) + " (latched): " +
-                            sm_.reason());
+      st = shown_fault_ ? reflex::status_t::FAULT : reflex::status_t::STOPPED;
+      base_detail_ = core::safety_state_name(shown_state_);
+      base_detail_ += " (latched): ";
+      base_detail_ += sm_.reason();
       break;
   }
+  rej_shown_ = -1;  // the rejections go with the new detail
+  detail_ = base_detail_;
+  status_.set_state(st, detail_);
 }
 
-void SafetyNode::tick(std::int64_t now) {
-  if (sm_.check_timeout(now, cmd_)) {
-    publish(cmd_);
-    update_status();
+void SafetyNode::update_rejections(std::int64_t now) {
+  // Rejected (implausible, duplicate, second-stream) input is named in the detail, refreshed at
+  // most every 100 ms so that a flood of junk does not become a flood of status messages.
+  const auto& n = sm_.counters();
+  const std::int64_t rej = n.out_of_order + n.implausible + n.implausible_answers + n.restarts;
+  if (rej == 0 || (rej == rej_shown_) || (rej_shown_ >= 0 && now - rej_shown_us_ < 100000)) return;
+  rej_shown_ = rej;
+  rej_shown_us_ = now;
+  sm_.describe_rejections(rej_buf_.data(), rej_buf_.size());
+  detail_ = base_detail_;
+  detail_ += "; rejected input: ";
+  detail_ += rej_buf_.data();
+  status_.set_state(status_.state(), detail_);
+}
+
+void SafetyNode::tick(std::int64_t now, std::int64_t woke_late_us) {
+  if (woke_late_us > kHostPauseUs && now >= wake_deadline_us()) sm_.excuse_pause(now, woke_late_us);
+  if (now >= wake_deadline_us()) {
+    // A budget is up: handle what is already queued first (bounded: a flood cannot hold the
+    // deadline off for long), then answer what is still due.
+    for (int i = 0; i < 64 && lcm_.handleTimeout(0) > 0; ++i) {
+    }
+    now = service::mono_us();
   }
+  answer_due(now);
+  update_status();
+  update_rejections(now);
   status_.maybe_publish(now);
 }
 

@@ -2,7 +2,9 @@
 // pending sample k), REFLEX_WRENCH, REFLEX_CONTACT, REFLEX_STATUS, REFLEX_RESET; publishes one
 // safety_cmd_t per wrench sample on REFLEX_SAFETY (answers_seq = the joints seq; the bridge's
 // lockstep waits on it), a STOP for a pending sample whose wrench does not come in time, and
-// REFLEX_STATUS (service "safety": state, reason, counters). No heap allocation per sample.
+// REFLEX_STATUS (service "safety": state, reason, counters). Answers due at once (a trip, a
+// fault latch, an expired budget) go out from every handler and from tick(). No heap allocation
+// per sample.
 #pragma once
 
 #include <array>
@@ -31,8 +33,16 @@ class SafetyNode {
   void on_reset(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   // Platform velocity per sample (for RELEASE: reverse the approach at the detection sample).
   void on_state(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
-  // Watchdog and status; call from the poll loop at least every millisecond.
-  void tick(std::int64_t now_mono_us);
+  // Deadlines and status; call from the poll loop, at the latest at wake_deadline_us(). Before a
+  // wall-time budget trips, the messages already queued are handled (the answer may be among them:
+  // a late wake-up of this process is no late answer). woke_late_us: how much later than asked
+  // the loop's wait ended by its timeout (0 if a message ended it): beyond kHostPauseUs this
+  // top-priority process could not run, and neither could the stages on its CPU (a host pause,
+  // SafetyMachine::excuse_pause).
+  void tick(std::int64_t now_mono_us, std::int64_t woke_late_us = 0);
+  static constexpr std::int64_t kHostPauseUs = 1000;
+  // [us, monotonic] the next wall-clock deadline (pending sample, silent joints stream).
+  std::int64_t wake_deadline_us() const;
 
   const core::SafetyMachine& machine() const { return sm_; }
   service::StatusPublisher& status() { return status_; }
@@ -40,7 +50,9 @@ class SafetyNode {
 
  private:
   void publish(const core::SafetyCommand& c);
+  void answer_due(std::int64_t now_mono_us);  // publishes what check_timeout says is due
   void update_status();
+  void update_rejections(std::int64_t now_mono_us);
 
   lcm::LCM& lcm_;
   core::SafetyMachine sm_;
@@ -63,6 +75,9 @@ class SafetyNode {
   reflex::wrench_t wrench_msg_;
   core::SafetyState shown_state_ = core::SafetyState::kStarting;
   bool shown_fault_ = false;
+  std::string base_detail_, detail_;  // the state's detail; with the rejections appended
+  std::array<char, 768> rej_buf_{};
+  std::int64_t rej_shown_ = 0, rej_shown_us_ = 0;  // rejections in the detail, when
 };
 
 }  // namespace reflex::safety

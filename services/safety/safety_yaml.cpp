@@ -21,7 +21,15 @@ core::SafetyConfig read_safety_config(config::Reader& r) {
   r.get_range("stale_sample_us", c.stale_sample_us, 1.0, 1e7);
   r.get_range("stale_wall_realtime_us", c.stale_wall_realtime_us, 1.0, 1e7);
   r.get_range("stale_wall_lockstep_us", c.stale_wall_lockstep_us, 1.0, 6e7);
+  r.get_range("joints_silence_realtime_us", c.joints_silence_realtime_us, 1.0, 1e7);
+  r.get_range("joints_silence_lockstep_us", c.joints_silence_lockstep_us, 1.0, 6e7);
   r.get_range("max_seq_gap", c.max_seq_gap, 0, 1000);
+  {
+    config::Reader w = r.child("window");
+    w.get_range("max_seq_jump", c.window.max_seq_jump, 1.0, 1e9);
+    w.get_range("max_utime_jump_us", c.window.max_utime_jump_us, 1.0, 1e12);
+    w.finish();
+  }
   r.get("upstream_services", c.upstream_services);
   r.finish();
   try {

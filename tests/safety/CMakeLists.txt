@@ -1,4 +1,4 @@
-add_executable(test_safety test_safety_machine.cpp test_safety_node.cpp)
+add_executable(test_safety test_safety_machine.cpp test_safety_deadline.cpp test_safety_node.cpp)
 target_link_libraries(test_safety PRIVATE reflex_safety_node reflex_catch_main)
 target_compile_definitions(test_safety PRIVATE REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 catch_discover_tests(test_safety)

@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <limits>
+#include <optional>
 
 #include <cmath>
 
@@ -20,9 +21,14 @@ struct Bench {
   std::int64_t now_us = 0;   // wall clock
   explicit Bench(const SafetyConfig& c = {}, bool lockstep = true) : sm(c, lockstep) {}
 
-  // One lockstep sample: joints k, then its wrench.
+  std::optional<ContactInput> queued;  // a contact event for sample k, delivered after joints k
+  // One lockstep sample: joints k, a queued contact event, then its wrench.
   SafetyCommand sample(const Vec3& F = Vec3::Zero(), bool finite = true) {
     sm.on_joints(k, 1000 * k, now_us);
+    if (queued) {
+      sm.on_contact(*queued);
+      queued.reset();
+    }
     WrenchInput w;
     w.answers_seq = k;
     w.utime_us = 1000 * k;
@@ -45,7 +51,7 @@ struct Bench {
     c.cls = cls;
     c.wrench = F;
     c.threshold = kThr;
-    sm.on_contact(c);
+    queued = c;  // the detector publishes it after joints k (an answer is never ahead of it)
   }
   void run_ms(int n) {
     for (int i = 0; i < n; ++i) sample();
@@ -140,7 +146,7 @@ TEST_CASE("safety: RELEASE reverses the approach velocity of the detection sampl
   c.threshold = kThr;
   c.has_xd = true;
   c.xd_E = Vec3(0.0, 0.2, 0.5);  // [m/s, m/s, rad/s]
-  b.sm.on_contact(c);
+  b.queued = c;
   const SafetyCommand cmd = b.sample(c.wrench);
   REQUIRE(cmd.mode == SafetyMode::kRelease);
   const Vec3 v(0.0, 0.2, 0.5 * 0.2);  // rotation weighted by release_length_m
@@ -204,7 +210,9 @@ TEST_CASE("safety: reset refused while contact persists, while reacting, when no
 }
 
 TEST_CASE("safety watchdog: stale wrench stream in sample time stops and latches", "[safety][watchdog]") {
-  Bench b;
+  SafetyConfig cfg;
+  cfg.stale_sample_us = 5000;  // the budget this case was written for (default now 8000)
+  Bench b(cfg);
   b.run_ms(5);
   // The next joints sample is 6 ms of sample time ahead of the newest wrench (> 5 ms).
   b.sm.on_joints(b.k, 1000 * (b.k + 5), b.now_us);
@@ -217,6 +225,7 @@ TEST_CASE("safety watchdog: stale wrench stream in sample time stops and latches
 TEST_CASE("safety watchdog: a joints sample without its wrench is answered with STOP (wall time)",
           "[safety][watchdog]") {
   SafetyConfig cfg;
+  cfg.stale_wall_realtime_us = 5000;  // the budget this case was written for (default now 8000)
   Bench b(cfg, /*lockstep=*/false);  // realtime: 5 ms
   b.run_ms(5);
   REQUIRE(b.sm.timeout_deadline_us() == std::numeric_limits<std::int64_t>::max());  // all answered

@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "reflex/contact_t.hpp"
+#include "reflex/core/estimator.h"
+#include "reflex/state_t.hpp"
 #include "reflex/joints_t.hpp"
 #include "reflex/reset_t.hpp"
 #include "reflex/status_t.hpp"
@@ -101,8 +103,16 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
   c.threshold[2] = 0.5;
   c.body = "chain1_link2";
   c.contact_class = "clamping";
-  l.publish(service::channel::kContact, &c);
-  step(12.0);
+  {
+    // In the pipeline's order: joints k, the contact event describing k, its wrench.
+    const auto j = joints(k);
+    l.publish(service::channel::kJoints, &j);
+    l.publish(service::channel::kContact, &c);
+    const auto w = wrench(k, 12.0);
+    l.publish(service::channel::kWrench, &w);
+    drain(l);
+    ++k;
+  }
   REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::RELEASE);
   REQUIRE(sink.cmds.back().latched);
   REQUIRE(sink.cmds.back().direction[0] == Approx(1.0));
@@ -157,9 +167,127 @@ TEST_CASE("safety config YAML: shipped file loads; errors name the key", "[safet
   const std::string root = REFLEX_SOURCE_DIR;
   const core::SafetyConfig c = safety::load_safety_config(root + "/config/safety.yaml");
   REQUIRE(c.primary_method == "direct_ekf");
-  REQUIRE(c.stale_sample_us == 5000);
+  REQUIRE(c.stale_sample_us == 8000);
   REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"clamping_reaction=wiggle"}),
                       Catch::Contains("clamping_reaction"));
   REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"nope=1"}),
                       Catch::Contains("nope"));
+}
+
+namespace {
+std::int64_t counter(const reflex::status_t& s, const std::string& name) {
+  for (int i = 0; i < s.n_counters; ++i)
+    if (s.counter_names[i] == name) return s.counter_values[i];
+  return -1;
+}
+struct Node {
+  lcm::LCM l{"memq://"};
+  std::unique_ptr<safety::SafetyNode> node;
+  Sink sink;
+  std::int64_t k = 0;
+  explicit Node(const core::SafetyConfig& cfg = {}, bool lockstep = true) {
+    node = std::make_unique<safety::SafetyNode>(l, cfg, lockstep);
+    l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
+    l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
+  }
+  void step(double fx = 1.0) {
+    const auto j = joints(k);
+    l.publish(service::channel::kJoints, &j);
+    const auto w = wrench(k, fx);
+    l.publish(service::channel::kWrench, &w);
+    drain(l);
+    ++k;
+  }
+};
+}  // namespace
+
+TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no contact reaction",
+          "[safety][service][faults]") {
+  Node n;
+  for (int i = 0; i < 20; ++i) n.step();
+  const auto j = joints(n.k);
+  n.l.publish(service::channel::kJoints, &j);
+  reflex::state_t st{};
+  st.utime = j.utime;
+  st.answers_seq = n.k;
+  st.seq = 5000 + n.k;
+  st.n_states = 0;
+  st.flags = core::kFlagNonFinite;
+  n.l.publish(service::channel::kState, &st);
+  drain(n.l);
+  // Answered before any wrench: the STOP with the sensor fault.
+  REQUIRE(n.sink.cmds.size() == 21);
+  REQUIRE(n.sink.cmds.back().answers_seq == n.k);
+  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+  REQUIRE(n.sink.cmds.back().reason.find("sensor fault") != std::string::npos);
+  // The detector's (pre-issue-19) collision for that sample changes nothing, nor is the sample
+  // answered twice.
+  const auto w = wrench(n.k, 60.0);
+  n.l.publish(service::channel::kWrench, &w);
+  drain(n.l);
+  ++n.k;
+  for (int i = 0; i < 5; ++i) n.step(60.0);
+  REQUIRE(n.sink.cmds.size() == 26);
+  for (const auto& c : n.sink.cmds) {
+    REQUIRE(c.mode != +reflex::safety_cmd_t::RETRACT);
+    REQUIRE(c.mode != +reflex::safety_cmd_t::RELEASE);
+  }
+  REQUIRE(n.node->status().state() == +reflex::status_t::FAULT);
+}
+
+TEST_CASE("safety node: answers ahead of the joints are rejected and named in the status",
+          "[safety][service][plausibility]") {
+  Node n;
+  for (int i = 0; i < 20; ++i) n.step();
+  const auto j = joints(n.k);
+  n.l.publish(service::channel::kJoints, &j);
+  const auto rogue = wrench(n.k + 1, 0.0);  // one sample ahead, before the real answer
+  n.l.publish(service::channel::kWrench, &rogue);
+  const auto real = wrench(n.k, 30.0);
+  n.l.publish(service::channel::kWrench, &real);
+  drain(n.l);
+  REQUIRE(n.sink.cmds.back().answers_seq == n.k);
+  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::RETRACT);  // at once, not 6 ms later
+  n.node->tick(service::mono_us());
+  n.node->status().publish();
+  drain(n.l);
+  const auto& s = n.sink.status.back();
+  REQUIRE(counter(s, "implausible_answers") == 1);
+  REQUIRE(s.detail.find("wrench answering seq 21") != std::string::npos);
+  REQUIRE(s.detail.find("ahead of the newest joints sample") != std::string::npos);
+}
+
+TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and a silent robot",
+          "[safety][service][deadline]") {
+  Node n({}, /*lockstep=*/false);
+  for (int i = 0; i < 20; ++i) n.step();
+  const auto j = joints(n.k);
+  n.l.publish(service::channel::kJoints, &j);
+  drain(n.l);
+  n.node->tick(service::mono_us());
+  REQUIRE(n.sink.cmds.size() == 20);
+  const std::int64_t deadline = n.node->wake_deadline_us();
+  REQUIRE(deadline - service::mono_us() <= 8000);
+  REQUIRE(deadline - service::mono_us() > 7000);
+  while (service::mono_us() < deadline) {
+  }
+  n.node->tick(service::mono_us());
+  drain(n.l);
+  REQUIRE(n.sink.cmds.size() == 21);
+  REQUIRE(n.sink.cmds.back().answers_seq == 20);
+  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+  REQUIRE(n.sink.cmds.back().reason.find("wall time") != std::string::npos);
+
+  // A silent joints stream (everything answered): the STOP answers the overdue sample.
+  Node m({}, false);
+  for (int i = 0; i < 20; ++i) m.step();
+  const std::int64_t t0 = service::mono_us();
+  while (service::mono_us() - t0 < 12000) {
+  }
+  m.node->tick(service::mono_us());
+  drain(m.l);
+  REQUIRE(m.sink.cmds.size() == 21);
+  REQUIRE(m.sink.cmds.back().answers_seq == 20);
+  REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+  REQUIRE(m.sink.cmds.back().reason.find("no joints sample for") != std::string::npos);
 }

@@ -1,6 +1,7 @@
 #include "reflex/core/safety.h"
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
@@ -77,14 +78,20 @@ void validate_safety_config(const SafetyConfig& c) {
   range("stale_sample_us", static_cast<double>(c.stale_sample_us), 1.0, 1e7);
   range("stale_wall_realtime_us", static_cast<double>(c.stale_wall_realtime_us), 1.0, 1e7);
   range("stale_wall_lockstep_us", static_cast<double>(c.stale_wall_lockstep_us), 1.0, 6e7);
+  range("joints_silence_realtime_us", static_cast<double>(c.joints_silence_realtime_us), 1.0, 1e7);
+  range("joints_silence_lockstep_us", static_cast<double>(c.joints_silence_lockstep_us), 1.0, 6e7);
   range("max_seq_gap", c.max_seq_gap, 0, 1000);
+  range("window.max_seq_jump", static_cast<double>(c.window.max_seq_jump), 1.0, 1e9);
+  range("window.max_utime_jump_us", static_cast<double>(c.window.max_utime_jump_us), 1.0, 1e12);
 }
 
-SafetyMachine::SafetyMachine(const SafetyConfig& cfg, bool lockstep) : cfg_(cfg) {
-  validate_safety_config(cfg_);
+SafetyMachine::SafetyMachine(const SafetyConfig& cfg, bool lockstep)
+    : cfg_(cfg), guard_((validate_safety_config(cfg), cfg.window)) {
   wall_timeout_us_ = lockstep ? cfg_.stale_wall_lockstep_us : cfg_.stale_wall_realtime_us;
+  silence_us_ = lockstep ? cfg_.joints_silence_lockstep_us : cfg_.joints_silence_realtime_us;
   upstream_state_.assign(cfg_.upstream_services.size(), kStatusStarting);
   reason_.reserve(256);
+  recent_seq_.fill(-1);
 }
 
 int SafetyMachine::upstream_index(const std::string& service) const {
@@ -188,12 +195,43 @@ void SafetyMachine::fill(std::int64_t seq, std::int64_t utime_us, SafetyCommand&
   }
 }
 
-void SafetyMachine::on_joints(std::int64_t seq, std::int64_t utime_us, std::int64_t now_us) {
+StreamVerdict SafetyMachine::on_joints(std::int64_t seq, std::int64_t utime_us, std::int64_t now_us) {
   ++n_.joints;
   const bool armed = state_ != SafetyState::kStarting;
-  if (have_joints_ && seq <= last_joints_seq_) {
-    ++n_.out_of_order;
-    return;
+  const StreamVerdict v = guard_.check(seq, utime_us);
+  if (guard_.counters().second_stream > second_seen_) {
+    second_seen_ = guard_.counters().second_stream;
+    ++n_.second_stream;
+    if (armed) {
+      const StreamGuard::Rejection& r = guard_.last_second();
+      trip("second joints stream: seq " + std::to_string(r.seq) + " utime " +
+               std::to_string(r.utime_us) + " us interleaved with seq " + std::to_string(r.ref_seq) +
+               " utime " + std::to_string(r.ref_utime_us) + " us",
+           last_joints_utime_);
+    }
+  }
+  switch (v) {
+    case StreamVerdict::kDuplicate:
+      ++n_.duplicates;
+      ++n_.out_of_order;
+      return v;
+    case StreamVerdict::kOutOfOrder:
+      ++n_.out_of_order;
+      return v;
+    case StreamVerdict::kImplausible:
+      ++n_.implausible;
+      return v;
+    case StreamVerdict::kRestart:
+      ++n_.restarts;
+      if (armed)
+        trip("joints stream restarted: seq " + std::to_string(last_joints_seq_) + " -> " +
+                 std::to_string(seq) + ", utime " + std::to_string(last_joints_utime_) + " -> " +
+                 std::to_string(utime_us) + " us",
+             utime_us);
+      have_joints_ = false;  // a new stream: no seq gap against the old one
+      break;
+    case StreamVerdict::kAccept:
+      break;
   }
   if (have_joints_ && armed && seq - last_joints_seq_ - 1 > cfg_.max_seq_gap) {
     ++n_.trips_seq_gap;
@@ -204,22 +242,42 @@ void SafetyMachine::on_joints(std::int64_t seq, std::int64_t utime_us, std::int6
   have_joints_ = true;
   last_joints_seq_ = seq;
   last_joints_utime_ = utime_us;
-  if (armed && have_wrench_ && utime_us - last_wrench_utime_ > cfg_.stale_sample_us) {
+  last_joints_arrival_us_ = now_us;
+  const int slot = static_cast<int>(seq % kPending);
+  recent_seq_[slot] = seq;
+  recent_utime_[slot] = utime_us;
+  // The answers' budget in sample time: the joints stream runs ahead of the newest wrench.
+  if (armed && have_wrench_ && utime_us - last_wrench_utime_ > cfg_.stale_sample_us &&
+      !fault_latched()) {
     ++n_.trips_stale;
     trip("wrench stream stale: joints utime " + std::to_string(utime_us) + " us, newest wrench " +
              std::to_string(last_wrench_utime_) + " us (lag > " +
-             std::to_string(cfg_.stale_sample_us) + " us)",
+             std::to_string(cfg_.stale_sample_us) + " us of sample time)",
          utime_us);
   }
-  pending_ = true;
-  pending_seq_ = seq;
-  pending_utime_ = utime_us;
-  pending_since_us_ = now_us;
+  if (pend_n_ == kPending) {
+    // More unanswered samples than kept: the oldest loses its answer (armed: long tripped on
+    // the budgets unless utime barely advances; then it trips here).
+    ++n_.unanswered_lost;
+    if (armed)
+      trip("more than " + std::to_string(kPending) + " joints samples unanswered (oldest seq " +
+               std::to_string(pend_[pend_head_].seq) + ")",
+           utime_us);
+    pop_pending();
+  }
+  Pending& p = pend_[(pend_head_ + pend_n_) % kPending];
+  p.seq = seq;
+  p.utime_us = utime_us;
+  p.arrival_us = now_us;
+  ++pend_n_;
+  silence_due_ = false;
+  return v;
 }
 
 void SafetyMachine::on_contact(const ContactInput& c) {
   ++n_.contacts;
   if (!c.primary) return;
+  if (!answer_check(c.answers_seq, c.utime_us, "contact")) return;
   if (state_ == SafetyState::kRun || (state_ == SafetyState::kReacting && provisional_)) react(c);
 }
 
@@ -232,15 +290,55 @@ void SafetyMachine::on_status(const std::string& service, int state, const std::
       (!is_fault_state(before) || state_ == SafetyState::kRun)) {
     ++n_.trips_upstream;
     trip("upstream " + service + " " + status_name(state) + ": " + detail, last_wrench_utime_);
+  } else if (state == kStatusStopped && before == kStatusOk && state_ == SafetyState::kRun) {
+    // The robot (or a stage) stopped while the safety commands RUN: not on the safety's command
+    // (a robot-side watchdog, a driver stop, a service ending). Latch, so that the braking never
+    // turns into a contact reaction.
+    ++n_.trips_upstream;
+    trip("upstream " + service + " STOPPED while the safety commands RUN: " + detail,
+         last_joints_utime_);
   }
 }
 
-void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyCommand& out) {
+bool SafetyMachine::answer_check(std::int64_t seq, std::int64_t utime_us, const char* what) {
+  const char* why = nullptr;
+  if (!have_joints_ || seq > last_joints_seq_) {
+    why = "ahead of the newest joints sample";
+  } else if (seq < last_joints_seq_ - cfg_.window.max_seq_jump) {
+    why = "far behind the newest joints sample";
+  } else {
+    const int slot = static_cast<int>(seq % kPending);
+    if (recent_seq_[slot] == seq && recent_utime_[slot] != utime_us)
+      why = "utime differs from its joints sample's";
+  }
+  if (!why) return true;
+  ++n_.implausible_answers;
+  rej_what_ = what;
+  rej_why_ = why;
+  rej_seq_ = seq;
+  rej_utime_ = utime_us;
+  rej_joints_seq_ = have_joints_ ? last_joints_seq_ : -1;
+  return false;
+}
+
+bool SafetyMachine::plausible_answer(std::int64_t seq, std::int64_t utime_us, const char* what) {
+  return answer_check(seq, utime_us, what);
+}
+
+void SafetyMachine::on_sensor_fault(std::int64_t seq, std::int64_t utime_us, const char* what) {
+  if (state_ == SafetyState::kStarting) return;  // the estimator's FAULT status trips at arming
+  if (!answer_check(seq, utime_us, "state")) return;
+  ++n_.trips_sensor;
+  trip(std::string("sensor fault: ") + what + " (joints seq " + std::to_string(seq) + ")", utime_us);
+}
+
+bool SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyCommand& out) {
+  (void)now_us;
   ++n_.wrenches;
+  if (!answer_check(w.answers_seq, w.utime_us, "wrench")) return false;
   if (have_wrench_ && w.answers_seq <= last_wrench_seq_) {
     ++n_.out_of_order;
-    fill(w.answers_seq, w.utime_us, out);
-    return;
+    return false;
   }
   const bool armed = state_ != SafetyState::kStarting;
   if (have_wrench_ && armed && w.answers_seq - last_wrench_seq_ - 1 > cfg_.max_seq_gap) {
@@ -254,7 +352,12 @@ void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
   last_wrench_seq_ = w.answers_seq;
   last_wrench_utime_ = w.utime_us;
   last_wrench_ = w;
-  if (pending_ && w.answers_seq >= pending_seq_) pending_ = false;
+  // It answers its pending sample; older pending ones lost their wrench (the gap check above).
+  bool answers = false;
+  while (pend_n_ > 0 && pend_[pend_head_].seq <= w.answers_seq) {
+    answers = pend_[pend_head_].seq == w.answers_seq;
+    pop_pending();
+  }
 
   if (!w.all_finite) {
     ++n_.trips_nonfinite;
@@ -269,6 +372,12 @@ void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
              w.utime_us);
         break;
       }
+    if (n_.second_stream > 0) {
+      const StreamGuard::Rejection& r = guard_.last_second();
+      trip("second joints stream at start: seq " + std::to_string(r.seq) + " utime " +
+               std::to_string(r.utime_us) + " us beside seq " + std::to_string(r.ref_seq),
+           w.utime_us);
+    }
   }
   if (have_joints_ && last_joints_utime_ - w.utime_us > cfg_.stale_sample_us) {
     ++n_.trips_stale;
@@ -293,26 +402,88 @@ void SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
     }
   }
   advance(w.utime_us);
+  if (!answers) return false;
   fill(w.answers_seq, w.utime_us, out);
+  return true;
 }
 
 std::int64_t SafetyMachine::timeout_deadline_us() const {
-  return pending_ ? pending_since_us_ + wall_timeout_us_ : std::numeric_limits<std::int64_t>::max();
+  if (pend_n_ == 0 && !silence_due_) return std::numeric_limits<std::int64_t>::max();
+  if (silence_due_ || fault_latched()) return 0;  // due now
+  return pend_[pend_head_].arrival_us + wall_timeout_us_;
+}
+
+std::int64_t SafetyMachine::silence_deadline_us() const {
+  if (state_ == SafetyState::kStarting || !have_joints_ || fault_latched())
+    return std::numeric_limits<std::int64_t>::max();
+  return last_joints_arrival_us_ + silence_us_;
+}
+
+bool SafetyMachine::excuse_pause(std::int64_t now_us, std::int64_t late_us) {
+  if (late_us <= 0 || late_us > silence_us_) return false;
+  ++n_.pauses_excused;
+  // Every deadline is at least kPauseGraceUs away: the stages run first.
+  for (int i = 0; i < pend_n_; ++i) {
+    Pending& p = pend_[(pend_head_ + i) % kPending];
+    p.arrival_us = std::max(p.arrival_us, now_us + kPauseGraceUs - wall_timeout_us_);
+  }
+  if (have_joints_)
+    last_joints_arrival_us_ = std::max(last_joints_arrival_us_, now_us + kPauseGraceUs - silence_us_);
+  return true;
 }
 
 bool SafetyMachine::check_timeout(std::int64_t now_us, SafetyCommand& out) {
-  if (!pending_ || now_us - pending_since_us_ < wall_timeout_us_) return false;
-  pending_ = false;
-  ++n_.timeouts_answered;
-  if (state_ != SafetyState::kStarting) {
-    ++n_.trips_stale;
-    trip("no wrench for joints seq " + std::to_string(pending_seq_) + " within " +
-             std::to_string(wall_timeout_us_) + " us wall time",
-         pending_utime_);
+  if (pend_n_ > 0) {
+    const Pending p = pend_[pend_head_];
+    const bool expired = now_us - p.arrival_us >= wall_timeout_us_;
+    if (fault_latched() || expired) {
+      pop_pending();
+      if (fault_latched()) {
+        ++n_.answered_latched;
+      } else {
+        ++n_.timeouts_answered;
+        if (state_ != SafetyState::kStarting) {
+          ++n_.trips_stale;
+          trip("no wrench for joints seq " + std::to_string(p.seq) + " within " +
+                   std::to_string(wall_timeout_us_) + " us wall time",
+               p.utime_us);
+        }
+      }
+      advance(p.utime_us);
+      fill(p.seq, p.utime_us, out);
+      return true;
+    }
   }
-  advance(pending_utime_);
-  fill(pending_seq_, pending_utime_, out);
-  return true;
+  if (!silence_due_ && now_us >= silence_deadline_us()) {
+    ++n_.trips_silence;
+    trip("no joints sample for " + std::to_string(now_us - last_joints_arrival_us_) +
+             " us wall time after seq " + std::to_string(last_joints_seq_) + " (budget " +
+             std::to_string(silence_us_) + " us)",
+         last_joints_utime_);
+    silence_due_ = true;
+  }
+  if (silence_due_) {
+    // The overdue sample is the next one: the STOP answers it (robot-side drivers take a latched
+    // STOP whatever it answers).
+    silence_due_ = false;
+    fill(last_joints_seq_ + 1, last_joints_utime_, out);
+    return true;
+  }
+  return false;
+}
+
+int SafetyMachine::describe_rejections(char* buf, std::size_t n) const {
+  if (n == 0) return 0;
+  int len = guard_.describe(buf, n, "REFLEX_JOINTS");
+  if (n_.implausible_answers > 0 && len >= 0 && static_cast<std::size_t>(len) + 1 < n) {
+    const int more = std::snprintf(
+        buf + len, n - static_cast<std::size_t>(len),
+        "; answers: %lld rejected (newest: %s answering seq %lld utime %lld us: %s, newest joints seq %lld)",
+        static_cast<long long>(n_.implausible_answers), rej_what_, static_cast<long long>(rej_seq_),
+        static_cast<long long>(rej_utime_), rej_why_, static_cast<long long>(rej_joints_seq_));
+    if (more > 0) len += more;
+  }
+  return static_cast<std::size_t>(len) >= n ? static_cast<int>(n - 1) : len;
 }
 
 bool SafetyMachine::on_reset(const std::string& operator_name, const std::string& why) {
@@ -343,6 +514,7 @@ bool SafetyMachine::on_reset(const std::string& operator_name, const std::string
   fault_ = false;
   provisional_ = false;
   reaction_start_set_ = false;
+  silence_due_ = false;
   return true;
 }
 

@@ -18,11 +18,34 @@
 // velocity (|v| < release_min_speed_mps) RELEASE falls back to the wrench direction. STOP has
 // d = D = 0.
 //
-// Fail-safe (each trips a latched STOP with the reason): the wrench stream stale in sample time
-// (newest joints utime - newest wrench utime > stale_sample_us) or in wall time (the pending
-// joints sample unanswered after stale_wall_us: it is then answered with STOP), answers_seq or
-// joints seq gaps > max_seq_gap, non-finite wrench values, an upstream service STALE / FAULT
-// (STOPPED is not a fault: the bridge reports it while following a reaction). Until the first wrench arrives (STARTING) a missing answer is HOLD without latching.
+// Its own deadline. Every accepted joints sample is pending until its wrench answers it. The
+// machine stops and latches on its own -- and the STOP answers every pending sample at once --
+// when an answer is late by more than its budget in sample time (the joints utime runs more than
+// stale_sample_us ahead of the newest wrench) or in wall time (a pending sample older than
+// stale_wall_*_us since its arrival), and when joint samples stop arriving (none for
+// joints_silence_*_us: a STOP answering the next, overdue seq). The answer budgets sit between
+// the host's producer pauses (5-7 ms seen on the VM) and the robot-side watchdog (the bridge's
+// watchdog_ms, 10 ms of sample time: the STOP for the 9th unanswered sample reaches it first).
+// A pause of the producer of the joints delays the samples themselves, so no per-sample timer
+// runs; a pause of the estimator / detector delays the answer; a pause of the whole host (this
+// process wakes late from its wait, excuse_pause) is not held against the stages. Once
+// fault-latched, every new joints sample is answered at once (a STOP / HOLD needs no wrench); a
+// wrench for an answered sample is not answered twice.
+//
+// Other fail-safe trips (each a latched STOP with the reason): answers_seq or joints seq gaps >
+// max_seq_gap, non-finite wrench values, a sensor sample the estimator rejected (state flags), an
+// upstream service STALE / FAULT, or an upstream service going from OK to STOPPED while the
+// safety commands RUN (the robot stopped on something other than the safety: its watchdog, a
+// driver stop; STOPPED while following a reaction is no fault). Until the first wrench arrives
+// (STARTING) a missing answer is HOLD without latching.
+//
+// Plausibility (issue 19). The joints stream goes through a StreamGuard (stream_guard.h):
+// duplicates, old and implausible samples (far ahead / behind, seq and utime disagreeing) are
+// counted and never adopted; a second interleaved joints stream, or a restart of the stream,
+// trips the stop. Answers (wrench, state, contact) must answer a joints sample the machine has
+// seen: ahead of the newest joints seq, further behind than the window, or with a utime other
+// than that sample's, they are rejected and counted (a rogue wrench one sample ahead can no
+// longer make the real ones look out of order).
 #pragma once
 
 #include <array>
@@ -32,6 +55,7 @@
 
 #include "reflex/core/isolation.h"
 #include "reflex/core/robot_config.h"
+#include "reflex/core/stream_guard.h"
 
 namespace reflex::core {
 
@@ -54,10 +78,23 @@ struct SafetyConfig {
   // [s] sample time the reaction is commanded before HOLD, 0.001..10; longer than the bridge's
   // retract / release move (a mode change to HOLD brakes whatever motion is left).
   double reaction_duration_s = 1.0;
-  std::int64_t stale_sample_us = 5000;            // [us] joints-vs-wrench sample-time lag, > 0
-  std::int64_t stale_wall_realtime_us = 5000;     // [us] wall timeout per sample, --mode realtime
-  std::int64_t stale_wall_lockstep_us = 500000;   // [us] wall timeout per sample, --mode lockstep
+  // [us] sample-time budget of the answers: newest joints utime - newest wrench utime above this
+  // stops, 1..1e7. 8000: a 7 ms stall of the estimator / detector passes, a dead one is stopped at
+  // the 9th unanswered sample, before the robot-side watchdog (10 ms).
+  std::int64_t stale_sample_us = 8000;
+  // [us] wall-time budget of an answer, --mode realtime, 1..1e7: a joints sample waiting longer
+  // for its wrench stops. Above the host's pauses (5-7 ms), below the robot-side watchdog (10 ms).
+  std::int64_t stale_wall_realtime_us = 8000;
+  std::int64_t stale_wall_lockstep_us = 500000;   // [us] the same for --mode lockstep, 1..6e7
+  // [us] no joints sample for longer stops, --mode realtime, 1..1e7. The producer of the joints
+  // has its own watchdog (the robot-side one, 10 ms): the safety latches once that one would
+  // have stopped. Also the longest pause of this process that is excused (excuse_pause).
+  std::int64_t joints_silence_realtime_us = 10000;
+  std::int64_t joints_silence_lockstep_us = 500000;  // [us] the same for --mode lockstep, 1..6e7
   int max_seq_gap = 2;                 // [samples] missing samples tolerated in a row, >= 0
+  // Plausibility window of the joints stream and of the answers to it (stream_guard.h):
+  // max_seq_jump [samples] 1..1e9, max_utime_jump_us [us] 1..1e12.
+  StreamWindow window{};
   // Services whose STALE / FAULT status trips the stop.
   std::vector<std::string> upstream_services{"bridge", "estimator", "detector"};
 };
@@ -104,21 +141,46 @@ class SafetyMachine {
   // lockstep selects the wall timeout. Throws std::invalid_argument on a bad config.
   SafetyMachine(const SafetyConfig& cfg, bool lockstep);
 
-  // A joints sample k arrived at wall time now_us [us, monotonic].
-  void on_joints(std::int64_t seq, std::int64_t utime_us, std::int64_t now_us);
+  // A joints sample k arrived at wall time now_us [us, monotonic]. Returns the plausibility
+  // verdict (only accepted samples become pending). Call check_timeout afterwards: a trip here,
+  // or a fault latch, answers pending samples at once.
+  StreamVerdict on_joints(std::int64_t seq, std::int64_t utime_us, std::int64_t now_us);
   // A contact event (only primary ones act). In RUN it starts the reaction of its class; during
   // a reaction that the wrench alone started (provisional, class assumed collision) it sets the
   // class's reaction (e.g. RETRACT -> RELEASE for a clamp), keeping the reaction's start time.
   void on_contact(const ContactInput& c);
   // An upstream status (service name, status_t state, detail).
   void on_status(const std::string& service, int state, const std::string& detail);
-  // A wrench sample: writes the command answering it.
-  void on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyCommand& out);
-  // Call often: true (and out) when the pending joints sample timed out and must be answered now.
+  // A wrench sample. True when out is the answer to publish: the wrench answers a pending joints
+  // sample. False for a rejected wrench (implausible, out of order) and for a sample already
+  // answered (by a timeout, or at once while fault-latched): nothing is answered twice.
+  bool on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyCommand& out);
+  // True if answers_seq / utime_us (of a state or contact message) answer a joints sample this
+  // machine has seen (not ahead of the newest joints seq, within the window, the sample's own
+  // utime); otherwise counts the rejection and returns false. what: the message kind, for status.
+  bool plausible_answer(std::int64_t answers_seq, std::int64_t utime_us, const char* what);
+  // The estimator rejected a sensor sample (state flags: non-finite input) for joints seq
+  // answers_seq: a sensor fault, never a contact.
+  void on_sensor_fault(std::int64_t answers_seq, std::int64_t utime_us, const char* what);
+  // Call after every input and whenever a deadline passes, until it returns false: true (and out)
+  // for each joints sample that must be answered now (budget expired, or fault-latched: at once),
+  // and for the STOP on a silent joints stream (answers_seq = newest joints seq + 1).
   bool check_timeout(std::int64_t now_us, SafetyCommand& out);
-  // [us, monotonic] when check_timeout will next answer a pending sample; INT64_MAX if none is
-  // pending. The service polls until then instead of ticking (no wake-ups between messages).
+  // [us, monotonic] when check_timeout will next answer a pending sample (the oldest one's wall
+  // budget; 0 if one is due at once); INT64_MAX if none is pending.
   std::int64_t timeout_deadline_us() const;
+  // [us, monotonic] when a silent joints stream trips (RUN / reacting, not yet fault-latched);
+  // INT64_MAX otherwise. The service polls until min(timeout, silence) instead of ticking.
+  std::int64_t silence_deadline_us() const;
+  std::int64_t wall_budget_us() const { return wall_timeout_us_; }
+  std::int64_t silence_budget_us() const { return silence_us_; }
+  // This process woke late_us later than it asked (a host pause: on the realtime CPU it has the
+  // top priority, so the stages there could not run either). The pipeline gets kPauseGraceUs from
+  // now before a pending sample's or the joints stream's wall budget is judged, so the pause is not
+  // held against the stages. Pauses longer than the joints silence budget (the robot-side
+  // watchdog) are not excused. Returns whether excused.
+  bool excuse_pause(std::int64_t now_us, std::int64_t late_us);
+  static constexpr std::int64_t kPauseGraceUs = 2000;  // [us] ~7x the pipeline's p99 round trip
   // Operator reset. Returns true if accepted; reason() says why not.
   bool on_reset(const std::string& operator_name, const std::string& why);
 
@@ -134,8 +196,22 @@ class SafetyMachine {
     std::int64_t resets_accepted = 0, resets_refused = 0;
     std::int64_t trips_stale = 0, trips_seq_gap = 0, trips_nonfinite = 0, trips_upstream = 0;
     std::int64_t timeouts_answered = 0, reactions = 0, out_of_order = 0;
+    // Plausibility: duplicates (of out_of_order, exact repeats of a joints sample), implausible
+    // joints samples, rejected answers (wrench / state / contact), second joints stream messages,
+    // restarts of the joints stream.
+    std::int64_t duplicates = 0, implausible = 0, implausible_answers = 0, second_stream = 0,
+                 restarts = 0;
+    // Own deadline: trips on a silent joints stream, samples answered at once while
+    // fault-latched, pending samples lost (more than kPending unanswered), sensor-fault trips.
+    std::int64_t trips_silence = 0, answered_latched = 0, unanswered_lost = 0, trips_sensor = 0;
+    std::int64_t pauses_excused = 0;  // host pauses of this process not held against the stages
   };
   const Counters& counters() const { return n_; }
+  const StreamGuard& joints_guard() const { return guard_; }
+  // "REFLEX_JOINTS: ...; answers: 2 rejected (newest: wrench answering seq 1205 utime 1205000 us,
+  // newest joints seq 1204)" into buf (no allocation); the length written.
+  int describe_rejections(char* buf, std::size_t n) const;
+  static constexpr int kPending = 64;  // [samples] unanswered joints samples kept
 
  private:
   void trip(const std::string& why, std::int64_t utime_us);
@@ -143,9 +219,15 @@ class SafetyMachine {
   void fill(std::int64_t seq, std::int64_t utime_us, SafetyCommand& out);
   void advance(std::int64_t utime_us);
   int upstream_index(const std::string& service) const;
+  bool answer_check(std::int64_t seq, std::int64_t utime_us, const char* what);
+  void pop_pending() {
+    pend_head_ = (pend_head_ + 1) % kPending;
+    --pend_n_;
+  }
 
   SafetyConfig cfg_;
   std::int64_t wall_timeout_us_;
+  std::int64_t silence_us_;
   SafetyState state_ = SafetyState::kStarting;
   SafetyMode reaction_mode_ = SafetyMode::kStop;
   Vec3 direction_ = Vec3::Zero();
@@ -161,10 +243,23 @@ class SafetyMachine {
 
   // Streams.
   bool have_joints_ = false, have_wrench_ = false;
-  std::int64_t last_joints_seq_ = 0, last_joints_utime_ = 0;
+  std::int64_t last_joints_seq_ = 0, last_joints_utime_ = 0, last_joints_arrival_us_ = 0;
   std::int64_t last_wrench_seq_ = 0, last_wrench_utime_ = 0;
-  bool pending_ = false;  // joints sample waiting for its wrench
-  std::int64_t pending_seq_ = 0, pending_utime_ = 0, pending_since_us_ = 0;
+  StreamGuard guard_;
+  std::int64_t second_seen_ = 0;  // guard_'s second-stream count already acted on
+  // Pending joints samples (FIFO in seq order, oldest at pend_head_) and the recent samples' utime
+  // by seq (answers must carry their sample's utime).
+  struct Pending {
+    std::int64_t seq = 0, utime_us = 0, arrival_us = 0;
+  };
+  std::array<Pending, kPending> pend_{};
+  int pend_head_ = 0, pend_n_ = 0;
+  std::array<std::int64_t, kPending> recent_seq_{}, recent_utime_{};
+  bool silence_due_ = false;  // the silence STOP is still to be published
+  // Newest rejected answer (for the status detail).
+  const char* rej_what_ = "";
+  std::int64_t rej_seq_ = 0, rej_utime_ = 0, rej_joints_seq_ = 0;
+  const char* rej_why_ = "";
   WrenchInput last_wrench_{};
   std::vector<int> upstream_state_;  // per upstream service, last status state
   Counters n_;
