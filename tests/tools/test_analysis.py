@@ -108,3 +108,45 @@ def test_contact_free_counts_false_positives(tmp_path):
     assert s["methods"]["direct_numeric"]["false_positives"] == 1
     assert s["methods"]["direct_ekf"]["false_positives"] == 0
     assert analysis.validate_summary(s) == []
+
+
+def test_not_evaluated_samples_and_the_stop_after_the_last_sample(tmp_path):
+    """Samples the detector did not evaluate (NaN estimate: a rejected sensor sample, braking on a
+    stop it did not cause) are neither detections nor false positives; the safety's STOP on the
+    silence after the last joints sample (the stream ended) is no reaction of the run."""
+    import lcm
+
+    from reflex_tools.paths import ensure_types
+
+    t = ensure_types()
+    path = tmp_path / "ne.lcmlog"
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    n = 300
+    for k in range(n):
+        u = k * 1000
+        j = t.joints_t(); j.utime = u; j.seq = k; j.publish_mono_us = 1000 + u
+        log.write_event(u, "REFLEX_JOINTS", j.encode())
+        w = t.wrench_t(); w.utime = u; w.seq = k; w.answers_seq = k; w.publish_mono_us = 1200 + u
+        e = t.wrench_entry_t(); e.method = "direct_ekf"; e.threshold = [7.5, 7.5, 0.5]
+        # not evaluated (NaN) where the values would have crossed, one real crossing at 200..202
+        val = math.nan if 100 <= k < 150 else (20.0 if 200 <= k < 203 else 1.0)
+        e.wrench = [val, 0.0, 0.0]
+        e.exceeded = [bool(abs(val) > 7.5), False, False]
+        w.methods = [e]; w.n_methods = 1
+        log.write_event(u, "REFLEX_WRENCH", w.encode())
+        s = t.safety_cmd_t(); s.utime = u; s.seq = k; s.answers_seq = k; s.publish_mono_us = 1300 + u
+        s.mode = 0; s.reason = ""
+        log.write_event(u, "REFLEX_SAFETY", s.encode())
+    s = t.safety_cmd_t(); s.utime = (n - 1) * 1000; s.seq = n; s.answers_seq = n; s.mode = 1
+    s.latched = True; s.reason = "no joints sample for 8000 us wall time after seq 299 (budget 8000 us)"
+    log.write_event(n * 1000 + 8000, "REFLEX_SAFETY", s.encode())
+    log.close()
+    r = analysis.analyse(str(path))
+    m = r["methods"]["direct_ekf"]
+    assert m["not_evaluated"] == 50
+    assert m["false_positives"] == 1 and m["first_fp_s"] == pytest.approx(0.2)
+    re = r["reaction"]
+    assert not re["triggered"] and re["final_mode"] == "RUN", re
+    assert re["after_last_sample"]["answers_seq"] == n and re["after_last_sample"]["mode"] == "STOP", re
+    assert "no joints sample" in re["after_last_sample"]["reason"]
+    assert analysis.validate_summary(r) == []

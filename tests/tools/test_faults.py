@@ -1,7 +1,9 @@
 """Fault drills (realtime): kill each service mid-trajectory -> the robot comes to rest (safety's
 staleness stop or the bridge's watchdog) and the log keeps everything; flooding an input channel
 crashes nothing and detection still works; NaN in the IMU stream -> a stop with the reason; an IMU
-burst drop -> the estimator predicts through it and reports the gap."""
+burst drop -> the estimator predicts through it and reports the gap. Issue 19: a dead estimator /
+detector is stopped by the safety itself before the robot-side watchdog; a watchdog brake or a
+sensor fault is never recorded as a collision."""
 import pytest
 
 from tools_helpers import reflex, summary
@@ -25,6 +27,66 @@ def test_kill_service_robot_comes_to_rest(need_services, tmp_path, svc):
     assert f["rest_after_kill_ms"] is not None, f
     assert f["rest_after_kill_ms"] <= REST_MS_MAX, f
     assert s["log"]["gaps"]["joints"] == 0 and s["log"]["gaps"]["truth"] == 0, s["log"]
+
+
+# robot-side watchdog (scenario watchdog_ms): the safety's own STOP must reach the bridge first
+WATCHDOG_SAMPLES = 10
+
+
+@pytest.mark.parametrize("svc", ["estimator", "detector"])
+def test_kill_stage_stopped_by_the_safety_not_the_watchdog(need_services, tmp_path, svc):
+    """Finding 5: with the estimator or detector dead the safety stops and latches on its own
+    deadline (the joints run 8 ms of sample time ahead of the newest wrench) and answers every
+    sample from then on; before, it sent nothing (0 commands after the kill) and the bridge's 10 ms
+    watchdog stopped the robot."""
+    out = tmp_path / svc
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", f"kill:{svc}@1.0", check=False)
+    s = summary(out)
+    f = s["faults"][0]
+    assert f["speed_at_kill_mps"] > 0.05, f
+    assert f["bridge_watchdog_stops"] == 0, f
+    assert f["safety_stop"] and "wrench stream stale" in f["safety_stop"], f
+    assert f["safety_stop_samples_after_last_run"] < WATCHDOG_SAMPLES, f
+    assert f["safety_cmds_after_kill"] >= f["joints_after_kill"], f   # every sample answered
+    assert f["rest_after_kill_ms"] is not None and f["rest_after_kill_ms"] <= REST_MS_MAX, f
+    r = s["reaction"]
+    assert r["mode"] == "STOP" and r["latched"], r
+    assert s["isolation"]["predicted"] is None, s["isolation"]       # no collision recorded
+    assert all(m["false_positives"] == 0 for m in s["methods"].values()), s["methods"]
+
+
+def test_watchdog_brake_is_not_a_collision(need_services, tmp_path):
+    """Finding 7: with the safety dead the bridge's watchdog brakes; the braking transients used to
+    be reported as a direct_ekf collision (2 false positives, a 'platform collision' event). The
+    detector does not evaluate the braking samples (the robot side reported the stop)."""
+    out = tmp_path / "wd"
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "kill:safety@1.0", check=False)
+    s = summary(out)
+    assert s["faults"][0]["bridge_watchdog_stops"] == 1, s["faults"][0]
+    assert s["isolation"]["predicted"] is None and s["isolation"]["event_method"] is None, s["isolation"]
+    for name in ("direct_ekf", "direct_numeric", "mo_k135"):
+        m = s["methods"][name]
+        assert not m["detected"] and m["false_positives"] == 0, (name, m)
+        assert m["not_evaluated"] >= 100, (name, m)   # the braking window
+
+
+def test_nan_encoders_with_finite_torques_is_a_sensor_fault(need_services, tmp_path):
+    """Finding 7: a joints sample with NaN angles but finite torques used to reach the detector as
+    the last good pose with the new torques: a 'collision' and a RETRACT. Now: a sensor-fault STOP,
+    no contact event, no motion command."""
+    out = tmp_path / "nanenc"
+    reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", "nan:encoders@1.0", check=False)
+    s = summary(out)
+    r = s["reaction"]
+    assert r["triggered"] and r["mode"] == "STOP" and r["trigger_s"] >= 1.0, r
+    assert "sensor fault" in r["reason"] or "non-finite" in r["reason"], r
+    assert s["isolation"]["predicted"] is None, s["isolation"]
+    assert all(m["false_positives"] == 0 for m in s["methods"].values()), s["methods"]
+    from reflex_tools.logread import read_log
+
+    log = read_log(str(out / "run.lcmlog"))
+    assert not log.contacts, log.contacts[:2]
+    assert not any(int(m) in (2, 3) for m in log.safety["mode"]), "a RETRACT / RELEASE was commanded"
 
 
 def test_flood_imu_nothing_crashes_and_detection_works(need_services, tmp_path):

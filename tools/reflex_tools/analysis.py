@@ -8,7 +8,13 @@ Definitions (design.md "Message conventions", paper Sec. IV-C / V-C):
 - oracle: the true projected wrench (eq. 2) against the direct_ekf thresholds, the physical limit;
 - false positives: threshold crossings (rising edges) before onset, or anywhere in a contact-free run;
 - NRMSE = RMSE / range(true), SNR = 10 log10(sum y^2 / sum (y - yhat)^2), per axis (x, y, phi);
-- reaction: first non-RUN safety command; stopped when the true platform velocity stays ~0.
+- reaction: first non-RUN safety command answering a joints sample of the run; stopped when the
+  true platform velocity stays ~0. A STOP the safety sends after the last joints sample (its
+  silence deadline: the stream ended) is no reaction of the run: `reaction.after_last_sample`;
+- not evaluated: samples whose estimate is non-finite (the detector publishes NaN where the sample
+  is no contact measurement: a sensor sample the estimator rejected, or braking on a stop the
+  detector did not cause) are neither detections nor false positives; counted per method
+  (`not_evaluated`).
 """
 from __future__ import annotations
 
@@ -239,6 +245,7 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
             "latency_ms": _f((det_us - onset_us) / 1e3) if det_us is not None else None,
             "false_positives": fp,
             "first_fp_s": to_s(first_fp),
+            "not_evaluated": int(np.count_nonzero(~np.all(np.isfinite(ser.wrench), axis=1))),
             "threshold": [_f(v) for v in thr_row],
             "peak_abs_estimate": [_f(v) for v in peak_est],
             "present": True,
@@ -275,7 +282,19 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
     # reaction
     sf = log.safety
     reaction = {"triggered": False, "trigger_s": None, "stopped_s": None, "mode": None,
-                "reason": None, "stop_ms": None, "final_mode": None, "latched": None}
+                "reason": None, "stop_ms": None, "final_mode": None, "latched": None,
+                "after_last_sample": None}
+    if len(sf["seq"]) and len(jt["seq"]):
+        # commands answering samples the run never published (the STOP on the stream's end)
+        late = sf["seq"] > int(jt["seq"][-1])
+        if late.any():
+            i = int(np.nonzero(late)[0][0])
+            reaction["after_last_sample"] = {
+                "answers_seq": int(sf["seq"][i]), "mode": MODE_NAMES.get(int(sf["mode"][i]), str(int(sf["mode"][i]))),
+                "reason": sf["reason"][i]}
+            keep = ~late
+            sf = {k: (v[keep] if isinstance(v, np.ndarray) else [x for x, m in zip(v, keep) if m])
+                  for k, v in sf.items()}
     if len(sf["seq"]):
         nz = np.nonzero(sf["mode"] != 0)[0]
         reaction["final_mode"] = MODE_NAMES.get(int(sf["mode"][-1]), str(int(sf["mode"][-1])))

@@ -5,6 +5,8 @@ SPEC:
   flood:CHANNEL[@T][:RATE]  from T, publish malformed and foreign messages on CHANNEL at RATE [1/s]
                             (default 2000) until the end of the run
   nan:imu|joints[@T]        publish an IMU (or joints) sample with NaN values for the next sample at T
+  nan:encoders[@T]          a joints sample with NaN angles and rates but finite (zero) torques: a
+                            sensor fault that must stop, never look like a contact
   drop:imu[@T][:MS]         asks the bridge to drop MS ms (default 20) of IMU samples from T
                             (bridge keys sim.faults.imu_drop_start_s / imu_drop_ms; repeat the
                             fault for several bursts, sent as lists)
@@ -49,7 +51,7 @@ def parse_faults(specs) -> list[Fault]:
         kind, _, rest = spec.partition(":")
         if kind not in ("kill", "flood", "nan", "drop") or not rest:
             raise SystemExit(f"reflex: --fault {spec!r}: expected kill:SERVICE[@T], flood:CHANNEL[@T][:RATE], "
-                             "nan:imu[@T] or drop:imu[@T][:MS]")
+                             "nan:imu|joints|encoders[@T] or drop:imu[@T][:MS]")
         target, at, arg = rest, 1.0, None
         if "@" in rest:
             target, _, tail = rest.partition("@")
@@ -65,8 +67,8 @@ def parse_faults(specs) -> list[Fault]:
             target = target if target.startswith("REFLEX_") else "REFLEX_" + target.upper()
         if kind == "drop" and target != "imu":
             raise SystemExit(f"reflex: --fault {spec!r}: only the imu stream is supported")
-        if kind == "nan" and target not in ("imu", "joints"):
-            raise SystemExit(f"reflex: --fault {spec!r}: nan:imu or nan:joints")
+        if kind == "nan" and target not in ("imu", "joints", "encoders"):
+            raise SystemExit(f"reflex: --fault {spec!r}: nan:imu, nan:joints or nan:encoders")
         out.append(Fault(kind, target, at, arg))
     return out
 
@@ -196,7 +198,8 @@ class FaultPlan:
             m = t.joints_t()
             m.q_a_rad = [math.nan, 0.0, 0.0]
             m.qd_a_radps = [math.nan, 0.0, 0.0]
-            m.tau_m_Nm = [math.nan, 0.0, 0.0]
+            # nan:encoders: the torques (current sensing) stay finite
+            m.tau_m_Nm = [0.0, 0.0, 0.0] if f.target == "encoders" else [math.nan, 0.0, 0.0]
         # a sample for the next sample time, as a faulty sensor would deliver it
         m.utime = int(self.latest_us) + 1000
         m.seq = int(self.latest_seq or 0) + 1
@@ -235,6 +238,25 @@ class FaultPlan:
                 sf = log.safety
                 after = np.nonzero((sf["utime"] >= f.fired_us) & (sf["mode"] != 0))[0] if len(sf["seq"]) else []
                 r["safety_stop"] = sf["reason"][after[0]] if len(after) else None
+                # who stopped, and when: the safety's first non-RUN answer after the kill, the joints
+                # sample that was the newest when it went out (same host: publish clocks compare),
+                # counted from the last sample answered RUN
+                r["safety_stop_answers_seq"] = int(sf["seq"][after[0]]) if len(after) else None
+                if len(after):
+                    i = after[0]
+                    ran = np.nonzero((sf["mode"] == 0) & (sf["seq"] < sf["seq"][i]))[0]
+                    last_run = int(sf["seq"][ran[-1]]) if len(ran) else None
+                    jt = log.joints
+                    pub = np.nonzero(jt["mono"] <= sf["mono"][i])[0] if len(jt["seq"]) else []
+                    at = int(jt["seq"][pub[-1]]) if len(pub) else None
+                    r["last_run_answer_seq"] = last_run
+                    r["safety_stop_sent_at_joints_seq"] = at
+                    r["safety_stop_samples_after_last_run"] = (at - last_run if at is not None and last_run is not None
+                                                               else None)
+                r["safety_cmds_after_kill"] = int(np.count_nonzero(sf["utime"] >= f.fired_us)) if len(sf["seq"]) else 0
+                r["joints_after_kill"] = int(np.count_nonzero(log.joints["utime"] >= f.fired_us))
+                bc = log.status.get("bridge", {}).get("counters", {})
+                r["bridge_watchdog_stops"] = bc.get("watchdog_stops")
                 r["bridge_status"] = [s for s in log.status_states.get("bridge", []) if s[0] >= f.fired_us - 1000]
                 r["bridge_status"] = [{"utime": u, "state": st, "detail": d} for u, st, d in r["bridge_status"]]
                 r["others_alive_to_end"] = {n: e for n, e in exits.items() if n != f.target}

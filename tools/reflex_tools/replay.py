@@ -116,11 +116,13 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
             rest.append(a)
         det_args = ["--config", str(detector_config)] + rest
     # lcm-logplayer has no lockstep and its pace is the recording's: the input-timing checks (wall-clock
-    # timeouts, and the safety's joints-vs-wrench sample lag, which lockstep keeps at one sample) only
+    # timeouts and the joints' silence, and the safety's joints-vs-wrench sample lag, which lockstep keeps at one sample) only
     # measure the replay's own timing offline, so they are widened unless strict_timing; the other
     # checks (seq gaps, non-finite values, upstream status) stay.
     safety_args = (args_of("safety") or ["--mode", "lockstep"]) + ["--set", "stale_wall_lockstep_us=10000000",
-                                                                   "--set", "stale_wall_realtime_us=10000000"]
+                                                                   "--set", "stale_wall_realtime_us=10000000",
+                                                                   "--set", "joints_silence_lockstep_us=10000000",
+                                                                   "--set", "joints_silence_realtime_us=10000000"]
     if not strict_timing:
         safety_args += ["--set", "stale_sample_us=10000000"]
     est_args = args_of("estimator") + ["--set", "service.input_timeout_ms=60000"]
