@@ -15,7 +15,7 @@ stale_sample_us: 8000             # [us] newest joints utime - newest wrench uti
 stale_wall_realtime_us: 8000      # [us] wall time a joints sample may wait for its wrench (--mode realtime)
 stale_wall_lockstep_us: 500000    # [us] the same in --mode lockstep (generous: a busy machine must not trip it)
 joints_silence_realtime_us: 10000 # [us] no joints sample for longer: stop (the robot-side watchdog's 10 ms; --mode realtime)
-joints_silence_lockstep_us: 500000  # [us] the same in --mode lockstep
+joints_silence_lockstep_us: 2000000  # [us] the same in --mode lockstep: only a dead producer (sample time is the pipeline's there), generous against a loaded machine's stalls
 max_seq_gap: 2                    # [samples] missing joints / wrench samples tolerated in a row
 window:                           # plausibility of the joints stream and of the answers to it
   max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted

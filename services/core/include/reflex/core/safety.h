@@ -90,7 +90,9 @@ struct SafetyConfig {
   // has its own watchdog (the robot-side one, 10 ms): the safety latches once that one would
   // have stopped. Also the longest pause of this process that is excused (excuse_pause).
   std::int64_t joints_silence_realtime_us = 10000;
-  std::int64_t joints_silence_lockstep_us = 500000;  // [us] the same for --mode lockstep, 1..6e7
+  // [us] the same for --mode lockstep, 1..6e7: there sample time is the pipeline's own, the check
+  // only finds a dead producer; generous against the stalls of a loaded machine (126 ms seen).
+  std::int64_t joints_silence_lockstep_us = 2000000;
   int max_seq_gap = 2;                 // [samples] missing samples tolerated in a row, >= 0
   // Plausibility window of the joints stream and of the answers to it (stream_guard.h):
   // max_seq_jump [samples] 1..1e9, max_utime_jump_us [us] 1..1e12.
