@@ -119,6 +119,7 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
   }
   for (double t : fc.nan_imu_s) nan_imu_k_.push_back(std::llround(t * 1000.0));
   for (double t : fc.nan_joints_s) nan_joints_k_.push_back(std::llround(t * 1000.0));
+  for (double t : fc.nan_encoders_s) nan_encoders_k_.push_back(std::llround(t * 1000.0));
   service::subscribe(lcm_, service::channel::kSafety, &Bridge::on_safety, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   truth_msg_.bodies.reserve(kNumBodies);
@@ -278,8 +279,10 @@ void Bridge::sample(std::int64_t k) {
     joints_msg_.qd_a_radps[i] = qd[i];
     joints_msg_.tau_m_Nm[i] = tau_meas[i];
   }
-  if (std::find(nan_joints_k_.begin(), nan_joints_k_.end(), k) != nan_joints_k_.end()) {
-    joints_msg_.q_a_rad[0] = joints_msg_.qd_a_radps[0] = std::nan("");  // fault drill, torques finite
+  const bool nan_joints = std::find(nan_joints_k_.begin(), nan_joints_k_.end(), k) != nan_joints_k_.end();
+  if (nan_joints || std::find(nan_encoders_k_.begin(), nan_encoders_k_.end(), k) != nan_encoders_k_.end()) {
+    joints_msg_.q_a_rad[0] = joints_msg_.qd_a_radps[0] = std::nan("");  // fault drill
+    if (nan_joints) joints_msg_.tau_m_Nm[0] = std::nan("");             // encoders: torques finite
   }
   joints_msg_.publish_mono_us = service::mono_us();
   service::publish_encoded(lcm_, service::channel::kJoints, joints_msg_, pub_buf_);
