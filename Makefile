@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: all setup build test ctest pytest demo bench bench-latency clean
+.PHONY: all setup build test ctest pytest demo bench bench-latency bench-twohost clean
 
 all: build
 
@@ -34,6 +34,11 @@ bench: build
 # Pipeline latency over udpm in an isolated namespace, realtime mode (>= 60 s).
 bench-latency: build
 	@.venv/bin/python -m reflex_tools.bench_latency
+
+# The same across two simulated hosts (bridge | the rest, veth link, ?ttl=1), alternating with
+# one-host runs (docs/security.md, "Two hosts").
+bench-twohost: build
+	@.venv/bin/python -m reflex_tools.bench_latency --hosts both
 
 clean:
 	rm -rf $(BUILD)

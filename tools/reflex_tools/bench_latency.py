@@ -10,7 +10,12 @@ p50 +50 us on the bridge's figure when it ran at real-time priority).
 Also from the log: publish-to-publish per hop (joints -> state -> wrench -> safety).
 Reports p50 / p99 / max in us over >= --seconds of samples and the share answered within 1 ms.
 
-    .venv/bin/python -m reflex_tools.bench_latency [--seconds 60] [--out DIR]
+--hosts two runs the bridge on a "robot PC" and the other services and the logger on a "control
+PC": network namespaces on one link (reflex_tools.hosts: veth pairs through a Linux bridge), udpm
+?ttl=1 across it; --hosts both alternates runs of each placement (`make bench-twohost`), so that
+the link's cost is read against one-host runs under the same load.
+
+    .venv/bin/python -m reflex_tools.bench_latency [--seconds 60] [--hosts one|two|both] [--out DIR]
 """
 from __future__ import annotations
 
@@ -61,12 +66,75 @@ class AnswerListener:
         self.th.join(timeout=1)
 
 
+PLACEMENTS = {
+    "one": "one host: every process in one namespace, udpm over lo, ?ttl=0",
+    "two": "two hosts: bridge on the robot PC, estimator, detector, safety and logger on the control "
+           "PC (network namespaces joined by veth through a Linux bridge), udpm ?ttl=1 over the link",
+}
+
+
+def measure(a, placement: str, out: Path, run_index: int) -> dict:
+    """One realtime run of the scenario with the given placement; its latency figures."""
+    from .logread import read_log
+    from .scenario import run_scenario
+
+    from contextlib import nullcontext
+
+    from .hosts import pipeline_link
+
+    d = out / f"run{run_index}"
+    with pipeline_link() if placement == "two" else nullcontext() as link:
+        lis = AnswerListener(isolated_url()) if a.listener else None
+        s = run_scenario(a.scenario, d, sets=a.set, mode="realtime", progress=False,
+                         hosts=link.process_map() if link else None)
+        recv = lis.take() if lis else {}
+        if lis:
+            lis.close()
+        link_packets = {n: link.iface_stats(n) for n in link.names} if link else None
+    log = read_log(str(d / "run.lcmlog"))
+    jm = dict(zip(log.joints["seq"].tolist(), log.joints["mono"].tolist()))
+    sm = dict(zip(log.state["seq"].tolist(), log.state["mono"].tolist()))
+    wm = dict(zip(log.wrench_mono["seq"].tolist(), log.wrench_mono["mono"].tolist()))
+    cm = dict(zip(log.safety["seq"].tolist(), log.safety["mono"].tolist()))
+    r = {"rtt": [], "hop_js": [], "hop_sw": [], "hop_wc": [], "p2p": []}
+    for k, t_recv in recv.items():
+        if k in jm:
+            r["rtt"].append(t_recv - jm[k])
+    for k, tj in jm.items():
+        if k in sm:
+            r["hop_js"].append(sm[k] - tj)
+        if k in sm and k in wm:
+            r["hop_sw"].append(wm[k] - sm[k])
+        if k in wm and k in cm:
+            r["hop_wc"].append(cm[k] - wm[k])
+        if k in cm:
+            r["p2p"].append(cm[k] - tj)
+    b = s["log"]["status"].get("bridge", {})
+    bc = b.get("counters", {})
+    r["bridge_rtt"] = None
+    if bc.get("answer_rtt_n"):
+        r["bridge_rtt"] = {"n": bc["answer_rtt_n"], "p50_us": bc["answer_rtt_p50_us"],
+                           "p99_us": bc["answer_rtt_p99_us"], "max_us": bc["answer_rtt_max_us"],
+                           "within_1ms": bc["answer_rtt_within_1ms"] / bc["answer_rtt_n"]}
+    r["overruns"] = b.get("overruns", bc.get("overruns"))
+    r["duration_s"] = s["duration_s"]
+    r["link_packets"] = link_packets
+    r["exit_status"] = s["run"]["exit_status"]
+    print(f"run {run_index} ({placement} host{'s' if placement == 'two' else ''}): {s['duration_s']:.1f} s sample "
+          f"time, {len(jm)} joint samples, {len(cm)} answers in the log", flush=True)
+    return r
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench_latency", description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="sample time to pool (>= 60 s)")
+    ap.add_argument("--seconds", type=float, default=60.0, help="sample time to pool per placement (>= 60 s)")
     ap.add_argument("--scenario", default="contact_free_rectangle")
     ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
+    ap.add_argument("--out", help="results directory (default build/bench-latency, "
+                                  "build/bench-twohost with --hosts two|both)")
+    ap.add_argument("--hosts", choices=["one", "two", "both"], default="one",
+                    help="one: the pipeline on one host; two: bridge and the rest on two hosts joined "
+                         "by a link (reflex_tools.hosts, ?ttl=1); both: alternate runs of each")
     ap.add_argument("--rt", type=int, default=None, metavar="PRIO",
                     help="SCHED_FIFO priority PRIO for the services and the listener (chrt; root or "
                          "CAP_SYS_NICE); default: REFLEX_RT_PRIORITY, else the tools' realtime default "
@@ -79,11 +147,8 @@ def main(argv=None) -> int:
         cmd = [str(REPO / "tools" / "netns-run"), sys.executable, "-m", "reflex_tools.bench_latency"] + \
               (argv if argv is not None else sys.argv[1:])
         os.execv(cmd[0], cmd)
-    from .logread import read_log
-    from .scenario import run_scenario
 
-    out = Path(a.out)
-    url = isolated_url()
+    out = Path(a.out or (REPO / "build" / ("bench-latency" if a.hosts == "one" else "bench-twohost")))
     if a.rt is not None:
         os.environ["REFLEX_RT_PRIORITY"] = str(a.rt)
     prio = rtprio.pipeline_priority(True, "bench_latency", out=sys.stdout)
@@ -91,79 +156,66 @@ def main(argv=None) -> int:
     if not a.set and a.scenario == "contact_free_rectangle":
         # one long run: the rectangle lapped for the whole benchmark (about 1.9 s per lap)
         a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
-    rtt, hop_js, hop_sw, hop_wc, p2p = [], [], [], [], []
-    bridge_rtt = []
-    overruns = []
-    total_s = 0.0
+    placements = ["one", "two"] if a.hosts == "both" else [a.hosts]
+    acc = {p: {"rtt": [], "hop_js": [], "hop_sw": [], "hop_wc": [], "p2p": [], "bridge_rtt": [],
+               "overruns": [], "total_s": 0.0, "runs": 0, "link_packets": []} for p in placements}
     i = 0
     t0 = time.monotonic()
-    while total_s < a.seconds:
-        d = out / f"run{i}"
-        lis = AnswerListener(url) if a.listener else None
-        s = run_scenario(a.scenario, d, sets=a.set, mode="realtime", progress=False)
-        recv = lis.take() if lis else {}
-        if lis:
-            lis.close()
-        log = read_log(str(d / "run.lcmlog"))
-        jm = dict(zip(log.joints["seq"].tolist(), log.joints["mono"].tolist()))
-        sm = dict(zip(log.state["seq"].tolist(), log.state["mono"].tolist()))
-        wm = dict(zip(log.wrench_mono["seq"].tolist(), log.wrench_mono["mono"].tolist()))
-        cm = dict(zip(log.safety["seq"].tolist(), log.safety["mono"].tolist()))
-        for k, t_recv in recv.items():
-            if k in jm:
-                rtt.append(t_recv - jm[k])
-        for k, tj in jm.items():
-            if k in sm:
-                hop_js.append(sm[k] - tj)
-            if k in sm and k in wm:
-                hop_sw.append(wm[k] - sm[k])
-            if k in wm and k in cm:
-                hop_wc.append(cm[k] - wm[k])
-            if k in cm:
-                p2p.append(cm[k] - tj)
-        total_s += s["duration_s"]
-        b = s["log"]["status"].get("bridge", {})
-        overruns.append(b.get("overruns", b.get("counters", {}).get("overruns")))
-        bc = b.get("counters", {})
-        if bc.get("answer_rtt_n"):
-            bridge_rtt.append({"n": bc["answer_rtt_n"], "p50_us": bc["answer_rtt_p50_us"],
-                               "p99_us": bc["answer_rtt_p99_us"], "max_us": bc["answer_rtt_max_us"],
-                               "within_1ms": bc["answer_rtt_within_1ms"] / bc["answer_rtt_n"]})
-        print(f"run {i}: {s['duration_s']:.1f} s sample time, {len(jm)} joint samples, "
-              f"{len(cm)} answers in the log", flush=True)
-        i += 1
-    res = {
-        "sample_time_s": total_s, "runs": i, "wall_s": time.monotonic() - t0,
-        # per run (the bridge keeps a histogram per run); the goal is judged on the worst run
-        "bridge_publish_to_answer_us": bridge_rtt,
-        "listener_publish_to_answer_arrival_us": percentiles(rtt),
-        "publish_to_safety_publish_us": percentiles(p2p),
-        "hop_joints_to_state_us": percentiles(hop_js),
-        "hop_state_to_wrench_us": percentiles(hop_sw),
-        "hop_wrench_to_safety_us": percentiles(hop_wc),
-        "goal_p99_us": 300.0, "rt_priority": prio,
-        "loadavg_at_end": open("/proc/loadavg").read().split()[:3],
-    }
-    r = res["listener_publish_to_answer_arrival_us"]
-    worst = max(bridge_rtt, key=lambda v: v["p99_us"]) if bridge_rtt else None
-    res["overruns"] = overruns
-    res["meets_goal"] = bool(worst and worst["p99_us"] <= 300.0)
+    # runs of the placements alternate, so that both see the machine's load alike
+    while any(acc[p]["total_s"] < a.seconds for p in placements):
+        for p in placements:
+            if acc[p]["total_s"] >= a.seconds:
+                continue
+            r = measure(a, p, out, i)
+            i += 1
+            c = acc[p]
+            for k in ("rtt", "hop_js", "hop_sw", "hop_wc", "p2p"):
+                c[k] += r[k]
+            if r["bridge_rtt"]:
+                c["bridge_rtt"].append(r["bridge_rtt"])
+            c["overruns"].append(r["overruns"])
+            c["total_s"] += r["duration_s"]
+            c["runs"] += 1
+            if r["link_packets"]:
+                c["link_packets"].append(r["link_packets"])
+    res = {"wall_s": time.monotonic() - t0, "goal_p99_us": 300.0, "rt_priority": prio,
+           "loadavg_at_end": open("/proc/loadavg").read().split()[:3], "placements": {}}
+    for p in placements:
+        c = acc[p]
+        bridge_rtt = c["bridge_rtt"]
+        worst = max(bridge_rtt, key=lambda v: v["p99_us"]) if bridge_rtt else None
+        res["placements"][p] = {
+            "topology": PLACEMENTS[p], "sample_time_s": c["total_s"], "runs": c["runs"],
+            # per run (the bridge keeps a histogram per run); the goal is judged on the worst run
+            "bridge_publish_to_answer_us": bridge_rtt,
+            "listener_publish_to_answer_arrival_us": percentiles(c["rtt"]),
+            "publish_to_safety_publish_us": percentiles(c["p2p"]),
+            "hop_joints_to_state_us": percentiles(c["hop_js"]),
+            "hop_state_to_wrench_us": percentiles(c["hop_sw"]),
+            "hop_wrench_to_safety_us": percentiles(c["hop_wc"]),
+            "overruns": c["overruns"], "link_packets": c["link_packets"] or None,
+            "meets_goal": bool(worst and worst["p99_us"] <= 300.0),
+        }
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps(res, indent=2) + "\n")
-    print(f"pipeline latency over {total_s:.1f} s of samples, realtime, udpm, isolated:")
-    for j, v in enumerate(bridge_rtt):
-        print(f"  {'bridge_publish_to_answer_us run ' + str(j):<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  "
-              f"max {v['max_us']:8.0f} us  within 1 ms {100 * v['within_1ms']:.2f} %  (bridge's own clock, "
-              f"{v['n']} answers)")
-    for k in ("listener_publish_to_answer_arrival_us", "publish_to_safety_publish_us", "hop_joints_to_state_us",
-              "hop_state_to_wrench_us", "hop_wrench_to_safety_us"):
-        v = res[k]
-        if v:
-            print(f"  {k:<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  max {v['max_us']:8.0f} us  "
-                  f"within 1 ms {100 * v['within_1ms']:.2f} %")
-    print(f"overruns (bridge, per run): {overruns}; load average at the end {res['loadavg_at_end']}")
-    print(f"goal p99 <= 300 us (bridge's own round trip, worst run): "
-          f"{'met' if res['meets_goal'] else 'NOT met'}; results {out / 'latency.json'}")
+    for p in placements:
+        v0 = res["placements"][p]
+        print(f"pipeline latency over {v0['sample_time_s']:.1f} s of samples, realtime, udpm, isolated; "
+              f"{v0['topology']}:")
+        for j, v in enumerate(v0["bridge_publish_to_answer_us"]):
+            print(f"  {'bridge_publish_to_answer_us run ' + str(j):<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  "
+                  f"max {v['max_us']:8.0f} us  within 1 ms {100 * v['within_1ms']:.2f} %  (bridge's own clock, "
+                  f"{v['n']} answers)")
+        for k in ("listener_publish_to_answer_arrival_us", "publish_to_safety_publish_us", "hop_joints_to_state_us",
+                  "hop_state_to_wrench_us", "hop_wrench_to_safety_us"):
+            v = v0[k]
+            if v:
+                print(f"  {k:<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  max {v['max_us']:8.0f} us  "
+                      f"within 1 ms {100 * v['within_1ms']:.2f} %")
+        print(f"  overruns (bridge, per run): {v0['overruns']}")
+        print(f"  goal p99 <= 300 us (bridge's own round trip, worst run): "
+              f"{'met' if v0['meets_goal'] else 'NOT met'}")
+    print(f"load average at the end {res['loadavg_at_end']}; results {out / 'latency.json'}")
     return 0
 
 

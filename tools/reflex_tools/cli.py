@@ -64,6 +64,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--fault", action="append", default=[],
                      help="kill:SERVICE[@T] | flood:CHANNEL[@T][:RATE] | nan:imu[@T] | drop:imu[@T][:MS]")
     run.add_argument("--spy", action="store_true", help="start lcm-spy inside the run's namespace")
+    run.add_argument("--two-hosts", action="store_true",
+                     help="the bridge on a simulated robot PC, the other services and the recorder on a "
+                          "control PC: network namespaces on one link, udpm ?ttl=1 (docs/security.md)")
     run.add_argument("--report", action="store_true", help="also write the figures (reflex report)")
 
     su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md")
@@ -102,7 +105,9 @@ def parser() -> argparse.ArgumentParser:
 
     bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
     bl.add_argument("--seconds", type=float, default=60.0)
-    bl.add_argument("--out", default=str(REPO / "build" / "bench-latency"))
+    bl.add_argument("--out", help="results directory (default build/bench-latency, build/bench-twohost)")
+    bl.add_argument("--hosts", choices=["one", "two", "both"], default="one",
+                    help="the pipeline on one host, on two hosts joined by a link (?ttl=1), or both")
     return ap
 
 
@@ -130,9 +135,20 @@ def main(argv=None) -> int:
             for s in args.svc_set:
                 name, _, kv = s.partition(":")
                 svc.setdefault(name, []).append(kv)
-            summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set, mode=args.mode,
-                                         faults=args.fault, spy=args.spy, detector_config=args.detector_config,
-                                         svc_sets=svc, echo=args.echo, robot=args.robot)
+            from contextlib import nullcontext
+
+            from .hosts import HostsError, pipeline_link
+
+            try:
+                with pipeline_link() if args.two_hosts else nullcontext() as link:
+                    summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set,
+                                                 mode=args.mode, faults=args.fault, spy=args.spy,
+                                                 detector_config=args.detector_config, svc_sets=svc,
+                                                 echo=args.echo, robot=args.robot,
+                                                 hosts=link.process_map() if link else None)
+            except HostsError as e:
+                print(f"reflex scenario run --two-hosts: {e}", file=sys.stderr)
+                return 2
             from .analysis import one_screen
 
             print(one_screen(summ))
@@ -183,7 +199,8 @@ def main(argv=None) -> int:
             netns.reexec_isolated()
         from .bench_latency import main as bench
 
-        return bench(["--seconds", str(args.seconds), "--out", args.out])
+        return bench(["--seconds", str(args.seconds), "--hosts", args.hosts] +
+                     (["--out", args.out] if args.out else []))
     return 2
 
 

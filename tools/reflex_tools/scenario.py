@@ -70,13 +70,26 @@ def scenario_seed(path: Path, seed):
         return None
 
 
-def udp_errors() -> dict:
-    """This namespace's UDP counters (kernel drops show as RcvbufErrors / InErrors)."""
+def udp_errors(hosts: dict | None = None) -> dict:
+    """UDP counters (kernel drops show as RcvbufErrors / InErrors) of this namespace, summed with
+    those of the hosts' namespaces (command prefixes, as run_scenario's hosts) if given."""
+    import subprocess
+
+    texts = []
     try:
-        lines = [l.split() for l in open("/proc/net/snmp") if l.startswith("Udp:")]
-        return {k: int(v) for k, v in zip(lines[0][1:], lines[1][1:])}
+        texts.append(open("/proc/net/snmp").read())
+        for pre in {tuple(p) for p in (hosts or {}).values() if p}:
+            # /proc/net is the reading process's namespace: read it from inside the host
+            texts.append(subprocess.run(list(pre) + ["cat", "/proc/net/snmp"], capture_output=True,
+                                        text=True, timeout=10, check=True).stdout)
     except Exception:
         return {}
+    out = {}
+    for text in texts:
+        lines = [l.split() for l in text.splitlines() if l.startswith("Udp:")]
+        for k, v in zip(lines[0][1:], lines[1][1:]):
+            out[k] = out.get(k, 0) + int(v)
+    return out
 
 
 def with_url_opts(url: str, opts: str) -> str:
@@ -221,12 +234,26 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
     return specs
 
 
+def place_on_hosts(specs: list[ProcSpec], hosts: dict) -> None:
+    """Prefixes each process named in `hosts` (process name -> command prefix, e.g.
+    hosts.Link.process_map()) so that it runs on that host; the others stay in this namespace."""
+    for s in specs:
+        pre = hosts.get(s.name)
+        if not pre:
+            continue
+        cmd = lcm_tool(s.command) if s.command in ("lcm-logger", "lcm-logplayer", "lcm-spy") else s.command
+        s.args = list(pre[1:]) + [cmd] + list(s.args)
+        s.command = pre[0]
+
+
 def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
                  echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
-                 robot=None) -> dict:
+                 robot=None, hosts: dict | None = None) -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
-    and returns its summary (also written to out/summary.json)."""
+    and returns its summary (also written to out/summary.json). hosts: command prefix per process
+    name, to run processes on other hosts of a hosts.Link (the runner itself, its status watch and
+    fault plan stay in this namespace, which must reach theirs)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scen = scenario_path(name)
@@ -240,6 +267,11 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
                         with_url_opts(url, LOGGER_URL_OPTS), robot=robot)
     for s in specs:
         s.quiet = not echo and s.name != "spy"
+    # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
+    realtime_rt = mode == "realtime" and any(os.path.basename(s.command) in ("chrt", "taskset")
+                                             for s in specs)
+    if hosts:
+        place_on_hosts(specs, hosts)
     plan = FaultPlan(parse_faults(faults), url)
     dur = scenario_duration(scen, sets)
     bar = Progress(dur, enabled=progress)
@@ -273,13 +305,10 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
         bar.update(t_s)
         plan.tick(launcher)
 
-    udp0 = udp_errors()
-    # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
-    realtime_rt = mode == "realtime" and any(os.path.basename(s.command) in ("chrt", "taskset")
-                                             for s in specs)
+    udp0 = udp_errors(hosts)
     with rtprio.IdlePolling(realtime_rt, "reflex scenario run"):
         rc = launcher.run(until=until, on_tick=tick)
-    udp1 = udp_errors()
+    udp1 = udp_errors(hosts)
     t_end = time.monotonic()
     bar.done()
     plan.stop()
