@@ -103,9 +103,19 @@ def key_subset(src: Path, dst: Path, sources) -> Path:
 def run_set(out: Path, scenarios, host_map=None):
     res = {}
     for name in scenarios:
-        d = out / name
-        s = run_scenario(name, d, mode="lockstep", progress=False, hosts=host_map)
+        # the comparison needs the whole record; the recorder still loses a few messages now and
+        # then (issue 19, finding 8): such a run is repeated (lockstep runs are deterministic)
+        incomplete = []
+        for attempt in range(3):
+            d = out / (name if attempt == 0 else f"{name}_again{attempt}")
+            s = run_scenario(name, d, mode="lockstep", progress=False, hosts=host_map)
+            counts = s["log"]["counts"]
+            if not any(s["log"]["gaps"].values()) and \
+                    min(counts.get(c, 0) for c in ("REFLEX_WRENCH", "REFLEX_SAFETY")) >= s["samples"]:
+                break
+            incomplete.append({"run": str(d), "gaps": s["log"]["gaps"], "counts": counts})
         res[name] = {"exit_status": s["run"]["exit_status"], "failure": s["run"]["failure"],
+                     "incomplete_records_repeated": incomplete,
                      "exits": s["run"]["exits"], "udp_drops": s["run"]["udp_drops"],
                      "gaps": s["log"]["gaps"], "commands": s["run"]["commands"],
                      "auth": {svc: {k: v for k, v in st["counters"].items() if k.startswith("auth_")}
@@ -175,6 +185,7 @@ def rogue_run(out: Path, link, host_map, deploy_keys: Path, rogue_keys: Path) ->
         after_trig = sf["utime"] >= start_us
         res["authentic_run_cmds_after_attack"] = int(np.sum(after_trig & (modes == 0)))
         res["authentic_cmds_after_attack"] = int(np.sum(after_trig))
+        res["authentic_cmds_total"] = int(len(modes))
     return res
 
 
