@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: all setup build test ctest pytest demo bench bench-latency bench-record clean
+.PHONY: all setup build test ctest pytest demo bench bench-latency bench-record bench-twohost clean
 
 all: build
 
@@ -38,6 +38,10 @@ bench-latency: build
 # Recording completeness over udpm, realtime: 2 x 60 s, recorded vs expected per channel.
 bench-record: build
 	@.venv/bin/python -m reflex_tools.bench_record --seconds 60 --runs 2
+# Pipeline latency across two simulated hosts (bridge | the rest, veth link, ?ttl=1), alternating
+# with one-host runs (docs/security.md, "Two hosts").
+bench-twohost: build
+	@.venv/bin/python -m reflex_tools.bench_latency --hosts both
 
 clean:
 	rm -rf $(BUILD)

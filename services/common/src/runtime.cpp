@@ -271,9 +271,11 @@ void StatusPublisher::publish() {
 }
 
 void StatusPublisher::maybe_publish(std::int64_t now, std::int64_t period_us) {
-  if (auth_ && auth_->note_version() != note_version_) {  // a new kind of rejection: say it now
+  // A new kind of rejection goes out with the next periodic status, not at once: a rogue that
+  // alternates kinds would otherwise make every service publish status per datagram.
+  if (auth_ && auth_->note_version() != note_version_) {
     note_version_ = auth_->note_version();
-    dirty_ = true;
+    due_ = true;
   }
   if (dirty_ || now - last_pub_us_ >= 2 * period_us) {
     publish();
