@@ -146,10 +146,14 @@ void DetectorNode::process(const reflex::state_t& s) {
   status_.set_counter(c_second_stream, g.second_stream);
   if (g.second_stream > second_seen_) {
     second_seen_ = g.second_stream;
+    since_second_ = 0;
     if (!second_stream_) {
       second_stream_ = true;
       update_state();
     }
+  } else if (second_stream_ && core::StreamGuard::passes(v) && ++since_second_ > kSecondClearStates) {
+    second_stream_ = false;  // gone for a second of samples
+    update_state();
   }
   if (!core::StreamGuard::passes(v)) {
     // Duplicates count as out of order too (not ahead of the stream).

@@ -7,7 +7,8 @@
 //
 // Plausibility: REFLEX_STATE passes a StreamGuard (core/stream_guard.h) on (seq, utime):
 // duplicates, old and implausible states are counted and dropped (no wrench), a restart of the
-// estimator's stream resets the detector, a second interleaved stream makes the status FAULT.
+// estimator's stream resets the detector, a second interleaved stream makes the status FAULT
+// (until a second of states came without it).
 //
 // Samples not evaluated (wrenches NaN, no contact event, core/detector.h):
 //  - a state whose flags say the estimator rejected a sensor sample (kFlagNonFinite): its
@@ -84,7 +85,9 @@ class DetectorNode {
   bool last_rejected_input_ = false;  // the last not-evaluated sample was a rejected sensor sample
   core::StreamGuard guard_;
   std::int64_t second_seen_ = 0, rej_shown_ = 0, rej_shown_us_ = 0;
-  bool second_stream_ = false;
+  bool second_stream_ = false;  // FAULT until kSecondClearStates states came without it
+  std::int64_t since_second_ = 0;
+  static constexpr std::int64_t kSecondClearStates = 1000;
   std::array<char, 512> rej_buf_{};
   // Stops the detector did not cause (see above).
   std::int8_t bridge_state_ = reflex::status_t::STARTING, safety_state_ = reflex::status_t::STARTING;

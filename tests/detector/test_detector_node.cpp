@@ -367,4 +367,6 @@ TEST_CASE("detector node: a second, interleaved state stream is named (FAULT)",
   REQUIRE(b.sink.wrenches.size() == 1205);
   REQUIRE(b.node->status().state() == +reflex::status_t::FAULT);
   REQUIRE(b.node->status().msg().detail.find("second stream") != std::string::npos);
+  for (int k = 1205; k < 2207; ++k) b.state(k);  // a second of samples without it
+  REQUIRE(b.node->status().state() == +reflex::status_t::OK);
 }
