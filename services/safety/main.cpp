@@ -68,8 +68,9 @@ int main(int argc, char** argv) {
       return 1;
     }
     const std::int64_t now = service::mono_us();
-    // Woken by the timeout, how late: a host pause (SafetyNode::tick).
-    node.tick(now, got ? 0 : now - (now0 + timeout_us));
+    // Back later than the wait allowed (however it ended): this process could not run, a host
+    // pause (SafetyNode::tick).
+    node.tick(now, now - (now0 + timeout_us));
     if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
     if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
   }

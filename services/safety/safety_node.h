@@ -35,10 +35,9 @@ class SafetyNode {
   void on_state(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   // Deadlines and status; call from the poll loop, at the latest at wake_deadline_us(). Before a
   // wall-time budget trips, the messages already queued are handled (the answer may be among them:
-  // a late wake-up of this process is no late answer). woke_late_us: how much later than asked
-  // the loop's wait ended by its timeout (0 if a message ended it): beyond kHostPauseUs this
-  // top-priority process could not run, and neither could the stages on its CPU (a host pause,
-  // SafetyMachine::excuse_pause).
+  // a late wake-up of this process is no late answer). woke_late_us: how much later than its
+  // timeout allowed the loop's wait returned: beyond kHostPauseUs this top-priority process could
+  // not run, and neither could the stages on its CPU (a host pause, SafetyMachine::excuse_pause).
   void tick(std::int64_t now_mono_us, std::int64_t woke_late_us = 0);
   static constexpr std::int64_t kHostPauseUs = 1000;
   // [us, monotonic] the next wall-clock deadline (pending sample, silent joints stream).
