@@ -1,5 +1,6 @@
 // Robot description of a planar 3-RRR parallel robot: plain structs with defaults and units.
-// Defaults are the IMES test bench (../shared/reference/testbench.md); YAML is read on top of
+// Defaults are the IMES test bench of the reference paper (the same values as
+// config/robots/imes_bench.yaml, README "Robot files"); YAML is read on top of
 // them by reflex::config (services/config), which also validates.
 #pragma once
 
