@@ -101,6 +101,7 @@ Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
   c_malformed_ = status_.add_counter("malformed_msgs");
   c_bad_ = status_.add_counter("rejected_cmds");
   c_late_ = status_.add_counter("late_answers");
+  c_latched_early_ = status_.add_counter("latched_stops_out_of_turn");
   c_missing_ = status_.add_counter("missing_answers");
   c_watchdog_ = status_.add_counter("watchdog_stops");
   c_saturated_ = status_.add_counter("torque_saturated");
@@ -171,7 +172,17 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     }
   }
   const double t_next = (k_ + 1) * 1e-3;  // the command takes effect at the next sample
-  if (opt_.lockstep) {
+  // A latched STOP is obeyed whatever sample it answers (only the safety's authenticated commands
+  // reach this handler): the safety's own deadline answers the oldest unanswered sample, or on a
+  // silent joints stream the next one, and holding it back for its turn only stops the robot later.
+  const bool latched_stop = c.latched && c.mode == safety_cmd_t::STOP && c.answers_seq >= 0 &&
+                            c.answers_seq <= k_ + 1;
+  if (latched_stop && c.answers_seq != k_) {
+    const int m = motion_->mode();
+    if (m != safety_cmd_t::RUN && m != safety_cmd_t::RETRACT && m != safety_cmd_t::RELEASE)
+      return;  // already braking or at rest (STOP, HOLD, watchdog, fault)
+    status_.inc(c_latched_early_);
+  } else if (opt_.lockstep) {
     if (c.answers_seq != k_) {
       status_.inc(c_late_);
       return;
@@ -194,7 +205,7 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     return;
   }
   last_valid_cmd_t_ = k_ * 1e-3;
-  last_answered_seq_ = c.answers_seq;
+  last_answered_seq_ = std::max(last_answered_seq_, c.answers_seq);
   const int prev_mode = motion_->mode();
   Vec3 delta;
   for (int i = 0; i < 3; ++i) delta[i] = c.direction[i] * c.distance[i];

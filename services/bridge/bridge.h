@@ -94,7 +94,7 @@ class Bridge {
   double last_valid_cmd_t_ = 0.0;      // [s] sample time of the newest valid command
   std::int64_t last_answered_seq_ = -1;
   bool watchdog_tripped_ = false;
-  int c_samples_, c_cmds_, c_malformed_, c_bad_, c_late_, c_missing_, c_watchdog_, c_saturated_,
+  int c_samples_, c_cmds_, c_malformed_, c_bad_, c_late_, c_latched_early_, c_missing_, c_watchdog_, c_saturated_,
       c_contact_samples_, c_imu_dropped_;
   // Round trip as the robot sees it: joints_t publish of sample k -> the answer to k handled here.
   static constexpr std::size_t kPubRing = 256;

@@ -540,3 +540,50 @@ TEST_CASE("A rogue's RUN neither resumes a held robot nor feeds the watchdog", "
   }
   unlink(rogue_keys.c_str());
 }
+
+TEST_CASE("A latched STOP is obeyed whatever sample it answers; other late answers are not",
+          "[bridge][lcm][reaction]") {
+  require_netns();
+  // The safety's own deadline answers the oldest unanswered sample (or, on a silent joints stream,
+  // the next one): the bridge must not hold that STOP back until its turn.
+  for (const char* mode : {"lockstep", "realtime"}) {
+    for (bool latched : {true, false}) {
+      EchoPeer peer;
+      std::vector<std::uint8_t> buf(1024);
+      peer.hook = [&](std::int64_t k, safety_cmd_t& c) {
+        if (latched && k > 560) {  // as the safety goes on after its latch
+          c.mode = safety_cmd_t::STOP;
+          c.latched = true;
+          c.reason = "deadline";
+        }
+        return true;
+      };
+      peer.after = [&](std::int64_t k, lcm::LCM& lcm) {
+        if (k != 560) return;
+        safety_cmd_t c{};
+        c.utime = (k - 6) * 1000;
+        c.answers_seq = k - 6;  // answered long ago with RUN
+        c.seq = 1000000;
+        c.mode = safety_cmd_t::STOP;
+        c.latched = latched;
+        c.reason = "deadline";
+        reflex::service::publish_encoded(lcm, "REFLEX_SAFETY", c, buf);
+      };
+      const RunResult r = peer.run(args("contact_free_rectangle", {"duration_s=1.0"}, {"--mode", mode}));
+      REQUIRE(r.exit_code == 0);
+      bool stopped = false;
+      for (const auto& st : r.status)
+        stopped = stopped || st.detail.find("STOP by safety (answers seq 554): deadline") != std::string::npos;
+      INFO(mode << (latched ? " latched" : " not latched") << ": " << last_detail(r));
+      if (latched) {
+        CHECK(stopped);
+        CHECK(counter(r, "latched_stops_out_of_turn") == 1);
+        CHECK(speed(r.truth.back()) < 1e-4);
+      } else {
+        CHECK(!stopped);
+        CHECK(counter(r, "latched_stops_out_of_turn") == 0);
+        CHECK(speed(r.truth.back()) > 0.05);  // still running the rectangle
+      }
+    }
+  }
+}

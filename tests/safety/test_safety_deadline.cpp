@@ -24,7 +24,8 @@ struct Rig {
 
   void drain() {
     SafetyCommand c;
-    while (sm.check_timeout(now, c)) keep(c);
+    // Bounded: a machine that is due forever must fail the test, not hang it.
+    for (int i = 0; i < 1000 && sm.check_timeout(now, c); ++i) keep(c);
   }
   void keep(const SafetyCommand& c) {
     sent.push_back(c);
@@ -186,6 +187,30 @@ TEST_CASE("deadline: producer pauses shorter than the watchdog do not stop; sile
     REQUIRE(r.sm.counters().trips_silence == 1);
     r.tick_to(r.now + 50000);
     REQUIRE(r.sent.size() == 101);  // once
+  }
+  SECTION("silence during a contact latch: one STOP, then no deadline left in the past") {
+    // Regression: trip() keeps a contact latch, so the silence deadline stayed in the past and
+    // the service's wait loop spun at top priority (starving the bridge on the shared CPU).
+    Rig r;
+    r.run(50);
+    r.sample(Vec3(0, 25, 0));  // a collision: RETRACT, then HOLD (latched, no fault)
+    r.run(1100);               // reaction_duration_s 1 s
+    REQUIRE(r.sm.state() == SafetyState::kHold);
+    REQUIRE(!r.sm.fault_latched());
+    const std::size_t before = r.sent.size();
+    const std::int64_t t_last = r.now - 1000;
+    r.tick_to(t_last + 12000);
+    REQUIRE(r.sm.counters().trips_silence == 1);
+    REQUIRE(r.sent.size() == before + 1);
+    REQUIRE(r.sm.silence_deadline_us() == std::numeric_limits<std::int64_t>::max());
+    REQUIRE(r.sm.timeout_deadline_us() == std::numeric_limits<std::int64_t>::max());
+    r.tick_to(r.now + 1);
+    r.tick_to(r.now + 50000);
+    REQUIRE(r.sm.counters().trips_silence == 1);
+    REQUIRE(r.sent.size() == before + 1);
+    // The stream comes back: its silence is watched again.
+    r.sample();
+    REQUIRE(r.sm.silence_deadline_us() < std::numeric_limits<std::int64_t>::max());
   }
 }
 

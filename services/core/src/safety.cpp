@@ -264,6 +264,7 @@ StreamVerdict SafetyMachine::on_joints(std::int64_t seq, std::int64_t utime_us, 
   last_joints_seq_ = seq;
   last_joints_utime_ = utime_us;
   last_joints_arrival_us_ = now_us;
+  silence_tripped_ = false;
   const int slot = static_cast<int>(seq % kPending);
   recent_seq_[slot] = seq;
   recent_utime_[slot] = utime_us;
@@ -435,7 +436,7 @@ std::int64_t SafetyMachine::timeout_deadline_us() const {
 }
 
 std::int64_t SafetyMachine::silence_deadline_us() const {
-  if (state_ == SafetyState::kStarting || !have_joints_ || fault_latched())
+  if (state_ == SafetyState::kStarting || !have_joints_ || fault_latched() || silence_tripped_)
     return std::numeric_limits<std::int64_t>::max();
   return last_joints_arrival_us_ + silence_us_;
 }
@@ -482,6 +483,7 @@ bool SafetyMachine::check_timeout(std::int64_t now_us, SafetyCommand& out) {
              std::to_string(silence_us_) + " us)",
          last_joints_utime_);
     silence_due_ = true;
+    silence_tripped_ = true;
   }
   if (silence_due_) {
     // The overdue sample is the next one: the STOP answers it (robot-side drivers take a latched
@@ -536,6 +538,7 @@ bool SafetyMachine::on_reset(const std::string& operator_name, const std::string
   provisional_ = false;
   reaction_start_set_ = false;
   silence_due_ = false;
+  silence_tripped_ = false;  // a stream still silent trips again at once
   return true;
 }
 

@@ -269,6 +269,10 @@ class SafetyMachine {
   int pend_head_ = 0, pend_n_ = 0;
   std::array<std::int64_t, kPending> recent_seq_{}, recent_utime_{};
   bool silence_due_ = false;  // the silence STOP is still to be published
+  // The silence of the current joints stream has been acted on: no further deadline until a
+  // sample arrives (in a contact HOLD trip() keeps the latch, and a deadline left in the past
+  // would make the poll loop spin at top priority, starving the stages on its CPU).
+  bool silence_tripped_ = false;
   // Newest rejected answer (for the status detail).
   const char* rej_what_ = "";
   std::int64_t rej_seq_ = 0, rej_utime_ = 0, rej_joints_seq_ = 0;
