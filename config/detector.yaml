@@ -3,10 +3,10 @@
 #   reflex scenario run contact_free_rectangle --seed S --set duration_s=8 --set trajectory.laps=4 \
 #     --detector-config CONFIG_WITH_HUGE_THRESHOLDS --out DIR          (S = 11..15, no reaction)
 #   reflex-detector derive-thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
-# 5 x 7.8 s contact-free rectangle runs (1.41 m/s, 12.44 m/s^2), largest |estimate| per axis x 2,
-# rounded up to 3 digits. Largest contact-free |estimate| [N, N, Nm]: direct_ekf 6.79/5.95/0.478,
-# mo_k135 11.9/10.5/1.18 (paper Table II, real bench: direct 29/2.2, mo_k135 29/2.6; the paper's
-# simulation 7.5 N / 0.5 Nm).
+# 5 x 7.8 s contact-free rectangle runs (1.41 m/s, 12.44 m/s^2) with the default estimator
+# (config/estimator.yaml, bias states), largest |estimate| per axis x 2, rounded up to 3 digits.
+# Largest contact-free |estimate| [N, N, Nm]: direct_ekf 3.79/3.24/0.357, mo_k135 10.4/9.59/1.18
+# (paper Table II, real bench: direct 29/2.2, mo_k135 29/2.6; the paper's simulation 7.5 N / 0.5 Nm).
 primary_method: direct_ekf        # method whose events the safety service reacts to
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode,
@@ -24,15 +24,14 @@ window:                           # plausibility of the REFLEX_STATE stream
   max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted
   max_utime_jump_us: 1000000      # [us] the same for utime
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
-  # (2 x the largest |estimate| of `reflex scenario suite`'s contact-free rectangle, seed 1, on the
-  # simulated bench; on hardware derive them with `reflex-calib thresholds --log LOG --factor 2`)
-  direct_ekf: [6.09, 7.25, 0.678]
-  direct_numeric: [31.2, 25.1, 1.88]
-  mo_k20: [4, 3.35, 0.332]
-  mo_k100: [13.7, 16.2, 1.66]
-  mo_k135: [18.3, 21.4, 2.26]
-  mo_k200: [26.8, 30.7, 3.35]
-  mo_k500: [64.6, 71.7, 7.96]
+  # (derived as the header says; on hardware derive them with `reflex-detector derive-thresholds`)
+  direct_ekf: [7.58, 6.48, 0.715]
+  direct_numeric: [31.8, 25.5, 1.9]
+  mo_k20: [4.04, 3.42, 0.395]
+  mo_k100: [15.5, 14.5, 1.77]
+  mo_k135: [20.8, 19.2, 2.37]
+  mo_k200: [30.6, 28, 3.47]
+  mo_k500: [73.6, 67.5, 8.19]
 isolation:
   noise_fraction: 0.25            # [-] per-axis noise used to weight the fit = fraction * direct_ekf threshold
   platform_max_radius_m: 0.005    # [m] largest line-of-action distance from the platform origin: disc

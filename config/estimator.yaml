@@ -1,25 +1,28 @@
-# reflex-estimator defaults: the paper's EKF (Sec. III-B, IV-B, eq. 11), bias states off, no IMU
-# delay assumed. Every key is optional (built-in defaults are the same values); unknown keys are
-# errors. Override single values with --set, e.g. --set pairing.imu_delay_ms=3.
+# reflex-estimator defaults: the EKF of the paper (Sec. III-B, eqs. 6-9) with IMU bias states (15
+# states) and a Q/R derived from the sensor specs (docs/design.md, "Estimator tuning"). It meets
+# the paper's simulation figure (NRMSE < 0.012, SNR >= 25 dB on x and y) on every seed the
+# acceptance runs; the paper's own Q/R without bias states is config/estimator_paper.yaml.
+# Keys not given take core::EkfConfig's built-in values (the paper's). Unknown keys are errors.
+# Override single values with --set, e.g. --set pairing.imu_delay_ms=3.
 ekf:
   sample_time_s: 0.001          # [s] T of eq. (6)
-  p0: 0.1                       # P0 = p0 I for x, xd, xdd
-  # Q_ekf, eq. (11b): per-sample variances of x_E, xd_E, xdd_E (x, y, phi)
-  q_pose: [0.01, 0.01, 0.01]    # [m^2, m^2, rad^2]
-  q_vel: [10.0, 10.0, 10.0]     # [(m/s)^2 ..]
-  q_acc: [1.0e5, 1.0e5, 1.0e5]  # [(m/s^2)^2 ..]
-  # R_ekf, eq. (11a): FK pose, gyroscope, accelerometer
-  r_pose: [0.12, 0.12, 0.12]    # [m^2, m^2, rad^2]
-  r_gyro: [1.6e-3, 1.6e-3, 1.6e-3]  # [(rad/s)^2]
-  r_acc: [0.07, 0.07, 0.07]     # [(m/s^2)^2]
-  # Beyond the paper: IMU bias random-walk states (15 states). With the paper's Q above the
-  # velocity state random-walks by ~3 m/s per sample, which leaves a constant accelerometer bias
-  # only weakly observable; config/estimator_bias.yaml pairs the bias states with a Q/R that
-  # trusts the kinematic chain.
-  bias_states: false
-  p0_bias_acc: 0.16             # [(m/s^2)^2] ~ (0.04 g)^2
-  p0_bias_gyro: 2.8e-3          # [(rad/s)^2] ~ (3 deg/s)^2
-  q_bias_acc: 1.0e-9            # [(m/s^2)^2] per sample
+  p0: 0.1                       # P0 = p0 I for x, xd, xdd (the paper's)
+  # The bias is told apart from the platform acceleration only through the kinematic chain
+  # pose <- velocity <- acceleration, so the chain is trusted: small process noise on pose and
+  # velocity, a jerk-sized one on the acceleration.
+  q_pose: [1.0e-12, 1.0e-12, 1.0e-12]  # [m^2, m^2, rad^2] per sample
+  q_vel: [1.0e-6, 1.0e-6, 1.0e-6]      # [(m/s)^2 ..] per sample
+  q_acc: [1.0, 1.0, 1.0]               # [(m/s^2)^2 ..] per sample: ~1 m/s^2 per ms, 1000 m/s^3 jerk
+  # R from the specs: FK pose (encoders 4e-4 deg give ~5e-6 m; 1e-4 m leaves room for the
+  # geometry's identification error); gyroscope and accelerometer white noise over the 500 Hz
+  # bandwidth of the 1 kHz samples: (0.007 deg/s/rtHz)^2 * 500 Hz and (180 ug/rtHz)^2 * 500 Hz
+  r_pose: [1.0e-8, 1.0e-8, 1.0e-6]     # [m^2, m^2, rad^2]
+  r_gyro: [7.5e-6, 7.5e-6, 7.5e-6]     # [(rad/s)^2] (2.7e-3 rad/s)^2
+  r_acc: [1.6e-3, 1.6e-3, 1.6e-3]      # [(m/s^2)^2] (0.040 m/s^2)^2
+  bias_states: true
+  p0_bias_acc: 0.16             # [(m/s^2)^2] (0.04 g)^2: the spec's largest bias as one sigma
+  p0_bias_gyro: 2.8e-3          # [(rad/s)^2] (3 deg/s)^2, likewise
+  q_bias_acc: 1.0e-9            # [(m/s^2)^2] per sample: ~0.1 mg drift in 1 s
   q_bias_gyro: 1.0e-11          # [(rad/s)^2] per sample
   joseph_form: true             # Joseph covariance update (else Algorithm 1 line 7 + symmetrise)
   observability_period: 10      # [samples] Kalman rank criterion evaluated every N samples

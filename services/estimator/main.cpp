@@ -28,8 +28,8 @@ int main(int argc, char** argv) {
       "the numerical baseline (double differentiation + causal 20 Hz low-pass). Subscribes\n"
       "REFLEX_JOINTS, REFLEX_IMU; publishes REFLEX_STATE for every joint sample, REFLEX_STATUS.\n"
       "Defaults: --robot config/robots/imes_bench.yaml (IMU mounting from its imu.* keys),\n"
-      "--config config/estimator.yaml (the paper's filter; config/estimator_bias.yaml adds IMU\n"
-      "bias states). Example: --set ekf.bias_states=true --set pairing.imu_delay_ms=3",
+      "--config config/estimator.yaml (IMU bias states; config/estimator_paper.yaml is the\n"
+      "paper's filter). Example: --set pairing.imu_delay_ms=3",
       {});
   for (const auto& e : f.extra) {
     std::cerr << kProg << ": unexpected argument '" << e.second << "' (see --help)\n";

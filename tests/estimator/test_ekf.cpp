@@ -170,7 +170,7 @@ void converge(bool joseph) {
   cfg.joseph_form = joseph;
   if (NX == 15) {
     // The paper's Q lets the velocity random-walk by ~3 m/s per sample, which hides a constant
-    // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator_bias.yaml).
+    // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator.yaml).
     cfg.q_pose = Vec3::Constant(1e-12);
     cfg.q_vel = Vec3::Constant(1e-6);
     cfg.q_acc = Vec3::Constant(1.0);

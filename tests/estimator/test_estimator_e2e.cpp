@@ -82,7 +82,7 @@ TEST_CASE("synthetic rectangle: EKF meets the paper's figures, numeric baseline 
 }
 
 TEST_CASE("synthetic rectangle: bias-state profile removes the spec bias") {
-  // config/estimator_bias.yaml
+  // config/estimator.yaml, the default
   EstimatorConfig cfg;
   cfg.ekf.q_pose = Vec3::Constant(1e-12);
   cfg.ekf.q_vel = Vec3::Constant(1e-6);

@@ -104,8 +104,8 @@ TEST_CASE("service: one state per joint sample, paired by utime, fields passed t
   CHECK(s.seq == 299);
   CHECK(s.imu_seq == 299);
   CHECK(s.tau_m_Nm[2] == Approx(300.0));
-  CHECK(s.n_states == 9);
-  CHECK(s.p_diag.size() == 9);
+  CHECK(s.n_states == 15);  // the default config/estimator.yaml has the IMU bias states
+  CHECK(s.p_diag.size() == 15);
   CHECK(s.fk_status == 0);
   CHECK(s.observable);
   CHECK(s.obs_min_sv > 0.0);
@@ -186,12 +186,15 @@ TEST_CASE("service: deterministic, the same input messages give identical states
 }
 
 TEST_CASE("service config: the shipped files load, unknown keys and bad values are refused") {
+  // The default: bias states with the spec-derived R (issue 18); the paper's filter for comparison.
   const auto c = estimator::load_estimator_config(kSrc + "/config/estimator.yaml", {});
-  CHECK(c.est.ekf.q_acc[0] == 1e5);
-  CHECK(c.est.ekf.r_pose[0] == 0.12);
-  CHECK_FALSE(c.est.ekf.bias_states);
-  const auto b = estimator::load_estimator_config(kSrc + "/config/estimator_bias.yaml", {});
-  CHECK(b.est.ekf.bias_states);
+  CHECK(c.est.ekf.bias_states);
+  CHECK(c.est.ekf.q_acc[0] == 1.0);
+  CHECK(c.est.ekf.r_acc[0] == 1.6e-3);
+  const auto p = estimator::load_estimator_config(kSrc + "/config/estimator_paper.yaml", {});
+  CHECK(p.est.ekf.q_acc[0] == 1e5);
+  CHECK(p.est.ekf.r_pose[0] == 0.12);
+  CHECK_FALSE(p.est.ekf.bias_states);
   const auto s = estimator::load_estimator_config("", {"pairing.imu_delay_ms=3", "ekf.p0=0.2"});
   CHECK(s.est.imu_delay_ms == 3.0);
   CHECK(s.est.ekf.p0 == 0.2);

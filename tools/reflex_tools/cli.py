@@ -57,6 +57,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--svc-set", action="append", default=[], metavar="SERVICE:KEY=VALUE",
                      help="override passed to one service (e.g. detector:primary_method=mo_k135)")
     run.add_argument("--detector-config", help="detector config YAML (thresholds)")
+    run.add_argument("--estimator-config",
+                     help="estimator config YAML (default config/estimator.yaml; the paper's filter: "
+                          "config/estimator_paper.yaml)")
     run.add_argument("--robot", metavar="FILE",
                      help="robot file the estimator and detector assume (e.g. a calibrated one; "
                           "default config/robots/imes_bench.yaml); the bridge simulates the "
@@ -162,6 +165,7 @@ def _main(args) -> int:
                     summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set,
                                                  mode=args.mode, faults=args.fault, spy=args.spy,
                                                  detector_config=args.detector_config, svc_sets=svc,
+                                                 estimator_config=args.estimator_config,
                                                  echo=args.echo, robot=args.robot,
                                                  hosts=link.process_map() if link else None)
             except HostsError as e:

@@ -243,7 +243,7 @@ def services_robot_args(out: Path, robot) -> dict:
 
 
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
-                log_url: str, robot=None) -> list[ProcSpec]:
+                log_url: str, robot=None, estimator_config=None) -> list[ProcSpec]:
     missing = have_services()
     if missing:
         raise SystemExit(f"reflex: missing service executables {missing} in {service_exe('x').parent} "
@@ -262,7 +262,10 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         bridge_args += ["--set", s]
     # the services' configs are copied into the run directory and passed explicitly, so a replay
     # (and anyone reading the run later) uses exactly what the run used
-    cfg = snapshot_configs(out, {"detector": detector_config})
+    for what, path in (("--detector-config", detector_config), ("--estimator-config", estimator_config)):
+        if path and not Path(path).is_file():
+            raise SystemExit(f"reflex scenario run: {what} {path}: no such file")
+    cfg = snapshot_configs(out, {"detector": detector_config, "estimator": estimator_config})
     for svc, a in services_robot_args(out, robot).items():
         cfg[svc] = cfg.get(svc, []) + a
     specs = [logger_spec(out / "run.lcmlog", log_url),
@@ -299,7 +302,7 @@ def place_on_hosts(specs: list[ProcSpec], hosts: dict) -> None:
 def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
                  echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
-                 robot=None, on_start=None, hosts: dict | None = None) -> dict:
+                 robot=None, on_start=None, hosts: dict | None = None, estimator_config=None) -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
     and returns its summary (also written to out/summary.json). on_start(spec, popen): called
     after each process started (drills and benchmarks, e.g. bench_record's stalls). hosts: command
@@ -315,7 +318,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     write_pidfile(out / "netns.pid")
     sets = list(sets) + bridge_sets(parse_faults(faults))
     specs = build_specs(scen, out, mode, seed, sets, detector_config, svc_sets or {}, spy,
-                        with_url_opts(url, LOGGER_URL_OPTS), robot=robot)
+                        with_url_opts(url, LOGGER_URL_OPTS), robot=robot, estimator_config=estimator_config)
     for s in specs:
         s.quiet = not echo and s.name != "spy"
     # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
