@@ -235,6 +235,7 @@ void Bridge::publish_truth(std::int64_t k, const SampleTruth& tr) {
   const Vec3 F = contact_wrench_x(model_, tr, ws_truth_);
   for (int i = 0; i < 3; ++i) m.wrench_ext_x[i] = F[i];
   m.contact_force_n = tr.contact_force_n;
+  m.contact_force_window_n = tr.contact_force_window_n;
   m.bodies.resize(0);
   for (int b = 0; b < kNumBodies; ++b)
     if (tr.body_mask & (1u << b)) m.bodies.emplace_back(body_name(b));

@@ -292,6 +292,12 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     l.get_range("missing_wait_ms", c.lockstep.missing_wait_ms, 0.0, 1000.0);
     l.get_range("total_timeout_s", c.lockstep.total_timeout_s, 0.01, 3600.0);
     l.get_range("spin_us", c.lockstep.spin_us, 0.0, 10000.0);
+    // A first wait as long as the total timeout would end the run before any answer is counted
+    // missing: the robot-side watchdog could never act.
+    if (c.lockstep.first_wait_ms >= c.lockstep.total_timeout_s * 1000.0)
+      l.fail("first_wait_ms",
+             "less than total_timeout_s (" + std::to_string(c.lockstep.total_timeout_s) + " s)",
+             std::to_string(c.lockstep.first_wait_ms) + " ms");
     l.finish();
   }
   r.finish();

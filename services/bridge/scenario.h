@@ -114,7 +114,11 @@ struct ReactionConfig {
 };
 
 struct LockstepConfig {
-  double first_wait_ms = 200.0;   // [ms] wall wait for an answer while answers arrive, [0.01, 6e4]
+  // [ms] wall wait for an answer while answers arrive, [0.01, 6e4]. Longer than the safety's
+  // lockstep budget (stale_wall_lockstep_us, 500 ms): a stalled pipeline on a loaded machine is
+  // then either waited out or stopped by the safety's own deadline, never turned into 10 missing
+  // answers and a watchdog brake (seen at 200 ms with two builds running).
+  double first_wait_ms = 1000.0;
   double missing_wait_ms = 1.0;   // [ms] wall wait per sample once answers are missing, [0, 1000]
   double total_timeout_s = 3.0;   // [s] no answer at all for this long ends the run (exit 1), [0.01, 3600]
   // [us] busy-poll this long before blocking for the answer, >= 0. Saves a wake-up per sample on

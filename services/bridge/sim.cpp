@@ -220,8 +220,9 @@ void Sim::platform_state(Vec3& x, Vec3& xd) const {
   xd = k.xd;
 }
 
-void Sim::contacts(const Kin& k, SampleTruth* truth) {
-  if (!obstacle_.enabled) return;
+double Sim::contacts(const Kin& k, SampleTruth* truth) {
+  if (!obstacle_.enabled) return 0.0;
+  double sum_n = 0.0;
   const Vec2 o = obstacle_.position_m;
   const BodyGeometryConfig& g = sim_.geometry;
   const Vec2 p(k.x[0], k.x[1]);
@@ -267,6 +268,7 @@ void Sim::contacts(const Kin& k, SampleTruth* truth) {
     const mjtNum force[3] = {F[0], F[1], 0.0}, torque[3] = {0.0, 0.0, 0.0};
     const mjtNum point[3] = {Pc[0], Pc[1], 0.0};
     mj_applyFT(m_, d_, force, torque, point, body_id_[b], d_->qfrc_applied);
+    if (fn > 0.0) sum_n += F.norm();
     if (truth && fn > 0.0) {
       ContactInfo& c = truth->contacts[truth->n_contacts++];
       c.body = b;
@@ -277,6 +279,7 @@ void Sim::contacts(const Kin& k, SampleTruth* truth) {
       truth->contact_force_n += F.norm();
     }
   }
+  return sum_n;
 }
 
 double Sim::loop_error() const {
@@ -309,7 +312,7 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
     tp->body_mask = 0;
     tp->contact_force_n = 0.0;
   }
-  contacts(k, tp);
+  const double contact_n = contacts(k, tp);
   // Joint friction, applied explicitly as a joint force (the joints' MJCF damping is 0). MuJoCo
   // 2.2's Euler integrator treats dof_damping implicitly, (M + h D) qacc' = M qacc, but reports
   // the explicit qacc: qacc and the IMU then differ from the acceleration that moves the robot
@@ -371,6 +374,7 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
     w->omega_S += g * w_S;
     w->xdd += g * xdd;
     w->weight += g;
+    w->contact_max_n = std::max(w->contact_max_n, contact_n);
   }
   if (tp) {
     // Truth at the sample start: qacc belongs to that state and to tau.
@@ -387,6 +391,7 @@ void Sim::close_window(SampleTruth& truth) {
   truth.f_S = win_cur_.f_S / g;
   truth.omega_S = win_cur_.omega_S / g;
   truth.xdd_mean = win_cur_.xdd / g;
+  truth.contact_force_window_n = win_cur_.contact_max_n;
 }
 
 void Sim::begin_sample(const Vec3& tau, SampleTruth& truth) {

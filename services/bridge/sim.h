@@ -53,6 +53,9 @@ struct SampleTruth {
   int n_contacts = 0;
   std::uint32_t body_mask = 0;
   double contact_force_n = 0.0;  // [N] sum of force magnitudes
+  // [N] largest contact_force_n of the substeps in the IMU window [t_k - T/2, t_k + T/2]: the
+  // IMU sample of t_k already feels a contact that begins up to T/2 after t_k.
+  double contact_force_window_n = 0.0;
   double loop_closure_err_m = 0.0;  // [m] largest loop-closure violation at the sample start
 };
 
@@ -92,10 +95,12 @@ class Sim {
     Vec3 x, xd;
   };
   void kinematics(Kin& k) const;
-  void contacts(const Kin& k, SampleTruth* truth);
+  // Applies the obstacle's contact forces; returns the sum of their magnitudes [N].
+  double contacts(const Kin& k, SampleTruth* truth);
   struct Window {  // weighted sums over the IMU window of one sample
     Vec3 f_S = Vec3::Zero(), omega_S = Vec3::Zero(), xdd = Vec3::Zero();
     double weight = 0.0;
+    double contact_max_n = 0.0;  // [N] largest contact force sum of its substeps
   };
   void substep(int s, const Vec3& tau, SampleTruth* truth);
   double window_weight(int j) const;

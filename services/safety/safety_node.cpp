@@ -14,6 +14,7 @@ namespace reflex::safety {
 SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep)
     : lcm_(lcm), sm_(cfg, lockstep), primary_(cfg.primary_method), status_(lcm, "safety") {
   c_malformed_ = status_.add_counter("malformed");
+  c_early_ = status_.add_counter("early_answers_held");
   for (const char* n : {"wrenches", "joints", "contacts", "commands", "resets_accepted",
                         "resets_refused", "trips_stale", "trips_seq_gap", "trips_nonfinite",
                         "trips_upstream", "timeouts_answered", "reactions", "out_of_order",
@@ -79,8 +80,23 @@ void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   }
   const std::int64_t now = service::mono_us();
   sm_.on_joints(j.seq, j.utime, now);
+  // Held answers whose sample is here now, in seq order (early_ is kept sorted).
+  int used = 0;
+  while (used < early_n_ && early_[used].answers_seq <= sm_.newest_joints_seq())
+    apply_wrench(early_[used++], now);
+  if (used > 0) {
+    for (int i = used; i < early_n_; ++i) early_[i - used] = early_[i];
+    early_n_ -= used;
+  }
   answer_due(now);
   update_status();
+}
+
+void SafetyNode::apply_wrench(const core::WrenchInput& w, std::int64_t now_us) {
+  if (sm_.on_wrench(w, now_us, cmd_)) {
+    publish(cmd_);
+    status_.set_utime(w.utime_us);
+  }
 }
 
 void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
@@ -114,10 +130,16 @@ void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     }
   }
   const std::int64_t now = service::mono_us();
-  if (sm_.on_wrench(win_, now, cmd_)) {
-    publish(cmd_);
-    status_.set_utime(w.utime);
+  const std::int64_t newest = sm_.newest_joints_seq();
+  if (newest >= 0 && win_.answers_seq > newest && win_.answers_seq <= newest + kEarlyAhead &&
+      early_n_ < kEarlyHeld) {
+    int i = early_n_++;
+    for (; i > 0 && early_[i - 1].answers_seq > win_.answers_seq; --i) early_[i] = early_[i - 1];
+    early_[i] = win_;
+    status_.inc(c_early_);
+    return;  // answered when its joints sample arrives (on_joints)
   }
+  apply_wrench(win_, now);
   answer_due(now);
   update_status();
 }

@@ -60,6 +60,15 @@ class SafetyNode {
   reflex::safety_cmd_t msg_;
   core::SafetyCommand cmd_;
   core::WrenchInput win_;
+  // Wrenches that overtook their joints sample on the way here (UDP keeps no order between
+  // senders: seen on a loaded 2-core machine, the detector's answer before the bridge's sample).
+  // Held until that sample arrives instead of rejected, which would leave the sample unanswered
+  // and stop the robot on the deadline. At most kEarlyAhead samples ahead, kEarlyHeld at once.
+  static constexpr int kEarlyAhead = 2, kEarlyHeld = 4;
+  std::array<core::WrenchInput, kEarlyHeld> early_{};
+  int early_n_ = 0;
+  int c_early_ = 0;
+  void apply_wrench(const core::WrenchInput& w, std::int64_t now_us);
   std::vector<std::uint8_t> buf_;
   std::int64_t seq_ = 0;
   int primary_idx_ = -1;  // cached index of the primary method in wrench_t.methods

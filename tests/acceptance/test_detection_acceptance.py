@@ -56,9 +56,11 @@ def test_direct_ekf_detects_isolates_and_reacts(suite, name):
         assert d["latency_ms"] < mo["latency_ms"]
         red = 100.0 * (mo["latency_ms"] - d["latency_ms"]) / mo["latency_ms"]
         assert red >= PAPER_REDUCTION[name]
-    # the oracle (true wrench against the same threshold) is the physical limit
+    # the oracle (the true wrench at t_k against the same threshold) is the physical limit, up to
+    # the simulated IMU's window: it averages over [t_k - T/2, t_k + T/2], so the estimate of
+    # sample k may already hold a contact that the instantaneous true wrench shows at k + 1
     assert s["methods"]["oracle"]["detected"]
-    assert d["latency_ms"] >= s["methods"]["oracle"]["latency_ms"] - 1e-9
+    assert d["latency_ms"] >= s["methods"]["oracle"]["latency_ms"] - 1.0 - 1e-9
     # reaction: the robot comes to rest and the stop stays latched (HOLD until reset)
     assert s["reaction"]["triggered"] and s["reaction"]["stopped_s"] is not None
     assert s["reaction"]["latched"]

@@ -147,7 +147,8 @@ TEST_CASE("Watchdog: without safety commands the robot brakes to rest and says w
   const std::int64_t k_last = 560;  // the rectangle's first side, near full speed
   peer.hook = [&](std::int64_t k, safety_cmd_t&) { return k <= k_last; };
   const double a_max = 20.0;
-  const RunResult r = peer.run(args("contact_free_rectangle", {"lockstep.total_timeout_s=1.0"}));
+  const RunResult r = peer.run(
+      args("contact_free_rectangle", {"lockstep.total_timeout_s=1.0", "lockstep.first_wait_ms=200"}));
   // The run ends with an error naming what was awaited.
   CHECK(r.exit_code == 1);
   CHECK(r.stderr_text.find("REFLEX_SAFETY") != std::string::npos);
@@ -308,6 +309,10 @@ TEST_CASE("Bad input: malformed messages counted and NaN command stops and confi
     r = peer.run(args("contact_free_rectangle", {"trajectory.size_m=[0.7, 0.7]"}));
     CHECK(r.exit_code == 2);
     CHECK(r.stderr_text.find("leaves the task space") != std::string::npos);
+    r = peer.run(args("contact_free_rectangle", {"lockstep.total_timeout_s=0.5"}));
+    CHECK(r.exit_code == 2);
+    CHECK(r.stderr_text.find("lockstep.first_wait_ms") != std::string::npos);
+    CHECK(r.stderr_text.find("less than total_timeout_s") != std::string::npos);
     r = peer.run({REFLEX_BRIDGE_EXE, "--scenario", "/nonexistent/scenario.yaml"});
     CHECK(r.exit_code == 2);
     CHECK(r.stderr_text.find("/nonexistent/scenario.yaml") != std::string::npos);

@@ -36,7 +36,7 @@ template <> inline const char* layout<contact_t>() { return "q q q q s b b q3 q3
 template <> inline const char* layout<safety_cmd_t>() { return "q q q q b s q3 q3 b"; }
 template <> inline const char* layout<reset_t>() { return "q q q s s"; }
 template <> inline const char* layout<status_t>() { return "q q q s b s H sN qN q q q"; }
-template <> inline const char* layout<truth_t>() { return "q q q q3 q3 q3 q3 q3 q3 q H sN q"; }
+template <> inline const char* layout<truth_t>() { return "q q q q3 q3 q3 q3 q3 q3 q q H sN q"; }
 
 struct LengthField {
   std::size_t offset;  // [byte] in the encoding (fingerprint included)

@@ -258,7 +258,10 @@ TEST_CASE("safety node: answers ahead of the joints are rejected and named in th
   for (int i = 0; i < 20; ++i) n.step();
   const auto j = joints(n.k);
   n.l.publish(service::channel::kJoints, &j);
-  const auto rogue = wrench(n.k + 1, 0.0);  // one sample ahead, before the real answer
+  // Three samples ahead, before the real answer: beyond what transport reordering explains (up
+  // to SafetyNode::kEarlyAhead = 2 ahead is held for its sample; forged answers are stopped by
+  // authentication before they get here).
+  const auto rogue = wrench(n.k + 3, 0.0);
   n.l.publish(service::channel::kWrench, &rogue);
   const auto real = wrench(n.k, 30.0);
   n.l.publish(service::channel::kWrench, &real);
@@ -270,7 +273,8 @@ TEST_CASE("safety node: answers ahead of the joints are rejected and named in th
   drain(n.l);
   const auto& s = n.sink.status.back();
   REQUIRE(counter(s, "implausible_answers") == 1);
-  REQUIRE(s.detail.find("wrench answering seq 21") != std::string::npos);
+  REQUIRE(counter(s, "early_answers_held") == 0);
+  REQUIRE(s.detail.find("wrench answering seq 23") != std::string::npos);
   REQUIRE(s.detail.find("ahead of the newest joints sample") != std::string::npos);
 }
 
@@ -307,4 +311,43 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
   REQUIRE(m.sink.cmds.back().answers_seq == 20);
   REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
   REQUIRE(m.sink.cmds.back().reason.find("no joints sample for") != std::string::npos);
+}
+
+TEST_CASE("safety node: a wrench that overtakes its joints sample is held, not rejected",
+          "[safety][service]") {
+  // UDP keeps no order between senders: on a loaded machine the detector's answer to sample k
+  // reached the safety before the bridge's sample k, was rejected as "ahead of the newest joints
+  // sample", and the sample stayed unanswered until the deadline stopped the robot.
+  lcm::LCM l("memq://");
+  REQUIRE(l.good());
+  core::SafetyConfig cfg;
+  safety::SafetyNode node(l, cfg, /*lockstep=*/false);
+  Sink sink;
+  l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
+  for (std::int64_t k = 0; k < 30; ++k) {
+    const auto j = joints(k);
+    const auto w = wrench(k, 1.0);
+    if (k % 3 == 1) {  // the answer first
+      l.publish(service::channel::kWrench, &w);
+      drain(l);
+      l.publish(service::channel::kJoints, &j);
+    } else {
+      l.publish(service::channel::kJoints, &j);
+      drain(l);
+      l.publish(service::channel::kWrench, &w);
+    }
+    drain(l);
+  }
+  REQUIRE(sink.cmds.size() == 30);
+  for (std::int64_t k = 0; k < 30; ++k) {
+    CHECK(sink.cmds[static_cast<std::size_t>(k)].answers_seq == k);
+    CHECK(sink.cmds[static_cast<std::size_t>(k)].mode == +reflex::safety_cmd_t::RUN);
+  }
+  CHECK(node.machine().counters().implausible_answers == 0);
+  CHECK(!node.machine().latched());
+  // Far ahead is still implausible (a rogue's or a broken clock's), never held.
+  const auto w = wrench(40, 1.0);
+  l.publish(service::channel::kWrench, &w);
+  drain(l);
+  CHECK(node.machine().counters().implausible_answers == 1);
 }

@@ -36,7 +36,8 @@ WATCHDOG_SAMPLES = 10
 @pytest.mark.parametrize("svc", ["estimator", "detector"])
 def test_kill_stage_stopped_by_the_safety_not_the_watchdog(need_services, tmp_path, svc):
     """Finding 5: with the estimator or detector dead the safety stops and latches on its own
-    deadline (the joints run 8 ms of sample time ahead of the newest wrench) and answers every
+    deadline (no wrench within its wall-clock budget, or the joints 8 ms of sample time ahead of
+    the newest wrench) and answers every
     sample from then on; before, it sent nothing (0 commands after the kill) and the bridge's 10 ms
     watchdog stopped the robot."""
     out = tmp_path / svc
@@ -45,7 +46,10 @@ def test_kill_stage_stopped_by_the_safety_not_the_watchdog(need_services, tmp_pa
     f = s["faults"][0]
     assert f["speed_at_kill_mps"] > 0.05, f
     assert f["bridge_watchdog_stops"] == 0, f
-    assert f["safety_stop"] and "wrench stream stale" in f["safety_stop"], f
+    # its own deadline: in lockstep the wall-clock one (stale_wall_lockstep_us, 500 ms, shorter
+    # than the bridge's wait for an answer) or, if the bridge went on, the sample-time one
+    assert f["safety_stop"] and ("wrench stream stale" in f["safety_stop"] or
+                                 "us wall time" in f["safety_stop"]), f
     assert f["safety_stop_samples_after_last_run"] < WATCHDOG_SAMPLES, f
     assert f["safety_cmds_after_kill"] >= f["joints_after_kill"], f   # every sample answered
     assert f["rest_after_kill_ms"] is not None and f["rest_after_kill_ms"] <= REST_MS_MAX, f

@@ -2,7 +2,9 @@
 from the log alone (ground truth and the services' outputs), never from a service's own claim.
 
 Definitions (design.md "Message conventions", paper Sec. IV-C / V-C):
-- contact onset: first ground-truth sample with contact_force_n > 0;
+- contact onset: first ground-truth sample with contact_force_n > 0, or the sample before it when
+  a contact begins within that sample's IMU window (contact_force_window_n > 0: the simulated
+  IMU averages over [t_k - T/2, t_k + T/2], so its sample t_k already feels it);
 - detection of a method: first sample at or after onset whose estimate exceeds the threshold in
   any component (|F_i| > thr_i); latency = detect_s - onset_s ("detection duration" of Table II);
 - oracle: the true projected wrench (eq. 2) against the direct_ekf thresholds, the physical limit;
@@ -205,6 +207,13 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         peak = float(np.max(force)) if len(force) else 0.0
         if len(hit):
             onset_us = int(tr["utime"][hit[0]])
+            # The sample whose measurements first contain the contact: the simulated IMU window
+            # reaches T/2 past its sample, so a contact beginning there shows one sample early.
+            fw = tr.get("force_window")
+            if fw is not None and len(fw) == len(force):
+                early = np.nonzero(fw > 0)[0]
+                if len(early) and early[0] < hit[0]:
+                    onset_us = int(tr["utime"][early[0]])
             truth_body = tr["bodies"][hit[0]][0] if tr["bodies"][hit[0]] else None
             for i in hit:
                 b = tr["bodies"][i]

@@ -247,6 +247,7 @@ def read_log(path: str, allow_truncated: bool = False) -> Log:
                 T["seq"].append(m.seq); T["utime"].append(m.utime)
                 T["x"].append(list(m.x_E)); T["xd"].append(list(m.xd_E)); T["xdd"].append(list(m.xdd_E))
                 T["wext"].append(list(m.wrench_ext_x)); T["force"].append(m.contact_force_n)
+                T["force_window"].append(m.contact_force_window_n)
                 T["bodies"].append(list(m.bodies)); T["loop_err"].append(m.loop_closure_err_m)
         elif ch == "REFLEX_STATE":
             if first(ch, m.answers_seq):
@@ -296,7 +297,7 @@ def read_log(path: str, allow_truncated: bool = False) -> Log:
 
     log.joints = sort_by_seq(J, ["mono", "tau_m", "q_a"])
     log.imu = sort_by_seq(I, ["mono", "f", "omega"])
-    log.truth = sort_by_seq(T, ["x", "xd", "xdd", "wext", "force", "loop_err"], ["bodies"])
+    log.truth = sort_by_seq(T, ["x", "xd", "xdd", "wext", "force", "force_window", "loop_err"], ["bodies"])
     log.state = sort_by_seq(S, ["xdd_ekf", "xdd_numeric", "flags", "imu_fresh", "imu_seq", "mono"])
     log.safety = sort_by_seq(C, ["mode", "latched", "mono"], ["reason"])
     log.wrench_mono = sort_by_seq({**WM, "utime": WM.get("seq", [])}, ["mono"])

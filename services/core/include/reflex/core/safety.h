@@ -220,6 +220,8 @@ class SafetyMachine {
     std::int64_t pauses_excused = 0;  // host pauses of this process not held against the stages
   };
   const Counters& counters() const { return n_; }
+  // The newest joints sample seen (-1: none yet).
+  std::int64_t newest_joints_seq() const { return have_joints_ ? last_joints_seq_ : -1; }
   const StreamGuard& joints_guard() const { return guard_; }
   // "REFLEX_JOINTS: ...; answers: 2 rejected (newest: wrench answering seq 1205 utime 1205000 us,
   // newest joints seq 1204)" into buf (no allocation); the length written.
