@@ -26,8 +26,9 @@ import numpy as np
 
 from .logread import MODE_NAMES, Log, LogError, read_log, require_channels
 
-METHODS = ["direct_ekf", "direct_numeric", "mo_k20", "mo_k100", "mo_k135", "mo_k200", "mo_k500"]
-ORACLE = "oracle"
+from .methods import ORACLE, methods as detector_methods
+
+METHODS = detector_methods()  # from config/detector.yaml (methods.py)
 ORACLE_REF = "direct_ekf"
 REST_V_MPS = 2e-3        # [m/s] translational speed counted as "at rest"
 REST_W_RADPS = 2e-2      # [rad/s] angular speed counted as "at rest"

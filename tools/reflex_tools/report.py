@@ -17,20 +17,13 @@ import yaml
 
 from . import analysis, atomic
 from .logread import InputError, Log, check_input_file, read_log, require_channels
+from .methods import methods, plot_style
 from .paths import REPO
 
 AXES = ["x", "y", "phi"]
 ACC_UNITS = ["m/s²", "m/s²", "rad/s²"]
 F_LABELS = ["f_ext,x [N]", "f_ext,y [N]", "m_ext,z [Nm]"]
-METHOD_STYLE = {
-    "direct_ekf": dict(color="C3", lw=1.4, label="direct (EKF, IMU)"),
-    "direct_numeric": dict(color="C1", lw=0.9, label="direct (numeric)"),
-    "mo_k20": dict(color="C4", lw=0.8, ls="--", label="MO k=20"),
-    "mo_k100": dict(color="C5", lw=0.8, ls="--", label="MO k=100"),
-    "mo_k135": dict(color="C0", lw=1.3, label="MO k=135"),
-    "mo_k200": dict(color="C6", lw=0.8, ls="--", label="MO k=200"),
-    "mo_k500": dict(color="C8", lw=0.8, ls="--", label="MO k=500"),
-}
+METHOD_STYLE = {m: plot_style(m) for m in methods()}  # from config/detector.yaml (methods.py)
 
 
 def _plt():

@@ -15,11 +15,11 @@ from . import analysis, atomic
 from .paths import REPO
 from .scenario import CONTACT_FREE, CONTACT_SCENARIOS, run_scenario
 
-MO = ["mo_k20", "mo_k100", "mo_k135", "mo_k200", "mo_k500"]
-TABLE_COLS = MO + ["direct_ekf", "direct_numeric", "oracle"]
-COL_HEAD = {"mo_k20": "MO k=20", "mo_k100": "MO k=100", "mo_k135": "MO k=135", "mo_k200": "MO k=200",
-            "mo_k500": "MO k=500", "direct_ekf": "direct (IMU, EKF)", "direct_numeric": "direct (numeric)",
-            "oracle": "oracle (true wrench)"}
+from .methods import DIRECT, ORACLE, label, mo_methods
+
+MO = mo_methods()  # from config/detector.yaml (methods.py)
+TABLE_COLS = MO + DIRECT + [ORACLE]
+COL_HEAD = {c: label(c) for c in TABLE_COLS}
 # Paper Table II (real bench): thresholds and detection durations [ms]; None = not detected ("-").
 PAPER_THR = {"mo_k20": (13, 0.8), "mo_k100": (22, 2), "mo_k135": (29, 2.6), "mo_k200": (43, 3.8),
              "mo_k500": (108, 9.2), "direct_ekf": (29, 2.2)}
