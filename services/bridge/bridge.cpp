@@ -1,5 +1,7 @@
 #include "bridge.h"
 
+#include "reflex/core/safety.h"
+
 #include <time.h>
 
 #include <algorithm>
@@ -211,11 +213,10 @@ void Bridge::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   for (int i = 0; i < 3; ++i) delta[i] = c.direction[i] * c.distance[i];
   motion_->command(c.mode, delta, t_next);
   if (motion_->mode() != prev_mode) {
-    static const char* names[] = {"RUN", "STOP", "RETRACT", "RELEASE", "HOLD"};
     if (c.mode == safety_cmd_t::RUN) {
       set_state(status_t::OK, "running " + opt_.scenario.name + ": resumed on RUN");
     } else {
-      set_state(status_t::STOPPED, std::string(names[c.mode]) + " by safety (answers seq " +
+      set_state(status_t::STOPPED, std::string(core::safety_mode_name(static_cast<core::SafetyMode>(c.mode))) + " by safety (answers seq " +
                                        std::to_string(c.answers_seq) + "): " + c.reason);
     }
   }

@@ -11,6 +11,15 @@
 
 namespace reflex::safety {
 
+// core::SafetyMode is the message's mode (lcmtypes/safety_cmd_t.lcm, the one definition); core
+// cannot include the LCM types, so the service checks that they agree.
+static_assert(static_cast<int>(core::SafetyMode::kRun) == reflex::safety_cmd_t::RUN &&
+                  static_cast<int>(core::SafetyMode::kStop) == reflex::safety_cmd_t::STOP &&
+                  static_cast<int>(core::SafetyMode::kRetract) == reflex::safety_cmd_t::RETRACT &&
+                  static_cast<int>(core::SafetyMode::kRelease) == reflex::safety_cmd_t::RELEASE &&
+                  static_cast<int>(core::SafetyMode::kHold) == reflex::safety_cmd_t::HOLD,
+              "core::SafetyMode must equal safety_cmd_t's mode constants");
+
 SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep)
     : lcm_(lcm), sm_(cfg, lockstep), primary_(cfg.primary_method), status_(lcm, "safety") {
   c_malformed_ = status_.add_counter("malformed");

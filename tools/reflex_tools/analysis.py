@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .logread import MODE_NAMES, Log, LogError, read_log, require_channels
+from .logread import Log, LogError, mode_names, read_log, require_channels
 
 from .methods import ORACLE, methods as detector_methods
 
@@ -300,14 +300,14 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         if late.any():
             i = int(np.nonzero(late)[0][0])
             reaction["after_last_sample"] = {
-                "answers_seq": int(sf["seq"][i]), "mode": MODE_NAMES.get(int(sf["mode"][i]), str(int(sf["mode"][i]))),
+                "answers_seq": int(sf["seq"][i]), "mode": mode_names().get(int(sf["mode"][i]), str(int(sf["mode"][i]))),
                 "reason": sf["reason"][i]}
             keep = ~late
             sf = {k: (v[keep] if isinstance(v, np.ndarray) else [x for x, m in zip(v, keep) if m])
                   for k, v in sf.items()}
     if len(sf["seq"]):
         nz = np.nonzero(sf["mode"] != 0)[0]
-        reaction["final_mode"] = MODE_NAMES.get(int(sf["mode"][-1]), str(int(sf["mode"][-1])))
+        reaction["final_mode"] = mode_names().get(int(sf["mode"][-1]), str(int(sf["mode"][-1])))
         reaction["latched"] = bool(sf["latched"][-1])
         if len(nz):
             i = nz[0]
@@ -315,7 +315,7 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
             stop_us = rest_time(tr, trig_us)
             reaction.update({
                 "triggered": True, "trigger_s": to_s(trig_us), "stopped_s": to_s(stop_us),
-                "mode": MODE_NAMES.get(int(sf["mode"][i]), str(int(sf["mode"][i]))),
+                "mode": mode_names().get(int(sf["mode"][i]), str(int(sf["mode"][i]))),
                 "reason": sf["reason"][i],
                 "stop_ms": _f((stop_us - trig_us) / 1e3) if stop_us is not None else None,
             })

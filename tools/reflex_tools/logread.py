@@ -24,7 +24,11 @@ import numpy as np
 
 from .paths import ensure_types
 
-MODE_NAMES = {0: "RUN", 1: "STOP", 2: "RETRACT", 3: "RELEASE", 4: "HOLD"}
+def mode_names() -> dict:
+    """safety_cmd_t mode -> name, from the message type's own constants (lcmtypes/safety_cmd_t.lcm:
+    the one definition; the C++ side static_asserts core::SafetyMode against the same constants)."""
+    t = ensure_types().safety_cmd_t
+    return {v: k for k, v in vars(t).items() if k.isupper() and isinstance(v, int)}
 
 # lcm-logger's event framing (big-endian): sync word, event number, timestamp [us], channel length,
 # data length, then the channel name and the data.
