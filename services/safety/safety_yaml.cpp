@@ -1,16 +1,24 @@
 #include "safety_yaml.h"
 
 #include <stdexcept>
+#include <tuple>
+#include <vector>
 
 namespace reflex::safety {
 
 core::SafetyConfig read_safety_config(config::Reader& r) {
   core::SafetyConfig c;
   r.get("primary_method", c.primary_method);
-  r.get("collision_reaction", c.collision_reaction);
-  r.check_one_of("collision_reaction", c.collision_reaction, {"stop", "retract"});
-  r.get("clamping_reaction", c.clamping_reaction);
-  r.check_one_of("clamping_reaction", c.clamping_reaction, {"release", "retract", "stop"});
+  for (auto [key, allowed, out] :
+       {std::tuple<const char*, std::vector<std::string>, core::SafetyMode*>{
+            "collision_reaction", {"stop", "retract"}, &c.collision_reaction},
+        {"clamping_reaction", {"release", "retract", "stop"}, &c.clamping_reaction}}) {
+    if (!r.has(key)) continue;
+    std::string s;
+    r.get(key, s);
+    r.check_one_of(key, s, allowed);
+    core::parse_reaction(s, *out);
+  }
   r.get_range("retract_distance_m", c.retract_distance_m, 0.0, 0.2);
   r.get_range("retract_rotation_rad", c.retract_rotation_rad, 0.0, 0.5);
   r.get_range("release_distance_m", c.release_distance_m, 0.0, 0.2);

@@ -108,7 +108,7 @@ TEST_CASE("safety: collision -> RETRACT along the external wrench -> latched HOL
 
 TEST_CASE("safety: collision with reaction stop -> STOP -> HOLD", "[safety]") {
   SafetyConfig cfg;
-  cfg.collision_reaction = "stop";
+  cfg.collision_reaction = SafetyMode::kStop;
   cfg.reaction_duration_s = 0.01;
   Bench b(cfg);
   b.run_ms(5);
@@ -304,7 +304,7 @@ TEST_CASE("safety: a fault during a retraction turns it into STOP", "[safety]") 
 
 TEST_CASE("safety config validation names the key", "[safety]") {
   SafetyConfig c;
-  c.collision_reaction = "dance";
+  c.collision_reaction = SafetyMode::kRelease;  // no collision reaction
   REQUIRE_THROWS_WITH(validate_safety_config(c), Catch::Contains("collision_reaction"));
   c = SafetyConfig{};
   c.retract_distance_m = 1.0;

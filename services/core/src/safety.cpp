@@ -32,6 +32,14 @@ const char* safety_mode_name(SafetyMode m) {
   return "?";
 }
 
+bool parse_reaction(const std::string& s, SafetyMode& m) {
+  if (s == "stop") m = SafetyMode::kStop;
+  else if (s == "retract") m = SafetyMode::kRetract;
+  else if (s == "release") m = SafetyMode::kRelease;
+  else return false;
+  return true;
+}
+
 namespace {
 [[noreturn]] void bad(const std::string& key, const std::string& expected, const std::string& actual) {
   throw std::invalid_argument("safety config: key '" + key + "': expected " + expected + ", got " +
@@ -84,11 +92,11 @@ void validate_safety_config(const SafetyConfig& c) {
         c.upstream_services.begin() + i)
       bad(key, "each service once", "'" + u + "' again");
   }
-  if (c.collision_reaction != "stop" && c.collision_reaction != "retract")
-    bad("collision_reaction", "stop or retract", "'" + c.collision_reaction + "'");
-  if (c.clamping_reaction != "stop" && c.clamping_reaction != "retract" &&
-      c.clamping_reaction != "release")
-    bad("clamping_reaction", "release, retract or stop", "'" + c.clamping_reaction + "'");
+  if (c.collision_reaction != SafetyMode::kStop && c.collision_reaction != SafetyMode::kRetract)
+    bad("collision_reaction", "stop or retract", safety_mode_name(c.collision_reaction));
+  if (c.clamping_reaction != SafetyMode::kStop && c.clamping_reaction != SafetyMode::kRetract &&
+      c.clamping_reaction != SafetyMode::kRelease)
+    bad("clamping_reaction", "release, retract or stop", safety_mode_name(c.clamping_reaction));
   range("retract_distance_m", c.retract_distance_m, 0.0, 0.2);
   range("retract_rotation_rad", c.retract_rotation_rad, 0.0, 0.5);
   range("release_distance_m", c.release_distance_m, 0.0, 0.2);
@@ -144,10 +152,7 @@ void SafetyMachine::react(const ContactInput& c) {
   if (state_ != SafetyState::kRun && state_ != SafetyState::kStarting && !refine) return;
   ++n_.reactions;
   const bool clamp = c.cls == ContactClass::kClamping;
-  const std::string& how = clamp ? cfg_.clamping_reaction : cfg_.collision_reaction;
-  SafetyMode mode = how == "retract" ? SafetyMode::kRetract
-                    : how == "release" ? SafetyMode::kRelease
-                                       : SafetyMode::kStop;
+  SafetyMode mode = clamp ? cfg_.clamping_reaction : cfg_.collision_reaction;
   Vec3 w = Vec3::Zero();
   for (int i = 0; i < 3; ++i) w[i] = c.threshold[i] > 0.0 ? c.wrench[i] / c.threshold[i] : 0.0;
   const double nw = w.norm();

@@ -64,6 +64,9 @@ enum class SafetyMode : std::int8_t { kRun = 0, kStop = 1, kRetract = 2, kReleas
 enum class SafetyState : int { kStarting = 0, kRun = 1, kReacting = 2, kHold = 3 };
 const char* safety_state_name(SafetyState s);
 const char* safety_mode_name(SafetyMode m);
+// A reaction as the config writes it ("stop", "retract", "release"; case-sensitive) into m;
+// false for anything else (RUN and HOLD are no reactions).
+bool parse_reaction(const std::string& s, SafetyMode& m);
 
 // Services whose status the safety may watch (upstream_services): the pipeline's producers.
 inline const std::vector<std::string>& known_upstream_services() {
@@ -77,8 +80,8 @@ struct SafetyConfig {
   // core::is_method_name). The safety cannot see the detector's config: a method that detector
   // does not run is caught at the first wrench (a latched STOP "primary method ... missing").
   std::string primary_method = "direct_ekf";
-  std::string collision_reaction = "retract";  // "stop" or "retract"
-  std::string clamping_reaction = "release";   // "release", "retract" or "stop"
+  SafetyMode collision_reaction = SafetyMode::kRetract;  // kStop or kRetract (YAML "stop" | "retract")
+  SafetyMode clamping_reaction = SafetyMode::kRelease;   // kRelease, kRetract or kStop
   double retract_distance_m = 0.02;    // [m] translational retract displacement, 0..0.2
   double retract_rotation_rad = 0.02;  // [rad] rotational retract displacement, 0..0.5
   double release_distance_m = 0.03;    // [m] translational release displacement, 0..0.2
