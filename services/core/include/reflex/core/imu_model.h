@@ -31,14 +31,14 @@ Eigen::Matrix<T, 3, 3> rotation_xyz_intrinsic(const T& ex, const T& ey, const T&
 //   (S)a_S = S_R_E ( E_R_0 (a_0 - g_0) + (E)omegad x p + omega x (omega x p) )   (eq. 8)
 // with p = (E)p_S and a_0 = [xdd, ydd, 0]. The paper writes the gravity term as + E_R_0 g
 // with g pointing up; here g_0 is the gravity vector itself, hence the minus.
-template <class T, class V3x, class V3p, class V3e, class V3g>
-void imu_output(const V3x& x, const V3x& xd, const V3x& xdd, const V3p& p_S_E_m,
-                const V3e& euler_S_E_rad, const V3g& g_0_mps2, Eigen::Matrix<T, 3, 1>& omega_S,
-                Eigen::Matrix<T, 3, 1>& f_S) {
+// This form takes the constant mounting rotation S_R_E itself (the filters compute it once);
+// imu_output below takes the Euler angles (the calibration estimates them).
+template <class T, class V3x, class V3p, class V3g>
+void imu_output_rotated(const V3x& x, const V3x& xd, const V3x& xdd, const V3p& p_S_E_m,
+                        const Eigen::Matrix<T, 3, 3>& R_S_E, const V3g& g_0_mps2,
+                        Eigen::Matrix<T, 3, 1>& omega_S, Eigen::Matrix<T, 3, 1>& f_S) {
   using std::cos;
   using std::sin;
-  const Eigen::Matrix<T, 3, 3> R_E_S =
-      rotation_xyz_intrinsic<T>(T(euler_S_E_rad[0]), T(euler_S_E_rad[1]), T(euler_S_E_rad[2]));
   const T c = cos(T(x[2])), s = sin(T(x[2]));
   // E_R_0 = Rz(phi)^T
   const T ax0 = T(xdd[0]) - T(g_0_mps2[0]);
@@ -50,9 +50,19 @@ void imu_output(const V3x& x, const V3x& xd, const V3x& xdd, const V3p& p_S_E_m,
   // omegad x p = wd * [-py, px, 0];  omega x (omega x p) = -w^2 [px, py, 0]
   a_E[0] += -wd * py - w * w * px;
   a_E[1] += wd * px - w * w * py;
-  const Eigen::Matrix<T, 3, 3> R_S_E = R_E_S.transpose();
   f_S = R_S_E * a_E;
   omega_S = R_S_E.col(2) * w;
+}
+
+// The same with the mounting as intrinsic x-y-z Euler angles of S relative to E.
+template <class T, class V3x, class V3p, class V3e, class V3g>
+void imu_output(const V3x& x, const V3x& xd, const V3x& xdd, const V3p& p_S_E_m,
+                const V3e& euler_S_E_rad, const V3g& g_0_mps2, Eigen::Matrix<T, 3, 1>& omega_S,
+                Eigen::Matrix<T, 3, 1>& f_S) {
+  const Eigen::Matrix<T, 3, 3> R_S_E =
+      rotation_xyz_intrinsic<T>(T(euler_S_E_rad[0]), T(euler_S_E_rad[1]), T(euler_S_E_rad[2]))
+          .transpose();
+  imu_output_rotated<T>(x, xd, xdd, p_S_E_m, R_S_E, g_0_mps2, omega_S, f_S);
 }
 
 }  // namespace reflex::core
