@@ -1,6 +1,6 @@
-# Estimator: EKF and baseline (core), estimator behaviour, allocation check, synthetic end-to-end,
+# Estimator: EKF, UKF and baseline (core), estimator behaviour, allocation check, synthetic end-to-end,
 # the service over memq://, and the sim-log acceptance (skipped until a log exists).
-foreach(t test_ekf test_estimator test_alloc test_estimator_e2e)
+foreach(t test_ekf test_ukf test_estimator test_alloc test_estimator_e2e)
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE reflex_core reflex_catch_main)
   target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

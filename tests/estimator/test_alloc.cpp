@@ -1,12 +1,14 @@
 // No heap allocation in the per-sample path: global operator new is replaced by a counting one,
 // and the counter is read around add_imu + process_joints after warm-up, for the paper's filter
-// and the 15-state one, with a 3-sample IMU delay (re-filtering) and observability every sample.
+// and the 15-state one, with a 3-sample IMU delay (re-filtering) and observability every sample;
+// and around the UKF's own predict / update.
 #include <atomic>
 #include <cstdlib>
 #include <new>
 
 #include <catch2/catch.hpp>
 
+#include "reflex/core/ukf.h"
 #include "synth.h"
 
 namespace {
@@ -77,4 +79,30 @@ TEST_CASE("no heap allocation per sample in the estimator") {
     CHECK(allocs == 0);
     CHECK(est.counters().refilter_steps > 0);
   }
+}
+
+template <int NX>
+long ukf_allocs() {
+  Ukf<NX> ukf({}, RobotConfig::imes_bench().imu, Vec3(0, 0, -9.81));
+  FilterState<NX> st;
+  ukf.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), st);
+  EkfMeasurement m;
+  m.has_pose = m.has_imu = true;
+  m.x_E = Vec3(0.1, 0.0, 0.1);
+  m.omega_S_radps = Vec3(0, 0, 0.3);
+  m.f_S_mps2 = Vec3(0.5, 0.2, 9.8);
+  EkfMeasurement pose = m, imu = m;
+  pose.has_imu = false;
+  imu.has_pose = false;
+  const long before = g_allocs.load();
+  for (int k = 0; k < 100; ++k) {
+    ukf.predict(st, 1 + k % 3);
+    ukf.update(st, k % 3 == 0 ? m : k % 3 == 1 ? pose : imu);
+  }
+  return g_allocs.load() - before;
+}
+
+TEST_CASE("no heap allocation in the UKF's predict and update (9 and 15 states, every row subset)") {
+  CHECK(ukf_allocs<9>() == 0);
+  CHECK(ukf_allocs<15>() == 0);
 }

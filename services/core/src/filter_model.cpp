@@ -13,6 +13,15 @@ namespace reflex::core {
 namespace ix = ekf_index;
 namespace iy = ekf_output;
 
+const char* filter_kind_name(FilterKind k) { return k == FilterKind::kUkf ? "ukf" : "ekf"; }
+
+bool parse_filter_kind(const std::string& name, FilterKind& out) {
+  if (name == "ekf") out = FilterKind::kEkf;
+  else if (name == "ukf") out = FilterKind::kUkf;
+  else return false;
+  return true;
+}
+
 template <int NX>
 FilterModel<NX>::FilterModel(const EkfConfig& cfg, const ImuMountingConfig& mounting,
                              const Vec3& g_0_mps2)

@@ -1,16 +1,18 @@
-// State-space model of the platform filter (ekf.h): paper Sec. III-B, eqs. 6-9, with IMU bias
-// states beyond the paper. Kept apart from the EKF's update so that other filters can share it.
+// State-space model shared by the platform filters, the EKF (ekf.h) and the UKF (ukf.h): paper
+// Sec. III-B, eqs. 6-9, with IMU bias states beyond the paper.
 //
 // State (NX = 9, the paper):  [x_E (3), xd_E (3), xdd_E (3)]           in world frame 0
 //       (NX = 15, beyond it): [..., b_acc_S (3), b_gyro_S (3)]          IMU biases, sensor frame S
 // Output (up to 9 rows):      [x_E (3), (S)omega (3), (S)a_S (3)]        eq. (7)
 //
-// The transition (eq. 6) is linear: the prediction is the exact A P A^T + Q. The nonlinear output
-// model g(x) is written once (output() here, the IMU part in imu_model.h). FilterModel<9> and
+// The transition (eq. 6) is linear, so both filters predict with the same exact A P A^T + Q;
+// they differ only in how the measurement update treats the nonlinear output model g(x), which
+// is written once (output() here, the IMU part in imu_model.h). FilterModel<9> and
 // FilterModel<15> are instantiated in filter_model.cpp; no call after construction allocates.
 #pragma once
 
 #include <array>
+#include <string>
 
 #include <Eigen/Core>
 
@@ -20,11 +22,19 @@ namespace reflex::core {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
-// Filter tuning (the estimator config's `ekf:` section). Defaults are
+// Which filter estimates xdd_E (state_t.filter_kind carries the same numbers).
+enum class FilterKind : int { kEkf = 0, kUkf = 1 };
+// "ekf" / "ukf" (the config's ekf.kind values).
+const char* filter_kind_name(FilterKind k);
+// Parses "ekf" / "ukf"; false (out unchanged) for anything else.
+bool parse_filter_kind(const std::string& name, FilterKind& out);
+
+// Filter tuning (the estimator config's `ekf:` section, for either filter kind). Defaults are
 // the paper's (eq. 11, P0 = 0.1 I); bias states off. Q and R are per-sample (discrete)
 // covariances, as in the paper.
 struct EkfConfig {
   // Ranges as the estimator's config reader checks them (variances at most 1e10).
+  FilterKind kind = FilterKind::kEkf;          // ekf (paper, Algorithm 1) | ukf (ukf.h)
   double sample_time_s = 1e-3;                 // [s] T of eq. (6), [1e-5, 1]
   double p0 = 0.1;                             // [SI^2] initial variance of x, xd, xdd (P0 = p0 I), (0, 1e10]
   Vec3 q_pose{0.1e-1, 0.1e-1, 0.1e-1};         // [m^2, m^2, rad^2] process noise on x_E, [0, 1e10]
@@ -42,8 +52,19 @@ struct EkfConfig {
   double q_bias_gyro = 1e-11;                  // [(rad/s)^2] random-walk variance per sample, [0, 1]
 
   // EKF covariance update: Joseph form (robust, keeps P symmetric positive semi-definite) or the
-  // short form of Algorithm 1 line 7 followed by symmetrisation.
+  // short form of Algorithm 1 line 7 followed by symmetrisation. (The UKF always uses
+  // P - K S K^T, symmetrised.)
   bool joseph_form = true;
+
+  // UKF only: scaled unscented transform (Wan / van der Merwe). Sigma points x and
+  // x +- sqrt(NX + lambda) L_j (P = L L^T), lambda = alpha^2 (NX + kappa) - NX; weights
+  // Wm0 = lambda / (NX + lambda), Wc0 = Wm0 + 1 - alpha^2 + beta, Wi = 1 / (2 (NX + lambda)).
+  // The defaults (alpha 1, kappa 0: lambda = 0, spread sqrt(NX) sigma, Wm0 = 0, Wc0 = beta) keep
+  // every weight >= 0, so the transformed covariance is positive semi-definite by construction;
+  // a small alpha (1e-3) moves the points towards the mean and makes Wm0, Wc0 large and negative.
+  double ukf_alpha = 1.0;                      // [-] spread of the sigma points, [1e-4, 1]
+  double ukf_beta = 2.0;                       // [-] prior knowledge of the distribution (2: Gaussian), [0, 10]
+  double ukf_kappa = 0.0;                      // [-] secondary scaling, [0, 100]
 
   // Local observability (paper III-B): Kalman rank criterion of (A, C_k) every this many
   // samples (>= 1); rank threshold on sigma_min / sigma_max of the normalised observability
@@ -120,6 +141,8 @@ class FilterModel {
   // x = [x_E, xd_E, 0, (0, 0)], P = P0.
   void init(const Vec3& x_E, const Vec3& xd_E, State& s) const;
   // Process update (Algorithm 1 lines 1-3), n_steps times (n_steps > 1 predicts through a gap).
+  // Exact for the linear eq. (6): the EKF's linearisation and the UKF's unscented transform of
+  // a linear map both give exactly A x and A P A^T + Q.
   void predict(State& s, int n_steps = 1) const;
 
   // Output model g(x), eq. (7), with the biases added when NX = 15.
