@@ -2,6 +2,7 @@
 # delay assumed. Every key is optional (built-in defaults are the same values); unknown keys are
 # errors. Override single values with --set, e.g. --set pairing.imu_delay_ms=3.
 ekf:
+  kind: ekf                     # ekf (paper, Algorithm 1) | ukf (sigma-point update, same model; ukf_alpha/beta/kappa)
   sample_time_s: 0.001          # [s] T of eq. (6)
   p0: 0.1                       # P0 = p0 I for x, xd, xdd
   # Q_ekf, eq. (11b): per-sample variances of x_E, xd_E, xdd_E (x, y, phi)

@@ -5,6 +5,7 @@
 # and a jerk-sized q_acc. Measured on the synthetic rectangle with the spec bias: EKF NRMSE
 # 0.0015 (x, y) against 0.012-0.014 for the paper's filter (see the estimator report).
 ekf:
+  kind: ekf                     # ekf (paper, Algorithm 1) | ukf (sigma-point update, same model; ukf_alpha/beta/kappa)
   bias_states: true
   q_pose: [1.0e-12, 1.0e-12, 1.0e-12]
   q_vel: [1.0e-6, 1.0e-6, 1.0e-6]

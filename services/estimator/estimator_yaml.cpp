@@ -21,6 +21,10 @@ ServiceConfig read_estimator_config(config::Reader& r) {
   {
     config::Reader k = r.child("ekf");
     core::EkfConfig& f = e.ekf;
+    std::string kind = core::filter_kind_name(f.kind);
+    k.get("kind", kind);
+    k.check_one_of("kind", kind, {"ekf", "ukf"});
+    core::parse_filter_kind(kind, f.kind);
     k.get_range("sample_time_s", f.sample_time_s, 1e-5, 1.0);
     k.get_positive("p0", f.p0);
     k.check_range("p0", f.p0, 0.0, kMaxVariance);
@@ -44,6 +48,9 @@ ServiceConfig read_estimator_config(config::Reader& r) {
     k.get_range("q_bias_acc", f.q_bias_acc, 0.0, 1.0);
     k.get_range("q_bias_gyro", f.q_bias_gyro, 0.0, 1.0);
     k.get("joseph_form", f.joseph_form);
+    k.get_range("ukf_alpha", f.ukf_alpha, 1e-4, 1.0);
+    k.get_range("ukf_beta", f.ukf_beta, 0.0, 10.0);
+    k.get_range("ukf_kappa", f.ukf_kappa, 0.0, 100.0);
     k.get_range("observability_period", f.observability_period, 1, 1e6);
     k.get_range("observability_tol", f.observability_tol, 1e-300, 1.0);
     k.finish();

@@ -1,7 +1,7 @@
 // No heap allocation in the per-sample path: global operator new is replaced by a counting one,
 // and the counter is read around add_imu + process_joints after warm-up, for the paper's filter
-// and the 15-state one, with a 3-sample IMU delay (re-filtering) and observability every sample;
-// and around the UKF's own predict / update.
+// and the 15-state one, EKF and UKF, with a 3-sample IMU delay (re-filtering) and observability
+// every sample; and around the UKF's own predict / update.
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -42,10 +42,12 @@ TEST_CASE("counting operator new works (the check can fail)") {
 }
 
 TEST_CASE("no heap allocation per sample in the estimator") {
-  for (bool bias : {false, true}) {
+  for (int v = 0; v < 4; ++v) {
+    const bool bias = v % 2;
     const RobotConfig robot = RobotConfig::imes_bench();
     EstimatorConfig cfg;
     cfg.ekf.bias_states = bias;
+    cfg.ekf.kind = v < 2 ? FilterKind::kEkf : FilterKind::kUkf;
     cfg.ekf.observability_period = 1;
     Estimator est(robot, cfg);
     synth::SensorSpec spec;
@@ -75,7 +77,7 @@ TEST_CASE("no heap allocation per sample in the estimator") {
       est.process_joints(js[k], out);
       allocs += g_allocs.load() - before;
     }
-    INFO("bias states " << bias);
+    INFO("bias states " << bias << " kind " << filter_kind_name(cfg.ekf.kind));
     CHECK(allocs == 0);
     CHECK(est.counters().refilter_steps > 0);
   }

@@ -1,5 +1,5 @@
-// Estimator (kinematics + EKF + baseline) behaviour: non-finite input, seq gaps, staleness,
-// utime pairing, IMU delay by re-filtering, determinism, bias states.
+// Estimator (kinematics + EKF or UKF + baseline) behaviour: non-finite input, seq gaps,
+// staleness, utime pairing, IMU delay by re-filtering, determinism, bias states.
 #include <cstring>
 
 #include <catch2/catch.hpp>
@@ -49,7 +49,8 @@ bool same(const StateEstimate& a, const StateEstimate& b) {
   return a.utime_us == b.utime_us && a.answers_seq == b.answers_seq && a.imu_seq == b.imu_seq &&
          a.x_E == b.x_E && a.xd_E == b.xd_E && a.xdd_ekf == b.xdd_ekf &&
          a.xdd_numeric == b.xdd_numeric && a.p_diag == b.p_diag && a.flags == b.flags &&
-         a.observable == b.observable && a.obs_min_sv == b.obs_min_sv && a.bias == b.bias;
+         a.observable == b.observable && a.obs_min_sv == b.obs_min_sv && a.bias == b.bias &&
+         a.filter_kind == b.filter_kind && a.n_states == b.n_states;
 }
 
 }  // namespace
@@ -72,6 +73,7 @@ TEST_CASE("kinematics give pose and velocity; tau passed through; answers_seq") 
   CHECK(out.imu_fresh);
   CHECK(out.flags == 0);
   CHECK(out.n_states == 9);
+  CHECK(out.filter_kind == FilterKind::kEkf);  // the default
   CHECK(out.fk_status == 0);
   CHECK(out.observable);
   CHECK((out.xdd_ekf - ts.xdd).head<2>().norm() < 0.5);
@@ -266,10 +268,91 @@ TEST_CASE("IMU delay: re-filtering gives the in-order posterior once the IMU has
   CHECK(b.counters().refilter_steps >= d * (n - 2 * d));
 }
 
-TEST_CASE("deterministic: the same input gives identical output") {
+TEST_CASE("UKF: IMU delay of 3-4 samples, re-filtering gives the in-order posterior") {
+  // As the EKF's test above, with ekf.kind = ukf, both state dimensions, delays 3 and 4.
   for (bool bias : {false, true}) {
+    for (int d : {3, 4}) {
+      Feed fa, fb;
+      EstimatorConfig ca, cb;
+      ca.ekf.kind = cb.ekf.kind = FilterKind::kUkf;
+      ca.ekf.bias_states = cb.ekf.bias_states = bias;
+      cb.imu_delay_ms = d;
+      Estimator a(fa.robot, ca), b(fb.robot, cb);
+      StateEstimate oa, ob;
+      const int n = 700;
+      std::vector<JointSample> js;
+      std::vector<ImuSample> im;
+      for (int k = 0; k < n; ++k) {
+        js.push_back(fa.joints(a, k));
+        im.push_back(fa.imu(k));
+      }
+      int fresh = 0;
+      for (int k = 0; k < n; ++k) {
+        a.add_imu(im[k]);
+        a.process_joints(js[k], oa);
+        if (k == n - 1) {
+          for (int j = k - d; j <= k; ++j) b.add_imu(im[j]);
+        } else if (k >= d) {
+          b.add_imu(im[k - d]);
+        }
+        b.process_joints(js[k], ob);
+        if (k > 10 && k < n - 1) {
+          CHECK(ob.imu_seq == k - d);
+          fresh += ob.imu_fresh;
+        }
+      }
+      INFO("bias states " << bias << " delay " << d);
+      CHECK(fresh == n - 12);
+      CHECK(oa.filter_kind == FilterKind::kUkf);
+      CHECK(ob.filter_kind == FilterKind::kUkf);
+      CHECK(ob.n_states == (bias ? 15 : 9));
+      CHECK((oa.xdd_ekf - ob.xdd_ekf).norm() < 1e-9);
+      CHECK((oa.bias - ob.bias).norm() < 1e-9);
+      CHECK(oa.p_diag == ob.p_diag);
+      CHECK(b.counters().refilter_steps >= d * (n - 2 * d));
+      CHECK(a.counters().ekf_rejected == 0);
+      CHECK(b.counters().ekf_rejected == 0);
+    }
+  }
+}
+
+TEST_CASE("UKF: non-finite input is rejected and the last good state kept, as with the EKF") {
+  Feed f;
+  EstimatorConfig cfg;
+  cfg.ekf.kind = FilterKind::kUkf;
+  Estimator est(f.robot, cfg);
+  StateEstimate out, good;
+  for (int k = 0; k < 300; ++k) {
+    est.add_imu(f.imu(k));
+    est.process_joints(f.joints(est, k), good);
+  }
+  JointSample bad = f.joints(est, 300);
+  bad.qd_a_radps[0] = INFINITY;
+  est.add_imu(f.imu(300));
+  CHECK_FALSE(est.process_joints(bad, out));
+  CHECK((out.flags & kFlagNonFinite) != 0);
+  CHECK(out.xdd_ekf == good.xdd_ekf);
+  CHECK(out.filter_kind == FilterKind::kUkf);
+  ImuSample bi = f.imu(301);
+  bi.f_S_mps2[0] = std::nan("");
+  CHECK(est.add_imu(bi) == Estimator::ImuResult::kNonFinite);
+  CHECK(est.process_joints(f.joints(est, 301), out));
+  CHECK((out.flags & kFlagNonFinite) != 0);
+  CHECK(out.xdd_ekf.allFinite());
+  CHECK(est.counters().nonfinite == 2);
+  CHECK(est.counters().ekf_rejected == 0);
+  est.add_imu(f.imu(302));
+  CHECK(est.process_joints(f.joints(est, 302), out));
+  CHECK(out.flags == 0);
+  CHECK(out.imu_seq == 302);
+}
+
+TEST_CASE("deterministic: the same input gives identical output") {
+  for (int v = 0; v < 4; ++v) {
+    const bool bias = v % 2;
     EstimatorConfig cfg;
     cfg.ekf.bias_states = bias;
+    cfg.ekf.kind = v < 2 ? FilterKind::kEkf : FilterKind::kUkf;
     const RobotConfig robot = RobotConfig::imes_bench();
     Estimator e1(robot, cfg), e2(robot, cfg);
     synth::SensorSpec spec = synth::SensorSpec::spec_bias();

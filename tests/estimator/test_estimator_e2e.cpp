@@ -1,7 +1,7 @@
 // Synthetic end-to-end check of the estimator core (stand-in for the sim-log acceptance): the
 // robot's kinematics evaluated analytically along a rectangle-like trajectory at 1.41 m/s and
 // 12.44 m/s^2, encoder and IMU samples with the bench's specs, the estimator run on them, and
-// NRMSE / SNR of the EKF and of the numerical baseline.
+// NRMSE / SNR of the EKF, the UKF and the numerical baseline.
 #include <cstdio>
 
 #include <catch2/catch.hpp>
@@ -104,5 +104,50 @@ TEST_CASE("synthetic rectangle: bias-state profile removes the spec bias") {
     CHECK(f_on.nrmse[a] < 0.003);         // as good as unbiased data (0.0016)
     CHECK(f_off.nrmse[a] > 3 * f_on.nrmse[a]);
     CHECK(f_on3.nrmse[a] < 0.02);
+  }
+}
+
+TEST_CASE("synthetic rectangle: UKF beside the EKF, paper filter and bias profile, three seeds") {
+  // Same data for both filters (one seed, one noise draw). Bias profile: the UKF matches the EKF
+  // (the prior is narrow, the output model nearly linear over it). Paper filter: the UKF is in
+  // the paper's accuracy class but behind the EKF: its sigma points take the paper's Q at its
+  // word (yaw variance 0.01 rad^2 and velocity 10 (rad/s)^2 added per sample, far above the real
+  // errors), so the predicted accelerometer mean carries E[cos phi] and (var w) p terms the
+  // data do not have; the EKF drops them.
+  EstimatorConfig bias_cfg;
+  bias_cfg.ekf.q_pose = Vec3::Constant(1e-12);
+  bias_cfg.ekf.q_vel = Vec3::Constant(1e-6);
+  bias_cfg.ekf.q_acc = Vec3::Constant(1.0);
+  bias_cfg.ekf.r_pose = Vec3(1e-8, 1e-8, 1e-6);
+  const RobotConfig robot = RobotConfig::imes_bench();
+  auto figs = [&](EstimatorConfig cfg, bool bias_states, FilterKind kind, bool spec_bias, unsigned seed) {
+    cfg.ekf.bias_states = bias_states;
+    cfg.ekf.kind = kind;
+    Estimator est(robot, cfg);
+    synth::SensorSpec spec = spec_bias ? synth::SensorSpec::spec_bias() : synth::SensorSpec{};
+    spec.seed = seed;
+    const synth::Figures f = synth::figures(synth::simulate(est, robot, spec, 3.2), false);
+    CHECK(est.counters().ekf_rejected == 0);
+    return f;
+  };
+  for (unsigned seed : {1u, 2u, 3u}) {
+    const synth::Figures pe = figs({}, false, FilterKind::kEkf, false, seed);
+    const synth::Figures pu = figs({}, false, FilterKind::kUkf, false, seed);
+    const synth::Figures be = figs(bias_cfg, true, FilterKind::kEkf, true, seed);
+    const synth::Figures bu = figs(bias_cfg, true, FilterKind::kUkf, true, seed);
+    std::printf("seed %u\n", seed);
+    print("paper EKF, no bias", pe);
+    print("paper UKF, no bias", pu);
+    print("bias profile EKF, spec bias", be);
+    print("bias profile UKF, spec bias", bu);
+    for (int a = 0; a < 2; ++a) {
+      CHECK(pu.nrmse[a] < 0.012);
+      CHECK(pu.snr_db[a] >= 25.0);
+      CHECK(pu.nrmse[a] < 3.0 * pe.nrmse[a]);
+      CHECK(pu.nrmse[a] > 1.5 * pe.nrmse[a]);  // the estimator does run the UKF (0.0032 vs 0.0016)
+      CHECK(bu.nrmse[a] < 0.003);
+      CHECK(bu.snr_db[a] >= 35.0);
+      CHECK(std::abs(bu.nrmse[a] - be.nrmse[a]) < 0.05 * be.nrmse[a]);
+    }
   }
 }

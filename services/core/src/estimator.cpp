@@ -1,4 +1,4 @@
-// Platform state estimator: kinematics + EKF + numerical baseline, paired by utime. See
+// Platform state estimator: kinematics + EKF or UKF + numerical baseline, paired by utime. See
 // estimator.h for the re-filtering design that handles the IMU transport delay.
 #include "reflex/core/estimator.h"
 
@@ -108,17 +108,17 @@ void Estimator::refilter(Filter<NX>& f, int from_age) {
     const bool prior_ok = !sl.reinit && age + 1 < count_ && f.valid[phys(age + 1)];
     if (prior_ok) {
       st = f.post[phys(age + 1)];
-      f.ekf.predict(st, sl.n_steps);
+      f.model().predict(st, sl.n_steps);
     } else if (sl.meas.has_pose) {
       // Start (or restart) from the kinematics of this slot.
-      f.ekf.init(sl.meas.x_E, sl.xd_E, st);
+      f.model().init(sl.meas.x_E, sl.xd_E, st);
       if (age == 0) ++counters_.reinit;
     } else {
       f.valid[p] = false;
       continue;
     }
     f.valid[p] = true;
-    if ((sl.meas.has_pose || sl.meas.has_imu) && !f.ekf.update(st, sl.meas))
+    if ((sl.meas.has_pose || sl.meas.has_imu) && !f.update(st, sl.meas))
       ++counters_.ekf_rejected;
   }
 }
@@ -127,6 +127,7 @@ template <int NX>
 void Estimator::fill_filter_output(Filter<NX>& f, StateEstimate& out, bool eval_obs) {
   const int p = phys(0);
   out.n_states = NX;
+  out.filter_kind = cfg_.ekf.kind;
   out.filter_valid = f.valid[p];
   if (!f.valid[p]) return;
   const auto& st = f.post[p];
@@ -136,7 +137,7 @@ void Estimator::fill_filter_output(Filter<NX>& f, StateEstimate& out, bool eval_
     out.bias.template head<3>() = st.x.template segment<3>(ekf_index::kBiasAcc);
     out.bias.template tail<3>() = st.x.template segment<3>(ekf_index::kBiasGyro);
   }
-  if (eval_obs) last_obs_sv_ = f.ekf.observability(st.x, last_observable_);
+  if (eval_obs) last_obs_sv_ = f.model().observability(st.x, last_observable_);
   out.observable = last_observable_;
   out.obs_min_sv = last_obs_sv_;
 }

@@ -1,6 +1,7 @@
 // Platform state estimator of the estimator service (paper III-A/III-B), without any I/O:
 // forward and differential kinematics give x_E and xd_E (published as they are, paper III-A),
-// the EKF (ekf.h) gives xdd_E, the numerical baseline (numeric_diff.h) gives xdd_numeric.
+// the EKF (ekf.h) or the UKF (ukf.h) on the same model (config ekf.kind) gives xdd_E, the
+// numerical baseline (numeric_diff.h) gives xdd_numeric.
 //
 // Pairing and transport delay. IMU and joint samples are paired by utime (the measurement time),
 // never by arrival. An IMU sample may arrive after its joint sample (the bench's IMU is 3-4 ms
@@ -8,7 +9,7 @@
 // measurements and the filter posterior after each; an IMU sample for an already processed
 // joint sample is attached to that slot and, when the next joint sample is processed, the
 // filter is re-run from that slot to the newest (re-filtering, exact for a linear prediction and
-// the same EKF linearisation as in-order processing). So the estimate for the newest joint
+// the same EKF linearisation or UKF sigma points as in-order processing). So the estimate for the newest joint
 // sample is published on time, as soon as its joint sample arrives, never waiting for the IMU;
 // it holds all IMU information that has arrived. Cost: (delay + 1) filter steps per sample.
 // The alternative, an out-of-sequence measurement update, would be cheaper but approximate for
@@ -23,6 +24,7 @@
 #include "reflex/core/ekf.h"
 #include "reflex/core/model.h"
 #include "reflex/core/numeric_diff.h"
+#include "reflex/core/ukf.h"
 
 namespace reflex::core {
 
@@ -74,14 +76,15 @@ struct StateEstimate {
   std::int64_t imu_seq = -1;           // newest IMU sample fused (-1: none)
   Vec3 x_E{Vec3::Zero()};              // [m, m, rad] forward kinematics
   Vec3 xd_E{Vec3::Zero()};             // [m/s, m/s, rad/s] differential kinematics
-  Vec3 xdd_ekf{Vec3::Zero()};          // [m/s^2, m/s^2, rad/s^2] EKF
+  Vec3 xdd_ekf{Vec3::Zero()};          // [m/s^2, m/s^2, rad/s^2] the filter (EKF or UKF: filter_kind)
   Vec3 xdd_numeric{Vec3::Zero()};      // [m/s^2, m/s^2, rad/s^2] baseline
   Vec3 tau_m_Nm{Vec3::Zero()};         // [Nm] of the answered joint sample
   Vec6 bias{Vec6::Zero()};             // [m/s^2 (3), rad/s (3)] b_acc_S, b_gyro_S (0 without)
+  FilterKind filter_kind = FilterKind::kEkf;  // which filter produced xdd_ekf, p_diag, bias
   int n_states = 9;
   std::array<double, kMaxEkfStates> p_diag{};  // first n_states valid
   int fk_status = 0;                   // FkStatus
-  bool filter_valid = false;           // the EKF has been initialised
+  bool filter_valid = false;           // the filter has been initialised
   bool observable = false;
   double obs_min_sv = 0.0;
   bool imu_fresh = false;
@@ -128,6 +131,7 @@ class Estimator {
   const EstimatorConfig& config() const { return cfg_; }
   const Model& model() const { return model_; }
   int n_states() const { return cfg_.ekf.bias_states ? 15 : 9; }
+  FilterKind filter_kind() const { return cfg_.ekf.kind; }
 
  private:
   struct Slot {
@@ -138,12 +142,21 @@ class Estimator {
     Vec3 xd_E{Vec3::Zero()};  // [m/s, m/s, rad/s] differential kinematics (filter start)
     std::int64_t imu_seq = -1;
   };
+  // The filter of one state dimension and its posterior history. EKF and UKF share the model
+  // and the state type, so one history serves either; cfg.ekf.kind picks the update.
   template <int NX>
   struct Filter {
     Ekf<NX> ekf;
-    std::array<typename Ekf<NX>::State, kMaxHistory> post{};
+    Ukf<NX> ukf;
+    bool unscented;
+    std::array<FilterState<NX>, kMaxHistory> post{};
     std::array<bool, kMaxHistory> valid{};
-    Filter(const EkfConfig& c, const ImuMountingConfig& m, const Vec3& g) : ekf(c, m, g) {}
+    Filter(const EkfConfig& c, const ImuMountingConfig& m, const Vec3& g)
+        : ekf(c, m, g), ukf(c, m, g), unscented(c.kind == FilterKind::kUkf) {}
+    const FilterModel<NX>& model() const { return ekf.model(); }
+    bool update(FilterState<NX>& s, const EkfMeasurement& m) const {
+      return unscented ? ukf.update(s, m) : ekf.update(s, m);
+    }
   };
 
   int phys(int age) const { return (head_ - age + 2 * hist_) % hist_; }
