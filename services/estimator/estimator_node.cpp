@@ -37,6 +37,9 @@ EstimatorNode::EstimatorNode(lcm::LCM& lcm, const core::RobotConfig& robot,
   text_.reserve(1280);
   status_.set_state(reflex::status_t::STARTING, detail_);
 
+  // (static const members of the generated type: read as values, never bound to a reference)
+  state_.filter_kind = est_.filter_kind() == core::FilterKind::kUkf ? std::int8_t{reflex::state_t::UKF}
+                                                                     : std::int8_t{reflex::state_t::EKF};
   state_.n_states = static_cast<std::int8_t>(est_.n_states());
   state_.p_diag.assign(state_.n_states, 0.0);
   buf_.resize(static_cast<std::size_t>(state_.getEncodedSize()) + 64);

@@ -105,6 +105,7 @@ TEST_CASE("service: one state per joint sample, paired by utime, fields passed t
   CHECK(s.imu_seq == 299);
   CHECK(s.tau_m_Nm[2] == Approx(300.0));
   CHECK(s.n_states == 9);
+  CHECK(s.filter_kind == int(state_t::EKF));
   CHECK(s.p_diag.size() == 9);
   CHECK(s.fk_status == 0);
   CHECK(s.observable);
@@ -204,6 +205,60 @@ TEST_CASE("service config: the shipped files load, unknown keys and bad values a
   CHECK_THROWS_WITH(estimator::load_estimator_config("", {"pairing.imu_delay_ms=30"}),
                     Catch::Contains("history_samples"));
   CHECK_THROWS(estimator::load_estimator_config("/nonexistent/estimator.yaml", {}));
+  CHECK(c.est.ekf.kind == core::FilterKind::kEkf);
+  CHECK(b.est.ekf.kind == core::FilterKind::kEkf);
+  const auto u = estimator::load_estimator_config(kSrc + "/config/estimator_bias.yaml",
+                                                  {"ekf.kind=ukf", "ekf.ukf_alpha=0.5"});
+  CHECK(u.est.ekf.kind == core::FilterKind::kUkf);
+  CHECK(u.est.ekf.ukf_alpha == 0.5);
+  CHECK(u.est.ekf.bias_states);
+  CHECK_THROWS_WITH(estimator::load_estimator_config(kSrc + "/config/estimator.yaml", {"ekf.kind=ufk"}),
+                    Catch::Contains(kSrc + "/config/estimator.yaml") &&
+                        Catch::Contains("key 'ekf.kind'") && Catch::Contains("ekf|ukf") &&
+                        Catch::Contains("'ufk'"));
+  CHECK_THROWS_WITH(estimator::load_estimator_config("", {"ekf.ukf_alpha=0"}),
+                    Catch::Contains("key 'ekf.ukf_alpha'"));
+}
+
+TEST_CASE("service: ekf.kind = ukf, the state says which filter (state_t.filter_kind, n_states)") {
+  lcm::LCM lcm{"memq://"};
+  REQUIRE(lcm.good());
+  const core::RobotConfig robot = config::load_robot(kSrc + "/config/robots/imes_bench.yaml");
+  estimator::ServiceConfig cfg =
+      estimator::load_estimator_config(kSrc + "/config/estimator_bias.yaml", {"ekf.kind=ukf"});
+  Sink sink;
+  estimator::EstimatorNode node(lcm, robot, cfg);
+  lcm.subscribe(service::channel::kState, &Sink::on_state, &sink);
+  synth::Rectangle traj;
+  for (int k = 0; k < 300; ++k) {
+    const auto ts = traj.at(k * 1e-3);
+    imu_t m{};
+    m.utime = 1000000 + k * 1000;
+    m.seq = k;
+    core::Vec3 w, f;
+    core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                             robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2, w, f);
+    for (int i = 0; i < 3; ++i) {
+      m.f_S_mps2[i] = f[i];
+      m.omega_S_radps[i] = w[i];
+    }
+    lcm.publish(service::channel::kImu, &m);
+    core::Vec9 q;
+    node.estimator().model().inverse_kinematics(ts.x, q);
+    joints_t j{};
+    j.utime = m.utime;
+    j.seq = k;
+    for (int i = 0; i < 3; ++i) j.q_a_rad[i] = q[3 * i];
+    lcm.publish(service::channel::kJoints, &j);
+    drain(lcm);
+  }
+  REQUIRE(sink.states.size() == 300);
+  const state_t& s = sink.states.back();
+  CHECK(s.filter_kind == int(state_t::UKF));
+  CHECK(s.n_states == 15);
+  CHECK(s.p_diag.size() == 15);
+  CHECK(s.flags == 0);
+  CHECK(std::abs(s.xdd_ekf[0] - traj.at(0.299).xdd[0]) < 0.3);
 }
 
 TEST_CASE("service config: every numeric key has a finite upper bound, named when exceeded") {
@@ -223,6 +278,9 @@ TEST_CASE("service config: every numeric key has a finite upper bound, named whe
       {"ekf.q_bias_gyro=2", "ekf.q_bias_gyro"},
       {"ekf.observability_period=2000000", "ekf.observability_period"},
       {"ekf.observability_tol=2", "ekf.observability_tol"},
+      {"ekf.ukf_alpha=1.5", "ekf.ukf_alpha"},
+      {"ekf.ukf_beta=11", "ekf.ukf_beta"},
+      {"ekf.ukf_kappa=101", "ekf.ukf_kappa"},
       {"numeric.cutoff_hz=1000", "numeric.cutoff_hz"},
       {"fk.max_iterations=5000", "fk.max_iterations"},
       {"fk.tolerance=1", "fk.tolerance"},

@@ -120,6 +120,7 @@ template <> state_t make(Rng& rng) {
   m.utime = ri(rng); m.seq = ri(rng); m.answers_seq = ri(rng); m.imu_seq = ri(rng);
   fill(rng, m.x_E, 3); fill(rng, m.xd_E, 3); fill(rng, m.xdd_ekf, 3); fill(rng, m.xdd_numeric, 3);
   fill(rng, m.tau_m_Nm, 3);
+  m.filter_kind = static_cast<std::int8_t>(rng() % 2);
   static const int dims[] = {0, 9, 15};
   m.n_states = static_cast<std::int8_t>(dims[rng() % 3]);
   m.p_diag.resize(static_cast<std::size_t>(m.n_states));

@@ -29,7 +29,7 @@ namespace reflex::lcm_layout {
 template <class T> const char* layout();
 template <> inline const char* layout<joints_t>() { return "q q q q3 q3 q3"; }
 template <> inline const char* layout<imu_t>() { return "q q q q3 q3"; }
-template <> inline const char* layout<state_t>() { return "q q q q q q3 q3 q3 q3 q3 B qN b b q b i"; }
+template <> inline const char* layout<state_t>() { return "q q q q q q3 q3 q3 q3 q3 b B qN b b q b i"; }
 template <> inline const char* layout<wrench_entry_t>() { return "s q3 q3 b3"; }
 template <> inline const char* layout<wrench_t>() { return "q q q q H eN"; }
 template <> inline const char* layout<contact_t>() { return "q q q q s b b q3 q3 s q s q"; }

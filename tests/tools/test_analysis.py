@@ -50,6 +50,18 @@ def test_estimation_metrics(step):
         want = 0.1 * np.sqrt(np.mean(y[:, i] ** 2)) / np.ptp(y[:, i])
         assert s["estimation"]["ekf"]["nrmse"][i] == pytest.approx(want, rel=1e-9)
     assert s["estimation"]["numeric"]["snr_db"][0] < 15
+    assert s["estimation"]["filter"] == {"kind": "ekf", "n_states": 0}
+
+
+def test_estimation_names_the_filter(tmp_path):
+    # state_t.filter_kind: the summary and its one-screen form say which filter made xdd_ekf
+    import reflex
+
+    p = tmp_path / "ukf.lcmlog"
+    synth.write_step_log(str(p), n=300, onset_k=150, stop_k=200, filter_kind=reflex.state_t.UKF)
+    s = analysis.analyse(str(p))
+    assert s["estimation"]["filter"] == {"kind": "ukf", "n_states": 0}
+    assert "estimation UKF " in analysis.one_screen(s)
 
 
 def test_reaction_and_isolation(step):

@@ -30,6 +30,7 @@ ORACLE_REF = "direct_ekf"
 REST_V_MPS = 2e-3        # [m/s] translational speed counted as "at rest"
 REST_W_RADPS = 2e-2      # [rad/s] angular speed counted as "at rest"
 REST_HOLD_S = 0.02       # [s] must stay at rest this long (or to the end of the log)
+FILTER_KINDS = {0: "ekf", 1: "ukf"}  # state_t.filter_kind (EKF, UKF)
 
 SUMMARY_SCHEMA = {
     "scenario": str, "seed": (int, type(None)), "duration_s": float, "samples": int,
@@ -278,6 +279,12 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
                 n, s = nrmse_snr(y, st[col].reshape(-1, 3)[i_s])
                 est[key] = {"nrmse": n, "snr_db": s}
         est["paired_samples"] = int(len(common))
+    if len(st["seq"]):
+        # which filter produced xdd_ekf (state_t.filter_kind, n_states); "mixed" if it changed
+        kinds = {FILTER_KINDS.get(int(k), str(int(k))) for k in st["filter_kind"]}
+        dims = {int(n) for n in st["n_states"]}
+        est["filter"] = {"kind": kinds.pop() if len(kinds) == 1 else "mixed",
+                         "n_states": dims.pop() if len(dims) == 1 else None}
 
     # reaction
     sf = log.safety
@@ -409,8 +416,10 @@ def one_screen(s: dict) -> str:
     def fmt(v, p):
         return "/".join("-" if x is None else f"{x:{p}}" for x in v)
 
-    lines.append(f"estimation EKF NRMSE {fmt(e['ekf']['nrmse'], '.4f')}  SNR {fmt(e['ekf']['snr_db'], '.1f')} dB")
-    lines.append(f"           num NRMSE {fmt(e['numeric']['nrmse'], '.4f')}  SNR "
+    f = e.get("filter") or {}
+    name = f"{f.get('kind', 'ekf').upper()}{f.get('n_states') or ''}"
+    lines.append(f"estimation {name:<5} NRMSE {fmt(e['ekf']['nrmse'], '.4f')}  SNR {fmt(e['ekf']['snr_db'], '.1f')} dB")
+    lines.append(f"           num   NRMSE {fmt(e['numeric']['nrmse'], '.4f')}  SNR "
                  f"{fmt(e['numeric']['snr_db'], '.1f')} dB")
     r = s["reaction"]
     if r["triggered"]:

@@ -158,7 +158,7 @@ class Log:
     joints: dict = field(default_factory=dict)          # seq, utime, publish_mono_us, tau_m
     imu: dict = field(default_factory=dict)             # seq, utime, publish_mono_us
     truth: dict = field(default_factory=dict)           # seq, utime, xd, xdd, wext, force, bodies
-    state: dict = field(default_factory=dict)           # seq(answers), utime, xdd_ekf, xdd_numeric, flags
+    state: dict = field(default_factory=dict)           # seq(answers), utime, xdd_ekf, xdd_numeric, flags, filter_kind, n_states
     methods: dict = field(default_factory=dict)         # method -> MethodSeries
     wrench_mono: dict = field(default_factory=dict)     # seq, publish_mono_us of wrench_t
     safety: dict = field(default_factory=dict)          # seq(answers), utime, mode, reason, latched, mono
@@ -254,6 +254,7 @@ def read_log(path: str, allow_truncated: bool = False) -> Log:
                 S["xdd_ekf"].append(list(m.xdd_ekf)); S["xdd_numeric"].append(list(m.xdd_numeric))
                 S["flags"].append(m.flags); S["imu_fresh"].append(bool(m.imu_fresh))
                 S["imu_seq"].append(m.imu_seq)
+                S["filter_kind"].append(m.filter_kind); S["n_states"].append(m.n_states)
         elif ch == "REFLEX_WRENCH":
             if first(ch, m.answers_seq):
                 WM["seq"].append(m.answers_seq); WM["mono"].append(m.publish_mono_us)
@@ -297,7 +298,8 @@ def read_log(path: str, allow_truncated: bool = False) -> Log:
     log.joints = sort_by_seq(J, ["mono", "tau_m", "q_a"])
     log.imu = sort_by_seq(I, ["mono", "f", "omega"])
     log.truth = sort_by_seq(T, ["x", "xd", "xdd", "wext", "force", "loop_err"], ["bodies"])
-    log.state = sort_by_seq(S, ["xdd_ekf", "xdd_numeric", "flags", "imu_fresh", "imu_seq", "mono"])
+    log.state = sort_by_seq(S, ["xdd_ekf", "xdd_numeric", "flags", "imu_fresh", "imu_seq", "mono",
+                                "filter_kind", "n_states"])
     log.safety = sort_by_seq(C, ["mode", "latched", "mono"], ["reason"])
     log.wrench_mono = sort_by_seq({**WM, "utime": WM.get("seq", [])}, ["mono"])
     for name, d in W.items():

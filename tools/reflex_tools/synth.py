@@ -10,9 +10,9 @@ from .paths import ensure_types
 
 def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float = 50.0,
                    direct_delay_k: int = 3, mo_gain: float = 135.0, fp_numeric_k: int = 100,
-                   stop_k: int = 600, seed: int = 0) -> dict:
+                   stop_k: int = 600, seed: int = 0, filter_kind: int = 0) -> dict:
     """A log of a force step of `force_n` in x at sample `onset_k` (1 ms samples, utime = k*1000):
-    truth, state, wrench (direct_ekf steps `direct_delay_k` samples late, mo_k135 answers with a
+    truth, state (from the filter `filter_kind`, state_t.EKF or UKF), wrench (direct_ekf steps `direct_delay_k` samples late, mo_k135 answers with a
     first-order lag of gain `mo_gain`, eq. (4)), a contact event, and safety commands (STOP at the
     direct_ekf detection, at rest at `stop_k`). Returns the expected answers."""
     import lcm
@@ -50,7 +50,7 @@ def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float 
         st.publish_mono_us = mono + 100
         st.xdd_ekf = list(xdd[k] * (1 + scale))
         st.xdd_numeric = list(xdd[k] + rng.normal(0, 0.3, 3))
-        st.n_states = 0; st.p_diag = []
+        st.filter_kind = filter_kind; st.n_states = 0; st.p_diag = []
         log.write_event(u, "REFLEX_STATE", st.encode())
         w = t.wrench_t(); w.utime = u; w.seq = k; w.answers_seq = k; w.publish_mono_us = mono + 200
         entries = []
