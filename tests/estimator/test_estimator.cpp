@@ -277,8 +277,10 @@ TEST_CASE("UKF: IMU delay of 3-4 samples, re-filtering gives the in-order poster
       ca.ekf.kind = cb.ekf.kind = FilterKind::kUkf;
       ca.ekf.bias_states = cb.ekf.bias_states = bias;
       cb.imu_delay_ms = d;
-      Estimator a(fa.robot, ca), b(fb.robot, cb);
-      StateEstimate oa, ob;
+      EstimatorConfig ce = ca;
+      ce.ekf.kind = FilterKind::kEkf;
+      Estimator a(fa.robot, ca), b(fb.robot, cb), e(fa.robot, ce);
+      StateEstimate oa, ob, oe;
       const int n = 700;
       std::vector<JointSample> js;
       std::vector<ImuSample> im;
@@ -290,6 +292,8 @@ TEST_CASE("UKF: IMU delay of 3-4 samples, re-filtering gives the in-order poster
       for (int k = 0; k < n; ++k) {
         a.add_imu(im[k]);
         a.process_joints(js[k], oa);
+        e.add_imu(im[k]);
+        e.process_joints(js[k], oe);
         if (k == n - 1) {
           for (int j = k - d; j <= k; ++j) b.add_imu(im[j]);
         } else if (k >= d) {
@@ -302,6 +306,8 @@ TEST_CASE("UKF: IMU delay of 3-4 samples, re-filtering gives the in-order poster
         }
       }
       INFO("bias states " << bias << " delay " << d);
+      // It is the UKF that runs: the EKF on the same data ends elsewhere (paper Q, see e2e).
+      CHECK((oe.xdd_ekf - oa.xdd_ekf).norm() > 1e-3);
       CHECK(fresh == n - 12);
       CHECK(oa.filter_kind == FilterKind::kUkf);
       CHECK(ob.filter_kind == FilterKind::kUkf);
