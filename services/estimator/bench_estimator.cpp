@@ -1,6 +1,6 @@
 // bench-estimator: per-sample cost of the estimator's 1 kHz path (FK + differential kinematics
-// + EKF step + baseline), median and p99 in microseconds, for the paper's filter and the
-// variants. Inputs are pre-generated synthetic samples (tests/estimator/synth.h).
+// + filter step + baseline), median and p99 in microseconds, for the paper's filter, the
+// variants, and the UKF beside the EKF (goal: <= 20 us median). Inputs are pre-generated synthetic samples (tests/estimator/synth.h).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -80,6 +80,40 @@ void bench(const char* name, const RobotConfig& robot, const Inputs& in, Estimat
   report(name, all, medians);
 }
 
+// One filter step alone (predict + pose/IMU update), on the estimator's measurements of the
+// rectangle: the filter's share of the per-sample cost, EKF against UKF.
+template <class F>
+void bench_filter(const char* name, const RobotConfig& robot, const Inputs& in, EkfConfig cfg) {
+  const F f(cfg, robot.imu, robot.dynamics.gravity_mps2);
+  const Model model(robot);
+  std::vector<EkfMeasurement> meas(in.js.size());
+  Vec3 x = robot.home_x;
+  for (size_t k = 0; k < in.js.size(); ++k) {
+    model.forward_kinematics(in.js[k].q_a_rad, x);
+    meas[k].has_pose = meas[k].has_imu = true;
+    meas[k].x_E = x;
+    meas[k].omega_S_radps = in.im[k].omega_S_radps;
+    meas[k].f_S_mps2 = in.im[k].f_S_mps2;
+  }
+  std::vector<double> all, medians;
+  for (int r = 0; r < kRepeats; ++r) {
+    typename F::State st;
+    f.init(meas[0].x_E, Vec3::Zero(), st);
+    std::vector<double> t;
+    t.reserve(meas.size());
+    for (size_t k = 1; k < meas.size(); ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      f.predict(st);
+      f.update(st, meas[k]);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    }
+    medians.push_back(median_of(t));
+    all.insert(all.end(), t.begin(), t.end());
+  }
+  report(name, all, medians);
+}
+
 }  // namespace
 
 int main() {
@@ -119,6 +153,18 @@ int main() {
   bias.ekf.bias_states = true;
   bench("estimator, 15 states (bias), delay 0", robot, in, bias, 0);
   bench("estimator, 15 states (bias), IMU delay 3", robot, in, bias, 3);
+  EstimatorConfig ukf = paper;
+  ukf.ekf.kind = FilterKind::kUkf;
+  bench("estimator, UKF (9 states), delay 0", robot, in, ukf, 0);
+  bench("estimator, UKF (9 states), IMU delay 3", robot, in, ukf, 3);
+  EstimatorConfig ukf15 = bias;
+  ukf15.ekf.kind = FilterKind::kUkf;
+  bench("estimator, UKF 15 states (bias), delay 0", robot, in, ukf15, 0);
+  bench("estimator, UKF 15 states (bias), IMU delay 3", robot, in, ukf15, 3);
+  bench_filter<Ekf<9>>("filter step only: EKF 9 states (predict + update)", robot, in, paper.ekf);
+  bench_filter<Ukf<9>>("filter step only: UKF 9 states", robot, in, paper.ekf);
+  bench_filter<Ekf<15>>("filter step only: EKF 15 states", robot, in, bias.ekf);
+  bench_filter<Ukf<15>>("filter step only: UKF 15 states", robot, in, bias.ekf);
   EstimatorConfig shortform = paper;
   shortform.ekf.joseph_form = false;
   bench("estimator, paper EKF, short covariance update", robot, in, shortform, 0);
