@@ -153,6 +153,9 @@ int main() {
   bias.ekf.bias_states = true;
   bench("estimator, 15 states (bias), delay 0", robot, in, bias, 0);
   bench("estimator, 15 states (bias), IMU delay 3", robot, in, bias, 3);
+  EstimatorConfig bias_obs_off = bias;
+  bias_obs_off.ekf.observability_period = 1000000;
+  bench("  same, delay 0, observability never", robot, in, bias_obs_off, 0);
   EstimatorConfig ukf = paper;
   ukf.ekf.kind = FilterKind::kUkf;
   bench("estimator, UKF (9 states), delay 0", robot, in, ukf, 0);
