@@ -5,6 +5,7 @@
 # Keys not given take core::EkfConfig's built-in values (the paper's). Unknown keys are errors.
 # Override single values with --set, e.g. --set pairing.imu_delay_ms=3.
 ekf:
+  kind: ekf                     # ekf (paper, Algorithm 1) | ukf (sigma-point update, same model; ukf_alpha/beta/kappa)
   sample_time_s: 0.001          # [s] T of eq. (6)
   p0: 0.1                       # P0 = p0 I for x, xd, xdd (the paper's)
   # The bias is told apart from the platform acceleration only through the kinematic chain

@@ -4,6 +4,7 @@
 # cannot absorb; the services' default is config/estimator.yaml (bias states, docs/design.md).
 # Use: reflex-estimator --config config/estimator_paper.yaml. Unknown keys are errors.
 ekf:
+  kind: ekf                     # ekf (paper, Algorithm 1) | ukf (sigma-point update, same model; ukf_alpha/beta/kappa)
   sample_time_s: 0.001          # [s] T of eq. (6)
   p0: 0.1                       # P0 = p0 I for x, xd, xdd
   # Q_ekf, eq. (11b): per-sample variances of x_E, xd_E, xdd_E (x, y, phi)
