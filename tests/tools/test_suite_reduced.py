@@ -24,3 +24,9 @@ def test_reduced_suite(need_services, tmp_path):
     assert plat["methods"]["direct_ekf"]["detected"]
     suite = json.loads((tmp_path / "suite.json").read_text())
     assert suite["checks"]["faster_than_mo_k135:platform_collision"], md
+    # issue 18: the UKF beside the EKF in the accuracy table, from a run that really used it
+    assert "| UKF (same model, sigma-point update) |" in md
+    assert suite["checks"]["ukf_row_is_the_ukf"]
+    ukf = json.loads((tmp_path / "contact_free_rectangle_ukf" / "summary.json").read_text())
+    assert ukf["estimation"]["filter"]["kind"] == "ukf"
+    assert free["estimation"]["filter"]["kind"] == "ekf"

@@ -81,6 +81,14 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
             thr_all[m] = list(np.maximum(thr_all.get(m, [0.0, 0.0, 0.0]), v))
     if not thr_all:
         raise SystemExit("reflex suite: the contact-free run recorded no wrench estimates (REFLEX_WRENCH)")
+    # the same contact-free motion with the unscented filter (ekf.kind = ukf), for the accuracy
+    # table only (thresholds and contact runs use the services' default filter)
+    for seed in seed_list:
+        d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
+        log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets, mode=mode, echo=echo,
+                         svc_sets={"estimator": ["ekf.kind=ukf"]})
+        runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
     det_cfg = out / "detector_thresholds.yaml"
     write_detector_config(thr_all, det_cfg)
@@ -212,11 +220,18 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
              "Paper (simulation, IV-C): EKF NRMSE < 0.012 and SNR ≥ 25 dB; numeric 0.09 and 8 dB.\n")
     L.append("| estimator | NRMSE x | NRMSE y | NRMSE φ | SNR x [dB] | SNR y [dB] | SNR φ [dB] | paper | meets paper |")
     L.append("|---|---|---|---|---|---|---|---|---|")
-    for key, label, paper in (("ekf", "EKF (IMU + encoders)", "< 0.012 / ≥ 25 dB"),
-                              ("numeric", "numeric (2× diff + 20 Hz low-pass)", "0.09 / 8 dB")):
-        n = [_mean([s["estimation"][key]["nrmse"][i] for s in free]) for i in range(3)]
-        sn = [_mean([s["estimation"][key]["snr_db"][i] for s in free]) for i in range(3)]
-        if key == "ekf":
+    free_ukf = [s for _, s in runs.get("free_ukf", [])]
+    rows = [("ekf", free, "EKF (IMU + encoders)", "< 0.012 / ≥ 25 dB"),
+            ("numeric", free, "numeric (2× diff + 20 Hz low-pass)", "0.09 / 8 dB")]
+    if free_ukf:
+        rows.insert(1, ("ekf", free_ukf, "UKF (same model, sigma-point update)", "–"))
+        # the row is the UKF's only if the estimator says so (state_t.filter_kind)
+        checks["ukf_row_is_the_ukf"] = all(s["estimation"].get("filter", {}).get("kind") == "ukf"
+                                           for s in free_ukf)
+    for key, src, label, paper in rows:
+        n = [_mean([s["estimation"][key]["nrmse"][i] for s in src]) for i in range(3)]
+        sn = [_mean([s["estimation"][key]["snr_db"][i] for s in src]) for i in range(3)]
+        if key == "ekf" and src is free:
             meets = all(v is not None and v < 0.012 for v in n[:2]) and all(v is not None and v >= 25 for v in sn[:2])
             checks["ekf_nrmse_lt_0.012_snr_ge_25"] = meets
             m = "yes (x, y)" if meets else "no"
