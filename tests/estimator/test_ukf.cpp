@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <catch2/catch.hpp>
 
+#include "filter_convergence.h"
 #include "reflex/core/ekf.h"
 #include "reflex/core/ukf.h"
 
@@ -103,40 +104,8 @@ void converge() {
   // (the EKF's, to 1e-11 for 9 states) but off by the terms of the remaining P: 3e-5 m/s^2.
   const EkfConfig cfg = bias_profile();
   const ImuMountingConfig m = mounting(Vec3(0.05, -0.03, -0.1), Vec3(2.8, -5.2, 2.3));
-  Ukf<NX> ukf(cfg, m, kG);
-  const Vec3 a(2.0, -1.0, 0.5), v0(0.1, 0.2, -0.1), x0(0.01, -0.02, 0.05);
-  FilterState<NX> st;
-  ukf.init(x0 + Vec3(0.01, 0.01, 0.01), Vec3::Zero(), st);
-  typename Ukf<NX>::VecX xt = Ukf<NX>::VecX::Zero();
-  if constexpr (NX == 15) {
-    xt.template segment<3>(9) = Vec3(0.2, -0.1, 0.05);
-    xt.template segment<3>(12) = Vec3(0.01, 0.02, -0.03);
-  }
-  for (int k = 0; k <= 2000; ++k) {
-    const double t = k * 1e-3;
-    xt.template segment<3>(0) = x0 + v0 * t + 0.5 * a * t * t;
-    xt.template segment<3>(3) = v0 + a * t;
-    xt.template segment<3>(6) = a;
-    typename Ukf<NX>::VecY y;
-    ukf.output(xt, y);
-    EkfMeasurement meas;
-    meas.has_pose = meas.has_imu = true;
-    meas.x_E = y.template segment<3>(0);
-    meas.omega_S_radps = y.template segment<3>(3);
-    meas.f_S_mps2 = y.template segment<3>(6);
-    if (k > 0) ukf.predict(st);
-    REQUIRE(ukf.update(st, meas));
-  }
-  INFO("xdd estimate " << st.x.template segment<3>(6).transpose());
-  CHECK((st.x.template segment<3>(6) - a).norm() < (NX == 9 ? 1e-4 : 1e-2));
-  if constexpr (NX == 15) {
-    CHECK((st.x.template segment<3>(9) - xt.template segment<3>(9)).norm() < 1e-2);
-    CHECK((st.x.template segment<3>(12) - xt.template segment<3>(12)).norm() < 1e-4);
-  }
-  CHECK((st.x.template segment<3>(0) - xt.template segment<3>(0)).norm() < 1e-4);
-  CHECK((st.P - st.P.transpose()).norm() == 0.0);
-  Eigen::SelfAdjointEigenSolver<typename Ukf<NX>::MatX> es(st.P);
-  CHECK(es.eigenvalues().minCoeff() > 0.0);
+  const Ukf<NX> ukf(cfg, m, kG);
+  test::check_constant_acceleration_convergence(ukf, NX == 9 ? 1e-4 : 1e-2);
 }
 
 template <int NX>
