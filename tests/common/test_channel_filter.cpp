@@ -3,8 +3,13 @@
 // channels on a udpm socket while the subscribed ones all arrive.
 #include <catch2/catch.hpp>
 
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <csignal>
+#include <unistd.h>
+#include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -135,6 +140,67 @@ TEST_CASE("udpm: the kernel drops unsubscribed channels, subscribed ones all arr
   for (int i = 0; i < 200 && other < kN; ++i) poll(*rx, 10000);
   CHECK(other == kN);
   CHECK(socket_drops(fd) - drops0 == kN);
+}
+
+TEST_CASE("udpm: a burst while the receiver is stopped stays in its receive buffer",
+          "[channel_filter][lcm]") {
+  // The regression: with the kernel's default buffer (212992 B, ~250 datagrams) a service that
+  // was descheduled for 20 ms while a lockstep bridge ran ahead lost hundreds of samples. Here
+  // the receiving process (both of its threads) is stopped while the burst is sent.
+  REQUIRE(std::getenv("REFLEX_IN_NETNS") != nullptr);
+  long rmem_max = 0;
+  std::ifstream("/proc/sys/net/core/rmem_max") >> rmem_max;
+  if (rmem_max < kReceiveBufferBytes) {
+    WARN("net.core.rmem_max = " << rmem_max << " B < " << kReceiveBufferBytes
+                                << " B: nothing to check here (docs/design.md, receive buffers)");
+    return;
+  }
+  constexpr int kN = 2000;  // 1 s of joints + IMU: ~8x the default buffer
+  int ready[2], result[2];
+  REQUIRE(pipe(ready) == 0);
+  REQUIRE(pipe(result) == 0);
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    auto rx = make_lcm("", "test");
+    int got = 0;
+    struct H {
+      int* n;
+      void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
+    } h{&got};
+    lcm::Subscription* s = subscribe(*rx, "CF_BURST", &H::on, &h);
+    int rcvbuf = 0;
+    socklen_t len = sizeof rcvbuf;
+    const int fd = channel_filter_fd(*rx);
+    if (s) s->setQueueCapacity(kN);
+    if (!s || fd < 0 || getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, &len) != 0) _exit(2);
+    if (write(ready[1], &rcvbuf, sizeof rcvbuf) != sizeof rcvbuf) _exit(2);
+    for (int idle = 0; got < kN && idle < 50;) {
+      bool handled = false;
+      poll(*rx, 20000, &handled);
+      idle = handled ? 0 : idle + 1;
+    }
+    if (write(result[1], &got, sizeof got) != sizeof got) _exit(2);
+    _exit(0);
+  }
+  int rcvbuf = 0, got = -1;
+  REQUIRE(read(ready[0], &rcvbuf, sizeof rcvbuf) == sizeof rcvbuf);
+  CHECK(rcvbuf >= 2 * kReceiveBufferBytes);  // the kernel grants twice the request
+  REQUIRE(kill(pid, SIGSTOP) == 0);
+  int st = 0;
+  REQUIRE(waitpid(pid, &st, WUNTRACED) == pid);
+  REQUIRE(WIFSTOPPED(st));
+  {
+    lcm::LCM tx("");
+    REQUIRE(tx.good());
+    const char payload[200] = {};  // a joints_t with its MAC is ~200 B
+    for (int i = 0; i < kN; ++i) tx.publish("CF_BURST", payload, sizeof payload);
+  }
+  REQUIRE(kill(pid, SIGCONT) == 0);
+  REQUIRE(read(result[0], &got, sizeof got) == sizeof got);
+  REQUIRE(waitpid(pid, &st, 0) == pid);
+  CHECK(got == kN);
+  for (int f : {ready[0], ready[1], result[0], result[1]}) close(f);
 }
 
 TEST_CASE("udpm: a group socket open before the instance (inherited, unregistered) is not taken",

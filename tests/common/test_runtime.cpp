@@ -19,6 +19,15 @@ TEST_CASE("flags: common and service-specific values", "[runtime]") {
   CHECK(flag_value(f, "missing", "dflt") == "dflt");
 }
 
+TEST_CASE("udpm URLs ask for the services' receive buffer; others pass unchanged", "[runtime]") {
+  const std::string b = "recv_buf_size=" + std::to_string(kReceiveBufferBytes);
+  CHECK(with_receive_buffer("udpm://239.255.76.67:7667?ttl=0") == "udpm://239.255.76.67:7667?ttl=0&" + b);
+  CHECK(with_receive_buffer("udpm://239.255.76.67:7667") == "udpm://239.255.76.67:7667?" + b);
+  CHECK(with_receive_buffer("udpm://1.2.3.4:5?recv_buf_size=99") == "udpm://1.2.3.4:5?recv_buf_size=99");
+  CHECK(with_receive_buffer("memq://") == "memq://");
+  CHECK(with_receive_buffer("tcpq://localhost:7700") == "tcpq://localhost:7700");
+}
+
 TEST_CASE("safe decode rejects garbage on a real LCM instance", "[runtime]") {
   auto lcm = make_lcm("memq://", "test");
   int good = 0, bad = 0;

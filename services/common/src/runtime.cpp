@@ -166,7 +166,20 @@ void LcmDeleter::operator()(lcm::LCM* lcm) const {
   auth_registry().erase(lcm);
 }
 
-LcmPtr make_lcm(const std::string& url, const std::string& program) {
+std::string with_receive_buffer(const std::string& url_in) {
+  std::string url = url_in;
+  if (url.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    url = env && *env ? env : "udpm://239.255.76.67:7667?ttl=0";  // LCM 1.5's own default
+  }
+  if (url.rfind("udpm://", 0) != 0 || url.find("recv_buf_size=") != std::string::npos) return url;
+  url += url.find('?') == std::string::npos ? '?' : '&';
+  url += "recv_buf_size=" + std::to_string(kReceiveBufferBytes);
+  return url;
+}
+
+LcmPtr make_lcm(const std::string& url_in, const std::string& program) {
+  const std::string url = with_receive_buffer(url_in);
   LcmPtr lcm(new lcm::LCM(url));
   if (!lcm->good()) {
     const char* env = std::getenv("LCM_DEFAULT_URL");

@@ -36,6 +36,14 @@ inline constexpr const char* kReset = "REFLEX_RESET";
 // LCM's default (30) drops samples when a busy machine delays a realtime service by > 30 ms;
 // 1000 holds a second of samples (the services' own staleness checks then decide).
 inline constexpr int kSampleQueueCapacity = 1000;
+// [bytes] kernel receive buffer the services ask for on udpm (LCM's recv_buf_size, capped by
+// net.core.rmem_max; LCM warns when it gets less). The default 212992 B holds ~250 datagrams: a
+// service descheduled for 20 ms while a lockstep bridge runs ahead at 5 samples/ms lost hundreds
+// of samples in the kernel, before LCM's queue (kSampleQueueCapacity) ever saw them.
+inline constexpr int kReceiveBufferBytes = 4 * 1024 * 1024;
+// `url` with recv_buf_size=kReceiveBufferBytes added when it is udpm and names none (an empty url:
+// LCM_DEFAULT_URL, else LCM's default udpm URL). Other providers pass unchanged.
+std::string with_receive_buffer(const std::string& url);
 
 // Flags every service takes. parse() handles --help (prints usage, exits 0) and rejects unknown
 // flags / missing values with a message and exit status 2.
