@@ -322,10 +322,10 @@ int Bridge::run() {
     answered_ = false;
     sample(k_);
     if (!opt_.lockstep) {
-      // Realtime: take the answer first, then the truth and the remaining substeps. On the
-      // pinned real-time pipeline (tools' rtprio) the bridge has the lowest priority and only runs
-      // again once safety has answered: work done before the poll would delay the answer's
-      // handling by that much. (Lockstep overlaps that work with the round trip instead.)
+      // Realtime: take the answer first, then the truth and the remaining substeps: work done
+      // before the poll would run while the stages wait for the CPU (on the pinned real-time
+      // pipeline the bridge has the top priority, tools' rtprio) and delay the answer by that
+      // much. (Lockstep overlaps that work with the round trip instead.)
       const std::int64_t wait_until = c0 + 600;
       for (std::int64_t now = service::mono_us(); !answered_k() && now < wait_until;
            now = service::mono_us())

@@ -59,8 +59,10 @@ double median_of(std::vector<double> t) {
   return t[t.size() / 2];
 }
 
+// obs_after: the service's order, the observability test after the estimate is sent (untimed:
+// the answer's path); otherwise process_joints runs the previous sample's due test first.
 void bench(const char* name, const RobotConfig& robot, const Inputs& in, EstimatorConfig cfg,
-           int delay) {
+           int delay, bool obs_after = false) {
   std::vector<double> all, medians;
   for (int r = 0; r < kRepeats; ++r) {
     Estimator est(robot, cfg);
@@ -72,6 +74,7 @@ void bench(const char* name, const RobotConfig& robot, const Inputs& in, Estimat
       if (static_cast<int>(k) >= delay) est.add_imu(in.im[k - delay]);
       est.process_joints(in.js[k], out);
       const auto t1 = std::chrono::steady_clock::now();
+      if (obs_after) est.evaluate_observability();
       if (k >= 100) t.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     }
     medians.push_back(median_of(t));
@@ -153,6 +156,7 @@ int main() {
   bias.ekf.bias_states = true;
   bench("estimator, 15 states (bias), delay 0", robot, in, bias, 0);
   bench("estimator, 15 states (bias), IMU delay 3", robot, in, bias, 3);
+  bench("  same, delay 0, answer path (observability after the send)", robot, in, bias, 0, true);
   EstimatorConfig bias_obs_off = bias;
   bias_obs_off.ekf.observability_period = 1000000;
   bench("  same, delay 0, observability never", robot, in, bias_obs_off, 0);

@@ -153,6 +153,7 @@ void EstimatorNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&
   last_sample_bad_ = !ok || out_.fk_status != 0 || !out_.filter_valid;
   status_.set_utime(out_.utime_us);
   status_.cycle_time(static_cast<double>(service::mono_us() - t0));
+  est_.evaluate_observability();  // after the state is out: off the pipeline's path
   tick(t0);
 }
 

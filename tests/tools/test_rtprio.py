@@ -1,5 +1,6 @@
 """Real-time placement of the pipeline (tools/reflex_tools/rtprio.py): priorities rise along the
-flow and the four services share one CPU; without a priority nothing is wrapped."""
+flow, the bridge on top, and the four services share one CPU; without a priority nothing is
+wrapped."""
 from __future__ import annotations
 
 import os
@@ -29,7 +30,8 @@ def test_ladder_and_pinning():
         assert os.path.basename(p.args[2]) == "chrt" and p.args[3] == "-f"
         assert p.args[5:] == [f"/bin/{n}", "--x"]
         prio[n] = int(p.args[4])
-    assert [prio[n] for n in rtprio.PIPELINE] == [20, 21, 22, 23]   # bridge .. safety
+    # estimator < detector < safety along the flow; the bridge (the driver) above them all
+    assert [prio[n] for n in ("estimator", "detector", "safety", "bridge")] == [20, 21, 22, 23]
     assert by["logger"].command == "/bin/lcm-logger"                 # not part of the pipeline
     rtprio.apply(s, 20, cpu=1)                                       # idempotent
     assert os.path.basename(by["bridge"].command) == "taskset" and by["bridge"].args[2:4] != ["-c", "1"]

@@ -120,8 +120,13 @@ def measure(a, placement: str, out: Path, run_index: int) -> dict:
     r["duration_s"] = s["duration_s"]
     r["link_packets"] = link_packets
     r["exit_status"] = s["run"]["exit_status"]
+    # A contact-free run that stops is a false stop: a finding, not a latency figure to pool quietly.
+    rx = s.get("reaction") or {}
+    r["stop"] = {"trigger_s": rx.get("trigger_s"), "reason": rx.get("reason")} if rx.get("triggered") else None
     print(f"run {run_index} ({placement} host{'s' if placement == 'two' else ''}): {s['duration_s']:.1f} s sample "
-          f"time, {len(jm)} joint samples, {len(cm)} answers in the log", flush=True)
+          f"time, {len(jm)} joint samples, {len(cm)} answers in the log"
+          + (f"; STOPPED at {r['stop']['trigger_s']} s: {r['stop']['reason']}" if r["stop"] else "; no stop"),
+          flush=True)
     return r
 
 
@@ -158,7 +163,7 @@ def main(argv=None) -> int:
         a.set = [f"duration_s={a.seconds + 0.5:g}", f"trajectory.laps={int(a.seconds / 1.8) + 1}"]
     placements = ["one", "two"] if a.hosts == "both" else [a.hosts]
     acc = {p: {"rtt": [], "hop_js": [], "hop_sw": [], "hop_wc": [], "p2p": [], "bridge_rtt": [],
-               "overruns": [], "total_s": 0.0, "runs": 0, "link_packets": []} for p in placements}
+               "overruns": [], "total_s": 0.0, "runs": 0, "link_packets": [], "stops": []} for p in placements}
     i = 0
     t0 = time.monotonic()
     # runs of the placements alternate, so that both see the machine's load alike
@@ -174,6 +179,8 @@ def main(argv=None) -> int:
             if r["bridge_rtt"]:
                 c["bridge_rtt"].append(r["bridge_rtt"])
             c["overruns"].append(r["overruns"])
+            if r["stop"]:
+                c["stops"].append(dict(r["stop"], run=i - 1))
             c["total_s"] += r["duration_s"]
             c["runs"] += 1
             if r["link_packets"]:
@@ -194,6 +201,7 @@ def main(argv=None) -> int:
             "hop_state_to_wrench_us": percentiles(c["hop_sw"]),
             "hop_wrench_to_safety_us": percentiles(c["hop_wc"]),
             "overruns": c["overruns"], "link_packets": c["link_packets"] or None,
+            "stops": c["stops"],
             "meets_goal": bool(worst and worst["p99_us"] <= 300.0),
         }
     out.mkdir(parents=True, exist_ok=True)
@@ -213,6 +221,8 @@ def main(argv=None) -> int:
                 print(f"  {k:<32} p50 {v['p50_us']:8.0f}  p99 {v['p99_us']:8.0f}  max {v['max_us']:8.0f} us  "
                       f"within 1 ms {100 * v['within_1ms']:.2f} %")
         print(f"  overruns (bridge, per run): {v0['overruns']}")
+        print(f"  stops (false: the run is contact-free): {len(v0['stops'])} in {v0['runs']} run(s)"
+              + "".join(f"; run {x['run']} at {x['trigger_s']} s: {x['reason']}" for x in v0["stops"]))
         print(f"  goal p99 <= 300 us (bridge's own round trip, worst run): "
               f"{'met' if v0['meets_goal'] else 'NOT met'}")
     print(f"load average at the end {res['loadavg_at_end']}; results {out / 'latency.json'}")

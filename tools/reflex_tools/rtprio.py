@@ -10,9 +10,15 @@ REFLEX_RT_PRIORITY=N overrides the priority (any mode, also lockstep); N=0 turns
 
 The pipeline is strictly sequential per sample (bridge -> estimator -> detector -> safety ->
 bridge), so with real-time priority it runs best on one CPU with the priorities rising along the
-flow (bridge P, estimator P+1, detector P+2, safety P+3): each publish then hands the CPU to the
-next process at once, a same-CPU switch instead of a cross-CPU wake-up (measured on the 2-core
-VM, 15 s realtime: p50 370 -> 272 us, p99 855 -> 721 us publish-to-answer). The logger and
+flow (estimator P, detector P+1, safety P+2): each publish then hands the CPU to the next process
+at once, a same-CPU switch instead of a cross-CPU wake-up (measured on the 2-core VM, 15 s
+realtime: p50 370 -> 272 us, p99 855 -> 721 us publish-to-answer). The bridge (the robot's
+driver) is on top, P+3: it publishes a sample and blocks until the answer, so it never delays a
+stage, and the answer reaches it at once instead of after whatever the stages do once they have
+published (status, the estimator's observability test). Measured, 3 alternating pairs of 20 s
+runs: bridge's round trip p99 355 / 345 / 460 us on top against 390 / 500 / 390 us at the bottom
+(p50 alike, 205-265 us); the host's noise is of the same size. The safety stays above the
+estimator and the detector, so its own deadline stops a stalled stage. The logger and
 everything else stay unpinned. Putting them on the pipeline's CPU too measured faster still (no
 inter-processor wake-ups: p50 175-210 / p99 330-490 us over 4 x 10 s) but lost log messages:
 lcm-logger's receive and handler threads then cannot run side by side, and after any stall of
@@ -39,7 +45,10 @@ import subprocess
 import sys
 
 DEFAULT_PRIORITY = 20        # above the recorder's 10 (it must not starve the pipeline)
+# The pipeline's processes in the order of the flow.
 PIPELINE = ("bridge", "estimator", "detector", "safety")
+# Priority order (lowest first): rising along the flow, the bridge on top (see the module text).
+PRIORITY_LADDER = ("estimator", "detector", "safety", "bridge")
 _allowed_cache: dict = {}
 
 
@@ -99,7 +108,7 @@ def pipeline_cpu(who: str = "reflex") -> int | None:
     return allowed[-1] if len(allowed) >= 2 else None
 
 
-def apply(specs, prio: int | None, names=PIPELINE, cpu: int | None = None) -> None:
+def apply(specs, prio: int | None, names=PRIORITY_LADDER, cpu: int | None = None) -> None:
     """Wraps the named ProcSpecs in `chrt -f PRIO+i` (i: position along the flow in `names`) and,
     with `cpu`, `taskset -c CPU`. Without a priority nothing changes (no pinning either: at
     normal priority a pinned pipeline would queue behind whatever else runs on that CPU)."""

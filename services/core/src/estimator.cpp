@@ -31,6 +31,7 @@ void Estimator::reset() {
   max_imu_seq_in_ = -1;
   sticky_flags_ = 0;
   obs_counter_ = 0;
+  obs_due_ = false;
   last_good_ = StateEstimate{};
   numeric_.reset();
   f9_.valid.fill(false);
@@ -124,7 +125,22 @@ void Estimator::refilter(Filter<NX>& f, int from_age) {
 }
 
 template <int NX>
-void Estimator::fill_filter_output(Filter<NX>& f, StateEstimate& out, bool eval_obs) {
+void Estimator::observability(const Filter<NX>& f) {
+  const int p = phys(0);
+  if (count_ > 0 && f.valid[p]) last_obs_sv_ = f.model().observability(f.post[p].x, last_observable_);
+}
+
+void Estimator::evaluate_observability() {
+  if (!obs_due_) return;
+  obs_due_ = false;
+  if (cfg_.ekf.bias_states)
+    observability(f15_);
+  else
+    observability(f9_);
+}
+
+template <int NX>
+void Estimator::fill_filter_output(Filter<NX>& f, StateEstimate& out) {
   const int p = phys(0);
   out.n_states = NX;
   out.filter_kind = cfg_.ekf.kind;
@@ -137,12 +153,12 @@ void Estimator::fill_filter_output(Filter<NX>& f, StateEstimate& out, bool eval_
     out.bias.template head<3>() = st.x.template segment<3>(ekf_index::kBiasAcc);
     out.bias.template tail<3>() = st.x.template segment<3>(ekf_index::kBiasGyro);
   }
-  if (eval_obs) last_obs_sv_ = f.model().observability(st.x, last_observable_);
   out.observable = last_observable_;
   out.obs_min_sv = last_obs_sv_;
 }
 
 bool Estimator::process_joints(const JointSample& s, StateEstimate& out) {
+  evaluate_observability();  // the previous sample's, if the caller did not run it
   const int flags_in = sticky_flags_;
   sticky_flags_ = 0;
   auto reject = [&](int flag) {
@@ -228,14 +244,14 @@ bool Estimator::process_joints(const JointSample& s, StateEstimate& out) {
   n_pending_ = keep;
   dirty_age_ = std::max(dirty_age_, 0);
 
-  const bool eval_obs = (obs_counter_++ % std::max(1, cfg_.ekf.observability_period)) == 0;
+  obs_due_ = (obs_counter_++ % std::max(1, cfg_.ekf.observability_period)) == 0;
   out = StateEstimate{};
   if (cfg_.ekf.bias_states) {
     refilter(f15_, dirty_age_);
-    fill_filter_output(f15_, out, eval_obs);
+    fill_filter_output(f15_, out);
   } else {
     refilter(f9_, dirty_age_);
-    fill_filter_output(f9_, out, eval_obs);
+    fill_filter_output(f9_, out);
   }
   dirty_age_ = -1;
 

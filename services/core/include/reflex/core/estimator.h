@@ -122,7 +122,13 @@ class Estimator {
   ImuResult add_imu(const ImuSample& s);
   // Always fills out: on a rejected sample (non-finite, out of order) with the last good estimate,
   // this sample's utime/seq/tau and the flags. Returns false if the sample was rejected.
+  // The Kalman rank test (every observability_period samples, ~55 us with 15 states) is not done
+  // here but in evaluate_observability(): out carries the newest result, at most
+  // observability_period samples old.
   bool process_joints(const JointSample& s, StateEstimate& out);
+  // Runs a due observability test on the newest posterior. Call it after the estimate is sent, so
+  // the test is off the answer's path; if it is not called, the next process_joints runs it first.
+  void evaluate_observability();
   // Forget the streams (history, pending IMU samples, filter): the next joint sample starts anew,
   // as after construction (a producer restart). Counters are kept. No allocation.
   void reset();
@@ -163,7 +169,9 @@ class Estimator {
   template <int NX>
   void refilter(Filter<NX>& f, int from_age);
   template <int NX>
-  void fill_filter_output(Filter<NX>& f, StateEstimate& out, bool eval_obs);
+  void fill_filter_output(Filter<NX>& f, StateEstimate& out);
+  template <int NX>
+  void observability(const Filter<NX>& f);
   void attach(int age, const ImuSample& s);
 
   EstimatorConfig cfg_;
@@ -192,6 +200,7 @@ class Estimator {
   std::int64_t max_imu_seq_in_ = -1;  // newest IMU seq received (gap counting)
   int sticky_flags_ = 0;
   std::int64_t obs_counter_ = 0;
+  bool obs_due_ = false;  // the newest posterior waits for its observability test
   bool last_observable_ = false;
   double last_obs_sv_ = 0.0;
   StateEstimate last_good_{};
