@@ -7,12 +7,14 @@
 #   robot                     true-robot file (relative to the repo root allowed; --robot wins)
 #   approach_speed_mps        [m/s] if > 0: speed limit of the p2p moves (contact scenarios)
 #   watchdog_ms               [ms] sample time without a valid safety command -> robot stops
+#   sim.profile               ideal (default) | bench: the bench's effects (docs/bench-profile.md); keys override
 #   sim.substeps              MuJoCo steps per 1 ms sample
 #   sim.eq_timeconst_s, sim.eq_dampratio, sim.eq_solimp   loop-closure constraint softness
 #   sim.friction_timeconst_s  [s] softness of MuJoCo's joint frictionloss constraint (coulomb_model frictionloss)
 #   sim.coulomb_model         tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)
 #   sim.encoder.{noise_deg, resolution_deg}               encoders (ECN1313: 4e-4, 1.2e-5 deg)
 #   sim.torque_noise_Nm       [Nm] std of the torque from motor current
+#   sim.drive.{current_bandwidth_hz, ripple_Nm, ripple_cycles_per_rev, current_resolution_Nm}  servo drive effects
 #   sim.imu.{position_m [m], euler_xyz_deg [deg]}         IMU mounting (E)p_S, S rel. to E
 #   sim.imu.delay_ms          [ms] transport delay (bench 3-4)
 #   sim.imu.{accel_noise_ug_per_rthz, gyro_noise_dps_per_rthz, accel_bias_max_g,
@@ -30,7 +32,8 @@
 #                             sin/cos_m_m_deg: explicit coefficients [x m, y m, phi deg] per harmonic
 #                             (reflex-calib excitation); without them random from seed, scaled to the limits
 #   obstacle.{enabled, shape (cylinder), position_m, radius_m, stiffness_N_per_m,
-#             damping_Ns_per_m, friction_coeff, friction_velocity_mps}
+#             damping_Ns_per_m, friction_coeff, friction_velocity_mps,
+#             contact_law (kelvin_voigt | hunt_crossley), hc_exponent, hc_alpha_s_per_m}
 #             default stiffness 75 N/mm = ISO/TS 15066 body model, hand/fingers (arm 30-40 N/mm)
 #   reaction.{max_decel_mps2, max_angdecel_dps2, max_distance_m_m_deg}  stop / retract limits
 #   reaction.move.{max_speed_mps, max_accel_mps2, max_rate_dps, max_angacc_dps2}  retract/resume moves
@@ -47,7 +50,7 @@ sim:
   imu:
     position_m: [-0.005, 0.001, -0.097]   # IMU 1 of testbench.md
     euler_xyz_deg: [2.8, -5.2, 2.3]
-    delay_ms: 0
+    # delay_ms: the profile's (ideal 0, bench 3 ms)
     accel_noise_ug_per_rthz: 180
     gyro_noise_dps_per_rthz: 0.007
     accel_bias_max_g: 0.04

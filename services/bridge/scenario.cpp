@@ -1,5 +1,6 @@
 #include "scenario.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "reflex/config/yaml_reader.h"
@@ -8,6 +9,18 @@ namespace reflex::bridge {
 
 using config::Reader;
 using core::kDegToRad;
+
+double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps) {
+  if (!(pen_m > 0.0)) return 0.0;
+  if (o.contact_law == "hunt_crossley") {
+    // Hunt & Crossley (1975): f = k_n pen^n (1 + 3/2 alpha pen_rate); k_n from the secant
+    // stiffness at the reference penetration.
+    const double k_n = o.stiffness_N_per_m * std::pow(kHcReferencePenetration_m, 1.0 - o.hc_exponent);
+    const double f = k_n * std::pow(pen_m, o.hc_exponent) * (1.0 + 1.5 * o.hc_alpha_s_per_m * pen_rate_mps);
+    return std::max(0.0, f);
+  }
+  return std::max(0.0, o.stiffness_N_per_m * pen_m + o.damping_Ns_per_m * pen_rate_mps);
+}
 
 namespace {
 
@@ -86,7 +99,29 @@ void read_faults(Reader r, FaultConfig& f) {
   r.finish();
 }
 
+// The bench profile: what the paper's bench has that the ideal simulation lacks, as far as it
+// is modelled (docs/bench-profile.md gives the reasoning for each value).
+void apply_bench_profile(ScenarioConfig& c) {
+  c.sim.imu.delay_ms = 3;                    // 3-4 ms on the bench (1.6 kHz board over EtherCAT)
+  c.sim.drive.current_bandwidth_hz = 1000.0; // servo current loop, ~1 kHz class
+  c.sim.drive.ripple_Nm = 0.2;               // ~1 % of a 20 Nm rated torque (cogging + commutation)
+  c.sim.drive.ripple_cycles_per_rev = 36.0;  // a 36-slot stator, direct drive
+  c.sim.drive.current_resolution_Nm = 0.02;  // CiA 402 0x6077: per mille of the rated 20 Nm
+  c.sim.torque.resolution_Nm = c.sim.drive.current_resolution_Nm;
+  c.obstacle.contact_law = "hunt_crossley";  // the pylon: force from zero at first touch
+}
+
+void read_drive(Reader r, DriveConfig& d) {
+  r.get_range("current_bandwidth_hz", d.current_bandwidth_hz, 0.0, 1e5);
+  if (d.current_bandwidth_hz != 0.0) r.check_range("current_bandwidth_hz", d.current_bandwidth_hz, 10.0, 1e5);
+  r.get_range("ripple_Nm", d.ripple_Nm, 0.0, 10.0);
+  r.get_range("ripple_cycles_per_rev", d.ripple_cycles_per_rev, 0.0, 1e4);
+  r.get_range("current_resolution_Nm", d.current_resolution_Nm, 0.0, 1.0);
+  r.finish();
+}
+
 void read_sim(Reader r, SimConfig& s) {
+  r.get("profile", s.profile);  // applied before (read_scenario); read here so it is a known key
   r.get_range("substeps", s.substeps, 1, 20);
   r.get_range("eq_timeconst_s", s.eq_timeconst_s, 0.0, 0.1);
   r.get_positive("eq_dampratio", s.eq_dampratio);
@@ -116,6 +151,8 @@ void read_sim(Reader r, SimConfig& s) {
     e.finish();
   }
   r.get_range("torque_noise_Nm", s.torque.noise_Nm, 0.0, 100.0);
+  read_drive(r.child("drive"), s.drive);
+  s.torque.resolution_Nm = s.drive.current_resolution_Nm;  // the torque is the drive's current value
   read_imu(r.child("imu"), s.imu);
   {
     Reader g = r.child("geometry");
@@ -228,6 +265,15 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
   r.get("robot", c.robot);
   r.get_range("approach_speed_mps", c.approach_speed_mps, 0.0, 3.0);
   r.get_range("watchdog_ms", c.watchdog_ms, 1.0, 10000.0);
+  {
+    // The profile first: it sets defaults that every other key may override.
+    Reader sp = r.child("sim");
+    std::string profile = c.sim.profile;
+    sp.get("profile", profile);
+    sp.check_one_of("profile", profile, {"ideal", "bench"});
+    if (profile == "bench") apply_bench_profile(c);
+    c.sim.profile = profile;
+  }
   read_sim(r.child("sim"), c.sim);
   read_trajectory(r.child("trajectory"), c.trajectory);
   {
@@ -244,6 +290,10 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     o.get_range("friction_coeff", ob.friction_coeff, 0.0, 2.0);
     o.get_positive("friction_velocity_mps", ob.friction_velocity_mps);
     o.check_range("friction_velocity_mps", ob.friction_velocity_mps, 0.0, 10.0);
+    o.get("contact_law", ob.contact_law);
+    o.check_one_of("contact_law", ob.contact_law, {"kelvin_voigt", "hunt_crossley"});
+    o.get_range("hc_exponent", ob.hc_exponent, 1.0, 3.0);
+    o.get_range("hc_alpha_s_per_m", ob.hc_alpha_s_per_m, 0.0, 100.0);
     o.finish();
   }
   {

@@ -30,7 +30,20 @@ struct ObstacleConfig {
   double damping_Ns_per_m = 100.0;    // [N s/m] >= 0 (damping ratio ~0.2 for a few kg)
   double friction_coeff = 0.0;        // [-] tangential Coulomb coefficient, 0..2
   double friction_velocity_mps = 0.05;// [m/s] tanh smoothing of the friction, (0, 10]
+  // Normal force law. kelvin_voigt: k pen + c pen_rate (a force step c v at the first contact
+  // sample). hunt_crossley: k_n pen^n (1 + 3/2 alpha pen_rate), zero at first touch and growing
+  // with the penetration, as for the bench's pylon and soft tissue; k_n is scaled so that the
+  // static force at 1 mm equals stiffness_N_per_m x 1 mm (the secant stiffness there).
+  std::string contact_law = "kelvin_voigt";  // kelvin_voigt | hunt_crossley
+  double hc_exponent = 1.5;                  // [-] n, [1, 3] (Hertz: 1.5)
+  double hc_alpha_s_per_m = 1.0;             // [s/m] alpha, [0, 100] (restitution ~0.5 at 0.5 m/s)
 };
+
+// [m] penetration at which the Hunt-Crossley force equals stiffness_N_per_m x penetration.
+constexpr double kHcReferencePenetration_m = 1e-3;
+// [N] contact normal force of the law in `o` at penetration pen_m > 0 and penetration rate
+// pen_rate_mps (> 0: approaching); never negative (the obstacle does not pull).
+double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps);
 
 // Contact geometry of the robot bodies (radii in the plane; lengths come from the robot file).
 struct BodyGeometryConfig {
@@ -63,7 +76,20 @@ struct FaultConfig {
   std::vector<double> nan_encoders_s;
 };
 
+// Servo drive effects the estimator does not model (all 0: an ideal drive; the bench profile's
+// values and their reasoning: docs/bench-profile.md).
+struct DriveConfig {
+  double current_bandwidth_hz = 0.0;  // [Hz] first-order current loop per substep, 0 (instant) or [10, 1e5]
+  double ripple_Nm = 0.0;             // [Nm] torque ripple amplitude on the link, [0, 10]
+  double ripple_cycles_per_rev = 0.0; // [1/rev] ripple periods per revolution of the active joint, [0, 1e4]
+  double current_resolution_Nm = 0.0; // [Nm] quantisation of the measured torque (current), [0, 1]
+};
+
 struct SimConfig {
+  // ideal: rigid, ideal drives, no IMU delay, Kelvin-Voigt contact (the defaults below); bench:
+  // the paper's bench as far as modelled (kBenchProfile in scenario.cpp). Each effect's own key
+  // still overrides what the profile sets.
+  std::string profile = "ideal";
   // Loop closure by stiff `connect` constraints. MuJoCo's constraint rows omit the Jdot qdot
   // term and rely on the solref stabilisation, so the time constant bounds both the closure
   // error and how far the simulated acceleration departs from the rigid closed-chain one.
@@ -80,6 +106,7 @@ struct SimConfig {
   std::string coulomb_model = "tanh";
   core::EncoderConfig encoder{};
   core::TorqueSensorConfig torque{};
+  DriveConfig drive{};
   SimImuConfig imu{};
   BodyGeometryConfig geometry{};
   FaultConfig faults{};

@@ -151,6 +151,8 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
 Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
          const Vec3& x0)
     : robot_(robot), sim_(sim), obstacle_(obstacle), model_(robot) {
+  // Exact discretisation of the first-order current loop over one substep.
+  drive_gain_ = 1.0 - std::exp(-2.0 * M_PI * sim.drive.current_bandwidth_hz * 1e-3 / sim.substeps);
   xml_ = make_mjcf(robot, sim, obstacle, x0);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
@@ -259,8 +261,8 @@ double Sim::contacts(const Kin& k, SampleTruth* truth) {
       if ((b - 1) % 2 == 0) v = k.alphad[i] * perp(Pc - A);
       else v = k.alphad[i] * perp(k.B[i] - A) + k.betad[i] * perp(Pc - k.B[i]);
     }
-    const double fn = std::max(0.0, obstacle_.stiffness_N_per_m * pen -
-                                        obstacle_.damping_Ns_per_m * v.dot(n));
+    // v.dot(n) < 0: the body moves into the obstacle (the penetration grows).
+    const double fn = contact_normal_force(obstacle_, pen, -v.dot(n));
     const Vec2 t = perp(n);
     const double ft =
         -obstacle_.friction_coeff * fn * std::tanh(v.dot(t) / obstacle_.friction_velocity_mps);
@@ -340,7 +342,15 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
       d_->qfrc_applied[adr[j]] += tf;
     }
   }
-  for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau[i];
+  // Servo drive (DriveConfig): the current loop follows the command with a first-order lag, and
+  // the motor adds a ripple that the current does not show. tau_cur_ is what the drive measures.
+  const DriveConfig& dr = sim_.drive;
+  for (int i = 0; i < kNumChains; ++i) {
+    tau_cur_[i] = dr.current_bandwidth_hz > 0.0 ? tau_cur_[i] + drive_gain_ * (tau[i] - tau_cur_[i]) : tau[i];
+    const double ripple =
+        dr.ripple_Nm != 0.0 ? dr.ripple_Nm * std::sin(dr.ripple_cycles_per_rev * d_->qpos[jq1_[i]]) : 0.0;
+    d_->ctrl[i] = tau_cur_[i] + ripple;
+  }
   if (tp)
     for (int i = 0; i < kNumChains; ++i) {
       tp->q_a[i] = d_->qpos[jq1_[i]];
@@ -381,7 +391,7 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
     tp->x = k.x;
     tp->xd = k.xd;
     tp->xdd = xdd;
-    tp->tau_m = tau;
+    tp->tau_m = tau_cur_;  // the current loop's torque (= tau with an ideal drive)
   }
 }
 

@@ -39,7 +39,7 @@ struct SampleTruth {
   Vec3 x = Vec3::Zero(), xd = Vec3::Zero(), xdd = Vec3::Zero();
   Vec3 q_a = Vec3::Zero();     // [rad] true active joint angles
   Vec3 qd_a = Vec3::Zero();    // [rad/s]
-  Vec3 tau_m = Vec3::Zero();   // [Nm] applied motor torques
+  Vec3 tau_m = Vec3::Zero();   // [Nm] motor torques of the current loop (without the ripple)
   // IMU sample k (noise-free): MuJoCo's accelerometer and gyro at the IMU site, averaged over
   // the sample period centred on t_k (trapezoid on the substeps of [t_k - T/2, t_k + T/2]).
   // The torque is held over each sample, so the acceleration jumps at every t_k and drifts
@@ -121,6 +121,8 @@ class Sim {
   int sens_acc_ = 0, sens_gyro_ = 0;
   bool tanh_coulomb_ = true;
   Vec3 tau_ = Vec3::Zero();
+  Vec3 tau_cur_ = Vec3::Zero();  // [Nm] the drives' current-loop torque (DriveConfig)
+  double drive_gain_ = 1.0;      // per-substep gain of the current loop
   int pending_ = 0;  // substeps of the current sample still to run
   Window win_cur_, win_next_;  // IMU window sums of the current and the next sample
 };

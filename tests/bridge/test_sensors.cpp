@@ -60,6 +60,22 @@ TEST_CASE("Torque-from-current noise matches its configuration", "[bridge][senso
   CHECK(s.std == Approx(cfg.noise_Nm).epsilon(kStdTol));
 }
 
+TEST_CASE("Torque from the drive's current value is quantised to its resolution", "[bridge][sensors]") {
+  // CiA 402 0x6077 is an int16 in per mille of the rated current: the bench profile's 0.02 Nm.
+  TorqueSensorConfig cfg;
+  cfg.noise_Nm = 0.05;
+  cfg.resolution_Nm = 0.02;
+  TorqueSensorModel t(cfg, 7);
+  std::vector<double> e;
+  for (int k = 0; k < kN; ++k) {
+    const Vec3 m = t.measure(Vec3(1.0, 2.0, 3.0));
+    for (int i = 0; i < 3; ++i) CHECK(std::abs(m[i] / 0.02 - std::round(m[i] / 0.02)) < 1e-9);
+    e.push_back(m[1] - 2.0);
+  }
+  // Quantisation adds res^2 / 12 to the variance.
+  CHECK(stats(e).std == Approx(std::sqrt(0.05 * 0.05 + 0.02 * 0.02 / 12.0)).epsilon(kStdTol));
+}
+
 TEST_CASE("IMU noise density, bias and resolution match the BMI160 spec", "[bridge][sensors]") {
   ImuNoiseConfig cfg;
   // Spec figures: 180 ug/sqrt(Hz), 0.007 deg/s/sqrt(Hz) over 500 Hz; +-0.04 g, +-3 deg/s.

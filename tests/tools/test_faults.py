@@ -22,7 +22,9 @@ def test_kill_service_robot_comes_to_rest(need_services, tmp_path, svc):
     s = summary(out)
     f = s["faults"][0]
     assert f["fired_s"] is not None
-    assert f["speed_at_kill_mps"] > 0.05, f     # the drill is void if the robot already stood still
+    # the drill is void if the robot already stood still (seen once in CI: a stop at seq 1 on a
+    # non-finite wrench, not reproduced in 110 runs; the message says who stopped it and why)
+    assert f["speed_at_kill_mps"] > 0.05, _why_still(s)
     assert s["run"]["exits"][svc] == "killed by SIGKILL"
     assert f["rest_after_kill_ms"] is not None, f
     assert f["rest_after_kill_ms"] <= REST_MS_MAX, f
@@ -44,7 +46,7 @@ def test_kill_stage_stopped_by_the_safety_not_the_watchdog(need_services, tmp_pa
     reflex("scenario", "run", "contact_free_rectangle", "--out", out, "--fault", f"kill:{svc}@1.0", check=False)
     s = summary(out)
     f = s["faults"][0]
-    assert f["speed_at_kill_mps"] > 0.05, f
+    assert f["speed_at_kill_mps"] > 0.05, _why_still(s)
     assert f["bridge_watchdog_stops"] == 0, f
     # its own deadline: in lockstep the wall-clock one (stale_wall_lockstep_us, 500 ms, shorter
     # than the bridge's wait for an answer) or, if the bridge went on, the sample-time one
@@ -135,6 +137,15 @@ def test_nan_imu_rejected_and_counted(need_services, tmp_path):
 
 # IMU burst drops (lockstep: deterministic). The estimator's pairing.imu_stale_ms is 20 ms.
 IMU_STALE_MS = 20.0
+
+
+def _why_still(s) -> str:
+    st = s["log"]["status"]
+    keys = ("not_evaluated", "rejected_input", "upstream_stops", "nonfinite_input", "kinematics_fail", "state_flags")
+    det = {k: v for k, v in st.get("detector", {}).get("counters", {}).items() if k in keys}
+    return (f"robot at rest before the kill: reaction {s['reaction']}; detector {det} "
+            f"'{st.get('detector', {}).get('detail')}'; estimator '{st.get('estimator', {}).get('detail')}'; "
+            f"safety '{st.get('safety', {}).get('detail')}'; bridge '{st.get('bridge', {}).get('detail')}'")
 
 
 def _est(s):

@@ -37,7 +37,8 @@ Vec3 EncoderModel::measure(const Vec3& q_true_rad) {
 
 Vec3 TorqueSensorModel::measure(const Vec3& tau_true_Nm) {
   Vec3 t;
-  for (int i = 0; i < 3; ++i) t[i] = tau_true_Nm[i] + cfg_.noise_Nm * rng_.normal();
+  for (int i = 0; i < 3; ++i)
+    t[i] = quantise(tau_true_Nm[i] + cfg_.noise_Nm * rng_.normal(), cfg_.resolution_Nm);
   return t;
 }
 

@@ -54,7 +54,8 @@ class EncoderModel {
 };
 
 struct TorqueSensorConfig {
-  double noise_Nm = 0.02;  // [Nm] white-noise std of the torque from motor current, >= 0
+  double noise_Nm = 0.02;     // [Nm] white-noise std of the torque from motor current, >= 0
+  double resolution_Nm = 0.0; // [Nm] quantisation step of the drive's current value, >= 0
 };
 
 class TorqueSensorModel {

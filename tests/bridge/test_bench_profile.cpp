@@ -1,0 +1,140 @@
+// The bench profile of the simulated robot (sim.profile: bench, issue 13): what it sets, and that
+// each of its effects acts as configured: the Hunt-Crossley contact law, the drive's current loop,
+// its torque ripple and the current quantisation of the measured torque.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "bridge.h"
+#include "reflex/config/robot_yaml.h"
+
+using namespace reflex;
+using namespace reflex::bridge;
+using core::Vec3;
+
+namespace {
+
+std::string repo(const std::string& p) { return std::string(REFLEX_SOURCE_DIR) + "/" + p; }
+
+ScenarioConfig scenario(const std::string& name, const std::vector<std::string>& sets = {}) {
+  return load_scenario(repo("config/scenarios/" + name + ".yaml"), sets);
+}
+
+}  // namespace
+
+TEST_CASE("Bench profile: sets the bench's effects, each key still overrides, unknown profiles refused",
+          "[bridge][profile]") {
+  const ScenarioConfig ideal = scenario("platform_collision");
+  CHECK(ideal.sim.profile == "ideal");
+  CHECK(ideal.sim.imu.delay_ms == 0);
+  CHECK(ideal.obstacle.contact_law == "kelvin_voigt");
+  CHECK(ideal.sim.drive.current_bandwidth_hz == 0.0);
+  CHECK(ideal.sim.drive.ripple_Nm == 0.0);
+  CHECK(ideal.sim.torque.resolution_Nm == 0.0);
+
+  const ScenarioConfig bench = scenario("platform_collision", {"sim.profile=bench"});
+  CHECK(bench.sim.imu.delay_ms == 3);
+  CHECK(bench.obstacle.contact_law == "hunt_crossley");
+  CHECK(bench.sim.drive.current_bandwidth_hz == 1000.0);
+  CHECK(bench.sim.drive.ripple_Nm == 0.2);
+  CHECK(bench.sim.torque.resolution_Nm == 0.02);
+
+  const ScenarioConfig mixed = scenario("platform_collision", {"sim.profile=bench", "sim.imu.delay_ms=4",
+                                                               "obstacle.contact_law=kelvin_voigt"});
+  CHECK(mixed.sim.imu.delay_ms == 4);
+  CHECK(mixed.obstacle.contact_law == "kelvin_voigt");
+  CHECK(mixed.sim.drive.ripple_Nm == 0.2);
+
+  try {
+    scenario("platform_collision", {"sim.profile=real"});
+    FAIL("accepted sim.profile=real");
+  } catch (const std::exception& e) {
+    CHECK_THAT(e.what(), Catch::Contains("sim.profile") && Catch::Contains("real"));
+  }
+  CHECK_THROWS(scenario("platform_collision", {"sim.drive.current_bandwidth_hz=5"}));  // [10, 1e5] or 0
+}
+
+TEST_CASE("Hunt-Crossley contact: no force step at first touch, secant stiffness at 1 mm, pen^n growth",
+          "[bridge][profile][contact]") {
+  ObstacleConfig kv;
+  kv.stiffness_N_per_m = 75000.0;
+  kv.damping_Ns_per_m = 100.0;
+  ObstacleConfig hc = kv;
+  hc.contact_law = "hunt_crossley";
+  hc.hc_exponent = 1.5;
+  hc.hc_alpha_s_per_m = 1.0;
+  // First touch at 0.45 m/s (the platform collision): Kelvin-Voigt jumps by c v = 45 N.
+  CHECK(contact_normal_force(kv, 1e-9, 0.45) == Approx(45.0).epsilon(1e-3));
+  CHECK(contact_normal_force(hc, 1e-9, 0.45) < 1e-6);
+  // Static: the secant stiffness at the reference penetration, then pen^1.5.
+  CHECK(contact_normal_force(hc, 1e-3, 0.0) == Approx(75.0));
+  CHECK(contact_normal_force(hc, 4e-3, 0.0) == Approx(75.0 * 8.0));
+  // The damping term scales with the elastic force: (1 + 3/2 alpha rate).
+  CHECK(contact_normal_force(hc, 2e-3, 0.4) == Approx(contact_normal_force(hc, 2e-3, 0.0) * 1.6));
+  // Separating fast: never a pulling force.
+  CHECK(contact_normal_force(hc, 1e-3, -10.0) == 0.0);
+  CHECK(contact_normal_force(kv, 1e-4, -10.0) == 0.0);
+  CHECK(contact_normal_force(hc, 0.0, 1.0) == 0.0);
+}
+
+TEST_CASE("Drive current loop: the measured torque follows a command step as 1 - exp(-2 pi f t)",
+          "[bridge][profile][drive]") {
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  ScenarioConfig sc = scenario("contact_free_rectangle", {"sim.drive.current_bandwidth_hz=200"});
+  const core::Model model(simulated_model_config(robot));
+  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+  const Vec3 step(1.0, -2.0, 0.5);
+  const double h = 1e-3 / sc.sim.substeps, w = 2.0 * M_PI * 200.0;
+  SampleTruth tr;
+  for (int k = 0; k < 6; ++k) {
+    sim.step(step, tr);
+    // tau_m: the current in the sample's first substep, 4k + 1 substeps after the step.
+    const double g = 1.0 - std::exp(-w * h * (sc.sim.substeps * k + 1));
+    INFO("sample " << k);
+    CHECK((tr.tau_m - g * step).norm() < 1e-12);
+  }
+}
+
+TEST_CASE("Drive torque ripple: the motion obeys eq. (1) with the ripple torque, not without",
+          "[bridge][profile][drive]") {
+  // The ripple R sin(c q_i1) acts on the links but is not in the measured current: eq. (1) closes
+  // with tau_m + ripple and leaves the ripple's motor wrench as residual with tau_m alone.
+  const double R = 2.0, c = 36.0;
+  ScenarioConfig sc = scenario("contact_free_rectangle",
+                               {"sim.drive.ripple_Nm=2", "sim.drive.ripple_cycles_per_rev=36", "duration_s=0.8"});
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  const core::Model model(simulated_model_config(robot));
+  auto traj = make_trajectory(sc, model);
+  core::Controller ctrl(model, sc.controller);
+  Sim sim(robot, sc.sim, sc.obstacle, traj->start());
+  core::Workspace ws, wsd;
+  core::TrajectorySample ref;
+  SampleTruth tr;
+  double ss_with = 0.0, ss_without = 0.0, ss_ripple = 0.0;
+  int n = 0;
+  for (int k = 0; k < 800; ++k) {
+    Vec3 x, xd, tau;
+    sim.platform_state(x, xd);
+    traj->eval(k * 1e-3, ref);
+    ctrl.compute(x, xd, ref, ws, tau);
+    sim.step(tau, tr);
+    if (k < 300) continue;
+    REQUIRE(model.kinematics(tr.x, tr.xd, wsd));
+    model.dynamics(wsd);
+    Vec3 ripple;
+    for (int i = 0; i < 3; ++i) ripple[i] = R * std::sin(c * tr.q_a[i]);
+    const Vec3 lhs = wsd.M_x * tr.xdd + wsd.c_x + wsd.g_x + wsd.F_fr_x;
+    ss_with += (model.motor_wrench(wsd, tr.tau_m + ripple) - lhs).head<2>().squaredNorm();
+    ss_without += (model.motor_wrench(wsd, tr.tau_m) - lhs).head<2>().squaredNorm();
+    ss_ripple += model.motor_wrench(wsd, ripple).head<2>().squaredNorm();
+    ++n;
+  }
+  const double rms_with = std::sqrt(ss_with / n), rms_without = std::sqrt(ss_without / n),
+               rms_ripple = std::sqrt(ss_ripple / n);
+  std::printf("[ripple] eq. (1) residual rms: %.3f N with the ripple, %.3f N without; ripple's "
+              "motor wrench rms %.3f N\n", rms_with, rms_without, rms_ripple);
+  CHECK(rms_ripple > 1.0);
+  CHECK(rms_without == Approx(rms_ripple).epsilon(0.1));
+  CHECK(rms_with < 0.1 * rms_without);
+}
