@@ -56,6 +56,10 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
     run.add_argument("--svc-set", action="append", default=[], metavar="SERVICE:KEY=VALUE",
                      help="override passed to one service (e.g. detector:primary_method=mo_k135)")
+    run.add_argument("--protocol", choices=["reaction", "paper"], default="reaction",
+                     help="reaction: the configured primary method starts the reaction; paper: the "
+                          "lowest momentum-observer gain does (the paper's bench protocol), so every "
+                          "other method's detection is measured before the robot reacts")
     run.add_argument("--detector-config", help="detector config YAML (thresholds)")
     run.add_argument("--estimator-config",
                      help="estimator config YAML (default config/estimator.yaml; the paper's filter: "
@@ -153,6 +157,12 @@ def _main(args) -> int:
 
         if args.scmd == "run":
             svc = {}
+            if args.protocol == "paper":
+                from .methods import paper_protocol_primary
+
+                p = paper_protocol_primary(args.detector_config or None)
+                for name in ("detector", "safety"):  # the two configs must name the same method
+                    svc.setdefault(name, []).append(f"primary_method={p}")
             for s in args.svc_set:
                 name, _, kv = s.partition(":")
                 svc.setdefault(name, []).append(kv)

@@ -65,3 +65,9 @@ def plot_style(name: str, config: str | Path = DETECTOR_CONFIG) -> dict:
     i = mos.index(name) if name in mos else len(mos)
     palette = ["C4", "C5", "C6", "C8", "C9", "C7", "C2"]
     return dict(color=palette[i % len(palette)], lw=0.8, ls="--", label=label(name))
+
+
+def paper_protocol_primary(config: str | Path | None = None) -> str:
+    """The method that starts the reaction in the paper's protocol (Sec. V): the lowest MO gain,
+    the slowest detector, so that every other method has detected when the robot reacts."""
+    return mo_name(min(mo_gains(config or DETECTOR_CONFIG)))
