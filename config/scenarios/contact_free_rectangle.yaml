@@ -13,7 +13,8 @@
 #   sim.coulomb_model         tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)
 #   sim.encoder.{noise_deg, resolution_deg}               encoders (ECN1313: 4e-4, 1.2e-5 deg)
 #   sim.torque_noise_Nm       [Nm] std of the torque from motor current
-#   sim.drive.{current_bandwidth_hz, ripple_Nm, ripple_cycles_per_rev, current_resolution_Nm}  servo drive effects
+#   sim.drive.{current_bandwidth_hz, ripple_Nm, ripple_cycles_per_rev, current_resolution_Nm,
+#             stiffness_Nm_per_rad, damping_Nms_per_rad, rotor_inertia_kgm2}  servo drive, drive-train compliance
 #   sim.imu.{position_m [m], euler_xyz_deg [deg]}         IMU mounting (E)p_S, S rel. to E
 #   sim.imu.delay_ms          [ms] transport delay (bench 3-4)
 #   sim.imu.{accel_noise_ug_per_rthz, gyro_noise_dps_per_rthz, accel_bias_max_g,

@@ -108,6 +108,9 @@ void apply_bench_profile(ScenarioConfig& c) {
   c.sim.drive.ripple_cycles_per_rev = 36.0;  // a 36-slot stator, direct drive
   c.sim.drive.current_resolution_Nm = 0.02;  // CiA 402 0x6077: per mille of the rated 20 Nm
   c.sim.torque.resolution_Nm = c.sim.drive.current_resolution_Nm;
+  c.sim.drive.stiffness_Nm_per_rad = 2.0e4;  // motor-link coupling: a ~230 Hz rotor mode
+  c.sim.drive.damping_Nms_per_rad = 2.0;     // damping ratio ~0.07 (steel coupling)
+  c.sim.drive.rotor_inertia_kgm2 = 0.01;     // of I1 = 0.064 kg m^2 (the motor's rotor)
   c.obstacle.contact_law = "hunt_crossley";  // the pylon: force from zero at first touch
 }
 
@@ -117,6 +120,10 @@ void read_drive(Reader r, DriveConfig& d) {
   r.get_range("ripple_Nm", d.ripple_Nm, 0.0, 10.0);
   r.get_range("ripple_cycles_per_rev", d.ripple_cycles_per_rev, 0.0, 1e4);
   r.get_range("current_resolution_Nm", d.current_resolution_Nm, 0.0, 1.0);
+  r.get_range("stiffness_Nm_per_rad", d.stiffness_Nm_per_rad, 0.0, 1e7);
+  if (d.stiffness_Nm_per_rad != 0.0) r.check_range("stiffness_Nm_per_rad", d.stiffness_Nm_per_rad, 100.0, 1e7);
+  r.get_range("damping_Nms_per_rad", d.damping_Nms_per_rad, 0.0, 1e4);
+  r.get_positive("rotor_inertia_kgm2", d.rotor_inertia_kgm2);
   r.finish();
 }
 

@@ -83,6 +83,12 @@ struct DriveConfig {
   double ripple_Nm = 0.0;             // [Nm] torque ripple amplitude on the link, [0, 10]
   double ripple_cycles_per_rev = 0.0; // [1/rev] ripple periods per revolution of the active joint, [0, 1e4]
   double current_resolution_Nm = 0.0; // [Nm] quantisation of the measured torque (current), [0, 1]
+  // Drive-train compliance: a torsional spring-damper between each motor's rotor and its link 1
+  // (0: rigid, the rotor's inertia stays lumped into link 1). The rotor carries
+  // rotor_inertia_kgm2 of the robot file's I1; the encoder and the ripple sit on the rotor.
+  double stiffness_Nm_per_rad = 0.0;   // [Nm/rad] 0 or [100, 1e7]
+  double damping_Nms_per_rad = 0.0;    // [Nm s/rad] [0, 1e4]
+  double rotor_inertia_kgm2 = 0.01;    // [kg m^2] (0, I1)
 };
 
 struct SimConfig {

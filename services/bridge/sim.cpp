@@ -90,13 +90,29 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
     const double q1 = q[3 * i], q2 = q[3 * i + 1], q3 = q[3 * i + 2];
     const bool fl = sim.coulomb_model == "frictionloss";
     const int n = i + 1;
-    x << "    <body name=\"chain" << n << "_link1\" pos=\"" << ch.base_m[0] << " " << ch.base_m[1]
-      << " 0\" quat=\"" << quat_z(ch.base_angle_rad + q1) << "\">\n"
-      // damping 0: the bridge applies the viscous friction explicitly (see Sim::substep).
-      << "      <joint name=\"q" << n << "1\" ref=\"" << q1 << "\" damping=\"0\" frictionloss=\""
-      << (fl ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
+    // Compliant drive train: a rotor body (hinge m<n>, the motor angle, actuated) carries link 1
+    // on a deflection hinge q<n>1 (ref 0), so the link's angle is m<n> + q<n>1. Rigid: link 1
+    // hangs on its hinge q<n>1 = the joint angle directly, the rotor lumped into I1.
+    const bool compliant = sim.drive.stiffness_Nm_per_rad > 0.0;
+    const double J_m = compliant ? sim.drive.rotor_inertia_kgm2 : 0.0;
+    if (compliant)
+      x << "    <body name=\"chain" << n << "_rotor\" pos=\"" << ch.base_m[0] << " " << ch.base_m[1]
+        << " 0\" quat=\"" << quat_z(ch.base_angle_rad + q1) << "\">\n"
+        << "      <joint name=\"m" << n << "\" ref=\"" << q1 << "\" damping=\"0\" frictionloss=\""
+        << (fl ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
+        << "      <inertial pos=\"0 0 0\" mass=\"0.001\" diaginertia=\"" << J_m << " " << J_m << " "
+        << J_m << "\"/>\n";
+    const double I1 = M.I1_kgm2 - J_m;
+    x << "    <body name=\"chain" << n << "_link1\" pos=\"";
+    if (compliant)
+      x << "0 0 0\">\n";
+    else
+      x << ch.base_m[0] << " " << ch.base_m[1] << " 0\" quat=\"" << quat_z(ch.base_angle_rad + q1) << "\">\n";
+    // damping 0: the bridge applies the viscous friction explicitly (see Sim::substep).
+    x << "      <joint name=\"q" << n << "1\" ref=\"" << (compliant ? 0.0 : q1) << "\" damping=\"0\" frictionloss=\""
+      << (fl && !compliant ? f.coulomb_active_Nm : 0.0) << "\"/>\n"
       << "      <inertial pos=\"" << com.s1_m << " 0 0\" mass=\"" << M.m1_kg << "\" diaginertia=\""
-      << M.I1_kgm2 << " " << M.I1_kgm2 << " " << M.I1_kgm2 << "\"/>\n"
+      << I1 << " " << I1 << " " << I1 << "\"/>\n"
       << "      <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l1_m << " 0 0\" size=\""
       << sim.geometry.link1_radius_m << "\"/>\n"
       << "      <body name=\"chain" << n << "_link2\" pos=\"" << ch.l1_m << " 0 0\" quat=\""
@@ -129,6 +145,7 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
         << "        </body>\n";
     }
     x << "      </body>\n    </body>\n";
+    if (compliant) x << "    </body>\n";
   }
   x << "  </worldbody>\n  <equality>\n";
   for (int i = 1; i < kNumChains; ++i) {
@@ -140,7 +157,9 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
   }
   x << "  </equality>\n  <actuator>\n";
   for (int i = 1; i <= kNumChains; ++i)
-    x << "    <motor name=\"motor" << i << "\" joint=\"q" << i << "1\" gear=\"1\"/>\n";
+    x << "    <motor name=\"motor" << i << "\" joint=\""
+      << (sim.drive.stiffness_Nm_per_rad > 0.0 ? "m" : "q") << i
+      << (sim.drive.stiffness_Nm_per_rad > 0.0 ? "" : "1") << "\" gear=\"1\"/>\n";
   x << "  </actuator>\n  <sensor>\n"
     << "    <accelerometer name=\"imu_acc\" site=\"imu\"/>\n"
     << "    <gyro name=\"imu_gyro\" site=\"imu\"/>\n"
@@ -151,6 +170,22 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
 Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
          const Vec3& x0)
     : robot_(robot), sim_(sim), obstacle_(obstacle), model_(robot) {
+  if (sim.drive.stiffness_Nm_per_rad > 0.0) {
+    // The rotor is part of I1; the coupling's mode must stay well inside the explicit step's
+    // stability (omega h < 2 for the symplectic Euler step; 0.5 here).
+    const double J = sim.drive.rotor_inertia_kgm2, I1 = robot.mass.I1_kgm2;
+    if (!(J < I1))
+      throw std::runtime_error("sim.drive.rotor_inertia_kgm2 = " + std::to_string(J) +
+                               " kg m^2: expected below the robot file's I1_kgm2 = " + std::to_string(I1));
+    const double w = std::sqrt(sim.drive.stiffness_Nm_per_rad * (1.0 / J + 1.0 / (I1 - J)));
+    const double h = 1e-3 / sim.substeps;
+    if (w * h > 0.5)
+      throw std::runtime_error("sim.drive.stiffness_Nm_per_rad = " + std::to_string(sim.drive.stiffness_Nm_per_rad) +
+                               ": the coupling's mode (" + std::to_string(w / (2.0 * M_PI)) +
+                               " Hz) is too fast for " + std::to_string(sim.substeps) +
+                               " substeps (omega h = " + std::to_string(w * h) +
+                               " > 0.5): raise sim.substeps or lower the stiffness");
+  }
   // Exact discretisation of the first-order current loop over one substep.
   drive_gain_ = 1.0 - std::exp(-2.0 * M_PI * sim.drive.current_bandwidth_hz * 1e-3 / sim.substeps);
   xml_ = make_mjcf(robot, sim, obstacle, x0);
@@ -173,6 +208,8 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
     const int j2 = mj_name2id(m_, mjOBJ_JOINT, ("q" + n + "2").c_str());
     jq1_[i] = m_->jnt_qposadr[j1];
     jq2_[i] = m_->jnt_qposadr[j2];
+    const int jm = mj_name2id(m_, mjOBJ_JOINT, ("m" + n).c_str());
+    jm_[i] = jm >= 0 ? m_->jnt_qposadr[jm] : -1;
   }
   jq13_ = m_->jnt_qposadr[mj_name2id(m_, mjOBJ_JOINT, "q13")];
   for (int b = 0; b < kNumBodies; ++b) body_id_[b] = mj_name2id(m_, mjOBJ_BODY, body_name(b));
@@ -195,9 +232,9 @@ void Sim::kinematics(Kin& k) const {
   const double* qv = d_->qvel;
   for (int i = 0; i < kNumChains; ++i) {
     const core::ChainConfig& ch = robot_.chains[i];
-    k.alpha[i] = ch.base_angle_rad + qp[jq1_[i]];
+    k.alpha[i] = ch.base_angle_rad + link_angle(qp, i);
     k.beta[i] = k.alpha[i] + qp[jq2_[i]];
-    k.alphad[i] = qv[jq1_[i]];
+    k.alphad[i] = link_angle(qv, i);
     k.betad[i] = k.alphad[i] + qv[jq2_[i]];
     k.B[i] = ch.base_m + ch.l1_m * e(k.alpha[i]);
     k.C[i] = k.B[i] + ch.l2_m * e(k.beta[i]);
@@ -325,7 +362,8 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
   const bool ws_valid = tanh_coulomb_ && model_.kinematics(k.x, k.xd, ws_);
   for (int i = 0; i < kNumChains; ++i) {
     const core::ChainFriction& f = robot_.dynamics.friction[i];
-    const int adr[2] = {jq1_[i], jq2_[i]};
+    // Active-joint friction at the motor bearing (the rotor when the drive train is compliant).
+    const int adr[2] = {motor_adr(i), jq2_[i]};
     const double c[2] = {f.coulomb_active_Nm, f.coulomb_passive_Nm};
     const double b[2] = {f.viscous_active_Nms, f.viscous_passive_Nms};
     for (int j = 0; j < 2; ++j) {
@@ -336,7 +374,9 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
         // The tanh law at the loop-consistent joint rate (J_q_x xd at chain 1's platform
         // state), not at the soft constraint's slightly violating rate: near zero speed the
         // difference would flip the sign term.
-        const double qd_loop = ws_valid ? ws_.qd[3 * i + j] : qd;
+        // (The rotor of a compliant drive train has its own rate.)
+        const bool rotor = j == 0 && jm_[i] >= 0;
+        const double qd_loop = ws_valid && !rotor ? ws_.qd[3 * i + j] : qd;
         tf -= c[j] * std::tanh(qd_loop / eps);
       }
       d_->qfrc_applied[adr[j]] += tf;
@@ -345,16 +385,20 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
   // Servo drive (DriveConfig): the current loop follows the command with a first-order lag, and
   // the motor adds a ripple that the current does not show. tau_cur_ is what the drive measures.
   const DriveConfig& dr = sim_.drive;
+  if (dr.stiffness_Nm_per_rad > 0.0)
+    for (int i = 0; i < kNumChains; ++i)  // the coupling's torque between rotor and link 1
+      d_->qfrc_applied[jq1_[i]] -=
+          dr.stiffness_Nm_per_rad * d_->qpos[jq1_[i]] + dr.damping_Nms_per_rad * d_->qvel[jq1_[i]];
   for (int i = 0; i < kNumChains; ++i) {
     tau_cur_[i] = dr.current_bandwidth_hz > 0.0 ? tau_cur_[i] + drive_gain_ * (tau[i] - tau_cur_[i]) : tau[i];
     const double ripple =
-        dr.ripple_Nm != 0.0 ? dr.ripple_Nm * std::sin(dr.ripple_cycles_per_rev * d_->qpos[jq1_[i]]) : 0.0;
+        dr.ripple_Nm != 0.0 ? dr.ripple_Nm * std::sin(dr.ripple_cycles_per_rev * d_->qpos[motor_adr(i)]) : 0.0;
     d_->ctrl[i] = tau_cur_[i] + ripple;
   }
   if (tp)
     for (int i = 0; i < kNumChains; ++i) {
-      tp->q_a[i] = d_->qpos[jq1_[i]];
-      tp->qd_a[i] = d_->qvel[jq1_[i]];
+      tp->q_a[i] = d_->qpos[motor_adr(i)];  // the motor's angle: what the encoder reads
+      tp->qd_a[i] = d_->qvel[motor_adr(i)];
     }
   mj_step2(m_, d_);
 
@@ -362,7 +406,7 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
   // step integrates: qvel += h qacc).
   const double* qa = d_->qacc;
   const core::ChainConfig& ch = robot_.chains[0];
-  const double a1 = qa[jq1_[0]], b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
+  const double a1 = link_angle(qa, 0), b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
   const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
   const Vec2 Rc = rot(k.x[2], c1);
   const Vec2 ea = e(k.alpha[0]), eb = e(k.beta[0]);

@@ -1,7 +1,9 @@
 // MuJoCo 2.2 model of the 3-RRR bench, generated from the robot description (so the two cannot
 // drift), and one simulation step per 1 ms sample with the bench's ground truth.
 //
-// Tree: chain i link 1 (hinge q_i1 at A_i) -> link 2 (hinge q_i2 at B_i); the platform is a child
+// Tree: chain i link 1 (hinge q_i1 at A_i) -> link 2 (hinge q_i2 at B_i); with a compliant drive
+// train (DriveConfig::stiffness_Nm_per_rad > 0) a rotor body (hinge m_i at A_i) carries link 1,
+// whose hinge q_i1 is then the coupling's deflection. The platform is a child
 // of chain 1's link 2 (hinge q_13 at C_1); chains 2 and 3 close their loops with `connect`
 // equality constraints at C_2, C_3. The XML is written in the assembled configuration at x_ref
 // with joint `ref` = the IK angles there, so qpos holds the joint angles of model.h's convention.
@@ -37,7 +39,7 @@ struct ContactInfo {
 struct SampleTruth {
   // Platform, world, at t_k; xdd is the instantaneous acceleration there (with tau_m, eq. 1).
   Vec3 x = Vec3::Zero(), xd = Vec3::Zero(), xdd = Vec3::Zero();
-  Vec3 q_a = Vec3::Zero();     // [rad] true active joint angles
+  Vec3 q_a = Vec3::Zero();     // [rad] true active joint angles at the motor (= link 1 when rigid)
   Vec3 qd_a = Vec3::Zero();    // [rad/s]
   Vec3 tau_m = Vec3::Zero();   // [Nm] motor torques of the current loop (without the ripple)
   // IMU sample k (noise-free): MuJoCo's accelerometer and gyro at the IMU site, averaged over
@@ -116,6 +118,11 @@ class Sim {
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;
   std::array<int, 3> jq1_{}, jq2_{};  // qpos/qvel addresses of q_i1, q_i2
+  std::array<int, 3> jm_{-1, -1, -1};  // of the rotor hinge m_i (-1: rigid drive train)
+  // Link 1's angle (or rate, acceleration: pass qvel, qacc) of chain i: the rotor's plus the
+  // coupling's deflection when the drive train is compliant.
+  double link_angle(const double* q, int i) const { return q[jq1_[i]] + (jm_[i] >= 0 ? q[jm_[i]] : 0.0); }
+  int motor_adr(int i) const { return jm_[i] >= 0 ? jm_[i] : jq1_[i]; }
   int jq13_ = 0;
   std::array<int, kNumBodies> body_id_{};
   int sens_acc_ = 0, sens_gyro_ = 0;

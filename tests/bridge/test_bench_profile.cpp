@@ -9,6 +9,9 @@
 #include "bridge.h"
 #include "reflex/config/robot_yaml.h"
 
+#include <mujoco/mujoco.h>
+#include <vector>
+
 using namespace reflex;
 using namespace reflex::bridge;
 using core::Vec3;
@@ -137,4 +140,52 @@ TEST_CASE("Drive torque ripple: the motion obeys eq. (1) with the ripple torque,
   CHECK(rms_ripple > 1.0);
   CHECK(rms_without == Approx(rms_ripple).epsilon(0.1));
   CHECK(rms_with < 0.1 * rms_without);
+}
+
+TEST_CASE("Drive-train compliance: the rotor rings at the frequency the set stiffness gives",
+          "[bridge][profile][drive]") {
+  // After a 1 ms torque pulse on motor 1 the coupling's deflection rings at
+  // omega^2 = k (1/J_m + 1/I_link), I_link >= I1 - J_m (the link alone, or more with the chain).
+  const double k = 2000.0, J = 0.01;
+  ScenarioConfig sc = scenario("contact_free_rectangle",
+                               {"sim.drive.stiffness_Nm_per_rad=2000", "sim.drive.damping_Nms_per_rad=0",
+                                "sim.drive.rotor_inertia_kgm2=0.01", "sim.torque_noise_Nm=0"});
+  core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  // Without joint friction: near zero speed the tanh Coulomb law damps like c / eps and would
+  // swallow the ringing of a light rotor.
+  for (auto& fr : robot.dynamics.friction) fr = core::ChainFriction{};
+  const core::Model model(simulated_model_config(robot));
+  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+  REQUIRE(sim.xml().find("chain1_rotor") != std::string::npos);
+  const int adr = sim.mj_model()->jnt_qposadr[mj_name2id(sim.mj_model(), mjOBJ_JOINT, "q11")];
+  SampleTruth tr;
+  std::vector<double> defl;
+  for (int k_s = 0; k_s < 300; ++k_s) {
+    sim.step(k_s == 0 ? Vec3(5.0, 0.0, 0.0) : Vec3::Zero(), tr);
+    defl.push_back(sim.mj_data()->qvel[adr]);  // the deflection's rate: free of the slow drift
+  }
+  // Frequency from the zero crossings of the deflection rate about its mean (after the pulse).
+  double mean = 0.0;
+  for (std::size_t i = 5; i < defl.size(); ++i) mean += defl[i];
+  mean /= static_cast<double>(defl.size() - 5);
+  std::vector<double> cross;
+  for (std::size_t i = 6; i < defl.size(); ++i) {
+    const double a = defl[i - 1] - mean, b = defl[i] - mean;
+    if ((a < 0.0) != (b < 0.0)) cross.push_back(static_cast<double>(i - 1) + a / (a - b));
+  }
+  REQUIRE(cross.size() > 10);
+  const double f = 0.5 * (cross.size() - 1) / ((cross.back() - cross.front()) * 1e-3);
+  const double f_lo = std::sqrt(k / J) / (2.0 * M_PI);
+  const double f_hi = std::sqrt(k * (1.0 / J + 1.0 / (robot.mass.I1_kgm2 - J))) / (2.0 * M_PI);
+  std::printf("[compliance] ringing at %.1f Hz (bounds %.1f .. %.1f Hz, %zu zero crossings)\n", f, f_lo,
+              f_hi, cross.size());
+  CHECK(f > 0.97 * f_lo);
+  CHECK(f < 1.03 * f_hi);
+  // Rigid is the default: no rotor body.
+  Sim rigid(robot, scenario("contact_free_rectangle").sim, sc.obstacle, make_trajectory(sc, model)->start());
+  CHECK(rigid.xml().find("rotor") == std::string::npos);
+  // A stiffness the explicit step cannot carry is refused with the key's name.
+  ScenarioConfig stiff = scenario("contact_free_rectangle", {"sim.drive.stiffness_Nm_per_rad=1e7"});
+  CHECK_THROWS_WITH(Sim(robot, stiff.sim, stiff.obstacle, make_trajectory(stiff, model)->start()),
+                    Catch::Contains("sim.drive.stiffness_Nm_per_rad"));
 }
