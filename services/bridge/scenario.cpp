@@ -42,6 +42,8 @@ void read_imu(Reader r, SimImuConfig& c) {
   r.get("position_m", c.position_m);
   r.get("euler_xyz_deg", c.euler_xyz_deg);
   r.get_range("delay_ms", c.delay_ms, 0, 50);
+  r.get_range("rate_hz", c.rate_hz, 0.0, 8000.0);
+  if (c.rate_hz != 0.0) r.check_range("rate_hz", c.rate_hz, 1000.0, 8000.0);
   r.check_range("position_m", c.position_m.norm(), 0.0, 1.0);
   for (int i = 0; i < 3; ++i) r.check_range("euler_xyz_deg", c.euler_xyz_deg[i], -90.0, 90.0);
   core::ImuNoiseConfig& n = c.noise;
@@ -103,6 +105,7 @@ void read_faults(Reader r, FaultConfig& f) {
 // is modelled (docs/bench-profile.md gives the reasoning for each value).
 void apply_bench_profile(ScenarioConfig& c) {
   c.sim.imu.delay_ms = 3;                    // 3-4 ms on the bench (1.6 kHz board over EtherCAT)
+  c.sim.imu.rate_hz = 1600.0;                // the BMI160's rate, integrated into the 1 kHz loop
   c.sim.drive.current_bandwidth_hz = 1000.0; // servo current loop, ~1 kHz class
   c.sim.drive.ripple_Nm = 0.2;               // ~1 % of a 20 Nm rated torque (cogging + commutation)
   c.sim.drive.ripple_cycles_per_rev = 36.0;  // a 36-slot stator, direct drive

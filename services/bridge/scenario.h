@@ -56,6 +56,10 @@ struct SimImuConfig {
   Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of testbench.md, |p| <= 1
   Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E, each in [-90, 90]
   int delay_ms = 0;                        // [ms] transport delay, 0..50 (bench: 3-4)
+  // The IMU board's own rate: 0 = a 1 kHz IMU whose sample averages the sample period centred
+  // on t_k; else the board samples at rate_hz, each averaging its own period, and sample k is
+  // the mean of the board samples of (t_k - 1 ms, t_k] (bench: 1600, a BMI160 read at 1 kHz).
+  double rate_hz = 0.0;                    // [Hz] 0 or [1000, 8000]
   // YAML: accel_noise_ug_per_rthz [0, 1e5], gyro_noise_dps_per_rthz [0, 10], accel_bias_max_g
   // [0, 1], gyro_bias_max_dps [0, 100], accel_resolution_mps2 [0, 1], gyro_resolution_dps [0, 1],
   // noise_bandwidth_hz [1, 1e4]

@@ -332,6 +332,73 @@ double Sim::loop_error() const {
   return err;
 }
 
+bool interval_mean(const double* t, const Vec3* y, int n, double a, double b, Vec3& out) {
+  if (n < 1) return false;
+  a = std::max(a, t[0]);
+  b = std::min(b, t[n - 1]);
+  if (n == 1 || b <= a) {
+    if (n >= 1 && b == a && a >= t[0] && a <= t[n - 1]) {  // a point: the value there
+      for (int j = 0; j + 1 < n; ++j)
+        if (t[j + 1] >= a) {
+          const double u = t[j + 1] > t[j] ? (a - t[j]) / (t[j + 1] - t[j]) : 0.0;
+          out = y[j] + u * (y[j + 1] - y[j]);
+          return true;
+        }
+      out = y[n - 1];
+      return true;
+    }
+    return false;
+  }
+  Vec3 sum = Vec3::Zero();
+  for (int j = 0; j + 1 < n; ++j) {
+    const double lo = std::max(a, t[j]), hi = std::min(b, t[j + 1]);
+    if (hi <= lo) continue;
+    const double span = t[j + 1] - t[j];
+    const Vec3 ylo = y[j] + ((lo - t[j]) / span) * (y[j + 1] - y[j]);
+    const Vec3 yhi = y[j] + ((hi - t[j]) / span) * (y[j + 1] - y[j]);
+    sum += 0.5 * (hi - lo) * (ylo + yhi);  // exact for the linear piece
+  }
+  out = sum / (b - a);
+  return true;
+}
+
+void Sim::board_window(SampleTruth& truth) {
+  // Board samples at tau_m = m L; each is the mean of the signal over (tau_m - L, tau_m]; sample k
+  // is the mean of those with tau_m in (t_k - T, t_k]. Integer nanoseconds: no drift of phase.
+  const std::int64_t L_ns = std::llround(1e9 / sim_.imu.rate_hz);
+  const std::int64_t tk_ns = sample_k_ * 1000000;
+  const std::int64_t m_hi = tk_ns >= 0 ? tk_ns / L_ns : -1;
+  std::int64_t m_lo = (tk_ns - 1000000) / L_ns + 1;
+  if (tk_ns - 1000000 < 0) m_lo = 0;
+  Vec3 f = Vec3::Zero(), w = Vec3::Zero(), a = Vec3::Zero();
+  int n = 0;
+  double cmax = 0.0;
+  for (std::int64_t m = m_lo; m <= m_hi; ++m) {
+    const double hi = 1e-9 * static_cast<double>(m * L_ns), lo = hi - 1e-9 * static_cast<double>(L_ns);
+    Vec3 vf, vw, va;
+    if (!interval_mean(h_t_.data(), h_f_.data(), h_n_, lo, hi, vf)) continue;
+    interval_mean(h_t_.data(), h_w_.data(), h_n_, lo, hi, vw);
+    interval_mean(h_t_.data(), h_xdd_.data(), h_n_, lo, hi, va);
+    f += vf;
+    w += vw;
+    a += va;
+    ++n;
+    for (int j = 0; j < h_n_; ++j)
+      if (h_t_[j] > lo - 1e-12 && h_t_[j] <= hi + 1e-12) cmax = std::max(cmax, h_contact_[j]);
+  }
+  if (n == 0) {  // no board sample yet (the very start): the newest reading
+    truth.f_S = h_f_[h_n_ - 1];
+    truth.omega_S = h_w_[h_n_ - 1];
+    truth.xdd_mean = h_xdd_[h_n_ - 1];
+    truth.contact_force_window_n = h_contact_[h_n_ - 1];
+    return;
+  }
+  truth.f_S = f / n;
+  truth.omega_S = w / n;
+  truth.xdd_mean = a / n;
+  truth.contact_force_window_n = cmax;
+}
+
 double Sim::window_weight(int j) const {
   // IMU window: the trapezoid over [t_k - T/2, t_k + T/2] on the substep grid, j = substep
   // relative to the sample start (weights sum to 1; ends half-weighted when substeps is even).
@@ -421,6 +488,24 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
   }
   // Window sums: this substep is j = s of the current sample and j = s - S of the next one.
   const int S = sim_.substeps;
+  if (sim_.imu.rate_hz > 0.0) {  // the history of readings for the board's windows
+    if (h_n_ == kHist) {
+      for (int j = 1; j < kHist; ++j) {
+        h_t_[j - 1] = h_t_[j];
+        h_f_[j - 1] = h_f_[j];
+        h_w_[j - 1] = h_w_[j];
+        h_xdd_[j - 1] = h_xdd_[j];
+        h_contact_[j - 1] = h_contact_[j];
+      }
+      --h_n_;
+    }
+    h_t_[h_n_] = d_->time - m_->opt.timestep;  // the reading's time: the state before this step
+    h_f_[h_n_] = f_S;
+    h_w_[h_n_] = w_S;
+    h_xdd_[h_n_] = xdd;
+    h_contact_[h_n_] = contact_n;
+    ++h_n_;
+  }
   for (Window* w : {&win_cur_, &win_next_}) {
     const double g = window_weight(w == &win_cur_ ? s : s - S);
     if (g == 0.0) continue;
@@ -449,6 +534,7 @@ void Sim::close_window(SampleTruth& truth) {
 }
 
 void Sim::begin_sample(const Vec3& tau, SampleTruth& truth) {
+  ++sample_k_;
   truth.loop_closure_err_m = loop_error();
   tau_ = tau;
   win_cur_ = win_next_;
@@ -457,6 +543,7 @@ void Sim::begin_sample(const Vec3& tau, SampleTruth& truth) {
   const int n = sim_.substeps / 2 + 1;
   for (int s = 0; s < n; ++s) substep(s, tau, s == 0 ? &truth : nullptr);
   close_window(truth);
+  if (sim_.imu.rate_hz > 0.0) board_window(truth);
   pending_ = sim_.substeps - n;
 }
 

@@ -61,6 +61,10 @@ struct SampleTruth {
   double loop_closure_err_m = 0.0;  // [m] largest loop-closure violation at the sample start
 };
 
+// Mean over [a, b] of the piecewise-linear signal through (t[j], y[j]), j = 0..n-1, t increasing,
+// clipped to [t[0], t[n-1]]; false if nothing of [a, b] lies there (exposed for tests).
+bool interval_mean(const double* t, const Vec3* y, int n, double a, double b, Vec3& out);
+
 // MJCF text of the robot at the assembled pose x_ref (exposed for tests).
 std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
                       const ObstacleConfig& obstacle, const Vec3& x_ref);
@@ -107,6 +111,7 @@ class Sim {
   void substep(int s, const Vec3& tau, SampleTruth* truth);
   double window_weight(int j) const;
   void close_window(SampleTruth& truth);
+  void board_window(SampleTruth& truth);  // SimImuConfig::rate_hz > 0
   double loop_error() const;
 
   core::RobotConfig robot_;
@@ -132,6 +137,13 @@ class Sim {
   double drive_gain_ = 1.0;      // per-substep gain of the current loop
   int pending_ = 0;  // substeps of the current sample still to run
   Window win_cur_, win_next_;  // IMU window sums of the current and the next sample
+  // The substeps' readings of the last few samples, for the IMU board's own windows.
+  static constexpr int kHist = 64;
+  std::array<double, kHist> h_t_{};               // [s] substep times, oldest first
+  std::array<Vec3, kHist> h_f_{}, h_w_{}, h_xdd_{};
+  std::array<double, kHist> h_contact_{};
+  int h_n_ = 0;
+  std::int64_t sample_k_ = -1;  // the sample begin_sample works on
 };
 
 }  // namespace reflex::bridge

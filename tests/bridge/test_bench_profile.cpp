@@ -189,3 +189,75 @@ TEST_CASE("Drive-train compliance: the rotor rings at the frequency the set stif
   CHECK_THROWS_WITH(Sim(robot, stiff.sim, stiff.obstacle, make_trajectory(stiff, model)->start()),
                     Catch::Contains("sim.drive.stiffness_Nm_per_rad"));
 }
+
+TEST_CASE("interval_mean: exact on a piecewise-linear signal, clipped to the samples", "[bridge][profile][imu]") {
+  const double t[] = {0.0, 1.0, 2.0, 4.0};
+  const Vec3 y[] = {Vec3(0, 0, 1), Vec3(1, 2, 1), Vec3(2, 4, 1), Vec3(4, 8, 1)};  // y = (t, 2t, 1)
+  Vec3 m;
+  REQUIRE(interval_mean(t, y, 4, 0.5, 3.5, m));
+  CHECK((m - Vec3(2.0, 4.0, 1.0)).norm() < 1e-12);  // a ramp's mean is its value mid-interval
+  REQUIRE(interval_mean(t, y, 4, -3.0, 1.0, m));     // clipped to [0, 1]
+  CHECK((m - Vec3(0.5, 1.0, 1.0)).norm() < 1e-12);
+  CHECK_FALSE(interval_mean(t, y, 4, 5.0, 6.0, m));
+}
+
+TEST_CASE("IMU board at 1.6 kHz integrated into 1 kHz: the samples lag by the windows' mean age",
+          "[bridge][profile][imu]") {
+  // Each board sample m averages (tau_m - L, tau_m], L = 625 us; sample k averages the board
+  // samples with tau_m in (t_k - 1 ms, t_k]. Against the ideal 1 kHz IMU (a window centred on
+  // t_k) the signal lags by the mean over k of t_k - mean_m(tau_m - L/2).
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  const core::Model model(simulated_model_config(robot));
+  auto run = [&](const std::vector<std::string>& sets) {
+    ScenarioConfig sc = scenario("contact_free_rectangle", sets);
+    auto traj = make_trajectory(sc, model);
+    core::Controller ctrl(model, sc.controller);
+    Sim sim(robot, sc.sim, sc.obstacle, traj->start());
+    core::Workspace ws;
+    core::TrajectorySample ref;
+    SampleTruth tr;
+    std::vector<Vec3> f;
+    for (int k = 0; k < 2000; ++k) {
+      Vec3 x, xd, tau;
+      sim.platform_state(x, xd);
+      traj->eval(k * 1e-3, ref);
+      ctrl.compute(x, xd, ref, ws, tau);
+      sim.step(tau, tr);
+      f.push_back(tr.f_S);
+    }
+    return f;
+  };
+  const std::vector<Vec3> ideal = run({}), board = run({"sim.imu.rate_hz=1600"});
+  double expect = 0.0;
+  for (int k = 0; k < 1600; ++k) {  // 1.6 kHz and 1 kHz share a period of 5 ms: any span of them
+    const double tk = k * 1e-3, L = 1.0 / 1600.0;
+    double sum = 0.0;
+    int n = 0;
+    for (int m = 0; m * L <= tk + 1e-12; ++m)
+      if (m * L > tk - 1e-3 + 1e-12) {
+        sum += m * L - L / 2;
+        ++n;
+      }
+    expect += tk - sum / n;
+  }
+  expect /= 1600.0;
+  // The lag d that best maps the ideal signal onto the board's (linear interpolation, 10 us grid).
+  double best_d = 0.0, best = 1e300;
+  for (double d = 0.0; d <= 2e-3; d += 1e-5) {
+    double ss = 0.0;
+    for (int k = 100; k < 1990; ++k) {
+      const double tt = k - d * 1e3;  // [samples]
+      const int i = static_cast<int>(std::floor(tt));
+      const double u = tt - i;
+      const Vec3 yi = (1.0 - u) * ideal[i] + u * ideal[i + 1];
+      ss += (board[k] - yi).head<2>().squaredNorm();
+    }
+    if (ss < best) {
+      best = ss;
+      best_d = d;
+    }
+  }
+  std::printf("[imu 1.6 kHz] lag %.3f ms (windows' mean age %.3f ms)\n", best_d * 1e3, expect * 1e3);
+  CHECK(expect == Approx(0.75e-3).epsilon(1e-3));  // L/2 + the board samples' mean age in 1 ms
+  CHECK(std::abs(best_d - expect) < 0.1e-3);
+}
