@@ -27,6 +27,7 @@ import numpy as np
 from .logread import Log, LogError, mode_names, read_log, require_channels
 
 from .methods import ORACLE, methods as detector_methods
+from .paths import CH_WRENCH
 
 METHODS = detector_methods()  # from config/detector.yaml (methods.py)
 ORACLE_REF = "direct_ekf"
@@ -386,7 +387,7 @@ def derive_thresholds(log: Log | str, factor: float = 2.0, methods=None, skip_s:
     thresholds are never derived from an empty, foreign or cut-short recording."""
     if isinstance(log, str):
         log = read_log(log)
-    require_channels(log, ["REFLEX_WRENCH"], "deriving thresholds (the detector's estimates)")
+    require_channels(log, [CH_WRENCH], "deriving thresholds (the detector's estimates)")
     out = {}
     for name, ser in log.methods.items():
         if methods and name not in methods:

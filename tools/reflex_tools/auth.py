@@ -17,6 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from .paths import (
+    CH_CONTACT, CH_IMU, CH_JOINTS, CH_RESET, CH_SAFETY, CH_STATE, CH_STATUS, CH_TRUTH, CH_WRENCH)
+
 MAGIC = b"RXA1"
 TRAILER = 48
 KEY_BYTES = 32
@@ -24,10 +27,10 @@ SOURCES = ("none", "bridge", "estimator", "detector", "safety", "operator")
 PIPELINE_SOURCES = SOURCES[1:]
 # The one source allowed per channel (REFLEX_STATUS: any service).
 CHANNEL_SOURCES = {
-    "REFLEX_JOINTS": {"bridge"}, "REFLEX_IMU": {"bridge"}, "REFLEX_TRUTH": {"bridge"},
-    "REFLEX_STATE": {"estimator"}, "REFLEX_WRENCH": {"detector"}, "REFLEX_CONTACT": {"detector"},
-    "REFLEX_SAFETY": {"safety"}, "REFLEX_RESET": {"operator"},
-    "REFLEX_STATUS": {"bridge", "estimator", "detector", "safety"},
+    CH_JOINTS: {"bridge"}, CH_IMU: {"bridge"}, CH_TRUTH: {"bridge"},
+    CH_STATE: {"estimator"}, CH_WRENCH: {"detector"}, CH_CONTACT: {"detector"},
+    CH_SAFETY: {"safety"}, CH_RESET: {"operator"},
+    CH_STATUS: {"bridge", "estimator", "detector", "safety"},
 }
 
 

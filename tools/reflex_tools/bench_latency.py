@@ -31,7 +31,7 @@ from pathlib import Path
 from .analysis import percentiles
 from .netns import in_netns, isolated_url
 from . import rtprio
-from .paths import REPO
+from .paths import CH_SAFETY, REPO
 
 
 class AnswerListener:
@@ -43,7 +43,7 @@ class AnswerListener:
         self.lc = lcm.LCM(url)
         self.recv = {}
         self._stop = False
-        self.lc.subscribe("REFLEX_SAFETY", self._on)
+        self.lc.subscribe(CH_SAFETY, self._on)
         self.th = threading.Thread(target=self._spin, daemon=True)
         self.th.start()
 

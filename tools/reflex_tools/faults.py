@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .paths import ensure_types
+from .paths import CH_IMU, CH_JOINTS, CH_SAFETY, CH_STATE, CH_WRENCH, ensure_types
 
 KILLABLE = ("estimator", "detector", "safety", "bridge")
 
@@ -110,7 +110,7 @@ class FaultPlan:
 
         self.lc = lcm.LCM(self.url) if self.url else lcm.LCM()
         # utime and seq are the first fields after the 8-byte fingerprint: no full decode per sample
-        self.lc.subscribe("REFLEX_JOINTS", self._on_joints)
+        self.lc.subscribe(CH_JOINTS, self._on_joints)
         th = threading.Thread(target=self._spin, daemon=True)
         th.start()
         self.threads.append(th)
@@ -163,8 +163,8 @@ class FaultPlan:
         foreign = t.status_t()
         foreign.service = "intruder"
         foreign.detail = "foreign message"
-        good = {"REFLEX_JOINTS": t.joints_t(), "REFLEX_IMU": t.imu_t(), "REFLEX_STATE": t.state_t(),
-                "REFLEX_WRENCH": t.wrench_t(), "REFLEX_SAFETY": t.safety_cmd_t()}.get(f.target)
+        good = {CH_JOINTS: t.joints_t(), CH_IMU: t.imu_t(), CH_STATE: t.state_t(),
+                CH_WRENCH: t.wrench_t(), CH_SAFETY: t.safety_cmd_t()}.get(f.target)
         if good is not None and hasattr(good, "n_states"):
             good.n_states = 0
         period = 1.0 / rate

@@ -18,7 +18,7 @@ import yaml
 
 from .auth import EphemeralKeys
 from .netns import in_netns
-from .paths import REPO, bin_dir, ensure_types, lcm_tool
+from .paths import CH_STATUS, REPO, bin_dir, ensure_types, lcm_tool
 
 COLORS = ["36", "33", "35", "32", "34", "31", "96", "93"]
 
@@ -92,7 +92,7 @@ class StatusWatch:
         self.seen: dict[str, object] = {}
         self.cond = threading.Condition()
         self._stop = False
-        self.lc.subscribe("REFLEX_STATUS", self._on)
+        self.lc.subscribe(CH_STATUS, self._on)
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 

@@ -22,7 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .paths import ensure_types
+from .paths import (
+    CH_CONTACT, CH_IMU, CH_JOINTS, CH_RESET, CH_SAFETY, CH_STATE, CH_STATUS, CH_TRUTH,
+    CH_WRENCH, ensure_types)
 
 def mode_names() -> dict:
     """safety_cmd_t mode -> name, from the message type's own constants (lcmtypes/safety_cmd_t.lcm:
@@ -194,9 +196,9 @@ def _arr(rows, n=None):
 def _decoders() -> dict:
     """channel -> generated Python type."""
     t = ensure_types()
-    return {"REFLEX_JOINTS": t.joints_t, "REFLEX_IMU": t.imu_t, "REFLEX_STATE": t.state_t,
-            "REFLEX_WRENCH": t.wrench_t, "REFLEX_CONTACT": t.contact_t, "REFLEX_SAFETY": t.safety_cmd_t,
-            "REFLEX_TRUTH": t.truth_t, "REFLEX_STATUS": t.status_t, "REFLEX_RESET": t.reset_t}
+    return {CH_JOINTS: t.joints_t, CH_IMU: t.imu_t, CH_STATE: t.state_t,
+            CH_WRENCH: t.wrench_t, CH_CONTACT: t.contact_t, CH_SAFETY: t.safety_cmd_t,
+            CH_TRUTH: t.truth_t, CH_STATUS: t.status_t, CH_RESET: t.reset_t}
 
 
 def read_log(path: str, allow_truncated: bool = False) -> Log:
@@ -238,48 +240,48 @@ def read_log(path: str, allow_truncated: bool = False) -> Log:
             bad[ch] += 1
             continue
         counts[ch] += 1
-        if ch == "REFLEX_JOINTS":
+        if ch == CH_JOINTS:
             if first(ch, m.seq):
                 J["seq"].append(m.seq); J["utime"].append(m.utime); J["mono"].append(m.publish_mono_us)
                 J["tau_m"].append(list(m.tau_m_Nm)); J["q_a"].append(list(m.q_a_rad))
-        elif ch == "REFLEX_IMU":
+        elif ch == CH_IMU:
             if first(ch, m.seq):
                 I["seq"].append(m.seq); I["utime"].append(m.utime); I["mono"].append(m.publish_mono_us)
                 I["f"].append(list(m.f_S_mps2)); I["omega"].append(list(m.omega_S_radps))
-        elif ch == "REFLEX_TRUTH":
+        elif ch == CH_TRUTH:
             if first(ch, m.seq):
                 T["seq"].append(m.seq); T["utime"].append(m.utime)
                 T["x"].append(list(m.x_E)); T["xd"].append(list(m.xd_E)); T["xdd"].append(list(m.xdd_E))
                 T["wext"].append(list(m.wrench_ext_x)); T["force"].append(m.contact_force_n)
                 T["force_window"].append(m.contact_force_window_n)
                 T["bodies"].append(list(m.bodies)); T["loop_err"].append(m.loop_closure_err_m)
-        elif ch == "REFLEX_STATE":
+        elif ch == CH_STATE:
             if first(ch, m.answers_seq):
                 S["seq"].append(m.answers_seq); S["utime"].append(m.utime); S["mono"].append(m.publish_mono_us)
                 S["xdd_ekf"].append(list(m.xdd_ekf)); S["xdd_numeric"].append(list(m.xdd_numeric))
                 S["flags"].append(m.flags); S["imu_fresh"].append(bool(m.imu_fresh))
                 S["imu_seq"].append(m.imu_seq)
                 S["filter_kind"].append(m.filter_kind); S["n_states"].append(m.n_states)
-        elif ch == "REFLEX_WRENCH":
+        elif ch == CH_WRENCH:
             if first(ch, m.answers_seq):
                 WM["seq"].append(m.answers_seq); WM["mono"].append(m.publish_mono_us)
                 for e in m.methods:
                     d = W[e.method]
                     d["seq"].append(m.answers_seq); d["utime"].append(m.utime)
                     d["wrench"].append(list(e.wrench)); d["threshold"].append(list(e.threshold))
-        elif ch == "REFLEX_SAFETY":
+        elif ch == CH_SAFETY:
             if first(ch, m.answers_seq):
                 C["seq"].append(m.answers_seq); C["utime"].append(m.utime); C["mode"].append(m.mode)
                 C["reason"].append(m.reason); C["latched"].append(bool(m.latched))
                 C["mono"].append(m.publish_mono_us)
-        elif ch == "REFLEX_CONTACT":
+        elif ch == CH_CONTACT:
             log.contacts.append({
                 "utime": m.utime, "seq": m.answers_seq, "method": m.method, "primary": bool(m.primary),
                 "axis": m.axis, "wrench": list(m.wrench), "threshold": list(m.threshold),
                 "body": m.body, "body_confidence": m.body_confidence,
                 "contact_class": m.contact_class, "class_confidence": m.class_confidence,
             })
-        elif ch == "REFLEX_STATUS":
+        elif ch == CH_STATUS:
             log.status[m.service] = _status_dict(m)
             lst = log.status_states.setdefault(m.service, [])
             if not lst or lst[-1][1] != m.state or lst[-1][2] != m.detail:

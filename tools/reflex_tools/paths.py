@@ -20,6 +20,17 @@ CHANNELS = {
     "status": "REFLEX_STATUS",
     "reset": "REFLEX_RESET",
 }
+# The LCM channel names, the one Python source of them (the C++ one: namespace channel in
+# services/common/include/reflex/service/runtime.h; tests/tools/test_channels.py keeps the two equal).
+CH_JOINTS = CHANNELS["joints"]
+CH_IMU = CHANNELS["imu"]
+CH_STATE = CHANNELS["state"]
+CH_WRENCH = CHANNELS["wrench"]
+CH_CONTACT = CHANNELS["contact"]
+CH_SAFETY = CHANNELS["safety"]
+CH_TRUTH = CHANNELS["truth"]
+CH_STATUS = CHANNELS["status"]
+CH_RESET = CHANNELS["reset"]
 ISOLATED_URL = "udpm://239.255.76.67:7667?ttl=0"
 SERVICES = ("bridge", "estimator", "detector", "safety", "calib")
 

@@ -24,20 +24,22 @@ import struct
 import sys
 from collections import defaultdict
 
-from .paths import ensure_types
+from .paths import (
+    CH_CONTACT, CH_IMU, CH_JOINTS, CH_RESET, CH_SAFETY, CH_STATE, CH_STATUS, CH_TRUTH,
+    CH_WRENCH, ensure_types)
 
 # channel -> (type name, status service, counter giving the number sent; None: seq only)
 PUBLISHERS = {
-    "REFLEX_JOINTS": ("joints_t", "bridge", "samples"),
-    "REFLEX_TRUTH": ("truth_t", "bridge", "samples"),
-    "REFLEX_IMU": ("imu_t", "bridge", None),
-    "REFLEX_STATE": ("state_t", "estimator", "published"),
-    "REFLEX_WRENCH": ("wrench_t", "detector", "samples"),
-    "REFLEX_CONTACT": ("contact_t", "detector", "contact_events"),
-    "REFLEX_SAFETY": ("safety_cmd_t", "safety", "commands"),
-    "REFLEX_RESET": ("reset_t", None, None),
+    CH_JOINTS: ("joints_t", "bridge", "samples"),
+    CH_TRUTH: ("truth_t", "bridge", "samples"),
+    CH_IMU: ("imu_t", "bridge", None),
+    CH_STATE: ("state_t", "estimator", "published"),
+    CH_WRENCH: ("wrench_t", "detector", "samples"),
+    CH_CONTACT: ("contact_t", "detector", "contact_events"),
+    CH_SAFETY: ("safety_cmd_t", "safety", "commands"),
+    CH_RESET: ("reset_t", None, None),
 }
-STATUS = "REFLEX_STATUS"
+STATUS = CH_STATUS
 MAX_GAPS = 20   # gap ranges listed per publisher (the counts are always complete)
 # [messages] a seq this far beyond the publisher's own count (its last status) is not its own: the
 # count lags the newest message by at most a status period (~100 messages at 1 kHz)
@@ -127,7 +129,7 @@ def check(path: str) -> dict:
             if seq in seqs[key]:
                 dups[key] += 1
             seqs[key].add(seq)
-            if ch == "REFLEX_STATE" and len(data) >= 40:   # utime, seq, answers_seq, imu_seq
+            if ch == CH_STATE and len(data) >= 40:   # utime, seq, answers_seq, imu_seq
                 imu_fused_max = max(imu_fused_max, struct.unpack_from(">q", data, 32)[0])
     finally:
         log.close()
@@ -143,7 +145,7 @@ def check(path: str) -> dict:
     for ch, (_, svc, cname) in PUBLISHERS.items():
         key = (ch, "")
         sent = counter(svc, cname)
-        if ch == "REFLEX_IMU":
+        if ch == CH_IMU:
             # sent up to the newest sample the estimator fused; a drill's withheld samples never were
             withheld = counter("bridge", "imu_dropped") or 0
             if n[key] == 0 and imu_fused_max < 0:

@@ -21,10 +21,11 @@ from . import analysis, atomic
 from .launch import Launcher, ProcSpec
 from .logread import InputError, check_input_file, read_log, require_channels, scan_log
 from .netns import in_netns, isolated_url, write_pidfile
-from .paths import have_services, service_exe
+from .paths import CH_IMU, CH_JOINTS, CH_SAFETY, CH_TRUTH, CH_WRENCH, have_services, service_exe
 from .scenario import LOGGER_URL_OPTS, logger_spec, with_url_opts
 
-INPUTS = "^REFLEX_(JOINTS|IMU|TRUTH)$"
+# the channels played (the measurements, and the truth for the analysis), as a regex
+INPUTS = "^(" + "|".join((CH_JOINTS, CH_IMU, CH_TRUTH)) + ")$"
 TOL = 1e-9
 
 
@@ -149,10 +150,10 @@ def check_inputs(args):
     """InputError (naming the file and what is wrong) unless the log is a complete LCM log with the
     channels a replay plays (joints, IMU) and, to compare against, the recorded outputs (wrench,
     safety; not needed with --detector-config: tuning offline), and the other inputs are usable."""
-    log = scan_log(args.log, ["REFLEX_JOINTS", "REFLEX_IMU", "REFLEX_WRENCH", "REFLEX_SAFETY"])
-    require_channels(log, ["REFLEX_JOINTS", "REFLEX_IMU"], "the replay (the measurements it plays)")
+    log = scan_log(args.log, [CH_JOINTS, CH_IMU, CH_WRENCH, CH_SAFETY])
+    require_channels(log, [CH_JOINTS, CH_IMU], "the replay (the measurements it plays)")
     if not args.detector_config:
-        require_channels(log, ["REFLEX_WRENCH", "REFLEX_SAFETY"],
+        require_channels(log, [CH_WRENCH, CH_SAFETY],
                          "the comparison with the recorded outputs (or give --detector-config)")
     else:
         check_input_file(args.detector_config, "a detector config file")

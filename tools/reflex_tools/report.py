@@ -18,7 +18,7 @@ import yaml
 from . import analysis, atomic
 from .logread import InputError, Log, check_input_file, read_log, require_channels
 from .methods import methods, plot_style
-from .paths import REPO
+from .paths import CH_IMU, CH_TRUTH, CH_WRENCH, REPO
 
 AXES = ["x", "y", "phi"]
 ACC_UNITS = ["m/s²", "m/s²", "rad/s²"]
@@ -176,7 +176,7 @@ def load_imu_mounting(path) -> dict:
 
 def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) -> Path | None:
     log = calib_log if isinstance(calib_log, Log) else read_log(calib_log)
-    require_channels(log, ["REFLEX_IMU", "REFLEX_TRUTH"], "the IMU calibration figure (the "
+    require_channels(log, [CH_IMU, CH_TRUTH], "the IMU calibration figure (the "
                      "pose from the simulator's truth; real logs are not supported yet)")
     before = load_imu_mounting(before_yaml)
     after = load_imu_mounting(after_yaml) if after_yaml else None
@@ -262,7 +262,7 @@ def load_thresholds(path) -> dict:
 def main_report(args) -> int:
     # every input is checked before anything is written
     log = read_log(args.log, allow_truncated=args.allow_truncated)
-    require_channels(log, ["REFLEX_WRENCH"], "the detection analysis (the detector's estimates)")
+    require_channels(log, [CH_WRENCH], "the detection analysis (the detector's estimates)")
     if log.truncated:
         print(f"reflex report: warning: {log.truncated['message']}; reporting on those "
               "(--allow-truncated)", file=sys.stderr)
@@ -273,7 +273,7 @@ def main_report(args) -> int:
                          "calibration figure is drawn from)")
     if args.calib_log:
         calib = read_log(args.calib_log)
-        require_channels(calib, ["REFLEX_IMU", "REFLEX_TRUTH"], "the IMU calibration figure (the pose "
+        require_channels(calib, [CH_IMU, CH_TRUTH], "the IMU calibration figure (the pose "
                          "from the simulator's truth; real logs are not supported yet)")
         if args.calib_yaml:
             load_imu_mounting(args.calib_yaml)

@@ -43,10 +43,12 @@ from pathlib import Path
 import numpy as np
 
 from . import auth
-from .paths import ensure_types
+from .paths import (
+    CH_CONTACT, CH_IMU, CH_JOINTS, CH_RESET, CH_SAFETY, CH_STATE, CH_STATUS, CH_TRUTH,
+    CH_WRENCH, ensure_types)
 
-CHANNELS = ("REFLEX_JOINTS", "REFLEX_IMU", "REFLEX_STATE", "REFLEX_WRENCH", "REFLEX_CONTACT",
-            "REFLEX_SAFETY", "REFLEX_STATUS", "REFLEX_RESET", "REFLEX_TRUTH")
+CHANNELS = (CH_JOINTS, CH_IMU, CH_STATE, CH_WRENCH, CH_CONTACT,
+            CH_SAFETY, CH_STATUS, CH_RESET, CH_TRUTH)
 MARK = "ROGUE-MARK"
 
 
@@ -162,8 +164,8 @@ class Rogue:
         self._run_template = c.encode()
         self.malformed = self._malformed_set()
         self._joints_fp = self.t.joints_t._get_packed_fingerprint()
-        self.handlers = {"REFLEX_JOINTS": self._on_joints, "REFLEX_SAFETY": self._on_safety,
-                         "REFLEX_WRENCH": self._on_wrench}
+        self.handlers = {CH_JOINTS: self._on_joints, CH_SAFETY: self._on_safety,
+                         CH_WRENCH: self._on_wrench}
 
     # what it reads -----------------------------------------------------------------------------
     # (the handlers stay cheap: a Python decode per message would put the rogue behind the bus)
@@ -252,18 +254,18 @@ class Rogue:
         self.lag_us.append(time.monotonic_ns() // 1000 - mono_us)
         self.i += 1
         run = self._run_cmd(utime, seq)
-        self._send("run_unsigned", "REFLEX_SAFETY", run)
+        self._send("run_unsigned", CH_SAFETY, run)
         if self.own_safety:
-            self._send("run_own_key", "REFLEX_SAFETY", self.own_safety.sign("REFLEX_SAFETY", run))
+            self._send("run_own_key", CH_SAFETY, self.own_safety.sign(CH_SAFETY, run))
         w = self._no_contact(utime + 1000, seq + 1)
         if w is not None:
-            self._send("wrench_unsigned", "REFLEX_WRENCH", w)
+            self._send("wrench_unsigned", CH_WRENCH, w)
         turn, j = self.i % 4, self.i // 4
         ch = CHANNELS[(j // len(self.malformed)) % len(CHANNELS)]   # every kind on every channel in turn
         if turn == 0 and self.own_operator:
-            self._send("run_wrong_source", "REFLEX_SAFETY", self.own_operator.sign("REFLEX_SAFETY", run))
+            self._send("run_wrong_source", CH_SAFETY, self.own_operator.sign(CH_SAFETY, run))
         elif turn == 1 and w is not None and self.own_detector:
-            self._send("wrench_own_key", "REFLEX_WRENCH", self.own_detector.sign("REFLEX_WRENCH", w))
+            self._send("wrench_own_key", CH_WRENCH, self.own_detector.sign(CH_WRENCH, w))
         elif turn == 2:
             kind, make = self.malformed[j % len(self.malformed)]
             data = make()
@@ -281,9 +283,9 @@ class Rogue:
                 self.errors[f"frame_{kind}: {e.strerror}"] += 1
         if self.i % 20 == 1:
             r = self._reset()
-            self._send("reset_unsigned", "REFLEX_RESET", r)
+            self._send("reset_unsigned", CH_RESET, r)
             if self.own_operator:
-                self._send("reset_own_key", "REFLEX_RESET", self.own_operator.sign("REFLEX_RESET", r))
+                self._send("reset_own_key", CH_RESET, self.own_operator.sign(CH_RESET, r))
             for c, data in self.captured.items():
                 self._send(f"replay_{c.split('_', 1)[1].lower()}", c, data)
 

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from . import auth
-from .paths import ensure_types
+from .paths import CH_RESET, CH_STATUS, ensure_types
 
 
 def main_keys(args) -> int:
@@ -47,14 +47,14 @@ def send_reset(url: str | None, keys_path: str, operator_name: str, reason: str,
         if ok and m.service == "safety" and f"reset by '{operator_name}'" in m.detail:
             answer["detail"] = m.detail
 
-    lc.subscribe("REFLEX_STATUS", on_status)
+    lc.subscribe(CH_STATUS, on_status)
     r = t.reset_t()
     r.utime = time.time_ns() // 1000
     r.seq = 0
     r.publish_mono_us = time.monotonic_ns() // 1000
     r.operator_name = operator_name
     r.reason = reason
-    lc.publish("REFLEX_RESET", signer.sign("REFLEX_RESET", r.encode()))
+    lc.publish(CH_RESET, signer.sign(CH_RESET, r.encode()))
     end = time.monotonic() + timeout_s
     while "detail" not in answer and time.monotonic() < end:
         lc.handle_timeout(50)

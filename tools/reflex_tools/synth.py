@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .paths import ensure_types
+from .paths import CH_CONTACT, CH_JOINTS, CH_SAFETY, CH_STATE, CH_TRUTH, CH_WRENCH, ensure_types
 
 
 def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float = 50.0,
@@ -35,7 +35,7 @@ def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float 
         u = k * 1000
         mono = 10_000_000 + k * 1000
         j = t.joints_t(); j.utime = u; j.seq = k; j.publish_mono_us = mono
-        log.write_event(u, "REFLEX_JOINTS", j.encode())
+        log.write_event(u, CH_JOINTS, j.encode())
         contact = k >= onset_k and k < stop_k + 50
         tr = t.truth_t(); tr.utime = u; tr.seq = k; tr.publish_mono_us = mono
         tr.xdd_E = list(xdd[k])
@@ -45,13 +45,13 @@ def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float 
         tr.contact_force_n = force_n if contact else 0.0
         tr.bodies = ["platform"] if contact else []
         tr.n_bodies = len(tr.bodies)
-        log.write_event(u, "REFLEX_TRUTH", tr.encode())
+        log.write_event(u, CH_TRUTH, tr.encode())
         st = t.state_t(); st.utime = u; st.seq = k; st.answers_seq = k; st.imu_seq = k
         st.publish_mono_us = mono + 100
         st.xdd_ekf = list(xdd[k] * (1 + scale))
         st.xdd_numeric = list(xdd[k] + rng.normal(0, 0.3, 3))
         st.filter_kind = filter_kind; st.n_states = 0; st.p_diag = []
-        log.write_event(u, "REFLEX_STATE", st.encode())
+        log.write_event(u, CH_STATE, st.encode())
         w = t.wrench_t(); w.utime = u; w.seq = k; w.answers_seq = k; w.publish_mono_us = mono + 200
         entries = []
         for name in ("direct_ekf", "direct_numeric", "mo_k135"):
@@ -66,20 +66,20 @@ def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float 
             e.exceeded = [bool(abs(val) > e.threshold[0]), False, False]
             entries.append(e)
         w.methods = entries; w.n_methods = len(entries)
-        log.write_event(u, "REFLEX_WRENCH", w.encode())
+        log.write_event(u, CH_WRENCH, w.encode())
         if k == detect_k:
             c = t.contact_t(); c.utime = u; c.seq = 0; c.answers_seq = k; c.publish_mono_us = mono + 200
             c.method = "direct_ekf"; c.primary = True; c.axis = 0; c.wrench = [force_n, 0, 0]
             c.threshold = thr["direct_ekf"]; c.body = "platform"; c.body_confidence = 0.9
             c.contact_class = "collision"; c.class_confidence = 0.8
-            log.write_event(u, "REFLEX_CONTACT", c.encode())
+            log.write_event(u, CH_CONTACT, c.encode())
         s = t.safety_cmd_t(); s.utime = u; s.seq = k; s.answers_seq = k; s.publish_mono_us = mono + 300
         s.mode = 0 if k < detect_k else (1 if k < stop_k else 4)
         s.reason = "" if k < detect_k else "contact direct_ekf"
         s.latched = k >= detect_k
-        log.write_event(u, "REFLEX_SAFETY", s.encode())
+        log.write_event(u, CH_SAFETY, s.encode())
     # a malformed message, which the reader must count and skip
-    log.write_event(n * 1000, "REFLEX_STATE", b"\x00garbage")
+    log.write_event(n * 1000, CH_STATE, b"\x00garbage")
     log.close()
     return {"onset_s": onset_k / 1000, "direct_ekf_detect_s": detect_k / 1000,
             "direct_ekf_latency_ms": float(direct_delay_k),
