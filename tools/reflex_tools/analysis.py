@@ -336,6 +336,10 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
     first_ev = next((c for c in ev if onset_us is None or c["utime"] >= onset_us), ev[0] if ev else None)
     truth_class = None
     if onset_us is not None:
+        # The truth alone does not tell a clamp: in chain_clamping (seed 1) only chain2_link1 is in
+        # contact (78 samples, then the retract), so n_bodies_max is 1 there as in the collisions;
+        # the scenario's name decides (a scenario file cannot carry the class: the bridge rejects
+        # unknown keys).
         truth_class = "clamping" if (n_bodies_max >= 2 or "clamp" in scenario) else "collision"
     isolation = {
         "predicted": first_ev["body"] if first_ev else None,
