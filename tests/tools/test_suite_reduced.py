@@ -30,3 +30,26 @@ def test_reduced_suite(need_services, tmp_path):
     ukf = json.loads((tmp_path / "contact_free_rectangle_ukf" / "summary.json").read_text())
     assert ukf["estimation"]["filter"]["kind"] == "ukf"
     assert free["estimation"]["filter"]["kind"] == "ekf"
+
+
+def test_reduced_suite_bench_profile_paper_protocol(need_services, tmp_path):
+    """Issue 13: the suite in the bench profile with the paper's protocol: longer contact-free runs
+    for the thresholds, held-out seeds checked for false positives, the reaction by MO k=20."""
+    reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", "--profile", "bench",
+           "--protocol", "paper", "--free-seconds", "3", "--holdout-seeds", "1", "--no-figures", timeout=900)
+    md = (tmp_path / "report.md").read_text()
+    assert "profile `bench`" in md and "protocol `paper`" in md
+    assert "Held-out contact-free runs (seeds 1001..1001" in md
+    suite = json.loads((tmp_path / "suite.json").read_text())
+    assert len(suite["runs"]["holdout"]) == 1
+    assert "holdout_no_false_positives_direct_ekf" in suite["checks"]
+    free = json.loads((tmp_path / "contact_free_rectangle" / "summary.json").read_text())
+    assert free["duration_s"] == 3.0
+    hold = json.loads((tmp_path / "contact_free_rectangle_holdout_s1001" / "summary.json").read_text())
+    assert hold["seed"] == 1001
+    thr = json.loads((tmp_path / "thresholds.json").read_text())["direct_ekf"]
+    assert all(abs(a - b) < 1e-5 for a, b in zip(hold["methods"]["direct_ekf"]["threshold"], thr))
+    plat = json.loads((tmp_path / "platform_collision" / "summary.json").read_text())
+    assert "by mo_k20" in plat["reaction"]["reason"], plat["reaction"]
+    lat = {m: v["latency_ms"] for m, v in plat["methods"].items()}
+    assert lat["mo_k135"] is not None and lat["direct_ekf"] < lat["mo_k135"], lat

@@ -83,6 +83,14 @@ def parser() -> argparse.ArgumentParser:
     su.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
     su.add_argument("--factor", type=float, default=2.0, help="threshold safety factor (paper: 2)")
     su.add_argument("--no-figures", action="store_true")
+    su.add_argument("--profile", choices=["ideal", "bench"], default="ideal",
+                    help="simulated robot: ideal, or the bench profile (docs/bench-profile.md)")
+    su.add_argument("--protocol", choices=["reaction", "paper"], default="reaction",
+                    help="paper: the lowest MO gain starts the reactions (every method's detection measured)")
+    su.add_argument("--free-seconds", type=float, default=None,
+                    help="length [s] of each contact-free run the thresholds come from (default: the scenario's)")
+    su.add_argument("--holdout-seeds", type=int, default=0,
+                    help="further contact-free runs (seeds 1001, ...) checked for false positives")
 
     rp = sub.add_parser("report", help="analysis and PNG figures of any recorded log")
     rp.add_argument("log")
@@ -201,7 +209,9 @@ def _main(args) -> int:
 
         names = args.scenarios.split(",") if args.scenarios else None
         res = run_suite(args.out, seeds=args.seeds, mode=args.mode, scenarios=names, sets=args.set,
-                        factor=args.factor, figures_on=not args.no_figures, echo=args.echo)
+                        factor=args.factor, figures_on=not args.no_figures, echo=args.echo,
+                        profile=args.profile, protocol=args.protocol, free_seconds=args.free_seconds,
+                        holdout_seeds=args.holdout_seeds)
         return 0 if res["ok"] else 1
 
     if args.cmd == "report":

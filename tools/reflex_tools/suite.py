@@ -61,20 +61,42 @@ def write_detector_config(thresholds: dict, path: Path, base: Path | None = None
                       "(factor applied)\n" + yaml.safe_dump(doc, sort_keys=False))
 
 
+HOLDOUT_SEED0 = 1001  # held-out contact-free seeds start here: never among the deriving ones
+
+
+def free_sets(seconds: float | None) -> list[str]:
+    """Overrides that make the contact-free rectangle `seconds` long (lapped, ~1.9 s per lap)."""
+    if not seconds:
+        return []
+    return [f"duration_s={seconds:g}", f"trajectory.laps={int(seconds / 1.8) + 1}"]
+
+
 def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
-              figures_on: bool = True, echo: bool = False, log=print) -> dict:
+              figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
+              protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0) -> dict:
+    """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
+    gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
+    the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
+    for false positives with the derived thresholds."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     seed_list = [None] if seeds <= 1 else list(range(1, seeds + 1))
     scenarios = scenarios or CONTACT_SCENARIOS
-    runs = {"free": [], "contact": {}}
+    sets = list(sets) + ([f"sim.profile={profile}"] if profile != "ideal" else [])
+    contact_svc = {}
+    if protocol == "paper":
+        from .methods import paper_protocol_primary
+
+        p = paper_protocol_primary()
+        contact_svc = {"detector": [f"primary_method={p}"], "safety": [f"primary_method={p}"]}
+    runs = {"free": [], "contact": {}, "holdout": [], "profile": profile, "protocol": protocol}
     # 1. contact-free run(s) -> thresholds
     thr_all = {}
     for seed in seed_list:
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets, mode=mode, echo=echo)
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo)
         runs["free"].append((d, s))
         th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
         for m, v in th.items():
@@ -86,7 +108,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     for seed in seed_list:
         d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets, mode=mode, echo=echo,
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
                          svc_sets={"estimator": ["ekf.kind=ukf"]})
         runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
@@ -95,6 +117,13 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     atomic.write_text(out / "thresholds.json", json.dumps(thr_all, indent=2) + "\n")
     log("thresholds (factor %.1f): " % factor + ", ".join(f"{m} {v[0]:.1f}/{v[1]:.1f} N {v[2]:.2f} Nm"
                                                           for m, v in thr_all.items()))
+    # held-out contact-free runs: seeds the thresholds did not see
+    for seed in range(HOLDOUT_SEED0, HOLDOUT_SEED0 + holdout_seeds):
+        d = out / f"{CONTACT_FREE}_holdout_s{seed}"
+        log(f"== {CONTACT_FREE} held out, seed {seed} -> {d}")
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode,
+                         detector_config=det_cfg, echo=echo)
+        runs["holdout"].append((d, s))
     # 2. contact scenarios with those thresholds
     import os
 
@@ -106,7 +135,8 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         for seed in seed_list:
             d = out / (name + ("" if seed is None else f"_s{seed}"))
             log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
-            s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo)
+            s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo,
+                             svc_sets=contact_svc)
             runs["contact"].setdefault(name, []).append((d, s))
             log(analysis.one_screen(s))
     # 3. figures and report
@@ -126,9 +156,10 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     (out / "report.md").write_text(md)
     summary = {"thresholds": thr_all, "checks": checks,
                "runs": {"free": [str(d) for d, _ in runs["free"]],
+                        "holdout": [str(d) for d, _ in runs["holdout"]],
                         "contact": {k: [str(d) for d, _ in v] for k, v in runs["contact"].items()}}}
     (out / "suite.json").write_text(json.dumps(summary, indent=2) + "\n")
-    ok = not missing and all(s["run"]["exit_status"] == 0 for _, s in runs["free"]) and all(
+    ok = not missing and all(s["run"]["exit_status"] == 0 for _, s in runs["free"] + runs["holdout"]) and all(
         s["run"]["exit_status"] == 0 for v in runs["contact"].values() for _, s in v)
     return {"ok": ok, "report": out / "report.md", "markdown": md, "checks": checks, "runs": runs,
             "thresholds": thr_all}
@@ -145,6 +176,12 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
              "LCM logs by `reflex_tools.analysis` (ground truth on REFLEX_TRUTH, estimates on REFLEX_STATE "
              "/ REFLEX_WRENCH, reactions on REFLEX_SAFETY). Paper figures in parentheses; the paper's "
              "Table II is from the real bench, our runs are the simulation.\n")
+    L.append(f"Simulated robot: profile `{runs.get('profile', 'ideal')}` (docs/bench-profile.md); reaction "
+             f"protocol `{runs.get('protocol', 'reaction')}`"
+             + (" (the lowest MO gain starts the reaction, as on the paper's bench, so every method's "
+                "detection is measured)" if runs.get("protocol") == "paper" else
+                " (the primary method starts the reaction; a slower method may never see the contact)")
+             + ".\n")
     L.append(f"Thresholds: {factor:g} × the largest |estimate| per axis in `contact_free_rectangle` "
              "(paper V-C: safety factor 2). Detection duration Δt_det = first sample whose estimate "
              "crosses a threshold − first ground-truth sample with contact force > 0.\n")
@@ -257,6 +294,18 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
              "rest, as `reflex-detector derive-thresholds --skip-s 0.2`), so a crossing there counts "
              "as a false positive; the contact runs before onset are independent data."
              + (f" First false-positive crossings at sample time [s]: {fp_at}." if fp_at else "") + "\n")
+    hold = [x for _, x in runs.get("holdout", [])]
+    if hold:
+        L.append(f"Held-out contact-free runs (seeds {hold[0]['seed']}..{hold[-1]['seed']}, "
+                 f"{sum(x['duration_s'] for x in hold):.0f} s in all, not used for the thresholds):\n")
+        L.append("| run | " + " | ".join(COL_HEAD[c] for c in TABLE_COLS) + " |")
+        L.append("|---" * (len(TABLE_COLS) + 1) + "|")
+        for x in hold:
+            L.append(f"| held out seed {x['seed']} ({x['duration_s']:.1f} s) | " +
+                     " | ".join(str(x["methods"].get(c, {}).get("false_positives", "–")) for c in TABLE_COLS) + " |")
+        L.append("")
+        checks["holdout_no_false_positives_direct_ekf"] = all(
+            x["methods"]["direct_ekf"]["false_positives"] == 0 for x in hold)
     checks["no_false_positives_direct_ekf"] = all(
         s["methods"]["direct_ekf"]["false_positives"] == 0 for v in contact.values() for _, s in v)
 
@@ -265,7 +314,9 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     L.append(f"ISO/TS 15066 (cited by the paper): permitted transient and quasi-static contact forces "
              f"{ISO_MIN:.0f}–{ISO_MAX:.0f} N depending on the body region; upper limbs quasi-static "
              f"{ISO_UPPER_LIMB[0]:.0f}–{ISO_UPPER_LIMB[1]:.0f} N. Peak = largest true contact force of the run "
-             "(reaction by the primary method, direct_ekf). Force at detection = true contact force at the "
+             + ("(reaction by the lowest MO gain: the paper's protocol, so the peaks are those of the slowest "
+                "detector). " if runs.get("protocol") == "paper" else "(reaction by the primary method, direct_ekf). ")
+             + "Force at detection = true contact force at the "
              "sample each method detects (what the reaction could start from with that method).\n")
     L.append("| scenario | peak force [N] | below 110 N | reaction | stop after detection [ms] | "
              + " | ".join(f"F at det. {COL_HEAD[c]} [N]" for c in ("direct_ekf", "direct_numeric", "mo_k135",
