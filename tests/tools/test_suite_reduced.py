@@ -33,8 +33,9 @@ def test_reduced_suite(need_services, tmp_path):
 
 
 def test_reduced_suite_bench_profile_paper_protocol(need_services, tmp_path):
-    """Issue 13: the suite in the bench profile with the paper's protocol: longer contact-free runs
-    for the thresholds, held-out seeds checked for false positives, the reaction by MO k=20."""
+    """Issue 13: the suite in the bench profile with the paper's protocol: the robot file identified
+    from an excitation run first, longer contact-free runs for the thresholds, held-out seeds
+    checked for false positives, the reaction by MO k=20."""
     reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", "--profile", "bench",
            "--protocol", "paper", "--free-seconds", "3", "--holdout-seeds", "1", "--no-figures", timeout=900)
     md = (tmp_path / "report.md").read_text()
@@ -51,5 +52,17 @@ def test_reduced_suite_bench_profile_paper_protocol(need_services, tmp_path):
     assert all(abs(a - b) < 1e-5 for a, b in zip(hold["methods"]["direct_ekf"]["threshold"], thr))
     plat = json.loads((tmp_path / "platform_collision" / "summary.json").read_text())
     assert "by mo_k20" in plat["reaction"]["reason"], plat["reaction"]
+    # the services assume the robot file reflex-calib identified from the profile's excitation run
+    import yaml
+    cal = yaml.safe_load((tmp_path / "robot_calibrated.yaml").read_text())
+    assert cal["name"].endswith("_calibrated")
+    dyn = yaml.safe_load((tmp_path / "excitation_ident" / "calib_dynamics.yaml").read_text())["dynamics"]
+    assert cal["dynamics"]["inertial"] == dyn["inertial"]
+    for run in (free, hold, plat):
+        for svc in ("estimator", "detector"):
+            cmd = run["run"]["commands"][svc]
+            assert "--robot" in cmd, cmd
+            assert yaml.safe_load(open(cmd[cmd.index("--robot") + 1]))["name"] == cal["name"]
+    assert "identified by `reflex-calib`" in md
     lat = {m: v["latency_ms"] for m, v in plat["methods"].items()}
     assert lat["mo_k135"] is not None and lat["direct_ekf"] < lat["mo_k135"], lat

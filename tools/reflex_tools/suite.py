@@ -71,9 +71,50 @@ def free_sets(seconds: float | None) -> list[str]:
     return [f"duration_s={seconds:g}", f"trajectory.laps={int(seconds / 1.8) + 1}"]
 
 
+ASSUMED_ROBOT = REPO / "config" / "robots" / "imes_bench.yaml"
+EXCITATION = "excitation_ident"
+
+
+def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple[Path, dict]:
+    """What a user of the bench would do: record the identification excitation, identify the
+    dynamics and the IMU mounting with reflex-calib, and merge both into the robot file the
+    estimator and the detector assume. Returns the file and what the identification reported."""
+    import subprocess
+
+    from .paths import service_exe
+
+    d = out / EXCITATION
+    log(f"== {EXCITATION} (excitation for the calibration) -> {d}")
+    s = run_scenario(EXCITATION, d, sets=sets, mode=mode, echo=echo)
+    if s["run"]["exit_status"] != 0:
+        raise SystemExit(f"reflex suite: the excitation run {d} failed (exit {s['run']['exit_status']})")
+    logf = str(d / "run.lcmlog")
+    frag = {}
+    for what, extra in (("dynamics", ["--torque-hold", "auto"]), ("imu", ["--bias", "--time-offset"])):
+        dst = d / f"calib_{what}.yaml"
+        cmd = [str(service_exe("calib")), what, "--log", logf, "--robot", str(ASSUMED_ROBOT), "--out", str(dst)] + extra
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        (d / f"calib_{what}.txt").write_text(r.stdout + r.stderr)
+        if r.returncode != 0:
+            raise SystemExit(f"reflex suite: reflex-calib {what} failed (exit {r.returncode}): "
+                             f"{(r.stderr or r.stdout).strip()[-400:]}")
+        frag[what] = yaml.safe_load(dst.read_text())
+        log(f"   reflex-calib {what}: {dst}")
+    doc = yaml.safe_load(ASSUMED_ROBOT.read_text())
+    doc["name"] = doc.get("name", "robot") + "_calibrated"
+    doc["dynamics"]["inertial"] = frag["dynamics"]["dynamics"]["inertial"]
+    doc["dynamics"]["friction"] = frag["dynamics"]["dynamics"]["friction"]
+    doc["imu"] = frag["imu"]["imu"]
+    robot = out / "robot_calibrated.yaml"
+    atomic.write_text(robot, f"# {ASSUMED_ROBOT.name} with the dynamics and IMU mounting identified by reflex-calib "
+                             f"from {logf} (reflex scenario suite)\n" + yaml.safe_dump(doc, sort_keys=False))
+    return robot, {"dynamics": frag["dynamics"]["dynamics"], "imu": frag["imu"]["imu"]}
+
+
 def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
               figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
-              protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0) -> dict:
+              protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0,
+              calibrate: bool = False) -> dict:
     """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
     gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
     the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
@@ -91,12 +132,16 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         p = paper_protocol_primary()
         contact_svc = {"detector": [f"primary_method={p}"], "safety": [f"primary_method={p}"]}
     runs = {"free": [], "contact": {}, "holdout": [], "profile": profile, "protocol": protocol}
+    robot = None  # the services' default robot file
+    if calibrate:
+        robot, runs["calibration"] = calibrated_robot(out, sets, mode, echo, log)
     # 1. contact-free run(s) -> thresholds
     thr_all = {}
     for seed in seed_list:
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo)
+        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
+                         robot=robot)
         runs["free"].append((d, s))
         th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
         for m, v in th.items():
@@ -109,7 +154,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         svc_sets={"estimator": ["ekf.kind=ukf"]})
+                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot)
         runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
     det_cfg = out / "detector_thresholds.yaml"
@@ -122,7 +167,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / f"{CONTACT_FREE}_holdout_s{seed}"
         log(f"== {CONTACT_FREE} held out, seed {seed} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode,
-                         detector_config=det_cfg, echo=echo)
+                         detector_config=det_cfg, echo=echo, robot=robot)
         runs["holdout"].append((d, s))
     # 2. contact scenarios with those thresholds
     import os
@@ -136,7 +181,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
             d = out / (name + ("" if seed is None else f"_s{seed}"))
             log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
             s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo,
-                             svc_sets=contact_svc)
+                             svc_sets=contact_svc, robot=robot)
             runs["contact"].setdefault(name, []).append((d, s))
             log(analysis.one_screen(s))
     # 3. figures and report
@@ -182,6 +227,12 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
                 "detection is measured)" if runs.get("protocol") == "paper" else
                 " (the primary method starts the reaction; a slower method may never see the contact)")
              + ".\n")
+    cal = runs.get("calibration")
+    if cal:
+        L.append("Robot file of the estimator and the detector: identified by `reflex-calib` from the "
+                 f"`{EXCITATION}` run in the same profile (dynamics θ1..θ5 {cal['dynamics']['inertial']}, "
+                 f"IMU (E)p_S {cal['imu']['position_m']} m, φ_xyz {cal['imu']['euler_xyz_deg']} deg; "
+                 "`robot_calibrated.yaml`), not the simulator's true file.\n")
     L.append(f"Thresholds: {factor:g} × the largest |estimate| per axis in `contact_free_rectangle` "
              "(paper V-C: safety factor 2). Detection duration Δt_det = first sample whose estimate "
              "crosses a threshold − first ground-truth sample with contact force > 0.\n")
