@@ -91,6 +91,8 @@ def parser() -> argparse.ArgumentParser:
                     help="length [s] of each contact-free run the thresholds come from (default: the scenario's)")
     su.add_argument("--holdout-seeds", type=int, default=0,
                     help="further contact-free runs (seeds 1001, ...) checked for false positives")
+    su.add_argument("--estimator-config", help="estimator config YAML for every run (default config/estimator.yaml; "
+                                               "the paper's filter: config/estimator_paper.yaml)")
     su.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
@@ -215,7 +217,8 @@ def _main(args) -> int:
                         factor=args.factor, figures_on=not args.no_figures, echo=args.echo,
                         profile=args.profile, protocol=args.protocol, free_seconds=args.free_seconds,
                         holdout_seeds=args.holdout_seeds,
-                        calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench")
+                        calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
+                        estimator_config=args.estimator_config)
         return 0 if res["ok"] else 1
 
     if args.cmd == "report":

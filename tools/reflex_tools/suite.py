@@ -114,7 +114,7 @@ def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple
 def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
               figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
               protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0,
-              calibrate: bool = False) -> dict:
+              calibrate: bool = False, estimator_config=None) -> dict:
     """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
     gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
     the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
@@ -141,7 +141,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         robot=robot)
+                         robot=robot, estimator_config=estimator_config)
         runs["free"].append((d, s))
         th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
         for m, v in th.items():
@@ -154,7 +154,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot)
+                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot, estimator_config=estimator_config)
         runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
     det_cfg = out / "detector_thresholds.yaml"
@@ -167,7 +167,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / f"{CONTACT_FREE}_holdout_s{seed}"
         log(f"== {CONTACT_FREE} held out, seed {seed} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode,
-                         detector_config=det_cfg, echo=echo, robot=robot)
+                         detector_config=det_cfg, echo=echo, robot=robot, estimator_config=estimator_config)
         runs["holdout"].append((d, s))
     # 2. contact scenarios with those thresholds
     import os
@@ -181,7 +181,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
             d = out / (name + ("" if seed is None else f"_s{seed}"))
             log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
             s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo,
-                             svc_sets=contact_svc, robot=robot)
+                             svc_sets=contact_svc, robot=robot, estimator_config=estimator_config)
             runs["contact"].setdefault(name, []).append((d, s))
             log(analysis.one_screen(s))
     # 3. figures and report
