@@ -26,6 +26,7 @@ DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
   c_rejected_input = status_.add_counter("rejected_input");
   c_not_evaluated = status_.add_counter("not_evaluated");
   c_upstream_stops = status_.add_counter("upstream_stops");
+  c_stops_at_rest = status_.add_counter("upstream_stops_at_rest");
   stop_detail_.reserve(512);
 
   const int n = det_.num_methods();
@@ -95,6 +96,16 @@ void DetectorNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&)
 }
 
 void DetectorNode::start_upstream_stop(const std::string& service, const std::string& detail) {
+  // The window masks the transient of a robot braking on a stop the detector did not cause. A
+  // robot at rest has none: the start-up hold (the safety answers STOP until its first wrench; a
+  // late first wrench on a loaded machine) must not turn into NaN wrenches, which the arming
+  // safety takes for a fault (seen in CI: a latched "non-finite wrench at seq 1" before any
+  // motion). Before the first state the robot has not been seen moving either.
+  const double v = std::hypot(in_.xd_E[0], in_.xd_E[1]);
+  if (!have_state_ || (v < kRestSpeed_mps && std::abs(in_.xd_E[2]) < kRestRate_radps)) {
+    status_.inc(c_stops_at_rest);
+    return;
+  }
   status_.inc(c_upstream_stops);
   stop_pending_ = true;
   stop_detail_ = service;

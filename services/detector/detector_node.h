@@ -58,7 +58,9 @@ class DetectorNode {
   int c_samples = 0, c_malformed = 0, c_nonfinite = 0, c_kinematics = 0, c_out_of_order = 0,
       c_seq_gaps = 0, c_events = 0, c_upstream_flags = 0, c_encode_fail = 0, c_duplicates = 0,
       c_implausible = 0, c_restarts = 0, c_second_stream = 0, c_rejected_input = 0,
-      c_not_evaluated = 0, c_upstream_stops = 0;
+      c_not_evaluated = 0, c_upstream_stops = 0, c_stops_at_rest = 0;
+  // [m/s], [rad/s] below these the platform is at rest: a stop then opens no upstream-stop window
+  static constexpr double kRestSpeed_mps = 1e-3, kRestRate_radps = 1e-2;
   // The sample-time end of the current not-evaluated window (INT64_MIN: none).
   std::int64_t upstream_stop_until_us() const { return stop_until_us_; }
 

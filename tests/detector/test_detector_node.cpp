@@ -388,3 +388,40 @@ TEST_CASE("detector node: a second, interleaved state stream is named (FAULT)",
   for (int k = 1205; k < 2207; ++k) b.state(k);  // a second of samples without it
   REQUIRE(b.node->status().state() == +reflex::status_t::OK);
 }
+
+TEST_CASE("detector node: a stop of a robot at rest opens no not-evaluated window (start-up hold)",
+          "[detector][service][faults]") {
+  // Seen in CI on a loaded machine: the detector's first wrench came after the safety's start-up
+  // budget, the safety answered that sample with STOP (not armed yet), the bridge reported
+  // STOPPED, the detector stopped evaluating for upstream_stop_window_s and its NaN wrenches
+  // latched a "non-finite wrench" fault before the robot ever moved.
+  core::DetectorConfig cfg;
+  cfg.upstream_stop_window_s = 0.05;
+  Bench b(cfg);
+  b.status("bridge", reflex::status_t::OK, "running contact_free_rectangle (lockstep)");
+  b.status("bridge", reflex::status_t::STOPPED, "STOP by safety (answers seq 0): ");  // before any state
+  auto rest = [&](int k) {
+    reflex::state_t st = make_state(b.model, b.ws, 0, Vec3::Zero());
+    st.utime = 1000LL * k;
+    st.seq = k;
+    st.answers_seq = 1000 + k;
+    for (int a = 0; a < 3; ++a) st.xd_E[a] = st.xdd_ekf[a] = st.xdd_numeric[a] = 0.0;
+    b.l.publish(service::channel::kState, &st);
+    drain(b.l);
+  };
+  for (int k = 0; k < 5; ++k) rest(k);
+  b.status("bridge", reflex::status_t::OK, "running: resumed on RUN");
+  b.status("bridge", reflex::status_t::STOPPED, "STOP by safety (answers seq 5): ");  // at rest
+  for (int k = 5; k < 10; ++k) rest(k);
+  REQUIRE(b.node->counter(b.node->c_not_evaluated) == 0);
+  REQUIRE(b.node->counter(b.node->c_stops_at_rest) == 2);
+  REQUIRE(b.node->counter(b.node->c_upstream_stops) == 0);
+  for (const auto& w : b.sink.wrenches) REQUIRE(std::isfinite(w.methods[0].wrench[0]));
+  // Moving, the same stop opens the window (the braking transient is masked).
+  for (int k = 10; k < 20; ++k) b.state(k);
+  b.status("bridge", reflex::status_t::OK, "running: resumed on RUN");
+  b.status("bridge", reflex::status_t::STOPPED, "STOP by safety (answers seq 20): ");
+  b.state(20);
+  REQUIRE(b.node->counter(b.node->c_upstream_stops) == 1);
+  REQUIRE(b.node->counter(b.node->c_not_evaluated) == 1);
+}
