@@ -135,13 +135,21 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     robot = None  # the services' default robot file
     if calibrate:
         robot, runs["calibration"] = calibrated_robot(out, sets, mode, echo, log)
-    # 1. contact-free run(s) -> thresholds
+    # 1. contact-free run(s) -> thresholds. They run with thresholds no estimate reaches: the
+    # detector's estimates do not depend on them, and a reaction on the shipped thresholds (set for
+    # another profile or estimator) would cut the contact-free motion short (seen: the paper's
+    # filter in the bench profile retracted at 0.73 s, and the estimates while it held grew to
+    # 600 N, which became the thresholds).
+    from .methods import methods as all_methods
+
+    no_reaction = out / "detector_no_reaction.yaml"
+    write_detector_config({m: [1e8, 1e8, 1e8] for m in all_methods()}, no_reaction)
     thr_all = {}
     for seed in seed_list:
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         robot=robot, estimator_config=estimator_config)
+                         robot=robot, estimator_config=estimator_config, detector_config=no_reaction)
         runs["free"].append((d, s))
         th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
         for m, v in th.items():
@@ -154,9 +162,17 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot, estimator_config=estimator_config)
+                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot, estimator_config=estimator_config,
+                         detector_config=no_reaction)
         runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
+    # The derivation runs' false positives against the derived thresholds (their own were unreachable).
+    from .logread import read_log
+
+    for i, (d, s) in enumerate(runs["free"]):
+        re = analysis.analyse(read_log(str(d / "run.lcmlog"), allow_truncated=True), scenario=s["scenario"],
+                              seed=s["seed"], mode=mode, thresholds=thr_all)
+        s["methods"] = re["methods"]
     det_cfg = out / "detector_thresholds.yaml"
     write_detector_config(thr_all, det_cfg)
     atomic.write_text(out / "thresholds.json", json.dumps(thr_all, indent=2) + "\n")
