@@ -97,6 +97,11 @@ def parser() -> argparse.ArgumentParser:
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
 
+    cp = ssub.add_parser("compare", help="paper bench, bench profile and ideal profile side by side (two suites)")
+    cp.add_argument("--bench", required=True, help="suite directory of `suite --profile bench`")
+    cp.add_argument("--ideal", required=True, help="suite directory of `suite --profile ideal`")
+    cp.add_argument("--out", required=True, help="output directory (compare.md, compare_detection.png)")
+
     rp = sub.add_parser("report", help="analysis and PNG figures of any recorded log")
     rp.add_argument("log")
     rp.add_argument("--out", help="output directory (default: the log's directory)")
@@ -164,6 +169,10 @@ def _main(args) -> int:
         return security.main_keys(args) if args.cmd == "keys" else security.main_reset(args)
 
     if args.cmd == "scenario":
+        if args.scmd == "compare":  # offline: reads two suites, needs no network
+            from .compare import main_compare
+
+            return main_compare(args)
         if not args.no_isolate and not netns.in_netns():
             netns.reexec_isolated()
         from . import scenario
