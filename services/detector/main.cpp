@@ -18,6 +18,7 @@
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/thresholds.h"
 #include "reflex/service/log_reader.h"
+#include "reflex/service/run_loop.h"
 
 namespace {
 
@@ -219,20 +220,14 @@ int main(int argc, char** argv) {
   detector::DetectorNode node(*lcm, model, cfg);
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();
-  const std::int64_t t_start = service::mono_us();
+  const service::LoopOptions loop{kProg, service::mono_us(), f.max_runtime_s};
   node.status().publish();
-  while (!service::stop_requested()) {
-    bool got = false;
-    if (!service::poll(*lcm, node.status().idle_wait_us(10000), &got)) {
-      std::cerr << kProg << ": LCM error\n";
-      node.status().set_state(reflex::status_t::FAULT, "LCM error");
-      node.status().publish();
-      return 1;
-    }
-    const std::int64_t now = service::mono_us();
-    node.tick(now);
-    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
-    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
+  if (service::run_loop(*lcm, node.status(), loop, [](std::int64_t) { return std::int64_t{10000}; },
+                        [&](std::int64_t now, std::int64_t) { node.tick(now); }) ==
+      service::LoopEnd::kLcmError) {
+    node.status().set_state(reflex::status_t::FAULT, "LCM error");
+    node.status().publish();
+    return 1;
   }
   node.status().set_state(reflex::status_t::STOPPED, "stopped");
   node.status().publish();

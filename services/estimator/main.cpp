@@ -6,6 +6,7 @@
 
 #include "estimator_node.h"
 #include "reflex/config/robot_yaml.h"
+#include "reflex/service/run_loop.h"
 
 namespace {
 
@@ -50,18 +51,11 @@ int main(int argc, char** argv) {
   service::install_signal_handlers();
   estimator::EstimatorNode node(*lcm, robot, cfg);
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
-  const std::int64_t t_start = service::mono_us();
-  while (!service::stop_requested()) {
-    bool got = false;
-    if (!service::poll(*lcm, node.status().idle_wait_us(5000), &got)) {
-      std::cerr << kProg << ": LCM error\n";
-      return 3;
-    }
-    const std::int64_t now = service::mono_us();
-    node.tick(now);
-    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
-    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
-  }
+  const service::LoopOptions loop{kProg, service::mono_us(), f.max_runtime_s};
+  if (service::run_loop(*lcm, node.status(), loop, [](std::int64_t) { return std::int64_t{5000}; },
+                        [&](std::int64_t now, std::int64_t) { node.tick(now); }) ==
+      service::LoopEnd::kLcmError)
+    return 3;
   node.status().set_state(status_t::STOPPED, "stopped");
   node.status().publish();
   return 0;

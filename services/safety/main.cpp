@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <iostream>
 
+#include "reflex/service/run_loop.h"
 #include "reflex/status_t.hpp"
 #include "safety_node.h"
 #include "safety_yaml.h"
@@ -51,29 +52,23 @@ int main(int argc, char** argv) {
   safety::SafetyNode node(*lcm, cfg, mode == "lockstep");
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
   service::install_signal_handlers();
-  const std::int64_t t_start = service::mono_us();
+  const service::LoopOptions loop{kProg, service::mono_us(), f.max_runtime_s};
   node.status().publish();
-  while (!service::stop_requested()) {
-    // Wait for traffic or the next wall deadline (the oldest pending sample's, the joints stream's
-    // silence), whichever is first: no periodic
-    // ticks (on the pinned realtime CPU each would preempt the pipeline). 20 ms at most, for the
-    // status publication and the --max-runtime check.
-    const std::int64_t now0 = service::mono_us();
-    const std::int64_t wait_us =
-        std::max<std::int64_t>(0, std::min<std::int64_t>(node.wake_deadline_us() - now0, 20000));
-    bool got = false;
-    const std::int64_t timeout_us = node.status().idle_wait_us(wait_us);
-    if (!service::poll(*lcm, timeout_us, &got)) {
-      std::cerr << kProg << ": LCM error\n";
-      return 1;
-    }
-    const std::int64_t now = service::mono_us();
-    // Back later than the wait allowed (however it ended): this process could not run, a host
-    // pause (SafetyNode::tick).
-    node.tick(now, now - (now0 + timeout_us));
-    if (!got) node.status().publish_if_due();  // idle: the periodic status goes out now
-    if (f.max_runtime_s > 0 && static_cast<double>(now - t_start) > f.max_runtime_s * 1e6) break;
-  }
+  // Wait for traffic or the next wall deadline (the oldest pending sample's, the joints stream's
+  // silence), whichever is first: no periodic ticks (on the pinned realtime CPU each would preempt
+  // the pipeline). 20 ms at most, for the status publication and the --max-runtime check.
+  const auto wait_us = [&](std::int64_t now0) {
+    return std::max<std::int64_t>(0, std::min<std::int64_t>(node.wake_deadline_us() - now0, 20000));
+  };
+  // woke_late_us: back later than the wait allowed (however it ended), this process could not
+  // run, a host pause (SafetyNode::tick).
+  const auto tick = [&](std::int64_t now, std::int64_t woke_late_us) {
+    node.tick(now, woke_late_us);
+  };
+  if (service::run_loop(*lcm, node.status(), loop, wait_us, tick) == service::LoopEnd::kLcmError)
+    return 1;
+  // The last status keeps the safety's own state (update_status: STOPPED / FAULT there mean a
+  // latched reaction), unlike the other services' STOPPED on exit.
   node.status().publish();
   return 0;
 }

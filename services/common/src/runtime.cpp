@@ -331,4 +331,6 @@ void install_signal_handlers() {
 
 bool stop_requested() { return g_stop.load(); }
 
+void request_stop() { g_stop = true; }
+
 }  // namespace reflex::service

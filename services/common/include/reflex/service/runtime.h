@@ -198,6 +198,9 @@ bool poll(lcm::LCM& lcm, std::int64_t timeout_us, bool* handled = nullptr);
 // Installs SIGINT/SIGTERM handlers that set a flag; stop_requested() reads it.
 void install_signal_handlers();
 bool stop_requested();
+// Sets the same flag as the signal handlers (async-signal-safe). The flag is process-wide and
+// stays set: every later stop_requested() is true.
+void request_stop();
 
 // Encodes msg into buf, which grows only when too small (the 1 kHz path does not allocate once
 // warm; lcm::LCM::publish(channel, &msg) allocates a buffer per call), and publishes it.
