@@ -20,17 +20,46 @@ static_assert(static_cast<int>(core::SafetyMode::kRun) == reflex::safety_cmd_t::
                   static_cast<int>(core::SafetyMode::kHold) == reflex::safety_cmd_t::HOLD,
               "core::SafetyMode must equal safety_cmd_t's mode constants");
 
+namespace {
+// The status counters mirroring SafetyMachine::Counters, in publication order after "malformed"
+// and "early_answers_held": a counter is added here only.
+using MachineCounters = core::SafetyMachine::Counters;
+struct MachineCounter {
+  const char* name;
+  std::int64_t MachineCounters::*value;
+};
+constexpr MachineCounter kMachineCounters[] = {
+    {"wrenches", &MachineCounters::wrenches},
+    {"joints", &MachineCounters::joints},
+    {"contacts", &MachineCounters::contacts},
+    {"commands", &MachineCounters::commands},
+    {"resets_accepted", &MachineCounters::resets_accepted},
+    {"resets_refused", &MachineCounters::resets_refused},
+    {"trips_stale", &MachineCounters::trips_stale},
+    {"trips_seq_gap", &MachineCounters::trips_seq_gap},
+    {"trips_nonfinite", &MachineCounters::trips_nonfinite},
+    {"trips_upstream", &MachineCounters::trips_upstream},
+    {"timeouts_answered", &MachineCounters::timeouts_answered},
+    {"reactions", &MachineCounters::reactions},
+    {"out_of_order", &MachineCounters::out_of_order},
+    {"duplicates", &MachineCounters::duplicates},
+    {"implausible", &MachineCounters::implausible},
+    {"implausible_answers", &MachineCounters::implausible_answers},
+    {"second_stream", &MachineCounters::second_stream},
+    {"restarts", &MachineCounters::restarts},
+    {"trips_silence", &MachineCounters::trips_silence},
+    {"answered_latched", &MachineCounters::answered_latched},
+    {"unanswered_lost", &MachineCounters::unanswered_lost},
+    {"trips_sensor", &MachineCounters::trips_sensor},
+    {"pauses_excused", &MachineCounters::pauses_excused},
+};
+}  // namespace
+
 SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep)
     : lcm_(lcm), sm_(cfg, lockstep), primary_(cfg.primary_method), status_(lcm, "safety") {
   c_malformed_ = status_.add_counter("malformed");
   c_early_ = status_.add_counter("early_answers_held");
-  for (const char* n : {"wrenches", "joints", "contacts", "commands", "resets_accepted",
-                        "resets_refused", "trips_stale", "trips_seq_gap", "trips_nonfinite",
-                        "trips_upstream", "timeouts_answered", "reactions", "out_of_order",
-                        "duplicates", "implausible", "implausible_answers", "second_stream",
-                        "restarts", "trips_silence", "answered_latched", "unanswered_lost",
-                        "trips_sensor", "pauses_excused"})
-    c_.push_back(status_.add_counter(n));
+  for (const MachineCounter& m : kMachineCounters) c_.push_back(status_.add_counter(m.name));
   msg_.utime = msg_.seq = msg_.answers_seq = msg_.publish_mono_us = 0;
   msg_.mode = reflex::safety_cmd_t::HOLD;
   msg_.latched = false;
@@ -238,13 +267,8 @@ void SafetyNode::publish(const core::SafetyCommand& c) {
 
 void SafetyNode::update_status() {
   const auto& n = sm_.counters();
-  const std::int64_t v[] = {n.wrenches,        n.joints,        n.contacts,       n.commands,
-                            n.resets_accepted, n.resets_refused, n.trips_stale,   n.trips_seq_gap,
-                            n.trips_nonfinite, n.trips_upstream, n.timeouts_answered, n.reactions,
-                            n.out_of_order,    n.duplicates,    n.implausible,    n.implausible_answers,
-                            n.second_stream,   n.restarts,      n.trips_silence,  n.answered_latched,
-                            n.unanswered_lost, n.trips_sensor, n.pauses_excused};
-  for (std::size_t i = 0; i < c_.size(); ++i) status_.set_counter(c_[i], v[i]);
+  for (std::size_t i = 0; i < c_.size(); ++i)
+    status_.set_counter(c_[i], n.*kMachineCounters[i].value);
   if (sm_.state() == shown_state_ && sm_.fault_latched() == shown_fault_) return;
   shown_state_ = sm_.state();
   shown_fault_ = sm_.fault_latched();

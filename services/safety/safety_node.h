@@ -74,7 +74,7 @@ class SafetyNode {
   int primary_idx_ = -1;  // cached index of the primary method in wrench_t.methods
   std::int64_t malformed_ = 0;
   int c_malformed_ = 0;
-  std::vector<int> c_;  // status counter slots mirroring SafetyMachine::Counters
+  std::vector<int> c_;  // status counter slots of kMachineCounters (safety_node.cpp)
   static constexpr int kXdRing = 128;
   std::array<std::int64_t, kXdRing> xd_seq_{};
   std::array<core::Vec3, kXdRing> xd_{};

@@ -218,6 +218,34 @@ struct Node {
 };
 }  // namespace
 
+TEST_CASE("safety node: status counters keep their names and order, each the machine's count",
+          "[safety][service]") {
+  Node n;
+  for (int i = 0; i < 5; ++i) n.step();
+  n.node->tick(service::mono_us());
+  n.node->status().publish();
+  drain(n.l);
+  REQUIRE_FALSE(n.sink.status.empty());
+  const auto& s = n.sink.status.back();
+  // memq:// without keys: no auth_* counters; counters appended later may follow these.
+  const std::vector<std::string> names = {
+      "malformed",       "early_answers_held", "wrenches",        "joints",
+      "contacts",        "commands",           "resets_accepted", "resets_refused",
+      "trips_stale",     "trips_seq_gap",      "trips_nonfinite", "trips_upstream",
+      "timeouts_answered", "reactions",        "out_of_order",    "duplicates",
+      "implausible",     "implausible_answers", "second_stream",  "restarts",
+      "trips_silence",   "answered_latched",   "unanswered_lost", "trips_sensor",
+      "pauses_excused"};
+  REQUIRE(s.counter_names.size() >= names.size());
+  for (std::size_t i = 0; i < names.size(); ++i) CHECK(s.counter_names[i] == names[i]);
+  const auto& c = n.node->machine().counters();
+  CHECK(counter(s, "wrenches") == c.wrenches);
+  CHECK(counter(s, "joints") == c.joints);
+  CHECK(counter(s, "commands") == c.commands);
+  CHECK(c.joints == 5);
+  CHECK(counter(s, "pauses_excused") == c.pauses_excused);
+}
+
 TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no contact reaction",
           "[safety][service][faults]") {
   Node n;
