@@ -24,6 +24,26 @@ ScenarioConfig scenario(const std::string& name, const std::vector<std::string>&
   return load_scenario(repo("config/scenarios/" + name + ".yaml"), sets);
 }
 
+// Closed loop without LCM along the scenario's trajectory: f(k, truth) after each sample.
+template <class F>
+void closed_loop(const core::RobotConfig& robot, const ScenarioConfig& sc, int n, F f) {
+  const core::Model model(simulated_model_config(robot));
+  auto traj = make_trajectory(sc, model);
+  core::Controller ctrl(model, sc.controller);
+  Sim sim(robot, sc.sim, sc.obstacle, traj->start());
+  core::Workspace ws;
+  core::TrajectorySample ref;
+  SampleTruth tr;
+  for (int k = 0; k < n; ++k) {
+    Vec3 x, xd, tau;
+    sim.platform_state(x, xd);
+    traj->eval(k * 1e-3, ref);
+    ctrl.compute(x, xd, ref, ws, tau);
+    sim.step(tau, tr);
+    f(k, tr);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("Bench profile: sets the bench's effects, each key still overrides, unknown profiles refused",
@@ -108,21 +128,11 @@ TEST_CASE("Drive torque ripple: the motion obeys eq. (1) with the ripple torque,
                                {"sim.drive.ripple_Nm=2", "sim.drive.ripple_cycles_per_rev=36", "duration_s=0.8"});
   const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
   const core::Model model(simulated_model_config(robot));
-  auto traj = make_trajectory(sc, model);
-  core::Controller ctrl(model, sc.controller);
-  Sim sim(robot, sc.sim, sc.obstacle, traj->start());
-  core::Workspace ws, wsd;
-  core::TrajectorySample ref;
-  SampleTruth tr;
+  core::Workspace wsd;
   double ss_with = 0.0, ss_without = 0.0, ss_ripple = 0.0;
   int n = 0;
-  for (int k = 0; k < 800; ++k) {
-    Vec3 x, xd, tau;
-    sim.platform_state(x, xd);
-    traj->eval(k * 1e-3, ref);
-    ctrl.compute(x, xd, ref, ws, tau);
-    sim.step(tau, tr);
-    if (k < 300) continue;
+  closed_loop(robot, sc, 800, [&](int k, const SampleTruth& tr) {
+    if (k < 300) return;
     REQUIRE(model.kinematics(tr.x, tr.xd, wsd));
     model.dynamics(wsd);
     Vec3 ripple;
@@ -132,7 +142,7 @@ TEST_CASE("Drive torque ripple: the motion obeys eq. (1) with the ripple torque,
     ss_without += (model.motor_wrench(wsd, tr.tau_m) - lhs).head<2>().squaredNorm();
     ss_ripple += model.motor_wrench(wsd, ripple).head<2>().squaredNorm();
     ++n;
-  }
+  });
   const double rms_with = std::sqrt(ss_with / n), rms_without = std::sqrt(ss_without / n),
                rms_ripple = std::sqrt(ss_ripple / n);
   std::printf("[ripple] eq. (1) residual rms: %.3f N with the ripple, %.3f N without; ripple's "
@@ -207,24 +217,10 @@ TEST_CASE("IMU board at 1.6 kHz integrated into 1 kHz: the samples lag by the wi
   // samples with tau_m in (t_k - 1 ms, t_k]. Against the ideal 1 kHz IMU (a window centred on
   // t_k) the signal lags by the mean over k of t_k - mean_m(tau_m - L/2).
   const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
-  const core::Model model(simulated_model_config(robot));
   auto run = [&](const std::vector<std::string>& sets) {
-    ScenarioConfig sc = scenario("contact_free_rectangle", sets);
-    auto traj = make_trajectory(sc, model);
-    core::Controller ctrl(model, sc.controller);
-    Sim sim(robot, sc.sim, sc.obstacle, traj->start());
-    core::Workspace ws;
-    core::TrajectorySample ref;
-    SampleTruth tr;
     std::vector<Vec3> f;
-    for (int k = 0; k < 2000; ++k) {
-      Vec3 x, xd, tau;
-      sim.platform_state(x, xd);
-      traj->eval(k * 1e-3, ref);
-      ctrl.compute(x, xd, ref, ws, tau);
-      sim.step(tau, tr);
-      f.push_back(tr.f_S);
-    }
+    closed_loop(robot, scenario("contact_free_rectangle", sets), 2000,
+                [&](int, const SampleTruth& tr) { f.push_back(tr.f_S); });
     return f;
   };
   const std::vector<Vec3> ideal = run({}), board = run({"sim.imu.rate_hz=1600"});
