@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.16)
-project(reflex LANGUAGES C CXX)
+project(reflex VERSION 0.4.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -23,6 +24,13 @@ list(GET _lcm_cfg 0 _lcm_cfg)
 get_filename_component(lcm_DIR "${_lcm_cfg}" DIRECTORY)
 find_package(lcm 1.5.3 REQUIRED CONFIG)
 include(${LCM_USE_FILE})
+# Installed programs keep the run path to liblcm (the wheel's lib directory), so they run without
+# LD_LIBRARY_PATH.
+get_target_property(_lcm_so lcm IMPORTED_LOCATION_RELEASE)
+if(_lcm_so)
+  get_filename_component(_lcm_libdir "${_lcm_so}" DIRECTORY)
+  set(CMAKE_INSTALL_RPATH "${_lcm_libdir}")
+endif()
 find_package(Java 11 REQUIRED COMPONENTS Development)
 include(UseJava)
 
@@ -41,3 +49,19 @@ add_subdirectory(lcmtypes)
 add_subdirectory(services)
 add_subdirectory(calib)
 add_subdirectory(tests)
+
+# The installable part (docs/install.md): the model, the core algorithms and the message types as
+# reflex::model, reflex::core and reflex::lcmtypes for find_package(reflex), with configs and
+# robot files under share/reflex.
+include(CMakePackageConfigHelpers)
+install(EXPORT reflexTargets NAMESPACE reflex:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/reflex)
+configure_package_config_file(cmake/reflexConfig.cmake.in ${CMAKE_BINARY_DIR}/reflexConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/reflex)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/reflexConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/reflexConfig.cmake ${CMAKE_BINARY_DIR}/reflexConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/reflex)
+install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/reflex/config)
+# The services and tools; relative config paths resolve below <prefix>/share/reflex.
+install(TARGETS reflex-bridge reflex-estimator reflex-detector reflex-safety reflex-record reflex-calib
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -22,6 +22,19 @@ lcm_add_library(reflex_lcmtypes CPP ${reflex_cpp_headers})
 target_include_directories(reflex_lcmtypes INTERFACE $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/lcmgen>)
 target_link_libraries(reflex_lcmtypes INTERFACE lcm)
 
+# The exported form (reflex::lcmtypes): lcm_add_library's target names build-tree paths, so the
+# installed headers get a target of their own with build and install include paths.
+add_library(reflex_msgs INTERFACE)
+add_dependencies(reflex_msgs reflex_lcmtypes)
+target_include_directories(reflex_msgs INTERFACE $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/lcmgen>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(reflex_msgs INTERFACE lcm)
+target_compile_options(reflex_msgs INTERFACE -fno-strict-aliasing)  # see the top CMakeLists
+set_target_properties(reflex_msgs PROPERTIES EXPORT_NAME lcmtypes)
+add_library(reflex::lcmtypes ALIAS reflex_msgs)
+install(TARGETS reflex_msgs EXPORT reflexTargets)
+install(FILES ${reflex_cpp_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/reflex)
+
 # Python package `reflex` (the LCM package), put on .venv's path by tools/setup.sh.
 add_custom_target(reflex_lcmtypes_py ALL DEPENDS ${reflex_py_sources})
 

@@ -6,3 +6,8 @@ foreach(d core config common lcmtypes bridge estimator detector safety calib rec
     add_subdirectory(${d})
   endif()
 endforeach()
+
+# The installed package: cmake --install into a temporary prefix, then a downstream project
+# (tests/install/downstream) finds it with find_package(reflex), builds and runs.
+add_test(NAME install_downstream_find_package
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${lcm_DIR})

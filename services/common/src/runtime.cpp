@@ -118,10 +118,25 @@ std::string flag_value(const CommonFlags& f, const std::string& name, const std:
   return def;
 }
 
+std::string installed_data_dir() {
+  // <prefix>/bin/<program> -> <prefix>/share/reflex (the install layout, docs/install.md)
+  char exe[4096];
+  const ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n <= 0) return "";
+  std::string dir(exe, static_cast<std::size_t>(n));
+  dir = dir.substr(0, dir.rfind('/'));  // .../bin
+  return dir.substr(0, dir.rfind('/')) + "/share/reflex";
+}
+
 std::string resolve_path(const std::string& p, const std::string& source_dir) {
   if (p.empty() || p[0] == '/' || access(p.c_str(), R_OK) == 0) return p;
-  const std::string alt = source_dir + "/" + p;
-  return access(alt.c_str(), R_OK) == 0 ? alt : p;
+  const char* env = std::getenv("REFLEX_DATA_DIR");
+  for (const std::string& dir : {std::string(env ? env : ""), installed_data_dir(), source_dir}) {
+    if (dir.empty()) continue;
+    const std::string alt = dir + "/" + p;
+    if (access(alt.c_str(), R_OK) == 0) return alt;
+  }
+  return p;
 }
 
 namespace {

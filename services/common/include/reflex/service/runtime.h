@@ -70,9 +70,13 @@ CommonFlags parse_flags(int argc, char** argv, const std::string& program,
 // Looks up a service-specific flag value ("" if absent).
 std::string flag_value(const CommonFlags& f, const std::string& name, const std::string& def = "");
 
-// A relative path that does not exist from the working directory is tried below source_dir (the
-// repository root), so the shipped config/... paths work from anywhere.
+// A relative path that does not exist from the working directory is tried below $REFLEX_DATA_DIR,
+// then below the install prefix's share/reflex (the program in <prefix>/bin), then below
+// source_dir (the repository root of a build tree), so the shipped config/... paths work from
+// anywhere, installed or not.
 std::string resolve_path(const std::string& p, const std::string& source_dir);
+// <prefix>/share/reflex for the running program in <prefix>/bin ("" if it cannot be read).
+std::string installed_data_dir();
 
 // Creates the LCM instance for the URL (or LCM_DEFAULT_URL); exits with a clear message if bad.
 // The instance is marked for the kernel-side channel filter (channel_filter.h): subscribe through
