@@ -34,21 +34,40 @@ endif()
 find_package(Java 11 REQUIRED COMPONENTS Development)
 include(UseJava)
 
+# What to build besides the model, the algorithms, the messages and the four pipeline services.
+option(REFLEX_BUILD_SIM "the MuJoCo bridge (simulated bench; needs libmujoco-dev)" ON)
+option(REFLEX_BUILD_CALIB "reflex-calib (IMU mounting, dynamics identification; needs Ceres)" ON)
+option(REFLEX_BUILD_TESTS "tests and benchmarks (need Catch2 v2, the simulator and reflex-calib)" ON)
+if(REFLEX_BUILD_TESTS AND NOT (REFLEX_BUILD_SIM AND REFLEX_BUILD_CALIB))
+  message(FATAL_ERROR "REFLEX_BUILD_TESTS=ON needs REFLEX_BUILD_SIM=ON and REFLEX_BUILD_CALIB=ON "
+                      "(the tests run the simulated bench and the calibration); got SIM=${REFLEX_BUILD_SIM} "
+                      "CALIB=${REFLEX_BUILD_CALIB}: add -DREFLEX_BUILD_TESTS=OFF")
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
-find_package(Catch2 2 REQUIRED)
-find_package(mujoco REQUIRED)
-find_package(Ceres REQUIRED)
 find_package(Threads REQUIRED)
-
-enable_testing()
-include(CTest)
-include(Catch)
+if(REFLEX_BUILD_TESTS)
+  find_package(Catch2 2 REQUIRED)
+endif()
+if(REFLEX_BUILD_SIM)
+  find_package(mujoco REQUIRED)
+endif()
+if(REFLEX_BUILD_CALIB)
+  find_package(Ceres REQUIRED)
+endif()
 
 add_subdirectory(lcmtypes)
 add_subdirectory(services)
-add_subdirectory(calib)
-add_subdirectory(tests)
+if(REFLEX_BUILD_CALIB)
+  add_subdirectory(calib)
+endif()
+if(REFLEX_BUILD_TESTS)
+  enable_testing()
+  include(CTest)
+  include(Catch)
+  add_subdirectory(tests)
+endif()
 
 # The installable part (docs/install.md): the model, the core algorithms and the message types as
 # reflex::model, reflex::core and reflex::lcmtypes for find_package(reflex), with configs and
@@ -63,5 +82,11 @@ install(FILES ${CMAKE_BINARY_DIR}/reflexConfig.cmake ${CMAKE_BINARY_DIR}/reflexC
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/reflex)
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/reflex/config)
 # The services and tools; relative config paths resolve below <prefix>/share/reflex.
-install(TARGETS reflex-bridge reflex-estimator reflex-detector reflex-safety reflex-record reflex-calib
-        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set(_reflex_programs reflex-estimator reflex-detector reflex-safety reflex-record)
+if(REFLEX_BUILD_SIM)
+  list(APPEND _reflex_programs reflex-bridge)
+endif()
+if(REFLEX_BUILD_CALIB)
+  list(APPEND _reflex_programs reflex-calib)
+endif()
+install(TARGETS ${_reflex_programs} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,3 +11,5 @@ endforeach()
 # (tests/install/downstream) finds it with find_package(reflex), builds and runs.
 add_test(NAME install_downstream_find_package
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${lcm_DIR})
+add_test(NAME build_options_minimal_configure
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_options.sh ${CMAKE_SOURCE_DIR} ${REFLEX_VENV})
