@@ -14,14 +14,19 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # aliasing GCC -O2 can read back zeros. Every target may include LCM types, so disable it globally.
 add_compile_options(-fno-strict-aliasing)
 
-# LCM from the project's .venv (PyPI wheel lcm==1.5.3), never Debian's liblcm 1.3.1.
+# LCM 1.5.3 through its own CMake config: -Dlcm_DIR=... where given, else the project's .venv
+# (PyPI wheel lcm==1.5.3); never Debian's liblcm 1.3.1.
 set(REFLEX_VENV "${CMAKE_SOURCE_DIR}/.venv" CACHE PATH "virtualenv with the lcm wheel")
-file(GLOB _lcm_cfg "${REFLEX_VENV}/lib/python3*/site-packages/lib/lcm/cmake/lcmConfig.cmake")
-if(NOT _lcm_cfg)
-  message(FATAL_ERROR "lcmConfig.cmake not found under ${REFLEX_VENV}: run tools/setup.sh (make test does)")
+if(NOT lcm_DIR)
+  file(GLOB _lcm_cfg "${REFLEX_VENV}/lib/python3*/site-packages/lib/lcm/cmake/lcmConfig.cmake")
+  if(NOT _lcm_cfg)
+    message(FATAL_ERROR "lcmConfig.cmake not found under ${REFLEX_VENV}: run tools/setup.sh (make test does) "
+                        "or pass -Dlcm_DIR=<dir of lcmConfig.cmake>")
+  endif()
+  list(GET _lcm_cfg 0 _lcm_cfg)
+  get_filename_component(_lcm_dir "${_lcm_cfg}" DIRECTORY)
+  set(lcm_DIR "${_lcm_dir}" CACHE PATH "directory of LCM 1.5.3's lcmConfig.cmake")
 endif()
-list(GET _lcm_cfg 0 _lcm_cfg)
-get_filename_component(lcm_DIR "${_lcm_cfg}" DIRECTORY)
 find_package(lcm 1.5.3 REQUIRED CONFIG)
 include(${LCM_USE_FILE})
 # Installed programs keep the run path to liblcm (the wheel's lib directory), so they run without
