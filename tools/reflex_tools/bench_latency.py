@@ -130,6 +130,41 @@ def measure(a, placement: str, out: Path, run_index: int) -> dict:
     return r
 
 
+def cdf_figure(acc: dict, path: Path, goal_us: float = 300.0) -> Path:
+    """Empirical CDFs of the recorded hops and of joints publish -> safety publish (log time
+    stamps), per placement, with the goal marked; written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = {"p2p": "joints -> safety publish", "hop_js": "joints -> state", "hop_sw": "state -> wrench",
+             "hop_wc": "wrench -> safety"}
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for p, c in acc.items():
+        for k, lab in names.items():
+            x = np.sort(np.asarray(c[k], dtype=float))
+            if len(x) == 0:
+                continue
+            y = np.arange(1, len(x) + 1) / len(x)
+            ax.plot(x, y, lw=1.8 if k == "p2p" else 1.0, label=f"{lab} ({p} host{'s' if p == 'two' else ''})")
+    ax.axvline(goal_us, color="k", ls="--", lw=0.8, label=f"goal {goal_us:.0f} us (p99)")
+    ax.axhline(0.99, color="grey", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("latency [us]")
+    ax.set_ylabel("fraction of samples")
+    ax.set_title("pipeline latency, realtime, udpm")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench_latency", description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="sample time to pool per placement (>= 60 s)")
@@ -206,6 +241,11 @@ def main(argv=None) -> int:
         }
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps(res, indent=2) + "\n")
+    try:
+        cdf = cdf_figure(acc, out / "latency_cdf.png")
+    except Exception as e:  # a figure must never lose the numbers
+        cdf = None
+        print(f"bench_latency: the CDF figure failed: {e}", flush=True)
     for p in placements:
         v0 = res["placements"][p]
         print(f"pipeline latency over {v0['sample_time_s']:.1f} s of samples, realtime, udpm, isolated; "
@@ -225,7 +265,8 @@ def main(argv=None) -> int:
               + "".join(f"; run {x['run']} at {x['trigger_s']} s: {x['reason']}" for x in v0["stops"]))
         print(f"  goal p99 <= 300 us (bridge's own round trip, worst run): "
               f"{'met' if v0['meets_goal'] else 'NOT met'}")
-    print(f"load average at the end {res['loadavg_at_end']}; results {out / 'latency.json'}")
+    print(f"load average at the end {res['loadavg_at_end']}; results {out / 'latency.json'}"
+          + (f", figure {cdf}" if cdf else ""))
     return 0
 
 
