@@ -15,6 +15,7 @@
 #   sim.torque_noise_Nm       [Nm] std of the torque from motor current
 #   sim.drive.{current_bandwidth_hz, ripple_Nm, ripple_cycles_per_rev, current_resolution_Nm,
 #             stiffness_Nm_per_rad, damping_Nms_per_rad, rotor_inertia_kgm2}  servo drive, drive-train compliance
+#   sim.structure.{link2_stiffness_Nm_per_rad, link2_damping_Nms_per_rad}  link 2 bending (0: rigid)
 #   sim.imu.{position_m [m], euler_xyz_deg [deg]}         IMU mounting (E)p_S, S rel. to E
 #   sim.imu.delay_ms          [ms] transport delay (bench 3-4); sim.imu.rate_hz [Hz] IMU board rate (0: ideal 1 kHz; bench 1600)
 #   sim.imu.{accel_noise_ug_per_rthz, gyro_noise_dps_per_rthz, accel_bias_max_g,

@@ -114,6 +114,8 @@ void apply_bench_profile(ScenarioConfig& c) {
   c.sim.drive.stiffness_Nm_per_rad = 2.0e4;  // motor-link coupling: a ~230 Hz rotor mode
   c.sim.drive.damping_Nms_per_rad = 2.0;     // damping ratio ~0.07 (steel coupling)
   c.sim.drive.rotor_inertia_kgm2 = 0.01;     // of I1 = 0.064 kg m^2 (the motor's rotor)
+  // Link 2's flexibility (sim.structure) is not part of the profile yet: together with the drive
+  // coupling it rings up (docs/bench-profile.md).
   c.obstacle.contact_law = "hunt_crossley";  // the pylon: force from zero at first touch
 }
 
@@ -162,6 +164,14 @@ void read_sim(Reader r, SimConfig& s) {
   }
   r.get_range("torque_noise_Nm", s.torque.noise_Nm, 0.0, 100.0);
   read_drive(r.child("drive"), s.drive);
+  {
+    Reader st = r.child("structure");
+    st.get_range("link2_stiffness_Nm_per_rad", s.structure.link2_stiffness_Nm_per_rad, 0.0, 1e7);
+    if (s.structure.link2_stiffness_Nm_per_rad != 0.0)
+      st.check_range("link2_stiffness_Nm_per_rad", s.structure.link2_stiffness_Nm_per_rad, 100.0, 1e7);
+    st.get_range("link2_damping_Nms_per_rad", s.structure.link2_damping_Nms_per_rad, 0.0, 1e4);
+    st.finish();
+  }
   s.torque.resolution_Nm = s.drive.current_resolution_Nm;  // the torque is the drive's current value
   read_imu(r.child("imu"), s.imu);
   {

@@ -95,6 +95,15 @@ struct DriveConfig {
   double rotor_inertia_kgm2 = 0.01;    // [kg m^2] (0, I1)
 };
 
+// Structural flexibility of link 2 (0: rigid): each link 2 is two halves joined by an in-plane
+// bending hinge at mid-length with a torsional spring-damper (a lumped model of the link's first
+// bending mode). The halves carry half the mass each, placed so that mass, centre of mass and
+// inertia of the link are the robot file's at zero deflection.
+struct StructureConfig {
+  double link2_stiffness_Nm_per_rad = 0.0;  // [Nm/rad] 0 or [100, 1e7]
+  double link2_damping_Nms_per_rad = 0.0;   // [Nm s/rad] [0, 1e4]
+};
+
 struct SimConfig {
   // ideal: rigid, ideal drives, no IMU delay, Kelvin-Voigt contact (the defaults below); bench:
   // the paper's bench as far as modelled (kBenchProfile in scenario.cpp). Each effect's own key
@@ -117,6 +126,7 @@ struct SimConfig {
   core::EncoderConfig encoder{};
   core::TorqueSensorConfig torque{};
   DriveConfig drive{};
+  StructureConfig structure{};
   SimImuConfig imu{};
   BodyGeometryConfig geometry{};
   FaultConfig faults{};

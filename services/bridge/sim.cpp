@@ -119,14 +119,37 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
       << quat_z(q2) << "\">\n"
       << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\"0\" frictionloss=\""
       << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n"
-      << "        <inertial pos=\"" << com.s2_m << " 0 0\" mass=\"" << M.m2_kg << "\" diaginertia=\""
-      << M.I2_kgm2 << " " << M.I2_kgm2 << " " << M.I2_kgm2 << "\"/>\n"
-      << "        <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l2_m << " 0 0\" size=\""
-      << sim.geometry.link2_radius_m << "\"/>\n";
+      ;
+    // A flexible link 2 (StructureConfig): the inner half here, the outer half as a child on the
+    // bending hinge f<n> at mid-length; each half m2/2 at s2 -+ l2/4 with (I2 - m2 l2^2/16)/2, so
+    // that mass, centre of mass and inertia are the link's at zero deflection.
+    const bool flex = sim.structure.link2_stiffness_Nm_per_rad > 0.0;
+    const double lh = 0.5 * ch.l2_m;
+    if (!flex) {
+      x << "        <inertial pos=\"" << com.s2_m << " 0 0\" mass=\"" << M.m2_kg << "\" diaginertia=\""
+        << M.I2_kgm2 << " " << M.I2_kgm2 << " " << M.I2_kgm2 << "\"/>\n"
+        << "        <geom type=\"capsule\" fromto=\"0 0 0 " << ch.l2_m << " 0 0\" size=\""
+        << sim.geometry.link2_radius_m << "\"/>\n";
+    } else {
+      const double Ih = 0.5 * (M.I2_kgm2 - M.m2_kg * ch.l2_m * ch.l2_m / 16.0);
+      if (!(Ih > 0.0))
+        throw std::runtime_error("sim.structure.link2_stiffness_Nm_per_rad: link 2's inertia I2_kgm2 = " +
+                                 std::to_string(M.I2_kgm2) + " is below m2 l2^2 / 16: cannot split it in halves");
+      x << "        <inertial pos=\"" << com.s2_m - 0.25 * ch.l2_m << " 0 0\" mass=\"" << 0.5 * M.m2_kg
+        << "\" diaginertia=\"" << Ih << " " << Ih << " " << Ih << "\"/>\n"
+        << "        <geom type=\"capsule\" fromto=\"0 0 0 " << lh << " 0 0\" size=\""
+        << sim.geometry.link2_radius_m << "\"/>\n"
+        << "        <body name=\"chain" << n << "_link2b\" pos=\"" << lh << " 0 0\">\n"
+        << "        <joint name=\"f" << n << "\" ref=\"0\" damping=\"0\"/>\n"
+        << "        <inertial pos=\"" << com.s2_m - 0.25 * ch.l2_m << " 0 0\" mass=\"" << 0.5 * M.m2_kg
+        << "\" diaginertia=\"" << Ih << " " << Ih << " " << Ih << "\"/>\n"
+        << "        <geom type=\"capsule\" fromto=\"0 0 0 " << lh << " 0 0\" size=\""
+        << sim.geometry.link2_radius_m << "\"/>\n";
+    }
     if (i == 0) {
       // Platform frame E, placed so that its joint at c_1 sits on link 2's end.
       const Vec2 c1 = model.platform_joint(0);
-      const Vec2 pos = Vec2(ch.l2_m, 0.0) - rot(q3, c1);
+      const Vec2 pos = Vec2(flex ? lh : ch.l2_m, 0.0) - rot(q3, c1);
       const Eigen::Matrix3d R_E_S = core::rotation_xyz_intrinsic<double>(
           imu.euler_xyz_deg[0] * core::kDegToRad, imu.euler_xyz_deg[1] * core::kDegToRad,
           imu.euler_xyz_deg[2] * core::kDegToRad);
@@ -144,13 +167,15 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
         << " " << qs.z() << "\"/>\n"
         << "        </body>\n";
     }
+    if (flex) x << "        </body>\n";
     x << "      </body>\n    </body>\n";
     if (compliant) x << "    </body>\n";
   }
   x << "  </worldbody>\n  <equality>\n";
   for (int i = 1; i < kNumChains; ++i) {
     const Vec2 c = model.platform_joint(i);
-    x << "    <connect body1=\"platform\" body2=\"chain" << i + 1 << "_link2\" anchor=\"" << c[0]
+    x << "    <connect body1=\"platform\" body2=\"chain" << i + 1
+      << (sim.structure.link2_stiffness_Nm_per_rad > 0.0 ? "_link2b" : "_link2") << "\" anchor=\"" << c[0]
       << " " << c[1] << " 0\" solref=\"" << sim.eq_timeconst_s << " " << sim.eq_dampratio
       << "\" solimp=\"" << sim.eq_solimp[0] << " " << sim.eq_solimp[1] << " " << sim.eq_solimp[2]
       << "\"/>\n";
@@ -186,6 +211,19 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
                                " substeps (omega h = " + std::to_string(w * h) +
                                " > 0.5): raise sim.substeps or lower the stiffness");
   }
+  if (sim.structure.link2_stiffness_Nm_per_rad > 0.0) {
+    // The outer half's own mode about the bending hinge (the platform's share only slows it).
+    const double l2 = robot.chains[0].l2_m, m2 = robot.mass.m2_kg;
+    const double Ih = 0.5 * (robot.mass.I2_kgm2 - m2 * l2 * l2 / 16.0);
+    const double r = robot.com.s2_m - 0.25 * l2;
+    const double w = std::sqrt(sim.structure.link2_stiffness_Nm_per_rad / (Ih + 0.5 * m2 * r * r));
+    const double h = 1e-3 / sim.substeps;
+    if (w * h > 0.5)
+      throw std::runtime_error("sim.structure.link2_stiffness_Nm_per_rad = " +
+                               std::to_string(sim.structure.link2_stiffness_Nm_per_rad) + ": the bending mode (up to " +
+                               std::to_string(w / (2.0 * M_PI)) + " Hz) is too fast for " + std::to_string(sim.substeps) +
+                               " substeps (omega h = " + std::to_string(w * h) + " > 0.5)");
+  }
   // Exact discretisation of the first-order current loop over one substep.
   drive_gain_ = 1.0 - std::exp(-2.0 * M_PI * sim.drive.current_bandwidth_hz * 1e-3 / sim.substeps);
   xml_ = make_mjcf(robot, sim, obstacle, x0);
@@ -210,6 +248,9 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
     jq2_[i] = m_->jnt_qposadr[j2];
     const int jm = mj_name2id(m_, mjOBJ_JOINT, ("m" + n).c_str());
     jm_[i] = jm >= 0 ? m_->jnt_qposadr[jm] : -1;
+    const int jf = mj_name2id(m_, mjOBJ_JOINT, ("f" + n).c_str());
+    jf_[i] = jf >= 0 ? m_->jnt_qposadr[jf] : -1;
+    link2b_id_[i] = mj_name2id(m_, mjOBJ_BODY, ("chain" + n + "_link2b").c_str());
   }
   jq13_ = m_->jnt_qposadr[mj_name2id(m_, mjOBJ_JOINT, "q13")];
   for (int b = 0; b < kNumBodies; ++b) body_id_[b] = mj_name2id(m_, mjOBJ_BODY, body_name(b));
@@ -237,17 +278,28 @@ void Sim::kinematics(Kin& k) const {
     k.alphad[i] = link_angle(qv, i);
     k.betad[i] = k.alphad[i] + qv[jq2_[i]];
     k.B[i] = ch.base_m + ch.l1_m * e(k.alpha[i]);
-    k.C[i] = k.B[i] + ch.l2_m * e(k.beta[i]);
+    if (jf_[i] < 0) {
+      k.gamma[i] = k.beta[i];
+      k.gammad[i] = k.betad[i];
+      k.C[i] = k.B[i] + ch.l2_m * e(k.beta[i]);
+    } else {  // flexible link 2: two halves
+      k.gamma[i] = k.beta[i] + qp[jf_[i]];
+      k.gammad[i] = k.betad[i] + qv[jf_[i]];
+      k.C[i] = k.B[i] + 0.5 * ch.l2_m * (e(k.beta[i]) + e(k.gamma[i]));
+    }
   }
   const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
   // Absolute angles add up to phi + 2 pi n: wrap to (-pi, pi] like the core model.
-  const double phi = std::remainder(k.beta[0] + qp[jq13_], 2.0 * 3.14159265358979323846);
-  const double phid = k.betad[0] + qv[jq13_];
+  const double phi = std::remainder(k.gamma[0] + qp[jq13_], 2.0 * 3.14159265358979323846);
+  const double phid = k.gammad[0] + qv[jq13_];
   const Vec2 Rc = rot(phi, c1);
   const Vec2 p = k.C[0] - Rc;
   const core::ChainConfig& ch = robot_.chains[0];
-  const Vec2 pd = ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
-                  ch.l2_m * k.betad[0] * perp(e(k.beta[0])) - phid * perp(Rc);
+  const Vec2 pd = jf_[0] < 0 ? Vec2(ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
+                                    ch.l2_m * k.betad[0] * perp(e(k.beta[0])) - phid * perp(Rc))
+                             : Vec2(ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
+                                    0.5 * ch.l2_m * (k.betad[0] * perp(e(k.beta[0])) + k.gammad[0] * perp(e(k.gamma[0]))) -
+                                    phid * perp(Rc));
   k.x = Vec3(p[0], p[1], phi);
   k.xd = Vec3(pd[0], pd[1], phid);
 }
@@ -306,7 +358,12 @@ double Sim::contacts(const Kin& k, SampleTruth* truth) {
     const Vec2 F = fn * n + ft * t;
     const mjtNum force[3] = {F[0], F[1], 0.0}, torque[3] = {0.0, 0.0, 0.0};
     const mjtNum point[3] = {Pc[0], Pc[1], 0.0};
-    mj_applyFT(m_, d_, force, torque, point, body_id_[b], d_->qfrc_applied);
+    int body = body_id_[b];
+    if (b > 0 && (b - 1) % 2 == 1) {  // link 2: its outer half if flexible and hit there
+      const int i = (b - 1) / 2;
+      if (link2b_id_[i] >= 0 && (Pc - k.B[i]).norm() > 0.5 * robot_.chains[i].l2_m) body = link2b_id_[i];
+    }
+    mj_applyFT(m_, d_, force, torque, point, body, d_->qfrc_applied);
     if (fn > 0.0) sum_n += F.norm();
     if (truth && fn > 0.0) {
       ContactInfo& c = truth->contacts[truth->n_contacts++];
@@ -456,6 +513,11 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
     for (int i = 0; i < kNumChains; ++i)  // the coupling's torque between rotor and link 1
       d_->qfrc_applied[jq1_[i]] -=
           dr.stiffness_Nm_per_rad * d_->qpos[jq1_[i]] + dr.damping_Nms_per_rad * d_->qvel[jq1_[i]];
+  const StructureConfig& sc = sim_.structure;
+  if (sc.link2_stiffness_Nm_per_rad > 0.0)
+    for (int i = 0; i < kNumChains; ++i)  // link 2's bending spring between its halves
+      d_->qfrc_applied[jf_[i]] -=
+          sc.link2_stiffness_Nm_per_rad * d_->qpos[jf_[i]] + sc.link2_damping_Nms_per_rad * d_->qvel[jf_[i]];
   for (int i = 0; i < kNumChains; ++i) {
     tau_cur_[i] = dr.current_bandwidth_hz > 0.0 ? tau_cur_[i] + drive_gain_ * (tau[i] - tau_cur_[i]) : tau[i];
     const double ripple =
@@ -473,13 +535,23 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
   // step integrates: qvel += h qacc).
   const double* qa = d_->qacc;
   const core::ChainConfig& ch = robot_.chains[0];
-  const double a1 = link_angle(qa, 0), b1 = a1 + qa[jq2_[0]], ph = b1 + qa[jq13_];
+  const double a1 = link_angle(qa, 0), b1 = a1 + qa[jq2_[0]];
+  const double g1 = jf_[0] < 0 ? b1 : b1 + qa[jf_[0]], ph = g1 + qa[jq13_];
   const Vec2 c1 = robot_.platform.joint_radius_m * e(robot_.platform.joint_angles_rad[0]);
   const Vec2 Rc = rot(k.x[2], c1);
   const Vec2 ea = e(k.alpha[0]), eb = e(k.beta[0]);
-  const Vec2 pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
-                   ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) -
-                   (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+  Vec2 pdd;
+  if (jf_[0] < 0) {
+    pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
+          ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) -
+          (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+  } else {
+    const Vec2 eg = e(k.gamma[0]);
+    pdd = ch.l1_m * (a1 * perp(ea) - k.alphad[0] * k.alphad[0] * ea) +
+          0.5 * ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) +
+          0.5 * ch.l2_m * (g1 * perp(eg) - k.gammad[0] * k.gammad[0] * eg) -
+          (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+  }
   const Vec3 xdd(pdd[0], pdd[1], ph);
   Vec3 f_S, w_S;
   for (int j = 0; j < 3; ++j) {

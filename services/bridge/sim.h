@@ -97,6 +97,7 @@ class Sim {
  private:
   struct Kin {
     std::array<double, 3> alpha{}, beta{}, alphad{}, betad{};
+    std::array<double, 3> gamma{}, gammad{};  // link 2's outer half (= beta when rigid)
     std::array<Vec2, 3> B{}, C{};
     Vec3 x, xd;
   };
@@ -124,6 +125,8 @@ class Sim {
   mjData_* d_ = nullptr;
   std::array<int, 3> jq1_{}, jq2_{};  // qpos/qvel addresses of q_i1, q_i2
   std::array<int, 3> jm_{-1, -1, -1};  // of the rotor hinge m_i (-1: rigid drive train)
+  std::array<int, 3> jf_{-1, -1, -1};  // of link 2's bending hinge f_i (-1: rigid link)
+  std::array<int, 3> link2b_id_{-1, -1, -1};  // body of link 2's outer half
   // Link 1's angle (or rate, acceleration: pass qvel, qacc) of chain i: the rotor's plus the
   // coupling's deflection when the drive train is compliant.
   double link_angle(const double* q, int i) const { return q[jq1_[i]] + (jm_[i] >= 0 ? q[jm_[i]] : 0.0); }

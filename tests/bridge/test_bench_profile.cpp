@@ -257,3 +257,54 @@ TEST_CASE("IMU board at 1.6 kHz integrated into 1 kHz: the samples lag by the wi
   CHECK(expect == Approx(0.75e-3).epsilon(1e-3));  // L/2 + the board samples' mean age in 1 ms
   CHECK(std::abs(best_d - expect) < 0.1e-3);
 }
+
+namespace {
+// Ringing frequency [Hz] of a joint's rate after a 1 ms torque pulse on motor 1 (zero crossings).
+double ringing_hz(const core::RobotConfig& robot, const ScenarioConfig& sc, const char* joint, int n_samples) {
+  const core::Model model(simulated_model_config(robot));
+  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+  const int adr = sim.mj_model()->jnt_qposadr[mj_name2id(sim.mj_model(), mjOBJ_JOINT, joint)];
+  SampleTruth tr;
+  std::vector<double> v;
+  for (int k = 0; k < n_samples; ++k) {
+    sim.step(k == 0 ? Vec3(5.0, 0.0, 0.0) : Vec3::Zero(), tr);
+    v.push_back(sim.mj_data()->qvel[adr]);
+  }
+  double mean = 0.0;
+  for (std::size_t i = 5; i < v.size(); ++i) mean += v[i];
+  mean /= static_cast<double>(v.size() - 5);
+  std::vector<double> cross;
+  for (std::size_t i = 6; i < v.size(); ++i) {
+    const double a = v[i - 1] - mean, b = v[i] - mean;
+    if ((a < 0.0) != (b < 0.0)) cross.push_back(static_cast<double>(i - 1) + a / (a - b));
+  }
+  if (cross.size() < 10) return 0.0;
+  return 0.5 * (cross.size() - 1) / ((cross.back() - cross.front()) * 1e-3);
+}
+}  // namespace
+
+TEST_CASE("Link 2 flexibility: the bending mode rings, and its frequency goes with sqrt(stiffness)",
+          "[bridge][profile][structure]") {
+  core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  for (auto& fr : robot.dynamics.friction) fr = core::ChainFriction{};  // see the compliance test
+  const ScenarioConfig soft = scenario("contact_free_rectangle", {"sim.structure.link2_stiffness_Nm_per_rad=500"});
+  const ScenarioConfig stiff = scenario("contact_free_rectangle", {"sim.structure.link2_stiffness_Nm_per_rad=2000"});
+  const double f1 = ringing_hz(robot, soft, "f1", 400), f4 = ringing_hz(robot, stiff, "f1", 400);
+  std::printf("[link 2 bending] %.1f Hz at 500 Nm/rad, %.1f Hz at 2000 Nm/rad (ratio %.3f, sqrt(4) = 2)\n", f1, f4,
+              f4 / f1);
+  REQUIRE(f1 > 0.0);
+  CHECK(f4 / f1 == Approx(2.0).epsilon(0.1));
+  // The split link is the rigid one at zero deflection: the same platform pose at the start.
+  const core::Model model(simulated_model_config(robot));
+  Sim a(robot, soft.sim, soft.obstacle, make_trajectory(soft, model)->start());
+  Sim b(robot, scenario("contact_free_rectangle").sim, soft.obstacle, make_trajectory(soft, model)->start());
+  Vec3 xa, xda, xb, xdb;
+  a.platform_state(xa, xda);
+  b.platform_state(xb, xdb);
+  CHECK((xa - xb).norm() < 1e-12);
+  CHECK(a.xml().find("chain2_link2b") != std::string::npos);
+  CHECK(b.xml().find("link2b") == std::string::npos);
+  ScenarioConfig too = scenario("contact_free_rectangle", {"sim.structure.link2_stiffness_Nm_per_rad=1e7"});
+  CHECK_THROWS_WITH(Sim(robot, too.sim, too.obstacle, make_trajectory(too, model)->start()),
+                    Catch::Contains("sim.structure.link2_stiffness_Nm_per_rad"));
+}
