@@ -1,5 +1,5 @@
 # IMES planar 3-RRR test bench: the model the services assume (estimator, detector, safety).
-# Geometry: identified link lengths per chain (testbench.md). Dynamics: minimal parameters
+# Geometry: identified link lengths per chain (docs/testbench.md). Dynamics: minimal parameters
 # theta1..theta5 and friction; replace with `reflex-calib dynamics` output for a real robot.
 # IMU mounting: IMU 1 as calibrated on the bench (paper V-B); `reflex-calib imu` writes this key.
 name: imes_bench
@@ -13,7 +13,7 @@ platform:
 com: {s1_m: 0.29, s2_m: 0.311}
 mass: {m1_kg: 2.272, I1_kgm2: 0.064, m2_kg: 0.75, I2_kgm2: 0.024, mP_kg: 0.642, IP_kgm2: 0.0037}
 dynamics:
-  # theta1..theta5 [kg m^2, kg m^2, kg m^2, kg, kg m^2] (definitions in testbench.md)
+  # theta1..theta5 [kg m^2, kg m^2, kg m^2, kg, kg m^2] (definitions in docs/testbench.md)
   inertial: [0.605333, 0.096541, 0.135664, 0.642, 0.0037]
   friction:   # per chain [viscous active Nms/rad, viscous passive Nms/rad, Coulomb active Nm, Coulomb passive Nm]
     - [0.00165, 0.0983, 0.565, 0.0]

@@ -1,5 +1,5 @@
 # The "true robot" simulated by reflex-bridge (MuJoCo): physical mass properties (CAD values of
-# testbench.md), the bench's identified friction and the true IMU mounting (IMU 1). The services
+# docs/testbench.md), the bench's identified friction and the true IMU mounting (IMU 1). The services
 # never read this file; they use imes_bench.yaml (what a user would have identified/calibrated),
 # so identification and calibration have something real to find.
 name: imes_bench_sim
@@ -13,7 +13,7 @@ platform:
 com: {s1_m: 0.29, s2_m: 0.311}
 mass: {m1_kg: 2.272, I1_kgm2: 0.064, m2_kg: 0.75, I2_kgm2: 0.024, mP_kg: 0.642, IP_kgm2: 0.0037}
 dynamics:
-  # inertial: derived from `mass` (theta1..theta5 definitions in testbench.md)
+  # inertial: derived from `mass` (theta1..theta5 definitions in docs/testbench.md)
   friction:   # per chain [viscous active Nms/rad, viscous passive Nms/rad, Coulomb active Nm, Coulomb passive Nm]
     - [0.00165, 0.0983, 0.565, 0.0]
     - [0.00076, 0.2236, 0.645, 0.0381]

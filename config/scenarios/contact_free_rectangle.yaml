@@ -49,7 +49,7 @@ sim:
   encoder: {noise_deg: 4.0e-4, resolution_deg: 1.2e-5}
   torque_noise_Nm: 0.02
   imu:
-    position_m: [-0.005, 0.001, -0.097]   # IMU 1 of testbench.md
+    position_m: [-0.005, 0.001, -0.097]   # IMU 1 of docs/testbench.md
     euler_xyz_deg: [2.8, -5.2, 2.3]
     # delay_ms: the profile's (ideal 0, bench 3 ms)
     accel_noise_ug_per_rthz: 180

@@ -53,7 +53,7 @@ struct BodyGeometryConfig {
 };
 
 struct SimImuConfig {
-  Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of testbench.md, |p| <= 1
+  Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of docs/testbench.md, |p| <= 1
   Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E, each in [-90, 90]
   int delay_ms = 0;                        // [ms] transport delay, 0..50 (bench: 3-4)
   // The IMU board's own rate: 0 = a 1 kHz IMU whose sample averages the sample period centred

@@ -1,7 +1,7 @@
 // Synthetic LCM logs for the calibration tests: a smooth multi-sine platform trajectory, joint
 // signals by the core model's inverse kinematics and differential kinematics, IMU signals by the
 // core IMU model (eqs. 8-9), motor torques by the operational-space dynamics (eq. 1, F_ext = 0).
-// Optional sensor effects with the bench's specs (testbench.md): encoder noise and quantisation,
+// Optional sensor effects with the bench's specs (docs/testbench.md): encoder noise and quantisation,
 // IMU white noise at 1 kHz, IMU bias and delay, torque noise.
 #pragma once
 

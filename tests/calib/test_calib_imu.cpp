@@ -18,7 +18,7 @@ struct Case {
   const char* name;
   Vec3 p_mm, e_deg;
 };
-// Paper V-B / testbench.md mountings.
+// Paper V-B / docs/testbench.md mountings.
 const Case kImu1{"IMU1", Vec3(-5, 1, -97), Vec3(2.8, -5.2, 2.3)};
 const Case kImu2{"IMU2", Vec3(75, 54, -97), Vec3(2.2, 3.1, 2.8)};
 

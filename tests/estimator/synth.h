@@ -1,5 +1,5 @@
 // Synthetic robot and sensors for the estimator tests: an analytic rectangle-like trajectory
-// (paper IV-C: 1.41 m/s, 12.44 m/s^2), the bench's encoder and IMU specs (testbench.md), and the
+// (paper IV-C: 1.41 m/s, 12.44 m/s^2), the bench's encoder and IMU specs (docs/testbench.md), and the
 // figures of merit (NRMSE = RMSE / range(true), SNR = 10 log10(sum y^2 / sum (y - yhat)^2)).
 #pragma once
 
@@ -63,7 +63,7 @@ struct Rectangle {
 };
 
 struct SensorSpec {
-  double enc_sigma_rad = 4e-4 * kDeg;      // testbench.md
+  double enc_sigma_rad = 4e-4 * kDeg;      // docs/testbench.md
   double enc_res_rad = 1.2e-5 * kDeg;
   double acc_sigma_mps2 = 180e-6 * 9.81 * std::sqrt(500.0);  // density x sqrt(fs/2)
   double acc_res_mps2 = 2.99e-4;

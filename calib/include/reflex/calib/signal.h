@@ -29,7 +29,7 @@ std::vector<double> derivative(const std::vector<double>& x, double h);
 std::vector<double> second_derivative(const std::vector<double>& x, double h);
 
 // Fit quality of a model against measured data (paper Fig. 7).
-//   nrmse = RMSE(model - meas) / (max(meas) - min(meas))       (testbench.md's definition)
+//   nrmse = RMSE(model - meas) / (max(meas) - min(meas))       (docs/testbench.md's definition)
 //   snr_db = 10 log10( sum meas^2 / sum (meas - model)^2 )
 struct FitQuality {
   double rmse = 0.0;

@@ -55,7 +55,7 @@ struct MassConfig {
   double IP_kgm2 = 0.0037;// [kg m^2] platform about its CoM (z), > 0
 };
 
-// Minimal inertial parameters (testbench.md), identical chains:
+// Minimal inertial parameters (docs/testbench.md), identical chains:
 // th1 = I1 + m1 s1^2 + m2 l1^2 + I2 + m2 s2^2, th2 = I2 + m2 s2^2, th3 = m2 l1 s2,
 // th4 = m_platform, th5 = I_platform.
 constexpr int kNumInertial = 5;
@@ -63,7 +63,7 @@ constexpr int kNumFrictionPerChain = 4;
 constexpr int kNumFriction = kNumChains * kNumFrictionPerChain;  // 12
 constexpr int kNumParams = kNumInertial + kNumFriction;          // 17 columns of the regressor
 
-// Friction per chain in the order of testbench.md.
+// Friction per chain in the order of docs/testbench.md.
 struct ChainFriction {
   double viscous_active_Nms = 0.0;  // [Nm s/rad] at q_i1, >= 0
   double viscous_passive_Nms = 0.0; // [Nm s/rad] at q_i2, >= 0
@@ -120,7 +120,7 @@ struct RobotConfig {
   // [m] the chains' mean link-1 length: th1, th3 refer to it (Model::chain_kappa).
   double mean_l1_m() const;
 
-  // The IMES bench with identified link lengths (testbench.md), minimal parameters from `mass`.
+  // The IMES bench with identified link lengths (docs/testbench.md), minimal parameters from `mass`.
   static RobotConfig imes_bench();
 };
 

@@ -1,4 +1,4 @@
-// Sensor models of the bench (testbench.md "Sensors"): encoders, motor-current torque and the
+// Sensor models of the bench (docs/testbench.md, "Sensors"): encoders, motor-current torque and the
 // platform IMU, each with white noise, bias and quantisation, driven by a seeded RNG so that the
 // same seed gives a bit-identical run on any platform (own uniform/normal sampling on top of
 // std::mt19937_64, whose output sequence the standard fixes; std::normal_distribution is not).
@@ -68,7 +68,7 @@ class TorqueSensorModel {
   Rng rng_;
 };
 
-// BMI160 figures (paper / testbench.md). Discrete noise std = density * sqrt(bandwidth): a sample
+// BMI160 figures (paper / docs/testbench.md). Discrete noise std = density * sqrt(bandwidth): a sample
 // that integrates white noise of one-sided density n over 1/fs has variance n^2 fs/2, hence the
 // default bandwidth fs/2 = 500 Hz.
 struct ImuNoiseConfig {
