@@ -44,6 +44,28 @@ void closed_loop(const core::RobotConfig& robot, const ScenarioConfig& sc, int n
   }
 }
 
+// Ringing frequency [Hz] of a joint's rate after a 1 ms torque pulse on motor 1 (zero crossings).
+double ringing_hz(const core::RobotConfig& robot, const ScenarioConfig& sc, const char* joint, int n_samples) {
+  const core::Model model(simulated_model_config(robot));
+  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+  const int adr = sim.mj_model()->jnt_qposadr[mj_name2id(sim.mj_model(), mjOBJ_JOINT, joint)];
+  SampleTruth tr;
+  std::vector<double> v;
+  for (int k = 0; k < n_samples; ++k) {
+    sim.step(k == 0 ? Vec3(5.0, 0.0, 0.0) : Vec3::Zero(), tr);
+    v.push_back(sim.mj_data()->qvel[adr]);
+  }
+  double mean = 0.0;
+  for (std::size_t i = 5; i < v.size(); ++i) mean += v[i];
+  mean /= static_cast<double>(v.size() - 5);
+  std::vector<double> cross;
+  for (std::size_t i = 6; i < v.size(); ++i) {
+    const double a = v[i - 1] - mean, b = v[i] - mean;
+    if ((a < 0.0) != (b < 0.0)) cross.push_back(static_cast<double>(i - 1) + a / (a - b));
+  }
+  if (cross.size() < 10) return 0.0;
+  return 0.5 * (cross.size() - 1) / ((cross.back() - cross.front()) * 1e-3);
+}
 }  // namespace
 
 TEST_CASE("Bench profile: sets the bench's effects, each key still overrides, unknown profiles refused",
@@ -165,30 +187,15 @@ TEST_CASE("Drive-train compliance: the rotor rings at the frequency the set stif
   // swallow the ringing of a light rotor.
   for (auto& fr : robot.dynamics.friction) fr = core::ChainFriction{};
   const core::Model model(simulated_model_config(robot));
-  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
-  REQUIRE(sim.xml().find("chain1_rotor") != std::string::npos);
-  const int adr = sim.mj_model()->jnt_qposadr[mj_name2id(sim.mj_model(), mjOBJ_JOINT, "q11")];
-  SampleTruth tr;
-  std::vector<double> defl;
-  for (int k_s = 0; k_s < 300; ++k_s) {
-    sim.step(k_s == 0 ? Vec3(5.0, 0.0, 0.0) : Vec3::Zero(), tr);
-    defl.push_back(sim.mj_data()->qvel[adr]);  // the deflection's rate: free of the slow drift
+  {
+    Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+    REQUIRE(sim.xml().find("chain1_rotor") != std::string::npos);
   }
-  // Frequency from the zero crossings of the deflection rate about its mean (after the pulse).
-  double mean = 0.0;
-  for (std::size_t i = 5; i < defl.size(); ++i) mean += defl[i];
-  mean /= static_cast<double>(defl.size() - 5);
-  std::vector<double> cross;
-  for (std::size_t i = 6; i < defl.size(); ++i) {
-    const double a = defl[i - 1] - mean, b = defl[i] - mean;
-    if ((a < 0.0) != (b < 0.0)) cross.push_back(static_cast<double>(i - 1) + a / (a - b));
-  }
-  REQUIRE(cross.size() > 10);
-  const double f = 0.5 * (cross.size() - 1) / ((cross.back() - cross.front()) * 1e-3);
+  const double f = ringing_hz(robot, sc, "q11", 300);  // the coupling's deflection rate
+  REQUIRE(f > 0.0);
   const double f_lo = std::sqrt(k / J) / (2.0 * M_PI);
   const double f_hi = std::sqrt(k * (1.0 / J + 1.0 / (robot.mass.I1_kgm2 - J))) / (2.0 * M_PI);
-  std::printf("[compliance] ringing at %.1f Hz (bounds %.1f .. %.1f Hz, %zu zero crossings)\n", f, f_lo,
-              f_hi, cross.size());
+  std::printf("[compliance] ringing at %.1f Hz (bounds %.1f .. %.1f Hz)\n", f, f_lo, f_hi);
   CHECK(f > 0.97 * f_lo);
   CHECK(f < 1.03 * f_hi);
   // Rigid is the default: no rotor body.
@@ -258,30 +265,6 @@ TEST_CASE("IMU board at 1.6 kHz integrated into 1 kHz: the samples lag by the wi
   CHECK(std::abs(best_d - expect) < 0.1e-3);
 }
 
-namespace {
-// Ringing frequency [Hz] of a joint's rate after a 1 ms torque pulse on motor 1 (zero crossings).
-double ringing_hz(const core::RobotConfig& robot, const ScenarioConfig& sc, const char* joint, int n_samples) {
-  const core::Model model(simulated_model_config(robot));
-  Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
-  const int adr = sim.mj_model()->jnt_qposadr[mj_name2id(sim.mj_model(), mjOBJ_JOINT, joint)];
-  SampleTruth tr;
-  std::vector<double> v;
-  for (int k = 0; k < n_samples; ++k) {
-    sim.step(k == 0 ? Vec3(5.0, 0.0, 0.0) : Vec3::Zero(), tr);
-    v.push_back(sim.mj_data()->qvel[adr]);
-  }
-  double mean = 0.0;
-  for (std::size_t i = 5; i < v.size(); ++i) mean += v[i];
-  mean /= static_cast<double>(v.size() - 5);
-  std::vector<double> cross;
-  for (std::size_t i = 6; i < v.size(); ++i) {
-    const double a = v[i - 1] - mean, b = v[i] - mean;
-    if ((a < 0.0) != (b < 0.0)) cross.push_back(static_cast<double>(i - 1) + a / (a - b));
-  }
-  if (cross.size() < 10) return 0.0;
-  return 0.5 * (cross.size() - 1) / ((cross.back() - cross.front()) * 1e-3);
-}
-}  // namespace
 
 TEST_CASE("Link 2 flexibility: the bending mode rings, and its frequency goes with sqrt(stiffness)",
           "[bridge][profile][structure]") {

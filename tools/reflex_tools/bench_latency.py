@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .analysis import percentiles
 from .netns import in_netns, isolated_url
-from . import rtprio
+from . import atomic, rtprio
 from .paths import CH_SAFETY, REPO
 
 
@@ -158,10 +158,10 @@ def cdf_figure(acc: dict, path: Path, goal_us: float = 300.0) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        atomic.save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path
 
 

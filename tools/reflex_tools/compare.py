@@ -96,10 +96,10 @@ def figure(bench: dict, ideal: dict, path: Path) -> Path:
     axes[0].set_ylabel("detection duration [ms]")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        atomic.save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path
 
 
