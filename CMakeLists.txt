@@ -1,6 +1,13 @@
 cmake_minimum_required(VERSION 3.16)
 project(reflex VERSION 0.4.0 LANGUAGES C CXX)
 include(GNUInstallDirs)
+# The commit the build was configured at, for --version (reconfigure to refresh).
+execute_process(COMMAND git -C ${CMAKE_SOURCE_DIR} describe --always --dirty --abbrev=12
+                OUTPUT_VARIABLE REFLEX_GIT_DESCRIBE OUTPUT_STRIP_TRAILING_WHITESPACE
+                ERROR_QUIET RESULT_VARIABLE _git_rc)
+if(NOT _git_rc EQUAL 0 OR NOT REFLEX_GIT_DESCRIBE)
+  set(REFLEX_GIT_DESCRIBE "unknown")
+endif()
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

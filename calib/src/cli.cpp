@@ -18,6 +18,7 @@
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/model.h"
 #include "reflex/core/thresholds.h"
+#include "reflex/service/runtime.h"
 #include "reflex/wrench_t.hpp"
 
 namespace reflex::calib {
@@ -344,6 +345,9 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   for (int i = 1; i < argc; ++i)
     if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
       out << kUsage;
+      return 0;
+    } else if (std::string(argv[i]) == "--version") {
+      out << "reflex-calib " << reflex::service::version_string() << "\n";
       return 0;
     }
   Args a;

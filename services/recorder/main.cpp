@@ -144,6 +144,9 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       usage(std::cout);
       return 0;
+    } else if (a == "--version") {
+      std::cout << "reflex-record " REFLEX_VERSION " (git " REFLEX_GIT ")\n";
+      return 0;
     } else if (a == "--out") {
       out = value("--out");
     } else if (a == "--force") {

@@ -125,3 +125,25 @@ def types_jar() -> Path | None:
         if j.exists():
             return j
     return None
+
+
+def version() -> dict:
+    """The project version (the top CMakeLists' project()) and the checkout's commit, for the
+    summaries (which code made these numbers)."""
+    import re
+    import subprocess
+
+    ver = None
+    try:
+        m = re.search(r"project\(reflex VERSION ([0-9.]+)", (REPO / "CMakeLists.txt").read_text())
+        ver = m.group(1) if m else None
+    except OSError:
+        pass
+    commit = None
+    try:
+        r = subprocess.run(["git", "-C", str(REPO), "describe", "--always", "--dirty", "--abbrev=12"],
+                           capture_output=True, text=True, timeout=10)
+        commit = r.stdout.strip() or None if r.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"reflex": ver, "commit": commit}

@@ -381,7 +381,9 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
                                seed=seed, mode=mode, wall_s=wall,
                                thresholds=thresholds_override)
-    summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(),
+    from .paths import version
+
+    summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
                       "commands": {s.name: [s.command] + s.args for s in specs},
                       "sets": list(sets)}
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")

@@ -21,12 +21,15 @@ std::int64_t mono_us() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
 }
 
+const char* version_string() { return REFLEX_VERSION " (git " REFLEX_GIT ")"; }
+
 namespace {
 
 void usage(const std::string& program, const std::string& description,
            const std::vector<FlagSpec>& extra) {
   std::cout << "Usage: " << program << " [options]\n\n" << description << "\n\nOptions:\n"
             << "  --help                 this text\n"
+            << "  --version              the version and the commit it was built from\n"
             << "  --lcm-url URL          LCM URL (default: $LCM_DEFAULT_URL, then LCM's default udpm)\n"
             << "  --config FILE          service configuration (YAML)\n"
             << "  --robot FILE           robot description (YAML)\n"
@@ -73,6 +76,9 @@ CommonFlags parse_flags(int argc, char** argv, const std::string& program,
     };
     if (a == "--help" || a == "-h") {
       usage(program, description, extra);
+      std::exit(0);
+    } else if (a == "--version") {
+      std::cout << program << " " << version_string() << "\n";
       std::exit(0);
     } else if (a == "--lcm-url") {
       f.lcm_url = value(a);

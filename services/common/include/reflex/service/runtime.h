@@ -64,7 +64,10 @@ struct FlagSpec {
   bool has_value = true;
 };
 
-// Parses argv. `extra_flags` lists the service-specific flags (stored in CommonFlags::extra).
+// "0.4.0 (git <describe>)": the project version and the commit the build was configured at.
+const char* version_string();
+
+// Parses argv (--help and --version print and exit 0). `extra_flags` lists the service-specific flags (stored in CommonFlags::extra).
 CommonFlags parse_flags(int argc, char** argv, const std::string& program,
                         const std::string& description, const std::vector<FlagSpec>& extra_flags);
 // Looks up a service-specific flag value ("" if absent).
