@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "bridge.h"
+#include "closed_loop.h"
 #include "reflex/config/robot_yaml.h"
 
 #include <mujoco/mujoco.h>
@@ -24,25 +25,6 @@ ScenarioConfig scenario(const std::string& name, const std::vector<std::string>&
   return load_scenario(repo("config/scenarios/" + name + ".yaml"), sets);
 }
 
-// Closed loop without LCM along the scenario's trajectory: f(k, truth) after each sample.
-template <class F>
-void closed_loop(const core::RobotConfig& robot, const ScenarioConfig& sc, int n, F f) {
-  const core::Model model(simulated_model_config(robot));
-  auto traj = make_trajectory(sc, model);
-  core::Controller ctrl(model, sc.controller);
-  Sim sim(robot, sc.sim, sc.obstacle, traj->start());
-  core::Workspace ws;
-  core::TrajectorySample ref;
-  SampleTruth tr;
-  for (int k = 0; k < n; ++k) {
-    Vec3 x, xd, tau;
-    sim.platform_state(x, xd);
-    traj->eval(k * 1e-3, ref);
-    ctrl.compute(x, xd, ref, ws, tau);
-    sim.step(tau, tr);
-    f(k, tr);
-  }
-}
 
 // Ringing frequency [Hz] of a joint's rate after a 1 ms torque pulse on motor 1 (zero crossings).
 double ringing_hz(const core::RobotConfig& robot, const ScenarioConfig& sc, const char* joint, int n_samples) {
@@ -153,7 +135,7 @@ TEST_CASE("Drive torque ripple: the motion obeys eq. (1) with the ripple torque,
   core::Workspace wsd;
   double ss_with = 0.0, ss_without = 0.0, ss_ripple = 0.0;
   int n = 0;
-  closed_loop(robot, sc, 800, [&](int k, const SampleTruth& tr) {
+  test::ClosedLoop(robot, sc).run(800, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
     if (k < 300) return;
     REQUIRE(model.kinematics(tr.x, tr.xd, wsd));
     model.dynamics(wsd);
@@ -226,8 +208,8 @@ TEST_CASE("IMU board at 1.6 kHz integrated into 1 kHz: the samples lag by the wi
   const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
   auto run = [&](const std::vector<std::string>& sets) {
     std::vector<Vec3> f;
-    closed_loop(robot, scenario("contact_free_rectangle", sets), 2000,
-                [&](int, const SampleTruth& tr) { f.push_back(tr.f_S); });
+    test::ClosedLoop(robot, scenario("contact_free_rectangle", sets))
+        .run(2000, [&](long, const core::TrajectorySample&, const SampleTruth& tr) { f.push_back(tr.f_S); });
     return f;
   };
   const std::vector<Vec3> ideal = run({}), board = run({"sim.imu.rate_hz=1600"});

@@ -9,6 +9,7 @@
 #include <cstdlib>
 
 #include "bridge.h"
+#include "closed_loop.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/imu_model.h"
 
@@ -27,35 +28,9 @@ ScenarioConfig scenario(const std::string& name, const std::vector<std::string>&
   return load_scenario(repo("config/scenarios/" + name + ".yaml"), sets);
 }
 
-// Closed loop without LCM: controller + sim along the scenario's trajectory (always RUN).
-struct Loop {
-  core::RobotConfig robot = sim_robot();
-  ScenarioConfig sc;
-  core::Model model;
-  std::unique_ptr<core::Trajectory> traj;
-  core::Controller ctrl;
-  Sim sim;
-  explicit Loop(const ScenarioConfig& s)
-      : sc(s),
-        model(simulated_model_config(robot)),
-        traj(make_trajectory(sc, model)),
-        ctrl(model, sc.controller),
-        sim(robot, sc.sim, sc.obstacle, traj->start()) {}
-  // Runs n samples; f(k, ref, truth) per sample.
-  template <class F>
-  void run(long n, F f) {
-    core::Workspace ws;
-    core::TrajectorySample ref;
-    SampleTruth tr;
-    for (long k = 0; k < n; ++k) {
-      Vec3 x, xd, tau;
-      sim.platform_state(x, xd);
-      traj->eval(k * 1e-3, ref);
-      ctrl.compute(x, xd, ref, ws, tau);
-      sim.step(tau, tr);
-      f(k, ref, tr);
-    }
-  }
+// The sim robot's closed loop (closed_loop.h).
+struct Loop : test::ClosedLoop {
+  explicit Loop(const ScenarioConfig& s) : ClosedLoop(sim_robot(), s) {}
 };
 
 }  // namespace
