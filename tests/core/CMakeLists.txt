@@ -11,3 +11,7 @@ target_link_libraries(reflex-model-check PRIVATE reflex_model reflex_config)
 add_executable(test_stream_guard test_stream_guard.cpp)
 target_link_libraries(test_stream_guard PRIVATE reflex_core reflex_catch_main)
 catch_discover_tests(test_stream_guard)
+
+add_executable(test_fields test_fields.cpp)
+target_link_libraries(test_fields PRIVATE reflex_core reflex_catch_main)
+catch_discover_tests(test_fields)

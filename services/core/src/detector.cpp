@@ -41,70 +41,21 @@ namespace {
   throw std::invalid_argument("detector config: key '" + key + "': expected " + expected +
                               ", got " + actual);
 }
-std::string num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-void positive(const std::string& key, double v) {
-  if (!(v > 0.0) || !std::isfinite(v)) bad(key, "a finite number > 0", num(v));
-}
-// v in (lo, hi] (open_lo) or [lo, hi].
-void range(const std::string& key, double v, double lo, double hi, bool open_lo) {
-  const bool ok = (open_lo ? v > lo : v >= lo) && v <= hi;
-  if (!ok)
-    bad(key, std::string("a number in ") + (open_lo ? "(" : "[") + num(lo) + ", " + num(hi) + "]",
-        num(v));
-}
-void pos_max(const std::string& key, double v, double hi) { range(key, v, 0.0, hi, true); }
-void nonneg_max(const std::string& key, double v, double hi) { range(key, v, 0.0, hi, false); }
 }  // namespace
 
 void validate_detector_config(const DetectorConfig& c) {
-  if (c.mo_gains_per_s.size() > static_cast<std::size_t>(kMaxMoGains))
-    bad("mo_gains_per_s", "at most " + std::to_string(kMaxMoGains) + " gains",
-        std::to_string(c.mo_gains_per_s.size()));
-  for (double k : c.mo_gains_per_s) pos_max("mo_gains_per_s", k, kMaxMoGainPerS);
+  fields::validate(c, "detector config");  // every key's bounds (visit_fields in detector.h)
+  // Rules across keys: the bank's names, its primary method and one threshold per method.
   const auto names = method_names(c);
   std::set<std::string> uniq(names.begin(), names.end());
   if (uniq.size() != names.size()) bad("mo_gains_per_s", "distinct gains", "a repeated gain");
   if (!uniq.count(c.primary_method))
     bad("primary_method", "one of the bank's methods (direct_ekf, direct_numeric, mo_k<gain>)",
         "'" + c.primary_method + "'");
-  for (const auto& n : names) {
-    auto it = c.thresholds.find(n);
-    if (it == c.thresholds.end()) bad("thresholds." + n, "[fx N, fy N, mz Nm]", "missing");
-    for (int i = 0; i < 3; ++i) pos_max("thresholds." + n, it->second[i], kMaxThreshold);
-  }
+  for (const auto& n : names)
+    if (!c.thresholds.count(n)) bad("thresholds." + n, "[fx N, fy N, mz Nm]", "missing");
   for (const auto& [n, t] : c.thresholds)
     if (!uniq.count(n)) bad("thresholds." + n, "a method of the bank", "unknown method '" + n + "'");
-  pos_max("episode_clear_s", c.episode_clear_s, 10.0);
-  pos_max("max_dt_s", c.max_dt_s, 1.0);
-  nonneg_max("coulomb_smoothing_radps", c.coulomb_smoothing_radps, 10.0);
-  nonneg_max("isolation_delay_s", c.isolation_delay_s, 0.05);
-  nonneg_max("upstream_stop_window_s", c.upstream_stop_window_s, 10.0);
-  if (c.window.max_seq_jump < 1 || c.window.max_seq_jump > 1000000000)
-    bad("window.max_seq_jump", "an integer in [1, 1e9]", std::to_string(c.window.max_seq_jump));
-  if (c.window.max_utime_jump_us < 1 || c.window.max_utime_jump_us > 1000000000000LL)
-    bad("window.max_utime_jump_us", "an integer in [1, 1e12]", std::to_string(c.window.max_utime_jump_us));
-  const auto& is = c.isolation;
-  pos_max("isolation.noise_fraction", is.noise_fraction, 1.0);
-  pos_max("isolation.platform_max_radius_m", is.platform_max_radius_m, 1.0);
-  nonneg_max("isolation.line_uncertainty_m", is.line_uncertainty_m, 1.0);
-  nonneg_max("isolation.friction_coefficient", is.friction_coefficient, 10.0);
-  nonneg_max("isolation.link_margin_m", is.link_margin_m, 1.0);
-  nonneg_max("isolation.complexity_penalty", is.complexity_penalty, 1e3);
-  nonneg_max("isolation.infeasible_penalty", is.infeasible_penalty, 1e3);
-  pos_max("isolation.unknown_cost", is.unknown_cost, 1e4);
-  const auto& cl = c.classification;
-  positive("classification.onset_fraction", cl.onset_fraction);
-  if (cl.onset_fraction >= 1.0)
-    bad("classification.onset_fraction", "a number in (0, 1)", num(cl.onset_fraction));
-  pos_max("classification.rise_split_s", cl.rise_split_s, 1.0);
-  pos_max("classification.rise_scale_s", cl.rise_scale_s, 1.0);
-  nonneg_max("classification.speed_split_mps", cl.speed_split_mps, 10.0);
-  pos_max("classification.speed_scale_mps", cl.speed_scale_mps, 10.0);
-  nonneg_max("classification.speed_weight", cl.speed_weight, 100.0);
 }
 
 std::string detector_config_yaml(const DetectorConfig& c, const std::string& comment) {
@@ -114,42 +65,7 @@ std::string detector_config_yaml(const DetectorConfig& c, const std::string& com
     std::string line;
     while (std::getline(lines, line)) os << "# " << line << "\n";
   }
-  os << "# reflex-detector configuration (services/core/include/reflex/core/detector.h)\n";
-  os << "primary_method: " << c.primary_method << "  # method whose events the safety service reacts to\n";
-  os << "mo_gains_per_s: [";
-  for (std::size_t i = 0; i < c.mo_gains_per_s.size(); ++i)
-    os << (i ? ", " : "") << num(c.mo_gains_per_s[i]);
-  os << "]  # [1/s] momentum-observer bank, eq. (3)\n";
-  os << "episode_clear_s: " << num(c.episode_clear_s) << "  # [s] below threshold this long ends a contact episode\n";
-  os << "max_dt_s: " << num(c.max_dt_s) << "  # [s] larger sample gap restarts the observers\n";
-  os << "coulomb_smoothing_radps: " << num(c.coulomb_smoothing_radps)
-     << "  # [rad/s] Coulomb tanh(qd/eps) of the detector's model; 0: the robot file's\n";
-  os << "isolation_delay_s: " << num(c.isolation_delay_s)
-     << "  # [s] isolation window after a detection before its contact event is complete\n";
-  os << "upstream_stop_window_s: " << num(c.upstream_stop_window_s)
-     << "  # [s] contact not evaluated this long after a stop the detector did not cause\n";
-  os << "window:  # plausibility of the REFLEX_STATE stream\n"
-     << "  max_seq_jump: " << c.window.max_seq_jump << "  # [samples]\n"
-     << "  max_utime_jump_us: " << c.window.max_utime_jump_us << "  # [us]\n";
-  os << thresholds_yaml(c.thresholds);
-  const auto& is = c.isolation;
-  os << "isolation:\n"
-     << "  noise_fraction: " << num(is.noise_fraction) << "  # [-] noise = fraction * direct_ekf threshold\n"
-     << "  platform_max_radius_m: " << num(is.platform_max_radius_m) << "  # [m]\n"
-     << "  line_uncertainty_m: " << num(is.line_uncertainty_m) << "  # [m]\n"
-     << "  friction_coefficient: " << num(is.friction_coefficient) << "  # [-]\n"
-     << "  link_margin_m: " << num(is.link_margin_m) << "  # [m]\n"
-     << "  complexity_penalty: " << num(is.complexity_penalty) << "  # [-] per free parameter\n"
-     << "  infeasible_penalty: " << num(is.infeasible_penalty) << "  # [-]\n"
-     << "  unknown_cost: " << num(is.unknown_cost) << "  # [-]\n";
-  const auto& cl = c.classification;
-  os << "classification:\n"
-     << "  onset_fraction: " << num(cl.onset_fraction) << "  # [-] of the threshold\n"
-     << "  rise_split_s: " << num(cl.rise_split_s) << "  # [s]\n"
-     << "  rise_scale_s: " << num(cl.rise_scale_s) << "  # [s]\n"
-     << "  speed_split_mps: " << num(cl.speed_split_mps) << "  # [m/s]\n"
-     << "  speed_scale_mps: " << num(cl.speed_scale_mps) << "  # [m/s]\n"
-     << "  speed_weight: " << num(cl.speed_weight) << "  # [-]\n";
+  os << "# reflex-detector configuration (keys: docs/config-reference.md)\n" << fields::to_yaml(c);
   return os.str();
 }
 

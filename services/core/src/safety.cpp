@@ -50,9 +50,6 @@ std::string num(double v) {
   std::snprintf(buf, sizeof buf, "%.6g", v);
   return buf;
 }
-void range(const std::string& key, double v, double lo, double hi) {
-  if (!(v >= lo && v <= hi)) bad(key, "a number in [" + num(lo) + ", " + num(hi) + "]", num(v));
-}
 std::string vec(const Vec3& v) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "[%.3g, %.3g, %.3g]", v[0], v[1], v[2]);
@@ -73,6 +70,7 @@ const char* status_name(int s) {
 }  // namespace
 
 void validate_safety_config(const SafetyConfig& c) {
+  fields::validate(c, "safety config");  // every key's bounds (visit_fields in safety.h)
   if (!is_method_name(c.primary_method))
     bad("primary_method",
         "a detector method: direct_ekf, direct_numeric or mo_k<gain> (0 < gain <= " +
@@ -97,21 +95,6 @@ void validate_safety_config(const SafetyConfig& c) {
   if (c.clamping_reaction != SafetyMode::kStop && c.clamping_reaction != SafetyMode::kRetract &&
       c.clamping_reaction != SafetyMode::kRelease)
     bad("clamping_reaction", "release, retract or stop", safety_mode_name(c.clamping_reaction));
-  range("retract_distance_m", c.retract_distance_m, 0.0, 0.2);
-  range("retract_rotation_rad", c.retract_rotation_rad, 0.0, 0.5);
-  range("release_distance_m", c.release_distance_m, 0.0, 0.2);
-  range("release_rotation_rad", c.release_rotation_rad, 0.0, 0.5);
-  range("release_length_m", c.release_length_m, 1e-3, 10.0);
-  range("release_min_speed_mps", c.release_min_speed_mps, 0.0, 10.0);
-  range("reaction_duration_s", c.reaction_duration_s, 1e-3, 10.0);
-  range("stale_sample_us", static_cast<double>(c.stale_sample_us), 1.0, 1e7);
-  range("stale_wall_realtime_us", static_cast<double>(c.stale_wall_realtime_us), 1.0, 1e7);
-  range("stale_wall_lockstep_us", static_cast<double>(c.stale_wall_lockstep_us), 1.0, 6e7);
-  range("joints_silence_realtime_us", static_cast<double>(c.joints_silence_realtime_us), 1.0, 1e7);
-  range("joints_silence_lockstep_us", static_cast<double>(c.joints_silence_lockstep_us), 1.0, 6e7);
-  range("max_seq_gap", c.max_seq_gap, 0, 1000);
-  range("window.max_seq_jump", static_cast<double>(c.window.max_seq_jump), 1.0, 1e9);
-  range("window.max_utime_jump_us", static_cast<double>(c.window.max_utime_jump_us), 1.0, 1e12);
 }
 
 SafetyMachine::SafetyMachine(const SafetyConfig& cfg, bool lockstep)

@@ -83,6 +83,34 @@ struct DetectorConfig {
   StreamWindow window{};
 };
 
+// The detector config's keys, once (fields.h): reading, validation, the written YAML and the
+// key reference all come from this list.
+template <class V>
+void visit_fields(V& v, DetectorConfig& c) {
+  using fields::closed;
+  using fields::open_closed;
+  v.field("primary_method", c.primary_method,
+          {"", {}, "method whose events carry `primary` (the safety service reacts to them); one of the bank's"});
+  v.field("mo_gains_per_s", c.mo_gains_per_s,
+          {"1/s", open_closed(0, kMaxMoGainPerS), "momentum-observer bank, eq. (3), K_o = k I; distinct gains",
+           static_cast<std::size_t>(kMaxMoGains)});
+  v.field("episode_clear_s", c.episode_clear_s,
+          {"s", open_closed(0, 10), "all components below threshold this long ends a contact episode"});
+  v.field("max_dt_s", c.max_dt_s, {"s", open_closed(0, 1), "a larger sample gap restarts the observers"});
+  v.field("coulomb_smoothing_radps", c.coulomb_smoothing_radps,
+          {"rad/s", closed(0, 10), "Coulomb tanh(qd / eps) of the detector's model; 0: the robot file's"});
+  v.field("isolation_delay_s", c.isolation_delay_s,
+          {"s", closed(0, 0.05), "isolation window after a detection before its contact event is complete"});
+  v.field("upstream_stop_window_s", c.upstream_stop_window_s,
+          {"s", closed(0, 10), "contact not evaluated this long after a stop the detector did not cause"});
+  v.group("window", "plausibility of the REFLEX_STATE stream", [&](V& g) { visit_fields(g, c.window); });
+  v.field("thresholds", c.thresholds,
+          {"N, N, Nm", open_closed(0, kMaxThreshold),
+           "per method [fx, fy, mz]; contact when any |component| exceeds; every method of the bank needs one"});
+  v.group("isolation", "", [&](V& g) { visit_fields(g, c.isolation); });
+  v.group("classification", "", [&](V& g) { visit_fields(g, c.classification); });
+}
+
 // "mo_k20" for 20, "mo_k12.5" for 12.5.
 std::string mo_method_name(double gain_per_s);
 // Whether a detector bank can produce `name`: direct_ekf, direct_numeric, or mo_method_name(k)

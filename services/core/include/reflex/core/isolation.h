@@ -36,6 +36,7 @@
 #include <array>
 #include <cstdint>
 
+#include "reflex/core/fields.h"
 #include "reflex/core/model.h"
 
 namespace reflex::core {
@@ -63,6 +64,34 @@ struct ClassifierConfig {
   double speed_scale_mps = 0.08;  // [m/s] logistic width of the speed feature, (0, 10]
   double speed_weight = 1.0;      // [-] weight of the speed feature, [0, 100] (0: rise time only)
 };
+
+// The keys of the detector's `isolation:` and `classification:` blocks (fields.h).
+template <class V>
+void visit_fields(V& v, IsolationConfig& c) {
+  using fields::closed;
+  using fields::open_closed;
+  v.field("noise_fraction", c.noise_fraction, {"-", open_closed(0, 1), "per-axis noise weighting the fit = this * direct_ekf threshold"});
+  v.field("platform_max_radius_m", c.platform_max_radius_m,
+          {"m", open_closed(0, 1), "largest line-of-action distance from the platform origin (disc r * mu / sqrt(1 + mu^2))"});
+  v.field("line_uncertainty_m", c.line_uncertainty_m,
+          {"m", closed(0, 1), "moment noise grows by this * |f| (EKF angular-acceleration lag at impact)"});
+  v.field("friction_coefficient", c.friction_coefficient, {"-", closed(0, 10), "tangential / normal force allowed at a link contact"});
+  v.field("link_margin_m", c.link_margin_m, {"m", closed(0, 1), "implied contact point may lie this far beyond a link end"});
+  v.field("complexity_penalty", c.complexity_penalty, {"-", closed(0, 1e3), "cost per free parameter (platform 2, link 2 2, link 1 1)"});
+  v.field("infeasible_penalty", c.infeasible_penalty, {"-", closed(0, 1e3), "cost if the implied contact point is off the body"});
+  v.field("unknown_cost", c.unknown_cost, {"-", open_closed(0, 1e4), "best cost above this: body \"unknown\""});
+}
+template <class V>
+void visit_fields(V& v, ClassifierConfig& c) {
+  using fields::closed;
+  using fields::open_closed;
+  v.field("onset_fraction", c.onset_fraction, {"-", fields::open(0, 1), "of the threshold: the rise is timed from the last sample below it"});
+  v.field("rise_split_s", c.rise_split_s, {"s", open_closed(0, 1), "rise time where collision and clamping are equally likely"});
+  v.field("rise_scale_s", c.rise_scale_s, {"s", open_closed(0, 1), "logistic width of the rise-time feature"});
+  v.field("speed_split_mps", c.speed_split_mps, {"m/s", closed(0, 10), "platform speed where the speed feature is neutral"});
+  v.field("speed_scale_mps", c.speed_scale_mps, {"m/s", open_closed(0, 10), "logistic width of the speed feature"});
+  v.field("speed_weight", c.speed_weight, {"-", closed(0, 100), "weight of the speed feature (0: rise time only)"});
+}
 
 constexpr int kNumCandidates = 1 + 2 * kNumChains;  // platform, link 1 x3, link 2 x3
 

@@ -114,6 +114,46 @@ struct SafetyConfig {
   // known_upstream_services() at most once.
   std::vector<std::string> upstream_services{"bridge", "estimator", "detector"};
 };
+
+// The safety config's keys, once (fields.h): reading, validation, the written YAML and the
+// key reference all come from this list.
+template <class V>
+void visit_fields(V& v, SafetyConfig& c) {
+  using fields::closed;
+  v.field("primary_method", c.primary_method,
+          {"", {}, "contact events of this method trigger the reaction: direct_ekf, direct_numeric or mo_k<gain> "
+                   "as the detector names it"});
+  v.choice("collision_reaction", c.collision_reaction,
+           {{"stop", SafetyMode::kStop}, {"retract", SafetyMode::kRetract}},
+           {"", {}, "retract: along the estimated external wrench, away from the contact"});
+  v.choice("clamping_reaction", c.clamping_reaction,
+           {{"release", SafetyMode::kRelease}, {"retract", SafetyMode::kRetract}, {"stop", SafetyMode::kStop}},
+           {"", {}, "release: reverse the approach motion"});
+  v.field("retract_distance_m", c.retract_distance_m, {"m", closed(0, 0.2), "translational retract displacement"});
+  v.field("retract_rotation_rad", c.retract_rotation_rad, {"rad", closed(0, 0.5), "rotational retract displacement"});
+  v.field("release_distance_m", c.release_distance_m, {"m", closed(0, 0.2), "translational release displacement"});
+  v.field("release_rotation_rad", c.release_rotation_rad, {"rad", closed(0, 0.5), "rotational release displacement"});
+  v.field("release_length_m", c.release_length_m,
+          {"m", closed(1e-3, 10), "release direction -(xd, yd, length * phid), normalised"});
+  v.field("release_min_speed_mps", c.release_min_speed_mps,
+          {"m/s", closed(0, 10), "slower at the detection: release along the wrench instead"});
+  v.field("reaction_duration_s", c.reaction_duration_s,
+          {"s", closed(1e-3, 10), "sample time the reaction is commanded before the latched HOLD"});
+  v.field("stale_sample_us", c.stale_sample_us,
+          {"us", closed(1, 1e7), "newest joints utime - newest wrench utime above this: stop"});
+  v.field("stale_wall_realtime_us", c.stale_wall_realtime_us,
+          {"us", closed(1, 1e7), "wall time a joints sample may wait for its wrench (--mode realtime)"});
+  v.field("stale_wall_lockstep_us", c.stale_wall_lockstep_us, {"us", closed(1, 6e7), "the same in --mode lockstep"});
+  v.field("joints_silence_realtime_us", c.joints_silence_realtime_us,
+          {"us", closed(1, 1e7), "no joints sample for longer: stop (--mode realtime)"});
+  v.field("joints_silence_lockstep_us", c.joints_silence_lockstep_us,
+          {"us", closed(1, 6e7), "the same in --mode lockstep (only a dead producer)"});
+  v.field("max_seq_gap", c.max_seq_gap, {"samples", closed(0, 1000), "missing joints / wrench samples tolerated in a row"});
+  v.group("window", "plausibility of the joints stream and of the answers to it",
+          [&](V& g) { visit_fields(g, c.window); });
+  v.field("upstream_services", c.upstream_services,
+          {"", {}, "STALE / FAULT from these stops and latches (non-empty; each of bridge, estimator, detector once)"});
+}
 // Throws std::invalid_argument naming key, expected and actual value.
 void validate_safety_config(const SafetyConfig& c);
 

@@ -25,12 +25,22 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "reflex/core/fields.h"
+
 namespace reflex::core {
 
 struct StreamWindow {
   std::int64_t max_seq_jump = 1000;          // [messages] |seq - newest seq| beyond: implausible, >= 1
   std::int64_t max_utime_jump_us = 1000000;  // [us] |utime - newest utime| beyond: implausible, >= 1
 };
+// The keys of a `window:` block (fields.h).
+template <class V>
+void visit_fields(V& v, StreamWindow& c) {
+  v.field("max_seq_jump", c.max_seq_jump,
+          {"samples", fields::closed(1, 1e9), "a seq further ahead / behind than this is rejected, never adopted"});
+  v.field("max_utime_jump_us", c.max_utime_jump_us,
+          {"us", fields::closed(1, 1e12), "the same for utime"});
+}
 
 enum class StreamVerdict : int { kAccept = 0, kDuplicate, kOutOfOrder, kImplausible, kRestart };
 const char* stream_verdict_name(StreamVerdict v);
