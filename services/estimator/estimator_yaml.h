@@ -25,6 +25,23 @@ struct ServiceConfig {
   core::StreamWindow window{};
 };
 
+// The whole file's keys (core/fields.h): the core's groups, then service and window.
+template <class V>
+void visit_fields(V& v, ServiceConfig& c) {
+  using core::fields::closed;
+  using core::fields::open_closed;
+  visit_fields(v, c.est);
+  v.group("service", "", [&](V& g) {
+    g.field("input_timeout_ms", c.input_timeout_ms, {"ms", open_closed(0, 3.6e6), "wall time without joint samples: status STALE"});
+    g.field("max_input_age_ms", c.max_input_age_ms, {"ms", closed(0, 1e4), "joint sample older than this on arrival (0: off)"});
+    g.field("status_period_ms", c.status_period_ms, {"ms", closed(1, 6e4), "status message period"});
+  });
+  v.group("window", "plausibility of the REFLEX_JOINTS / REFLEX_IMU streams",
+          [&](V& g) { visit_fields(g, c.window); });
+}
+// Bounds of every key and the rules across keys; throws std::invalid_argument naming the key.
+void validate_estimator_config(const ServiceConfig& c);
+
 // Reads `r` (whole file); throws config::ConfigError naming file, key, expected, actual.
 ServiceConfig read_estimator_config(config::Reader& r);
 // Loads path (empty: defaults only) and applies --set overrides.

@@ -28,6 +28,9 @@
 
 namespace reflex::core {
 
+// [samples] longest re-filter window (Estimator::kMaxHistory).
+constexpr int kMaxEstimatorHistory = 64;
+
 struct EstimatorConfig {
   EkfConfig ekf{};
   NumericDiffConfig numeric{};
@@ -46,6 +49,29 @@ struct EstimatorConfig {
   // [samples] seq/utime gaps up to this are predicted through; longer ones re-initialise, [1, 1e9].
   int max_gap_samples = 200;
 };
+
+// The estimator's keys (fields.h), as the config file groups them: ekf, numeric, fk, pairing.
+template <class V>
+void visit_fields(V& v, EstimatorConfig& c) {
+  using fields::closed;
+  using fields::open_closed;
+  v.group("ekf", "", [&](V& g) { visit_fields(g, c.ekf); });
+  v.group("numeric", "", [&](V& g) {
+    g.field("cutoff_hz", c.numeric.cutoff_hz, {"Hz", closed(1e-3, 1e6), "baseline low-pass (paper IV-C); below 0.49 / ekf.sample_time_s"});
+  });
+  v.group("fk", "", [&](V& g) {
+    g.field("max_iterations", c.fk.max_iterations, {"", closed(1, 1000), "Newton-Raphson cap"});
+    g.field("tolerance", c.fk.tolerance, {"m^2", open_closed(0, 1e-3), "loop-closure residual"});
+  });
+  v.group("pairing", "", [&](V& g) {
+    g.field("imu_delay_ms", c.imu_delay_ms, {"ms", closed(0, 1000), "expected IMU transport delay (bench 3-4): freshness only"});
+    g.field("history_samples", c.history_samples,
+            {"samples", closed(2, kMaxEstimatorHistory), "re-filter window for late IMU samples; >= imu_delay_ms / sample time + 2"});
+    g.field("imu_pair_tolerance_us", c.imu_pair_tolerance_us, {"us", open_closed(0, 1e6), "IMU pairs with the joint sample within this utime distance"});
+    g.field("imu_stale_ms", c.imu_stale_ms, {"ms", open_closed(0, 1e4), "newest fused IMU older than this (sample time): stale"});
+    g.field("max_gap_samples", c.max_gap_samples, {"samples", closed(1, 1e9), "longer seq/utime gaps re-initialise the filter"});
+  });
+}
 
 struct JointSample {
   std::int64_t utime_us = 0;  // [us] sample time
@@ -112,7 +138,7 @@ struct EstimatorCounters {
 
 class Estimator {
  public:
-  static constexpr int kMaxHistory = 64;
+  static constexpr int kMaxHistory = kMaxEstimatorHistory;
   static constexpr int kMaxPending = 32;
   enum class ImuResult { kPending, kAttached, kNonFinite, kTooLate, kUnpaired, kDuplicate };
 

@@ -72,7 +72,8 @@ class Validator {
   }
   template <int N>
   void field(const char* key, const Eigen::Matrix<double, N, 1>& v, const Meta& m) {
-    for (int i = 0; i < N; ++i) check(key, v[i], m, false);
+    // a component is named (q_pose[1]); a list's or a map entry's elements are not
+    for (int i = 0; i < N; ++i) check((std::string(key) + "[" + std::to_string(i) + "]").c_str(), v[i], m, false);
   }
   template <int N>
   void field(const char* key, const std::map<std::string, Eigen::Matrix<double, N, 1>>& v, const Meta& m) {

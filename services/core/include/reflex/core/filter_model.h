@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 
+#include "reflex/core/fields.h"
 #include "reflex/core/robot_config.h"
 
 namespace reflex::core {
@@ -72,6 +73,35 @@ struct EkfConfig {
   int observability_period = 10;               // [samples], [1, 1e6]
   double observability_tol = 1e-12;            // [-] sigma_min / sigma_max threshold, in (0, 1)
 };
+
+// The keys of the estimator config's `ekf:` block (fields.h).
+template <class V>
+void visit_fields(V& v, EkfConfig& c) {
+  using fields::closed;
+  using fields::open_closed;
+  constexpr double kMaxVariance = 1e10;  // [SI^2] P stays well conditioned (q_acc's default is 1e5)
+  v.choice("kind", c.kind, {{"ekf", FilterKind::kEkf}, {"ukf", FilterKind::kUkf}},
+           {"", {}, "ekf (paper, Algorithm 1) or ukf (sigma-point update, same model)"});
+  v.field("sample_time_s", c.sample_time_s, {"s", closed(1e-5, 1), "T of eq. (6); equal to the bridge's sample period"});
+  v.field("p0", c.p0, {"SI^2", open_closed(0, kMaxVariance), "P0 = p0 I for x, xd, xdd"});
+  v.field("q_pose", c.q_pose, {"m^2, m^2, rad^2", closed(0, kMaxVariance), "process noise on x_E per sample"});
+  v.field("q_vel", c.q_vel, {"(m/s)^2, .., (rad/s)^2", closed(0, kMaxVariance), "process noise on xd_E per sample"});
+  v.field("q_acc", c.q_acc, {"(m/s^2)^2, .., (rad/s^2)^2", closed(0, kMaxVariance), "process noise on xdd_E per sample"});
+  v.field("r_pose", c.r_pose, {"m^2, m^2, rad^2", open_closed(0, kMaxVariance), "FK pose measurement noise"});
+  v.field("r_gyro", c.r_gyro, {"(rad/s)^2", open_closed(0, kMaxVariance), "gyroscope noise"});
+  v.field("r_acc", c.r_acc, {"(m/s^2)^2", open_closed(0, kMaxVariance), "accelerometer noise"});
+  v.field("bias_states", c.bias_states, {"", {}, "accelerometer and gyroscope bias states (15 states); off: the paper's 9"});
+  v.field("p0_bias_acc", c.p0_bias_acc, {"(m/s^2)^2", open_closed(0, 1e3), "initial accelerometer-bias variance"});
+  v.field("p0_bias_gyro", c.p0_bias_gyro, {"(rad/s)^2", open_closed(0, 1e3), "initial gyroscope-bias variance"});
+  v.field("q_bias_acc", c.q_bias_acc, {"(m/s^2)^2", closed(0, 1), "accelerometer-bias random walk per sample"});
+  v.field("q_bias_gyro", c.q_bias_gyro, {"(rad/s)^2", closed(0, 1), "gyroscope-bias random walk per sample"});
+  v.field("joseph_form", c.joseph_form, {"", {}, "Joseph covariance update (else Algorithm 1 line 7 + symmetrise)"});
+  v.field("ukf_alpha", c.ukf_alpha, {"-", closed(1e-4, 1), "UKF: spread of the sigma points"});
+  v.field("ukf_beta", c.ukf_beta, {"-", closed(0, 10), "UKF: prior knowledge of the distribution (2: Gaussian)"});
+  v.field("ukf_kappa", c.ukf_kappa, {"-", closed(0, 100), "UKF: secondary scaling"});
+  v.field("observability_period", c.observability_period, {"samples", closed(1, 1e6), "Kalman rank criterion every N samples"});
+  v.field("observability_tol", c.observability_tol, {"-", closed(1e-300, 1), "sigma_min / sigma_max threshold of the normalised O"});
+}
 
 // Indices into the state vector.
 namespace ekf_index {
