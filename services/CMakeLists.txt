@@ -1,7 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(config)
 add_subdirectory(common)
-foreach(svc bridge estimator detector safety recorder)
+foreach(svc bridge estimator detector safety recorder ethercat)
   if(svc STREQUAL "bridge" AND NOT REFLEX_BUILD_SIM)
     continue()
   endif()
