@@ -1,0 +1,6 @@
+# reflex-ethercat-emu: the bench's slaves behind a network interface (raw socket; no SOEM).
+add_library(reflex_ethercat_emu STATIC slaves.cpp plant.cpp)
+target_include_directories(reflex_ethercat_emu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(reflex_ethercat_emu PUBLIC reflex_ethercat)
+add_executable(reflex-ethercat-emu main.cpp)
+target_link_libraries(reflex-ethercat-emu PRIVATE reflex_ethercat_emu)
