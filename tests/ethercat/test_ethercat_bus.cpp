@@ -1,0 +1,241 @@
+// End to end over real frames: each case makes its own network namespace and veth pair, starts
+// reflex-ethercat-emu on one end and brings the SOEM master up on the other (identities,
+// CoE PDO assignment, SAFE-OP, OP), then runs cycles. Skipped (with the reason) only where
+// network namespaces or raw sockets are not permitted.
+#include <catch2/catch.hpp>
+
+#include <fcntl.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "master.h"
+
+using namespace reflex::ethercat;
+using Catch::Matchers::Contains;
+
+namespace {
+const std::string kBench = std::string(REFLEX_SOURCE_DIR) + "/config/hardware/imes_bench.yaml";
+const std::string kEmu = std::string(REFLEX_BIN_DIR) + "/reflex-ethercat-emu";
+
+// A private network namespace with the veth pair ecm0 (master) <-> ecs0 (slaves). Returns the
+// reason when it cannot be made.
+std::string make_bus_namespace() {
+  if (unshare(CLONE_NEWNET) != 0) {
+    // Not root: a user namespace maps us to root inside it.
+    const uid_t uid = getuid();
+    const gid_t gid = getgid();
+    if (unshare(CLONE_NEWUSER | CLONE_NEWNET) != 0) return std::string("unshare(CLONE_NEWNET): ") + std::strerror(errno);
+    std::ofstream("/proc/self/setgroups") << "deny";
+    std::ofstream("/proc/self/uid_map") << "0 " << uid << " 1";
+    std::ofstream("/proc/self/gid_map") << "0 " << gid << " 1";
+  }
+  if (std::system("ip link set lo up && ip link add ecm0 type veth peer name ecs0 && "
+                  "ip link set ecm0 up && ip link set ecs0 up") != 0)
+    return "ip link add ... type veth failed";
+  return "";
+}
+
+struct Emulator {
+  pid_t pid = -1;
+  explicit Emulator(const std::vector<std::string>& extra) {
+    int fds[2];
+    REQUIRE(pipe(fds) == 0);
+    pid = fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      dup2(fds[1], 1);
+      close(fds[0]);
+      std::vector<std::string> args = {kEmu, "--config", kBench, "--interface", "ecs0"};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(kEmu.c_str(), argv.data());
+      _exit(127);
+    }
+    close(fds[1]);
+    char buf[16] = {};
+    const ssize_t n = read(fds[0], buf, 5);  // "ready"
+    close(fds[0]);
+    REQUIRE(n == 5);
+    REQUIRE(std::string(buf, 5) == "ready");
+  }
+  ~Emulator() {
+    if (pid > 0) { kill(pid, SIGTERM); waitpid(pid, nullptr, 0); }
+  }
+};
+
+#define REQUIRE_BUS_NAMESPACE()                                           \
+  do {                                                                    \
+    const std::string why = make_bus_namespace();                         \
+    if (!why.empty()) { WARN("skipped: " << why); return; }               \
+  } while (0)
+
+std::array<double, kNumDrives> all(double v) { return {v, v, v}; }
+}  // namespace
+
+TEST_CASE("the master brings the emulated bench up to OP and exchanges process data") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({});
+  const HardwareConfig cfg = load_hardware(kBench);
+  Master m(cfg);
+  m.start("ecm0");
+  // Identities as read from the slaves' SII.
+  REQUIRE(m.found().size() == 4);
+  for (int i = 0; i < 3; ++i) {
+    CHECK(m.found()[i].identity.vendor == 0x6Au);
+    CHECK(m.found()[i].identity.product == 0x03000600u);
+    CHECK(m.found()[i].name == "S300/S400/S600/S700");
+  }
+  CHECK(m.found()[3].identity.vendor == 1946u);
+  CHECK(m.found()[3].identity.product == 0x1234ABCDu);
+  CHECK(m.found()[3].name == "imu to ethercat");
+  // Three drives with outputs and inputs (3 each: read 1 + write 2), the IMU's inputs (1).
+  CHECK(m.expected_wkc() == 10);
+
+  // Drives disabled: no torque, positions at the plant's start (~25 deg), IMU at rest.
+  JointSample s = m.cycle(all(1.0));
+  REQUIRE(s.ok);
+  CHECK(s.wkc == 10);
+  for (int j = 0; j < 3; ++j) CHECK(s.q_rad[j] == Approx(0.436).margin(2 * M_PI / 1048576));
+  const double q0 = s.q_rad[0];
+  CHECK(s.imu.acc_mps2[2] == Approx(9.81).epsilon(1e-6));
+  const std::uint32_t c0 = s.imu.counter;
+
+  m.request(DriveRequest::Enable);
+  int enabled_at = -1;
+  const double tau = 0.3;  // 100 per mille of 3 A * 1 Nm/A
+  const int n = 1000;
+  for (int k = 0; k < n; ++k) {
+    s = m.cycle(all(tau));
+    REQUIRE(s.ok);
+    if (s.torque_enabled && enabled_at < 0) enabled_at = k;
+  }
+  // shutdown, switch on, enable operation: three exchanges plus the one that reads it back
+  CHECK(enabled_at >= 3);
+  CHECK(enabled_at <= 6);
+  for (int j = 0; j < 3; ++j) {
+    CHECK(s.state[j] == DriveState::OperationEnabled);
+    CHECK(s.tau_measured_Nm[j] == Approx(0.3).epsilon(1e-9));  // 100 per mille back
+  }
+  // The plant: J = 0.5 kg m^2, b = 0.2 Nm s/rad under 0.3 Nm for ~(n - enabled_at) ms:
+  // q - q0 = v (t - T (1 - exp(-t/T))), v = tau/b, T = J/b (current loop 0.5 ms, one cycle delay).
+  const double t = (n - enabled_at - 1) * 1e-3;
+  const double v = tau / 0.2, T = 0.5 / 0.2;
+  const double dq = v * (t - T * (1 - std::exp(-t / T)));
+  CHECK(s.q_rad[0] - q0 == Approx(dq).epsilon(0.02));
+  CHECK(s.q_rad[1] == Approx(s.q_rad[0]).margin(1e-9));
+  // One IMU sample per cycle.
+  CHECK(s.imu.counter - c0 == static_cast<std::uint32_t>(n));
+  CHECK_FALSE(s.imu_stalled);
+
+  // Saturation at the configured 40 Nm: 13333 per mille.
+  s = m.cycle(all(100.0));
+  CHECK(s.saturated[0]);
+  for (int k = 0; k < 10; ++k) s = m.cycle(all(100.0));  // the drive's current loop settles
+  CHECK(s.tau_measured_Nm[0] == Approx(40.0).margin(0.003));
+  m.stop();
+}
+
+TEST_CASE("a wrong identity stops the start-up with a message naming position, expected and found") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--wrong-identity", "2"});
+  Master m(load_hardware(kBench));
+  try {
+    m.start("ecm0");
+    FAIL("start() accepted a bus with a wrong drive at position 2");
+  } catch (const MasterError& e) {
+    const std::string msg = e.what();
+    CHECK_THAT(msg, Contains("refusing to start"));
+    CHECK_THAT(msg, Contains("position 2 (drive2): expected vendor 0x0000006a product 0x03000600, found vendor "
+                             "0x0000006a product 0x03000601 (\"S300/S400/S600/S700\")"));
+    CHECK_THAT(msg, !Contains("position 1"));
+  }
+}
+
+TEST_CASE("a drive fault withdraws the torque, is reset with one edge and the drive comes back") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--at", "100:fault 2"});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  m.request(DriveRequest::Enable);
+  bool saw_fault = false, back = false;
+  int fault_cycles = 0;
+  for (int k = 0; k < 400; ++k) {
+    const JointSample s = m.cycle(all(0.3));
+    REQUIRE(s.ok);
+    if (s.state[1] == DriveState::Fault || s.state[1] == DriveState::FaultReactionActive) {
+      saw_fault = true;
+      ++fault_cycles;
+      CHECK_FALSE(s.torque_enabled);
+    }
+    if (saw_fault && s.state[1] == DriveState::OperationEnabled) back = true;
+    CHECK(s.state[0] != DriveState::Fault);  // the others are not touched
+  }
+  CHECK(saw_fault);
+  CHECK(back);
+  CHECK(fault_cycles <= 4);
+}
+
+TEST_CASE("dropped frames: no working counter for exactly those cycles, then normal") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--at", "50:drop 3"});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  // The start-up's own process data frames count as cycles for the emulator: find the 3 lost.
+  int lost = 0, after = 0;
+  for (int k = 0; k < 200; ++k) {
+    const JointSample s = m.cycle(all(0.0));
+    if (!s.ok) { ++lost; CHECK(s.wkc == -1); }
+    else if (lost) ++after;
+  }
+  CHECK(lost == 3);
+  CHECK(after > 100);
+}
+
+TEST_CASE("an IMU counter stall is flagged after the configured cycles") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--at", "60:stall", "--at", "160:unstall"});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  int stalled = 0, first = -1;
+  for (int k = 0; k < 250; ++k) {
+    const JointSample s = m.cycle(all(0.0));
+    REQUIRE(s.ok);
+    if (s.imu_stalled) { ++stalled; if (first < 0) first = k; }
+  }
+  // 100 cycles without a new sample; flagged from the 10th unchanged one on.
+  CHECK(stalled == 100 - 10 + 1);
+}
+
+TEST_CASE("link down: frames are lost while it lasts, and the bus answers again after") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--at", "50:link-down 100"});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  int lost = 0, ok_after = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  double first_lost_s = -1, last_lost_s = -1;
+  for (int k = 0; k < 400; ++k) {
+    const JointSample s = m.cycle(all(0.0));
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!s.ok) { ++lost; if (first_lost_s < 0) first_lost_s = t; last_lost_s = t; }
+    else if (lost) ++ok_after;
+    usleep(500);
+  }
+  INFO("lost from " << first_lost_s << " s to " << last_lost_s << " s");
+  // The 100 ms outage is seen as such (a lost cycle costs SOEM's receive timeout or more: with
+  // the carrier gone ~10 ms were measured, docs/ethercat.md), then every frame comes back.
+  CHECK(lost >= 5);
+  CHECK(last_lost_s - first_lost_s == Approx(0.1).margin(0.05));
+  CHECK(ok_after >= 100);
+}
