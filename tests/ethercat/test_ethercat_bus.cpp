@@ -4,19 +4,15 @@
 // network namespaces or raw sockets are not permitted.
 #include <catch2/catch.hpp>
 
-#include <fcntl.h>
-#include <sched.h>
-#include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <string>
 #include <vector>
 
+#include "bus_fixture.h"
 #include "master.h"
 
 using namespace reflex::ethercat;
@@ -26,52 +22,10 @@ namespace {
 const std::string kBench = std::string(REFLEX_SOURCE_DIR) + "/config/hardware/imes_bench.yaml";
 const std::string kEmu = std::string(REFLEX_BIN_DIR) + "/reflex-ethercat-emu";
 
-// A private network namespace with the veth pair ecm0 (master) <-> ecs0 (slaves). Returns the
-// reason when it cannot be made.
-std::string make_bus_namespace() {
-  if (unshare(CLONE_NEWNET) != 0) {
-    // Not root: a user namespace maps us to root inside it.
-    const uid_t uid = getuid();
-    const gid_t gid = getgid();
-    if (unshare(CLONE_NEWUSER | CLONE_NEWNET) != 0) return std::string("unshare(CLONE_NEWNET): ") + std::strerror(errno);
-    std::ofstream("/proc/self/setgroups") << "deny";
-    std::ofstream("/proc/self/uid_map") << "0 " << uid << " 1";
-    std::ofstream("/proc/self/gid_map") << "0 " << gid << " 1";
-  }
-  if (std::system("ip link set lo up && ip link add ecm0 type veth peer name ecs0 && "
-                  "ip link set ecm0 up && ip link set ecs0 up") != 0)
-    return "ip link add ... type veth failed";
-  return "";
-}
+using testing::make_bus_namespace;
 
-struct Emulator {
-  pid_t pid = -1;
-  explicit Emulator(const std::vector<std::string>& extra) {
-    int fds[2];
-    REQUIRE(pipe(fds) == 0);
-    pid = fork();
-    REQUIRE(pid >= 0);
-    if (pid == 0) {
-      dup2(fds[1], 1);
-      close(fds[0]);
-      std::vector<std::string> args = {kEmu, "--config", kBench, "--interface", "ecs0"};
-      args.insert(args.end(), extra.begin(), extra.end());
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(kEmu.c_str(), argv.data());
-      _exit(127);
-    }
-    close(fds[1]);
-    char buf[16] = {};
-    const ssize_t n = read(fds[0], buf, 5);  // "ready"
-    close(fds[0]);
-    REQUIRE(n == 5);
-    REQUIRE(std::string(buf, 5) == "ready");
-  }
-  ~Emulator() {
-    if (pid > 0) { kill(pid, SIGTERM); waitpid(pid, nullptr, 0); }
-  }
+struct Emulator : testing::EmulatorProcess {
+  explicit Emulator(const std::vector<std::string>& extra) : EmulatorProcess(kEmu, kBench, extra) {}
 };
 
 #define REQUIRE_BUS_NAMESPACE()                                           \
