@@ -171,25 +171,62 @@ TEST_CASE("an IMU counter stall is flagged after the configured cycles") {
   CHECK(stalled == 100 - 10 + 1);
 }
 
-TEST_CASE("link down: frames are lost while it lasts, and the bus answers again after") {
+TEST_CASE("link down: frames are lost while it lasts, the watchdog quick-stops, the bus answers again") {
   REQUIRE_BUS_NAMESPACE();
   Emulator emu({"--at", "50:link-down 100"});
   Master m(load_hardware(kBench));
   m.start("ecm0");
-  int lost = 0, ok_after = 0;
+  m.request(DriveRequest::Enable);
+  int lost = 0, ok_after = 0, enabled_before = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  double first_lost_s = -1, last_lost_s = -1;
+  double first_lost_s = -1, last_lost_s = -1, watchdog_s = -1, last_ok_s = 0;
+  JointSample s;
   for (int k = 0; k < 400; ++k) {
-    const JointSample s = m.cycle(all(0.0));
+    s = m.cycle(all(0.0));
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!s.ok) { ++lost; if (first_lost_s < 0) first_lost_s = t; last_lost_s = t; }
     else if (lost) ++ok_after;
+    else { last_ok_s = t; if (s.torque_enabled) ++enabled_before; }
+    if (s.watchdog_expired && watchdog_s < 0) watchdog_s = t;
     usleep(500);
   }
-  INFO("lost from " << first_lost_s << " s to " << last_lost_s << " s");
+  INFO("last good " << last_ok_s << " s, lost from " << first_lost_s << " s to " << last_lost_s << " s, watchdog at "
+       << watchdog_s << " s");
   // The 100 ms outage is seen as such (a lost cycle costs SOEM's receive timeout or more: with
   // the carrier gone ~10 ms were measured, docs/ethercat.md), then every frame comes back.
+  CHECK(enabled_before > 10);
   CHECK(lost >= 5);
   CHECK(last_lost_s - first_lost_s == Approx(0.1).margin(0.05));
   CHECK(ok_after >= 100);
+  // The 10 ms watchdog expired during the outage, and the drives were quick-stopped once the
+  // bus answered again.
+  CHECK(watchdog_s >= last_ok_s + 0.010);
+  CHECK(watchdog_s <= last_ok_s + 0.03);
+  CHECK(s.watchdog_expired);
+  for (int j = 0; j < 3; ++j) CHECK(s.state[j] == DriveState::SwitchOnDisabled);
+  CHECK_FALSE(s.torque_enabled);
+  // A new enable request clears it.
+  m.request(DriveRequest::Enable);
+  for (int k = 0; k < 10; ++k) s = m.cycle(all(0.0));
+  CHECK_FALSE(s.watchdog_expired);
+  CHECK(s.torque_enabled);
+}
+
+TEST_CASE("overspeed: a joint faster than limits.speed_radps quick-stops every drive") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  m.request(DriveRequest::Enable);
+  int tripped = -1;
+  JointSample s;
+  for (int k = 0; k < 400; ++k) {
+    s = m.cycle(all(40.0));
+    if (tripped < 0 && s.overspeed[0]) tripped = k;
+  }
+  // 40 Nm on J = 0.5 kg m^2 (b = 0.2): 10 rad/s after ~126 ms.
+  CHECK(tripped >= 115);
+  CHECK(tripped <= 140);
+  for (int j = 0; j < 3; ++j) CHECK(s.state[j] == DriveState::SwitchOnDisabled);
+  CHECK_FALSE(s.torque_enabled);
 }

@@ -1,5 +1,8 @@
 #include "master.h"
 
+#include <time.h>
+
+#include <cmath>
 #include <cstring>
 #include <sstream>
 
@@ -58,6 +61,12 @@ struct Master::Impl {
 };
 
 namespace {
+
+double monotonic_s() {
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return t.tv_sec + 1e-9 * t.tv_nsec;
+}
 
 std::string al_state_name(uint16 s) {
   switch (s & 0x0F) {
@@ -206,6 +215,8 @@ void Master::start(const std::string& interface) {
   for (auto& s : seq_) s.request(DriveRequest::Disable);
   have_counter_ = false;
   counter_same_ = 0;
+  have_q_ = false;
+  last_good_s_ = monotonic_s();
 }
 
 BusInputs Master::exchange(const std::array<DriveOutputs, kNumDrives>& out) {
@@ -221,6 +232,11 @@ BusInputs Master::exchange(const std::array<DriveOutputs, kNumDrives>& out) {
 }
 
 void Master::request(DriveRequest r) {
+  if (r == DriveRequest::Enable) {
+    watchdog_ = false;
+    overspeed_ = {};
+    last_good_s_ = monotonic_s();
+  }
   for (auto& s : seq_) s.request(r);
 }
 
@@ -255,6 +271,30 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
     have_counter_ = true;
   }
   s.imu_stalled = counter_same_ >= cfg_.imu.counter_stall_cycles;
+
+  // Watchdog: wall time since the last good exchange (lost cycles can take far longer than a
+  // cycle each). Overspeed: position difference per cycle against each drive's limit.
+  const double now = monotonic_s();
+  if (s.ok) last_good_s_ = now;
+  if (!watchdog_ && now - last_good_s_ >= cfg_.watchdog_s) {
+    watchdog_ = true;
+    for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+  }
+  if (s.ok) {
+    for (int j = 0; j < kNumDrives; ++j) {
+      if (have_q_ && !overspeed_[j] &&
+          std::abs(s.q_rad[j] - q_prev_[j]) > cfg_.drives[j].speed_limit_radps * cfg_.cycle_time_s) {
+        overspeed_[j] = true;
+        for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+      }
+      q_prev_[j] = s.q_rad[j];
+    }
+    have_q_ = true;
+  } else {
+    have_q_ = false;
+  }
+  s.watchdog_expired = watchdog_;
+  s.overspeed = overspeed_;
   return s;
 }
 

@@ -43,6 +43,9 @@ struct JointSample {
   ImuSample imu{};
   bool imu_fresh = false;                // the counter moved since the last cycle
   bool imu_stalled = false;              // unchanged for imu.counter_stall_cycles cycles
+  // Latched until the next request(Enable); each one has requested a quick stop of all drives.
+  bool watchdog_expired = false;         // no valid exchange for bus.watchdog_ms
+  std::array<bool, kNumDrives> overspeed{};  // |dq/dt| over the drive's limits.speed_radps
 };
 
 class Master {
@@ -62,7 +65,9 @@ class Master {
   // Joint level: the CiA 402 sequencers' controlwords, the torques scaled and saturated
   // (0 unless the drive is in operation enabled), positions and IMU scaled.
   JointSample cycle(const std::array<double, kNumDrives>& tau_Nm);
-  void request(DriveRequest r);  // for all drives (Enable after start, QuickStop to stop)
+  // For all drives (Enable after start, QuickStop to stop). Enable clears the latched
+  // watchdog and overspeed stops.
+  void request(DriveRequest r);
 
   const std::vector<FoundSlave>& found() const { return found_; }
   int expected_wkc() const { return expected_wkc_; }
@@ -81,6 +86,11 @@ class Master {
   int counter_same_ = 0;
   bool have_counter_ = false;
   bool running_ = false;
+  double last_good_s_ = 0.0;  // CLOCK_MONOTONIC of the last exchange with the expected wkc
+  bool watchdog_ = false;
+  std::array<bool, kNumDrives> overspeed_{};
+  std::array<double, kNumDrives> q_prev_{};
+  bool have_q_ = false;
 };
 
 }  // namespace reflex::ethercat
