@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
     else if (a == "--fifo" && i + 1 < argc) fifo = std::stoi(argv[++i]);
     else if (a == "--cpu" && i + 1 < argc) cpu = std::stoi(argv[++i]);
     else if (a == "--help") { std::printf("usage: bench-ethercat [--seconds S] [--fifo PRIO] [--cpu N]\n"); return 0; }
+    else if (a == "--version") { std::printf("bench-ethercat " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
     else { std::fprintf(stderr, "bench-ethercat: unknown argument '%s'\n", a.c_str()); return 2; }
   }
   const std::string why = testing::make_bus_namespace();

@@ -12,6 +12,9 @@
 #include <string>
 #include <vector>
 
+#include <sys/socket.h>
+#include <sys/un.h>
+
 #include "bus_fixture.h"
 #include "master.h"
 
@@ -138,6 +141,37 @@ TEST_CASE("a drive fault withdraws the torque, is reset with one edge and the dr
   CHECK(saw_fault);
   CHECK(back);
   CHECK(fault_cycles <= 4);
+}
+
+TEST_CASE("the control socket injects a held fault: three resets, then the drive stays in fault") {
+  REQUIRE_BUS_NAMESPACE();
+  const std::string ctl = "/tmp/reflex_emu_ctl_" + std::to_string(getpid());
+  Emulator emu({"--control", ctl});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  m.request(DriveRequest::Enable);
+  const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+  sockaddr_un to{};
+  to.sun_family = AF_UNIX;
+  std::strncpy(to.sun_path, ctl.c_str(), sizeof to.sun_path - 1);
+  JointSample s;
+  for (int k = 0; k < 50; ++k) s = m.cycle(all(0.1));
+  REQUIRE(s.torque_enabled);
+  const std::string cmd = "fault-hold 3";
+  REQUIRE(sendto(fd, cmd.data(), cmd.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to) == static_cast<ssize_t>(cmd.size()));
+  for (int k = 0; k < 300; ++k) s = m.cycle(all(0.1));
+  CHECK(s.state[2] == DriveState::Fault);
+  CHECK(s.state[0] == DriveState::OperationEnabled);
+  CHECK_FALSE(s.torque_enabled);
+  const std::string clear = "clear 3";
+  sendto(fd, clear.data(), clear.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+  for (int k = 0; k < 50; ++k) s = m.cycle(all(0.1));
+  CHECK(s.state[2] == DriveState::Fault);  // the sequencer gave up after 3 resets ...
+  m.request(DriveRequest::Disable);
+  m.request(DriveRequest::Enable);        // ... until a new enable request
+  for (int k = 0; k < 50; ++k) s = m.cycle(all(0.1));
+  CHECK(s.state[2] == DriveState::OperationEnabled);
+  close(fd);
 }
 
 TEST_CASE("dropped frames: no working counter for exactly those cycles, then normal") {

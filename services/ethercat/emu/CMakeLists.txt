@@ -4,3 +4,4 @@ target_include_directories(reflex_ethercat_emu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(reflex_ethercat_emu PUBLIC reflex_ethercat)
 add_executable(reflex-ethercat-emu main.cpp)
 target_link_libraries(reflex-ethercat-emu PRIVATE reflex_ethercat_emu)
+target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_VERSION="${PROJECT_VERSION}" REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")

@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     if (a == "--help" || a == "-h") { usage(); return 0; }
-    else if (a == "--version") { std::printf("reflex-ethercat-emu\n"); return 0; }
+    else if (a == "--version") { std::printf("reflex-ethercat-emu " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
     else if (a == "--config") config_path = next();
     else if (a == "--interface") ifname = next();
     else if (a == "--control") control = next();

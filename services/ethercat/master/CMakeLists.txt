@@ -4,3 +4,4 @@ target_include_directories(reflex_ethercat_master PUBLIC ${CMAKE_CURRENT_SOURCE_
 target_link_libraries(reflex_ethercat_master PUBLIC reflex_ethercat PRIVATE reflex_soem)
 add_executable(reflex-ethercat-check check_main.cpp)
 target_link_libraries(reflex-ethercat-check PRIVATE reflex_ethercat_master)
+target_compile_definitions(reflex-ethercat-check PRIVATE REFLEX_VERSION="${PROJECT_VERSION}" REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")

@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
                   "the config's cycle time (--unpaced: back to back) with NM on every joint, prints the result.\n");
       return 0;
     }
-    if (a == "--version") { std::printf("reflex-ethercat-check\n"); return 0; }
+    if (a == "--version") { std::printf("reflex-ethercat-check " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
     if (a == "--config") config = next();
     else if (a == "--interface") interface = next();
     else if (a == "--cycles") cycles = std::stol(next());

@@ -1,5 +1,6 @@
 #include "master.h"
 
+#include <net/if.h>
 #include <time.h>
 
 #include <cmath>
@@ -129,6 +130,8 @@ void Master::stop() {
 void Master::start(const std::string& interface) {
   const std::string ifname = interface.empty() ? cfg_.interface : interface;
   auto& ctx = impl_->ctx;
+  if (if_nametoindex(ifname.c_str()) == 0)
+    throw MasterError("EtherCAT: no network interface '" + ifname + "' (bus.interface in " + cfg_.file + ")");
   if (ecx_init(&ctx, ifname.c_str()) <= 0)
     throw MasterError("EtherCAT: cannot open interface '" + ifname + "' (raw socket; needs CAP_NET_RAW)");
   impl_->open = true;
