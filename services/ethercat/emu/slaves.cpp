@@ -192,7 +192,7 @@ void Slave::al_control(std::uint16_t v) {
   else if (req == kOp && cur != kSafeOp && cur != kOp) code = kAlInvalidTransition;
   else if (req != cur && req > kInit) code = check_transition(cur, req);
   if (code == 0) {
-    if (req < cur || req == kInit) mbx_in_full_ = mbx_in_full_ && req != kInit;
+    if (req == kInit) mbx_in_full_ = false;  // INIT disables the mailbox
     cur = req;
     mem_[kRegAlStatus] = cur;
     put_u16(&mem_[kRegAlCode], 0);
@@ -536,6 +536,7 @@ bool Bus::process(std::uint8_t* frame, int len, double dt_s) {
     if (p + 10 + dlen + 2 > end) break;
     std::uint8_t* data = frame + p + 10;
     std::uint16_t wkc = get_u16(data + dlen);
+    std::uint8_t in[0x800];  // read-write datagrams: the data as it arrived (dlen < 0x800)
     for (auto& s : slaves) {
       switch (cmd) {
         case 1: case 2: case 3: {  // APRD, APWR, APRW: addressed when ADP reaches 0
@@ -544,19 +545,19 @@ bool Bus::process(std::uint8_t* frame, int len, double dt_s) {
           if (!me) break;
           if (cmd == 1) { s->read(ado, data, dlen, false); wkc += 1; }
           else if (cmd == 2) { s->write(ado, data, dlen); wkc += 1; }
-          else { std::vector<std::uint8_t> in(data, data + dlen); s->read(ado, data, dlen, false); s->write(ado, in.data(), dlen); wkc += 3; }
+          else { std::memcpy(in, data, dlen); s->read(ado, data, dlen, false); s->write(ado, in, dlen); wkc += 3; }
           break;
         }
         case 4: case 5: case 6: {  // FPRD, FPWR, FPRW: configured station address
           if (s->station_address() != adp) break;
           if (cmd == 4) { s->read(ado, data, dlen, false); wkc += 1; }
           else if (cmd == 5) { s->write(ado, data, dlen); wkc += 1; }
-          else { std::vector<std::uint8_t> in(data, data + dlen); s->read(ado, data, dlen, false); s->write(ado, in.data(), dlen); wkc += 3; }
+          else { std::memcpy(in, data, dlen); s->read(ado, data, dlen, false); s->write(ado, in, dlen); wkc += 3; }
           break;
         }
         case 7: s->read(ado, data, dlen, true); wkc += 1; ++adp; break;   // BRD: OR of all
         case 8: s->write(ado, data, dlen); wkc += 1; ++adp; break;        // BWR
-        case 9: { std::vector<std::uint8_t> in(data, data + dlen); s->read(ado, data, dlen, true); s->write(ado, in.data(), dlen); wkc += 3; ++adp; break; }
+        case 9: { std::memcpy(in, data, dlen); s->read(ado, data, dlen, true); s->write(ado, in, dlen); wkc += 3; ++adp; break; }
         case 10: case 11: case 12:
           wkc += s->logical(cmd, get_u32(frame + p + 2), data, dlen);
           break;
