@@ -96,7 +96,7 @@ install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/reflex/config)
 # The services and tools; relative config paths resolve below <prefix>/share/reflex.
 set(_reflex_programs reflex-estimator reflex-detector reflex-safety reflex-record)
 if(REFLEX_BUILD_SIM)
-  list(APPEND _reflex_programs reflex-bridge)
+  list(APPEND _reflex_programs reflex-bridge reflex-inproc)
 endif()
 if(REFLEX_BUILD_CALIB)
   list(APPEND _reflex_programs reflex-calib)

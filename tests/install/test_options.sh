@@ -12,7 +12,7 @@ targets=$(cmake --build "$tmp/min" --target help)
 for t in reflex-estimator reflex-detector reflex-safety reflex-record; do
   echo "$targets" | grep -q "^$t:" || { echo "missing target $t"; exit 1; }
 done
-for t in reflex-bridge reflex-calib test_bridge_sim; do
+for t in reflex-bridge reflex-inproc reflex-calib test_bridge_sim; do
   if echo "$targets" | grep -q "^$t:"; then echo "target $t built although switched off"; exit 1; fi
 done
 if grep -qE "^(mujoco|Ceres|Catch2)_DIR" "$tmp/min/CMakeCache.txt"; then

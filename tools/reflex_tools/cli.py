@@ -75,6 +75,13 @@ def parser() -> argparse.ArgumentParser:
                      help="the bridge on a simulated robot PC, the other services and the recorder on a "
                           "control PC: network namespaces on one link, udpm ?ttl=1 (docs/security.md)")
     run.add_argument("--report", action="store_true", help="also write the figures (reflex report)")
+    run.add_argument("--transport", choices=["udpm", "inproc"], default="udpm",
+                     help="udpm (default, the reference): the four services as processes over LCM udpm "
+                          "in a private network namespace, recorded by reflex-record; inproc: the same "
+                          "node classes in one process on memq:// (reflex-inproc), lockstep only, no "
+                          "namespace, the same messages apart from wall-clock stamps, about 50x faster "
+                          "than real time (campaigns); refuses --mode realtime, kill:/flood: drills, "
+                          "--spy, --two-hosts (docs/design.md, \"Transport inproc\")")
 
     su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md")
     _add_run_args(su)
@@ -173,7 +180,8 @@ def _main(args) -> int:
             from .compare import main_compare
 
             return main_compare(args)
-        if not args.no_isolate and not netns.in_netns():
+        inproc = args.scmd == "run" and args.transport == "inproc"   # memq://: no network at all
+        if not args.no_isolate and not netns.in_netns() and not inproc:
             netns.reexec_isolated()
         from . import scenario
 
@@ -199,7 +207,8 @@ def _main(args) -> int:
                                                  detector_config=args.detector_config, svc_sets=svc,
                                                  estimator_config=args.estimator_config,
                                                  echo=args.echo, robot=args.robot,
-                                                 hosts=link.process_map() if link else None)
+                                                 hosts=link.process_map() if link else None,
+                                                 transport=args.transport)
             except HostsError as e:
                 print(f"reflex scenario run --two-hosts: {e}", file=sys.stderr)
                 return 2

@@ -1,6 +1,8 @@
 """`reflex scenario run` and `reflex scenario suite`: the whole pipeline as separate processes over
 LCM udpm (inside a private network namespace), every channel recorded by reflex-record, then the
-analysis of the recorded log (analysis.py) into summary.json."""
+analysis of the recorded log (analysis.py) into summary.json. transport="inproc" runs the same node
+classes in one process on memq:// instead (reflex-inproc: lockstep, no network, no namespace; the
+same messages apart from wall-clock stamps, docs/design.md "Transport inproc")."""
 from __future__ import annotations
 
 import json
@@ -22,6 +24,7 @@ from .netns import in_netns, isolated_url, write_pidfile
 from . import recordcheck
 from .paths import REPO, bin_dir, have_services, lcm_tool, service_exe
 
+TRANSPORTS = ("udpm", "inproc")   # udpm: the four processes (the reference); inproc: reflex-inproc
 CONTACT_SCENARIOS = ["platform_collision", "link1_collision", "link2_collision", "chain_clamping"]
 CONTACT_FREE = "contact_free_rectangle"
 # recv_buf_size: for lcm-logger (REFLEX_RECORDER=lcm-logger), whose kernel buffer it sets; reflex-record
@@ -180,13 +183,16 @@ def stats_path(log_path: Path) -> Path:
     return Path(str(log_path) + ".stats.json")
 
 
-def record_summary(log_path: Path) -> dict:
+def record_summary(log_path: Path, recorder: str | None = None) -> dict:
     """summary.json's "record": the log checked against every publisher's seq (recordcheck) and
-    the recorder's own counters (kernel drops, datagrams that were not LCM) when it wrote them."""
+    the recorder's own counters (kernel drops, datagrams that were not LCM) when it wrote them.
+    recorder: who wrote the log (default: recorder_name()); "reflex-inproc" writes its stats file
+    too (events, channels; no kernel or datagram counters: there is no socket)."""
     rec = recordcheck.check(str(log_path))
-    rec["recorder"] = {"name": recorder_name()}
+    recorder = recorder or recorder_name()
+    rec["recorder"] = {"name": recorder}
     st = stats_path(log_path)
-    if recorder_name() == "reflex-record":
+    if recorder in ("reflex-record", "reflex-inproc"):
         try:
             rec["recorder"].update(json.loads(st.read_text()))
         except (OSError, ValueError) as e:
@@ -302,12 +308,22 @@ def place_on_hosts(specs: list[ProcSpec], hosts: dict) -> None:
 def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
                  echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
-                 robot=None, on_start=None, hosts: dict | None = None, estimator_config=None) -> dict:
+                 robot=None, on_start=None, hosts: dict | None = None, estimator_config=None,
+                 transport: str = "udpm") -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
     and returns its summary (also written to out/summary.json). on_start(spec, popen): called
     after each process started (drills and benchmarks, e.g. bench_record's stalls). hosts: command
     prefix per process name, to run processes on other hosts of a hosts.Link (the runner itself,
-    its status watch and fault plan stay in this namespace, which must reach theirs)."""
+    its status watch and fault plan stay in this namespace, which must reach theirs).
+    transport: "udpm" (default, the reference: four processes, the recorder) or "inproc"
+    (reflex-inproc, one process on memq://, lockstep only, no namespace needed; see run_inproc)."""
+    if transport not in TRANSPORTS:
+        raise SystemExit(f"reflex scenario run: transport {transport!r}: expected one of {', '.join(TRANSPORTS)}")
+    if transport == "inproc":
+        return run_inproc(name, out, seed=seed, sets=sets, mode=mode, faults=faults, spy=spy,
+                          detector_config=detector_config, svc_sets=svc_sets, echo=echo,
+                          thresholds_override=thresholds_override, max_wall_s=max_wall_s, robot=robot,
+                          on_start=on_start, hosts=hosts, estimator_config=estimator_config)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scen = scenario_path(name)
@@ -385,11 +401,135 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
 
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
                       "commands": {s.name: [s.command] + s.args for s in specs},
-                      "sets": list(sets)}
+                      "sets": list(sets), "transport": "udpm"}
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
                                    if k in udp1}
     summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}
     summary["record"] = record_summary(log_path)
+    if plan.faults:
+        summary["faults"] = plan.evaluate(summary, str(log_path))
+    atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def inproc_exe() -> Path:
+    """reflex-inproc: from $REFLEX_BIN (with the services), else this repository's build."""
+    for cand in (bin_dir() / "reflex-inproc", REPO / "build" / "bin" / "reflex-inproc"):
+        if os.access(cand, os.X_OK):
+            return cand
+    raise SystemExit(f"reflex: reflex-inproc not found in {bin_dir()} nor {REPO / 'build' / 'bin'} "
+                     "(build it: make build)")
+
+
+def inproc_command(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, robot=None,
+                   estimator_config=None) -> list[str]:
+    """reflex-inproc's command line for a run: the same configs (snapshotted into out/config/),
+    overrides and robot files the four processes get from build_specs."""
+    for what, path in (("--detector-config", detector_config), ("--estimator-config", estimator_config)):
+        if path and not Path(path).is_file():
+            raise SystemExit(f"reflex scenario run: {what} {path}: no such file")
+    unknown = sorted(set(svc_sets) - {"bridge", "estimator", "detector", "safety"})
+    if unknown:
+        raise SystemExit(f"reflex scenario run: --svc-set {unknown[0]}:...: expected bridge, estimator, "
+                         "detector or safety")
+    cfg = snapshot_configs(out, {"detector": detector_config, "estimator": estimator_config})
+    cmd = [str(inproc_exe()), "--scenario", str(scen), "--log", str(out / "run.lcmlog"),
+           "--stats", str(stats_path(out / "run.lcmlog"))]
+    if seed is not None:
+        cmd += ["--set", f"seed={seed}"]
+    for s in list(sets) + list(svc_sets.get("bridge", [])):
+        cmd += ["--set", s]
+    for svc in ("estimator", "detector", "safety"):
+        if svc in cfg:   # ["--config", path] -> --<svc>-config path
+            cmd += [f"--{svc}-config", cfg[svc][1]]
+    for svc, a in services_robot_args(out, robot).items():
+        if svc == "estimator":   # one --robot for both (the same file)
+            cmd += a
+    extra = {"estimator": lockstep_estimator_args(mode)[1::2]}   # the values of its --set pairs
+    for svc in ("estimator", "detector", "safety"):
+        for s in extra.get(svc, []) + list(svc_sets.get(svc, [])):
+            cmd += [f"--{svc}-set", s]
+    return cmd
+
+
+def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lockstep", faults=(),
+               spy: bool = False, detector_config=None, svc_sets=None, echo: bool = False,
+               thresholds_override=None, max_wall_s: float | None = None, robot=None, on_start=None,
+               hosts: dict | None = None, estimator_config=None) -> dict:
+    """run_scenario(..., transport="inproc"): the scenario through reflex-inproc (the services' node
+    classes in one process on memq://, lockstep), the same run directory (run.lcmlog,
+    run.lcmlog.stats.json, config/, inproc.log, summary.json) and the same analysis. Needs no
+    network namespace. Refused: realtime mode, fault drills that kill a process or flood the bus,
+    --spy and hosts (nothing to attach to); the bridge-side drills (nan:, drop:) apply."""
+    import subprocess
+
+    def refuse(why):
+        raise SystemExit(f"reflex scenario run --transport inproc: {why}")
+
+    if mode != "lockstep":
+        refuse(f"--mode {mode}: inproc runs lockstep only (one thread; realtime needs the processes: "
+               "use the default transport)")
+    plan_faults = parse_faults(faults)
+    for f in plan_faults:
+        if f.kind in ("kill", "flood"):
+            refuse(f"--fault {f.spec}: this drill needs separate processes on a bus ({f.kind} "
+                   "kills a service / floods LCM); use the default transport (udpm)")
+    if spy:
+        refuse("--spy: there is no bus to watch (memq:// is inside the process)")
+    if hosts:
+        refuse("--two-hosts: one process cannot be split over hosts")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scen = scenario_path(name)
+    seed = scenario_seed(scen, seed)
+    sets = list(sets) + bridge_sets(plan_faults)
+    cmd = inproc_command(scen, out, mode, seed, sets, detector_config, svc_sets or {}, robot=robot,
+                         estimator_config=estimator_config)
+    log_path = out / "run.lcmlog"
+    for p in (log_path, stats_path(log_path)):
+        p.unlink(missing_ok=True)   # never analyse a previous run's files
+    dur = scenario_duration(scen, sets)
+    limit = max_wall_s or ((dur or 30.0) * 2.0 + 60.0)
+    failure = None
+    t0 = time.monotonic()
+    with open(out / "inproc.log", "w") as lf:
+        p = subprocess.Popen(cmd, stdout=None if echo else lf, stderr=None if echo else subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL)
+        if on_start is not None:
+            on_start(ProcSpec("inproc", cmd[0], cmd[1:]), p)
+        try:
+            rc = p.wait(timeout=limit)
+        except subprocess.TimeoutExpired:
+            p.terminate()   # the run ends at the next sample and still writes its log
+            try:
+                rc = p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                rc = p.wait()
+            failure = f"timeout after {limit:.0f} s wall time"
+    wall = time.monotonic() - t0
+    if rc != 0 and failure is None:
+        failure = f"reflex-inproc exit {rc}"
+    if not log_path.exists():
+        tail = (out / "inproc.log").read_text()[-2000:] if (out / "inproc.log").exists() else ""
+        raise SystemExit(f"reflex: no log written ({failure or 'reflex-inproc failed'}); see {out}/inproc.log\n{tail}")
+    summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
+                               seed=seed, mode=mode, wall_s=wall, thresholds=thresholds_override)
+    from .paths import version
+
+    for f in plan_faults:   # the bridge applies them at exactly their sample time
+        f.fired_us = int(round(f.at_s * 1e6))
+    plan = FaultPlan(plan_faults, None)
+    summary["run"] = {"exit_status": rc, "failure": failure, "faults": plan.report(), "version": version(),
+                      "commands": {"inproc": cmd}, "sets": list(sets), "transport": "inproc",
+                      "exits": {"inproc": Launcher.describe_exit(rc)}}
+    try:
+        summary["run"]["inproc"] = json.loads(stats_path(log_path).read_text())
+    except (OSError, ValueError) as e:
+        summary["run"]["inproc"] = {"error": f"{stats_path(log_path)}: {e}"}
+    # wall_s above is the whole process (start-up: MuJoCo model, configs); the loop's own is in
+    # run.inproc.wall_s / realtime_factor
+    summary["record"] = record_summary(log_path, recorder="reflex-inproc")
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
