@@ -71,6 +71,22 @@ struct Dispatch {
     }
   }
 
+  // What StatusPublisher::publish() would send now (same seq, stamp), into the log only.
+  void record_exit(const service::StatusPublisher& s) {
+    reflex::status_t m = s.msg();
+    m.publish_mono_us = service::mono_us();
+    const int n = m.getEncodedSize();
+    if (n < 0) return;
+    exit_buf.resize(static_cast<std::size_t>(n));
+    if (m.encode(exit_buf.data(), 0, n) != n) return;
+    lcm::ReceiveBuffer rb{};
+    rb.data = exit_buf.data();
+    rb.data_size = static_cast<std::uint32_t>(n);
+    first(&rb, service::channel::kStatus, this);
+    cur = -1;
+  }
+  std::vector<std::uint8_t> exit_buf;
+
   static void last(const lcm::ReceiveBuffer*, const std::string& ch, Dispatch* d) {
     namespace c = service::channel;
     const std::int64_t now = service::mono_us();
@@ -163,14 +179,13 @@ Result run(const Options& opt) {
   saf.status().publish();
   res.exit_code = br.run();
   // What the run left queued (the bridge's last status and what it causes), then each service's
-  // status on exit as its main() publishes it when the launcher stops it.
+  // status on exit, as its main() publishes it when the launcher stops them all at once: recorded,
+  // not dispatched (a stopping service handles nobody's exit status; dispatched, the detector
+  // answered the estimator's "stopped" with a new status of its own after its own exit status).
   drain(*lcm);
   est.status().set_state(reflex::status_t::STOPPED, "stopped");
-  est.status().publish();
   det.status().set_state(reflex::status_t::STOPPED, "stopped");
-  det.status().publish();
-  saf.status().publish();
-  drain(*lcm);
+  for (service::StatusPublisher* s : {&est.status(), &det.status(), &saf.status()}) d.record_exit(*s);
   res.wall_s = 1e-6 * static_cast<double>(service::mono_us() - w0);
   res.cpu_s = 1e-6 * static_cast<double>(clock_us(CLOCK_PROCESS_CPUTIME_ID) - c0);
   res.channels = d.channels;
