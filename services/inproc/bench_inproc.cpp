@@ -35,16 +35,19 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string log = std::string(dir) + "/run.lcmlog";
-  std::printf("%-24s %8s %10s %10s %10s %10s\n", "scenario", "samples", "wall s", "RTF", "RTF nolog",
-              "us/sample");
+  // RTF: sample time / wall time; RTF cpu: sample time / the process's CPU time over the run loop
+  // (what one core gives when the machine is shared); us/sample: CPU per sample.
+  std::printf("%-24s %8s %8s %8s %10s %10s %10s\n", "scenario", "samples", "wall s", "RTF", "RTF nolog",
+              "RTF cpu", "us/sample");
   std::vector<reflex::inproc::Result> logged;
   try {
     for (const auto& n : names) {
       const reflex::inproc::Result a = one(n, log);
       const reflex::inproc::Result b = one(n, "");
       if (!a.log_complete) std::fprintf(stderr, "bench-inproc: %s: log: %s\n", n.c_str(), a.log_error.c_str());
-      std::printf("%-24s %8lld %10.3f %10.1f %10.1f %10.2f\n", n.c_str(), static_cast<long long>(a.samples),
-                  a.wall_s, a.realtime_factor(), b.realtime_factor(), 1e6 * a.wall_s / a.samples);
+      std::printf("%-24s %8lld %8.3f %8.1f %10.1f %10.1f %10.2f\n", n.c_str(), static_cast<long long>(a.samples),
+                  a.wall_s, a.realtime_factor(), b.realtime_factor(), a.sample_s / a.cpu_s,
+                  1e6 * a.cpu_s / static_cast<double>(a.samples));
       std::fflush(stdout);
       logged.push_back(a);
     }
@@ -56,7 +59,7 @@ int main(int argc, char** argv) {
   rmdir(dir);
   // Cost split per sample (logged runs): each channel's handlers (recording included) and the
   // bridge's own sample (controller, MuJoCo substeps, sensor models, encoding, LCM queue).
-  std::printf("\nper-sample cost [us] (with the log): handlers of each channel's subscribers\n");
+  std::printf("\nper-sample cost [us wall] (with the log): handlers of each channel's subscribers\n");
   std::printf("%-24s", "scenario");
   const std::vector<std::pair<const char*, const char*>> cols = {
       {"REFLEX_IMU", "IMU:est"}, {"REFLEX_JOINTS", "JOINTS:est+saf"}, {"REFLEX_STATE", "STATE:det+saf"},

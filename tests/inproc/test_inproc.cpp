@@ -105,8 +105,8 @@ TEST_CASE("inproc: every sample answered in lockstep, the log complete and reada
 TEST_CASE("inproc: two runs give the same messages (all but the wall-clock stamps)") {
   const std::string dir = temp_dir();
   const std::string a = dir + "/a.lcmlog", b = dir + "/b.lcmlog";
-  inproc::run(options("chain_clamping", a, {"duration_s=1.0"}));
-  inproc::run(options("chain_clamping", b, {"duration_s=1.0"}));
+  inproc::run(options("chain_clamping", a));
+  inproc::run(options("chain_clamping", b));
   const auto ma = data_messages(a), mb = data_messages(b);
   CHECK(ma.size() == 7);  // joints, IMU, truth, state, wrench, contact, safety
   for (const auto& [ch, msgs] : ma) {

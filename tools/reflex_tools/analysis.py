@@ -448,7 +448,8 @@ def one_screen(s: dict) -> str:
                      f"class {i.get('class_predicted')} / {i.get('class_truth')}")
     p = s["pipeline"]
     if p.get("wall_s"):
-        lines.append(f"pipeline  {p['mode']}  wall {p['wall_s']:.1f} s  real-time factor "
+        tr = (s.get("run") or {}).get("transport")
+        lines.append(f"pipeline  {p['mode']}{' ' + tr if tr else ''}  wall {p['wall_s']:.1f} s  real-time factor "
                      f"{p['realtime_factor']:.1f}x")
     lat = p.get("publish_to_safety_us")
     if lat:

@@ -79,8 +79,8 @@ def parser() -> argparse.ArgumentParser:
                      help="udpm (default, the reference): the four services as processes over LCM udpm "
                           "in a private network namespace, recorded by reflex-record; inproc: the same "
                           "node classes in one process on memq:// (reflex-inproc), lockstep only, no "
-                          "namespace, the same messages apart from wall-clock stamps, about 50x faster "
-                          "than real time (campaigns); refuses --mode realtime, kill:/flood: drills, "
+                          "namespace, the same messages apart from wall-clock stamps, several times faster "
+                          "than udpm (campaigns; bench-inproc prints the real-time factor); refuses --mode realtime, kill:/flood: drills, "
                           "--spy, --two-hosts (docs/design.md, \"Transport inproc\")")
 
     su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md")
@@ -200,6 +200,10 @@ def _main(args) -> int:
 
             from .hosts import HostsError, pipeline_link
 
+            if args.transport == "inproc" and args.two_hosts:
+                print("reflex scenario run --transport inproc: --two-hosts: one process cannot be split "
+                      "over hosts", file=sys.stderr)
+                return 2
             try:
                 with pipeline_link() if args.two_hosts else nullcontext() as link:
                     summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set,
