@@ -18,7 +18,8 @@ What is compared:
   - the two summaries' analysis (contact, methods, reaction, isolation, estimation), which is computed
     from the data channels only.
 The excitation scenarios (excitation: 25 s, excitation_ident: 20 s) are shortened to 3 s of sample
-time with `--set duration_s=3` (both transports alike); the others run as shipped.
+time with `--set duration_s=3` (both transports alike); the others run as shipped. Two more cases run
+platform_collision and chain_clamping with the bench profile, the paper's protocol and the UKF.
 """
 import json
 import math
@@ -110,10 +111,20 @@ def load(log):
     return data, status
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
-def test_inproc_messages_equal_udpm(name, tmp_path, exes):
-    su = run(name, tmp_path / "udpm")
-    si = run(name, tmp_path / "inproc", "--transport", "inproc")
+# Beyond the shipped defaults: the bench profile (IMU delay and board rate, drive current loop,
+# compliance, Hunt-Crossley pylon) with the paper's protocol (the lowest MO gain reacts) and the
+# unscented filter: more state in every node, more room for an order dependence.
+VARIANTS = {"default": (), "bench_paper_ukf": ("--set", "sim.profile=bench", "--protocol", "paper",
+                                               "--svc-set", "estimator:ekf.kind=ukf")}
+CASES = [(n, "default") for n in SCENARIOS] + [("platform_collision", "bench_paper_ukf"),
+                                               ("chain_clamping", "bench_paper_ukf")]
+
+
+@pytest.mark.parametrize("name,variant", CASES)
+def test_inproc_messages_equal_udpm(name, variant, tmp_path, exes):
+    opts = VARIANTS[variant]
+    su = run(name, tmp_path / "udpm", *opts)
+    si = run(name, tmp_path / "inproc", "--transport", "inproc", *opts)
     assert su["run"]["transport"] == "udpm" and si["run"]["transport"] == "inproc"
     assert su["record"]["complete"], su["record"]        # the reference lost nothing
     assert si["record"]["complete"], si["record"]
