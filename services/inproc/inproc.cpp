@@ -147,17 +147,9 @@ double Result::bridge_own_us() const {
 Result run(const Options& opt) {
   if (!opt.bridge.lockstep) throw std::runtime_error("inproc runs lockstep only");
   Result res;
-  std::unique_ptr<record::LogWriter> log;
-  const std::string partial = opt.log_path + ".partial";
-  if (!opt.log_path.empty()) {
-    log = std::make_unique<record::LogWriter>();
-    if (!log->open(partial))
-      throw std::runtime_error("cannot create " + partial + ": " + std::strerror(errno));
-  }
   // No key file: memq is in-process, nobody else can publish (service::make_lcm allows it).
   service::LcmPtr lcm = service::make_lcm("memq://", "reflex-inproc");
   Dispatch d;
-  d.log = log.get();
   // First subscription: sees each message before any node does. Unbounded queue (0).
   lcm->subscribeFunction(".*", &Dispatch::first, &d)->setQueueCapacity(0);
   // In the pipeline's order; each node subscribes in its constructor, as in its process.
@@ -170,6 +162,16 @@ Result run(const Options& opt) {
   d.det = &det;
   d.saf = &saf;
   lcm->subscribeFunction(".*", &Dispatch::last, &d)->setQueueCapacity(0);
+  // The log once start-up has passed (a refused trajectory leaves no file); nothing is published
+  // before the statuses below.
+  std::unique_ptr<record::LogWriter> log;
+  const std::string partial = opt.log_path + ".partial";
+  if (!opt.log_path.empty()) {
+    log = std::make_unique<record::LogWriter>();
+    if (!log->open(partial))
+      throw std::runtime_error("cannot create " + partial + ": " + std::strerror(errno));
+    d.log = log.get();
+  }
 
   // The services' start-up statuses, before the bridge starts (the launcher starts it last).
   const std::int64_t w0 = service::mono_us();

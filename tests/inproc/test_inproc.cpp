@@ -135,3 +135,13 @@ TEST_CASE("inproc: a config error names the file") {
   f.safety_sets = {"no_such_key=1"};
   CHECK_THROWS_WITH(inproc::load_options(f, REFLEX_SOURCE_DIR), Catch::Contains("no_such_key"));
 }
+
+TEST_CASE("inproc: a trajectory the bridge refuses fails at start-up, no log file left") {
+  const std::string dir = temp_dir();
+  const std::string log = dir + "/run.lcmlog";
+  CHECK_THROWS_WITH(inproc::run(options("contact_free_rectangle", log, {"trajectory.size_m=[0.9, 0.9]"})),
+                    Catch::Contains("refused"));
+  CHECK(access(log.c_str(), F_OK) != 0);
+  CHECK(access((log + ".partial").c_str(), F_OK) != 0);
+  rmdir(dir.c_str());
+}
