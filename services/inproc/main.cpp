@@ -19,7 +19,8 @@ int main(int argc, char** argv) {
       "over udpm in lockstep, apart from wall-clock stamps (docs/design.md, transport \"inproc\").\n"
       "--set goes to the scenario (as reflex-bridge --set); --robot is the robot the estimator and\n"
       "detector assume (as their --robot), --sim-robot the one the bridge simulates (default: the\n"
-      "scenario's). Exit 0 done, 1 lockstep answer timeout or the log not written, 2 config error.",
+      "scenario's). --lcm-url and --keys are refused (nothing leaves the process). Exit 0 done,\n"
+      "1 lockstep answer timeout or the log not written, 2 config or start-up error.",
       {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
        {"sim-robot", "FILE", "the bridge's true robot (default: the scenario's robot)"},
        {"estimator-config", "FILE", "estimator config (default config/estimator.yaml)"},
