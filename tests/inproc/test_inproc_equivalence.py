@@ -116,6 +116,9 @@ def load(log):
 # unscented filter: more state in every node, more room for an order dependence.
 VARIANTS = {"default": (), "bench_paper_ukf": ("--set", "sim.profile=bench", "--protocol", "paper",
                                                "--svc-set", "estimator:ekf.kind=ukf")}
+# Not here: the bridge-side drills (nan:, drop:imu). Over udpm they are not deterministic themselves
+# (docs/design.md, "Transport inproc": the detector's upstream-stop window starts one sample earlier
+# or later depending on whether the safety's FAULT status overtakes the state the fault came in).
 CASES = [(n, "default") for n in SCENARIOS] + [("platform_collision", "bench_paper_ukf"),
                                                ("chain_clamping", "bench_paper_ukf")]
 
