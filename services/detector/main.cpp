@@ -195,7 +195,9 @@ int main(int argc, char** argv) {
       {{"log", "LOG[,LOG..]", "derive-thresholds: contact-free LCM log(s) to read"},
        {"out", "FILE", "derive-thresholds: detector config to write"},
        {"factor", "F", "derive-thresholds: safety factor (default 2)"},
-       {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"}});
+       {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"},
+       service::kConfigReferenceFlag});
+  service::maybe_print_config_reference(f, core::fields::reference(core::DetectorConfig{}));
   const std::string sub = service::flag_value(f, "");
   const std::string config_path =
       resolve(f.config_path, "config/detector.yaml");

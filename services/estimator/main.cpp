@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
       "Defaults: --robot config/robots/imes_bench.yaml (IMU mounting from its imu.* keys),\n"
       "--config config/estimator.yaml (IMU bias states; config/estimator_paper.yaml is the\n"
       "paper's filter). Example: --set pairing.imu_delay_ms=3",
-      {});
+      {service::kConfigReferenceFlag});
+  service::maybe_print_config_reference(f, core::fields::reference(estimator::ServiceConfig{}));
   for (const auto& e : f.extra) {
     std::cerr << kProg << ": unexpected argument '" << e.second << "' (see --help)\n";
     return 2;

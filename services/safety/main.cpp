@@ -30,7 +30,9 @@ int main(int argc, char** argv) {
       "gapped streams, non-finite values and upstream STALE/FAULT stop and latch.\n"
       "Default --config config/safety.yaml. Config errors exit 2.",
       {{"mode", "lockstep|realtime", "wall-clock watchdog per sample: lockstep (default) uses "
-                                     "stale_wall_lockstep_us, realtime stale_wall_realtime_us"}});
+                                     "stale_wall_lockstep_us, realtime stale_wall_realtime_us"},
+       service::kConfigReferenceFlag});
+  service::maybe_print_config_reference(f, core::fields::reference(core::SafetyConfig{}));
   const std::string mode = service::flag_value(f, "mode", "lockstep");
   if (mode != "lockstep" && mode != "realtime") {
     std::cerr << kProg << ": flag --mode: expected lockstep or realtime, got '" << mode << "'\n";

@@ -354,4 +354,14 @@ bool stop_requested() { return g_stop.load(); }
 
 void request_stop() { g_stop = true; }
 
+const FlagSpec kConfigReferenceFlag{"config-reference", "",
+                                    "print every key of the config file (Markdown: unit, default, allowed, meaning) and exit",
+                                    false};
+
+void maybe_print_config_reference(const CommonFlags& f, const std::string& rows) {
+  if (flag_value(f, "config-reference").empty()) return;
+  std::cout << "| key | unit | default | allowed | meaning |\n|---|---|---|---|---|\n" << rows;
+  std::exit(0);
+}
+
 }  // namespace reflex::service

@@ -70,6 +70,11 @@ const char* version_string();
 // Parses argv (--help and --version print and exit 0). `extra_flags` lists the service-specific flags (stored in CommonFlags::extra).
 CommonFlags parse_flags(int argc, char** argv, const std::string& program,
                         const std::string& description, const std::vector<FlagSpec>& extra_flags);
+// --config-reference: the service prints its config file's keys (core/fields.h ReferenceWriter
+// rows under a table header) and exits 0. Services list it among their extra flags.
+extern const FlagSpec kConfigReferenceFlag;
+// If --config-reference was given: prints the table (rows: fields::reference(Config{})) and exits 0.
+void maybe_print_config_reference(const CommonFlags& f, const std::string& rows);
 // Looks up a service-specific flag value ("" if absent).
 std::string flag_value(const CommonFlags& f, const std::string& name, const std::string& def = "");
 
