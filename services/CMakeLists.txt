@@ -1,6 +1,8 @@
 add_subdirectory(core)
 add_subdirectory(config)
 add_subdirectory(common)
+# The robot side without a simulator (sample loop, executor, backend interface): always built.
+add_subdirectory(robot)
 foreach(svc bridge estimator detector safety recorder)
   if(svc STREQUAL "bridge" AND NOT REFLEX_BUILD_SIM)
     continue()

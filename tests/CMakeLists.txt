@@ -1,7 +1,7 @@
 # Tests mirror the source tree; each folder registers its Catch2 cases with catch_discover_tests.
 add_library(reflex_catch_main STATIC catch_main.cpp)
 target_link_libraries(reflex_catch_main PUBLIC Catch2::Catch2)
-foreach(d core config common lcmtypes bridge estimator detector safety calib recorder)
+foreach(d core config common lcmtypes robot bridge estimator detector safety calib recorder)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${d}/CMakeLists.txt)
     add_subdirectory(${d})
   endif()

@@ -1,4 +1,6 @@
-// reflex-bridge: the simulated IMES 3-RRR bench (MuJoCo 2.2) as the robot for the pipeline.
+// reflex-bridge: the robot side of the pipeline. --backend sim (default): the simulated IMES 3-RRR
+// bench (MuJoCo 2.2); --backend ethercat: the real bench (not part of this build yet: a clear
+// start-up error naming what is missing).
 #include <unistd.h>
 
 #include <iostream>
@@ -21,20 +23,35 @@ int main(int argc, char** argv) {
   const std::string prog = "reflex-bridge";
   service::CommonFlags f = service::parse_flags(
       argc, argv, prog,
-      "Simulated 3-RRR test bench (MuJoCo 2.2): publishes REFLEX_IMU, REFLEX_JOINTS, REFLEX_TRUTH,\n"
-      "REFLEX_STATUS per 1 ms sample and follows REFLEX_SAFETY. Ends after the scenario's duration_s\n"
-      "of sample time (exit 0); a lockstep answer timeout exits 1; config errors exit 2.",
+      "The robot side of the pipeline: publishes REFLEX_IMU, REFLEX_JOINTS, REFLEX_STATUS (and, simulated,\n"
+      "REFLEX_TRUTH) per sample (the scenario's sample_period_s, default 1 ms) and follows REFLEX_SAFETY.\n"
+      "Ends after the scenario's duration_s of sample time (exit 0); a lockstep answer timeout exits 1;\n"
+      "config errors and a backend that cannot start exit 2.",
       {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
-       {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: 1 kHz"}});
+       {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: one sample per period"},
+       {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"}});
   // --config is the generic service-config flag; for the bridge its config is the scenario.
   const std::string scen = service::flag_value(f, "scenario", f.config_path);
   const std::string mode = service::flag_value(f, "mode", "lockstep");
+  const std::string backend = service::flag_value(f, "backend", "sim");
   if (scen.empty()) {
     std::cerr << prog << ": --scenario FILE is required (see --help)\n";
     return 2;
   }
   if (mode != "lockstep" && mode != "realtime") {
     std::cerr << prog << ": --mode: expected lockstep or realtime, got '" << mode << "'\n";
+    return 2;
+  }
+  if (backend != "sim" && backend != "ethercat") {
+    std::cerr << prog << ": --backend: expected sim or ethercat, got '" << backend << "'\n";
+    return 2;
+  }
+  if (backend == "ethercat") {
+    // No EtherCAT backend exists in this build: say what is missing rather than run anything.
+    std::cerr << prog << ": --backend ethercat: this reflex-bridge has no EtherCAT backend: the "
+                 "EtherCAT master and the drive/IMU process data (a robot::Backend, services/robot/"
+                 "backend.h; contract in docs/hardware.md) are not built in. Use --backend sim, or a "
+                 "build with the EtherCAT backend.\n";
     return 2;
   }
   for (const auto& e : f.extra)

@@ -40,6 +40,19 @@ std::string quat_z(double t) {
 
 }  // namespace
 
+double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps) {
+  if (!(pen_m > 0.0)) return 0.0;
+  if (o.contact_law == "hunt_crossley") {
+    // Hunt & Crossley (1975): f = k_n pen^n (1 + 3/2 alpha pen_rate); k_n from the secant
+    // stiffness at the reference penetration.
+    const double k_n = o.stiffness_N_per_m * std::pow(kHcReferencePenetration_m, 1.0 - o.hc_exponent);
+    const double f = k_n * std::pow(pen_m, o.hc_exponent) * (1.0 + 1.5 * o.hc_alpha_s_per_m * pen_rate_mps);
+    return std::max(0.0, f);
+  }
+  return std::max(0.0, o.stiffness_N_per_m * pen_m + o.damping_Ns_per_m * pen_rate_mps);
+}
+
+
 const char* body_name(int b) {
   static const char* names[kNumBodies] = {"platform",     "chain1_link1", "chain1_link2",
                                           "chain2_link1", "chain2_link2", "chain3_link1",
@@ -56,7 +69,7 @@ core::BodyRef body_ref(int b) {
 }
 
 std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
-                      const ObstacleConfig& obstacle, const Vec3& x_ref) {
+                      const ObstacleConfig& obstacle, const Vec3& x_ref, double sample_period_s) {
   core::Model model(robot);
   core::Vec9 q;
   if (model.inverse_kinematics(x_ref, q) != core::IkStatus::kOk)
@@ -64,7 +77,7 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
   const core::MassConfig& M = robot.mass;
   const core::ComConfig& com = robot.com;
   const SimImuConfig& imu = sim.imu;
-  const double dt = 1e-3 / sim.substeps;
+  const double dt = sample_period_s / sim.substeps;
   std::ostringstream x;
   x << std::setprecision(17);
   x << "<mujoco model=\"" << robot.name << "\">\n"
@@ -193,8 +206,13 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
 }
 
 Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
-         const Vec3& x0)
-    : robot_(robot), sim_(sim), obstacle_(obstacle), model_(robot) {
+         const Vec3& x0, double sample_period_s)
+    : robot_(robot),
+      sim_(sim),
+      T_(sample_period_s),
+      T_ns_(std::llround(sample_period_s * 1e9)),
+      obstacle_(obstacle),
+      model_(robot) {
   if (sim.drive.stiffness_Nm_per_rad > 0.0) {
     // The rotor is part of I1; the coupling's mode must stay well inside the explicit step's
     // stability (omega h < 2 for the symplectic Euler step; 0.5 here).
@@ -203,7 +221,7 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
       throw std::runtime_error("sim.drive.rotor_inertia_kgm2 = " + std::to_string(J) +
                                " kg m^2: expected below the robot file's I1_kgm2 = " + std::to_string(I1));
     const double w = std::sqrt(sim.drive.stiffness_Nm_per_rad * (1.0 / J + 1.0 / (I1 - J)));
-    const double h = 1e-3 / sim.substeps;
+    const double h = T_ / sim.substeps;
     if (w * h > 0.5)
       throw std::runtime_error("sim.drive.stiffness_Nm_per_rad = " + std::to_string(sim.drive.stiffness_Nm_per_rad) +
                                ": the coupling's mode (" + std::to_string(w / (2.0 * M_PI)) +
@@ -217,7 +235,7 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
     const double Ih = 0.5 * (robot.mass.I2_kgm2 - m2 * l2 * l2 / 16.0);
     const double r = robot.com.s2_m - 0.25 * l2;
     const double w = std::sqrt(sim.structure.link2_stiffness_Nm_per_rad / (Ih + 0.5 * m2 * r * r));
-    const double h = 1e-3 / sim.substeps;
+    const double h = T_ / sim.substeps;
     if (w * h > 0.5)
       throw std::runtime_error("sim.structure.link2_stiffness_Nm_per_rad = " +
                                std::to_string(sim.structure.link2_stiffness_Nm_per_rad) + ": the bending mode (up to " +
@@ -225,8 +243,8 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
                                " substeps (omega h = " + std::to_string(w * h) + " > 0.5)");
   }
   // Exact discretisation of the first-order current loop over one substep.
-  drive_gain_ = 1.0 - std::exp(-2.0 * M_PI * sim.drive.current_bandwidth_hz * 1e-3 / sim.substeps);
-  xml_ = make_mjcf(robot, sim, obstacle, x0);
+  drive_gain_ = 1.0 - std::exp(-2.0 * M_PI * sim.drive.current_bandwidth_hz * T_ / sim.substeps);
+  xml_ = make_mjcf(robot, sim, obstacle, x0, T_);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
   const char* fname = "reflex_bench.xml";
@@ -423,10 +441,10 @@ void Sim::board_window(SampleTruth& truth) {
   // Board samples at tau_m = m L; each is the mean of the signal over (tau_m - L, tau_m]; sample k
   // is the mean of those with tau_m in (t_k - T, t_k]. Integer nanoseconds: no drift of phase.
   const std::int64_t L_ns = std::llround(1e9 / sim_.imu.rate_hz);
-  const std::int64_t tk_ns = sample_k_ * 1000000;
+  const std::int64_t tk_ns = sample_k_ * T_ns_;
   const std::int64_t m_hi = tk_ns >= 0 ? tk_ns / L_ns : -1;
-  std::int64_t m_lo = (tk_ns - 1000000) / L_ns + 1;
-  if (tk_ns - 1000000 < 0) m_lo = 0;
+  std::int64_t m_lo = (tk_ns - T_ns_) / L_ns + 1;
+  if (tk_ns - T_ns_ < 0) m_lo = 0;
   Vec3 f = Vec3::Zero(), w = Vec3::Zero(), a = Vec3::Zero();
   int n = 0;
   double cmax = 0.0;

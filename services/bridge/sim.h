@@ -1,5 +1,6 @@
 // MuJoCo 2.2 model of the 3-RRR bench, generated from the robot description (so the two cannot
-// drift), and one simulation step per 1 ms sample with the bench's ground truth.
+// drift), and one simulation step per sample (the scenario's sample_period_s) with the bench's
+// ground truth.
 //
 // Tree: chain i link 1 (hinge q_i1 at A_i) -> link 2 (hinge q_i2 at B_i); with a compliant drive
 // train (DriveConfig::stiffness_Nm_per_rad > 0) a rotor body (hinge m_i at A_i) carries link 1,
@@ -16,12 +17,23 @@
 #include <string>
 
 #include "reflex/core/model.h"
+#include "sample_clock.h"
 #include "scenario.h"
 
 struct mjModel_;
 struct mjData_;
 
 namespace reflex::bridge {
+
+// The scenario types, the executor and the sample loop live in reflex::robot (services/robot,
+// MuJoCo-free); their names stay valid as reflex::bridge::... for code written against the bridge.
+using namespace reflex::robot;
+
+// [m] penetration at which the Hunt-Crossley force equals stiffness_N_per_m x penetration.
+constexpr double kHcReferencePenetration_m = 1e-3;
+// [N] contact normal force of the law in `o` at penetration pen_m > 0 and penetration rate
+// pen_rate_mps (> 0: approaching); never negative (the obstacle does not pull).
+double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps);
 
 // Robot bodies as contact candidates; the index is also the bit in SampleTruth::body_mask.
 // 0 platform, 1 + 2 i + (j - 1) for chain i (0..2) link j (1..2).
@@ -67,20 +79,22 @@ bool interval_mean(const double* t, const Vec3* y, int n, double a, double b, Ve
 
 // MJCF text of the robot at the assembled pose x_ref (exposed for tests).
 std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
-                      const ObstacleConfig& obstacle, const Vec3& x_ref);
+                      const ObstacleConfig& obstacle, const Vec3& x_ref,
+                      double sample_period_s = robot::kDefaultSamplePeriod_s);
 
 class Sim {
  public:
   // Throws std::runtime_error (start-up only) if the pose is unreachable or MuJoCo rejects the XML.
+  // sample_period_s: T, the scenario's (the step is T / sim.substeps).
   Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleConfig& obstacle,
-      const Vec3& x0);
+      const Vec3& x0, double sample_period_s = robot::kDefaultSamplePeriod_s);
   ~Sim();
   Sim(const Sim&) = delete;
   Sim& operator=(const Sim&) = delete;
 
   // Platform pose/velocity of the current state (chain 1's kinematics, exact).
   void platform_state(Vec3& x, Vec3& xd) const;
-  // One 1 ms sample with tau held: truth is the state at the start of the sample with the
+  // One sample with tau held: truth is the state at the start of the sample with the
   // accelerations, sensor readings and contact forces that tau produces there.
   void step(const Vec3& tau_m_Nm, SampleTruth& truth);
   // The same in two parts, so the substeps that the truth does not depend on can run while the
@@ -117,6 +131,8 @@ class Sim {
 
   core::RobotConfig robot_;
   SimConfig sim_;
+  double T_ = robot::kDefaultSamplePeriod_s;  // [s] sample period
+  std::int64_t T_ns_ = 1000000;               // [ns] the same
   ObstacleConfig obstacle_;
   core::Model model_;
   core::Workspace ws_;

@@ -203,6 +203,46 @@ def _rt_allowed(chrt) -> bool:
         return False
 
 
+def _set_value(sets, key: str):
+    """The last --set value of `key` among sets ("key=value" strings), or None."""
+    v = None
+    for s in sets or ():
+        k, _, val = s.partition("=")
+        if k == key:
+            v = val
+    return v
+
+
+def check_sample_periods(scen: Path, sets, estimator_config: Path | None, estimator_sets) -> None:
+    """The robot side's sample_period_s (scenario) and the estimator's ekf.sample_time_s (its
+    config) are configured apart and must agree: the EKF integrates with its T while the samples
+    come k T apart (docs/design.md, "Robot side and backends"). Refuses a run where they differ."""
+    def number(doc, dotted, default):
+        node = doc
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return default
+            node = node[part]
+        return node
+
+    try:
+        scen_doc = yaml.safe_load(Path(scen).read_text()) or {}
+        est_doc = (yaml.safe_load(Path(estimator_config).read_text()) or {}) if estimator_config else {}
+    except (OSError, yaml.YAMLError):
+        return  # the services report unreadable configs themselves, naming the file
+    bridge_T = _set_value(sets, "sample_period_s")
+    est_T = _set_value(estimator_sets, "ekf.sample_time_s")
+    try:
+        bridge_T = float(bridge_T if bridge_T is not None else number(scen_doc, "sample_period_s", 0.001))
+        est_T = float(est_T if est_T is not None else number(est_doc, "ekf.sample_time_s", 0.001))
+    except (TypeError, ValueError):
+        return  # not a number: the services' own config errors say so
+    if abs(bridge_T - est_T) > 1e-12:
+        raise SystemExit(f"reflex scenario run: the scenario's sample_period_s ({bridge_T} s, {scen}) "
+                         f"and the estimator's ekf.sample_time_s ({est_T} s, "
+                         f"{estimator_config or 'built-in default'}) differ: set both to the same period")
+
+
 def snapshot_configs(out: Path, given: dict) -> dict:
     """Copies each service's config (given, else config/<service>.yaml) to out/config/ and returns
     the --config arguments per service."""
@@ -266,6 +306,8 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         if path and not Path(path).is_file():
             raise SystemExit(f"reflex scenario run: {what} {path}: no such file")
     cfg = snapshot_configs(out, {"detector": detector_config, "estimator": estimator_config})
+    est_cfg = cfg.get("estimator", [None, None])[1]
+    check_sample_periods(scen, sets, Path(est_cfg) if est_cfg else None, svc_sets.get("estimator", []))
     for svc, a in services_robot_args(out, robot).items():
         cfg[svc] = cfg.get(svc, []) + a
     specs = [logger_spec(out / "run.lcmlog", log_url),

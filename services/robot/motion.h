@@ -13,7 +13,7 @@
 #include "reflex/core/trajectory.h"
 #include "scenario.h"
 
-namespace reflex::bridge {
+namespace reflex::robot {
 
 // Internal reaction causes beyond safety_cmd_t's modes (RUN 0 .. HOLD 4).
 constexpr int kModeWatchdog = 100;
@@ -59,4 +59,4 @@ class Motion {
   const char* note_ = "";
 };
 
-}  // namespace reflex::bridge
+}  // namespace reflex::robot

@@ -1,5 +1,8 @@
-// Scenario configuration of the sim bridge (config/scenarios/*.yaml): plain structs with defaults,
+// Scenario configuration of the robot side (config/scenarios/*.yaml): plain structs with defaults,
 // read strictly on top of them (unknown keys rejected, errors name file/key/expected/actual).
+// One file configures a run for every backend: the sample period, trajectory, controller, reaction,
+// watchdog and lockstep keys are the robot side's (reflex_robot); `sim` and `obstacle` are the
+// simulated bench's, validated for every backend so that a typo fails the same way everywhere.
 #pragma once
 
 #include <cstdint>
@@ -10,8 +13,9 @@
 #include "reflex/core/robot_config.h"
 #include "reflex/core/sensor_model.h"
 #include "reflex/core/trajectory.h"
+#include "sample_clock.h"
 
-namespace reflex::bridge {
+namespace reflex::robot {
 
 using core::Vec2;
 using core::Vec3;
@@ -39,12 +43,6 @@ struct ObstacleConfig {
   double hc_alpha_s_per_m = 1.0;             // [s/m] alpha, [0, 100] (restitution ~0.5 at 0.5 m/s)
 };
 
-// [m] penetration at which the Hunt-Crossley force equals stiffness_N_per_m x penetration.
-constexpr double kHcReferencePenetration_m = 1e-3;
-// [N] contact normal force of the law in `o` at penetration pen_m > 0 and penetration rate
-// pen_rate_mps (> 0: approaching); never negative (the obstacle does not pull).
-double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps);
-
 // Contact geometry of the robot bodies (radii in the plane; lengths come from the robot file).
 struct BodyGeometryConfig {
   double platform_radius_m = 0.13;  // [m] the platform disc, [0.01, 0.5]
@@ -55,11 +53,11 @@ struct BodyGeometryConfig {
 struct SimImuConfig {
   Vec3 position_m{-0.005, 0.001, -0.097};  // [m] (E)p_S: IMU 1 of docs/testbench.md, |p| <= 1
   Vec3 euler_xyz_deg{2.8, -5.2, 2.3};      // [deg] intrinsic x-y-z, S relative to E, each in [-90, 90]
-  int delay_ms = 0;                        // [ms] transport delay, 0..50 (bench: 3-4)
-  // The IMU board's own rate: 0 = a 1 kHz IMU whose sample averages the sample period centred
-  // on t_k; else the board samples at rate_hz, each averaging its own period, and sample k is
-  // the mean of the board samples of (t_k - 1 ms, t_k] (bench: 1600, a BMI160 read at 1 kHz).
-  double rate_hz = 0.0;                    // [Hz] 0 or [1000, 8000]
+  int delay_ms = 0;                        // [ms] transport delay, 0..50, a whole number of samples < 64 (bench: 3-4)
+  // The IMU board's own rate: 0 = an IMU at the sample rate whose sample averages the sample
+  // period centred on t_k; else the board samples at rate_hz, each averaging its own period, and
+  // sample k is the mean of the board samples of (t_k - T, t_k] (bench: 1600, a BMI160 read at 1 kHz).
+  double rate_hz = 0.0;                    // [Hz] 0 or [1 / sample_period_s, 8000]
   // YAML: accel_noise_ug_per_rthz [0, 1e5], gyro_noise_dps_per_rthz [0, 10], accel_bias_max_g
   // [0, 1], gyro_bias_max_dps [0, 100], accel_resolution_mps2 [0, 1], gyro_resolution_dps [0, 1],
   // noise_bandwidth_hz [1, 1e4]
@@ -112,9 +110,9 @@ struct SimConfig {
   // Loop closure by stiff `connect` constraints. MuJoCo's constraint rows omit the Jdot qdot
   // term and rely on the solref stabilisation, so the time constant bounds both the closure
   // error and how far the simulated acceleration departs from the rigid closed-chain one.
-  int substeps = 4;                      // MuJoCo steps per 1 ms sample, 1..20
+  int substeps = 4;                      // MuJoCo steps per sample, 1..20
   // (YAML sim.encoder noise_deg, resolution_deg [deg] in [0, 10]; sim.torque_noise_Nm in [0, 100])
-  double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, [2 dt, 0.1]
+  double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, [2 T / substeps, 0.1]
   double eq_dampratio = 1.0;             // [-] solref damping ratio, (0, 10]
   Vec3 eq_solimp{0.9999, 0.9999, 0.001}; // solimp d0, dwidth in [1e-4, 0.99999], width [m] in [0, 1]
   double friction_timeconst_s = 5e-4;    // [s] solref of the joint frictionloss constraints, [2 dt, 0.1]
@@ -178,6 +176,11 @@ struct ScenarioConfig {
   std::string file;                // where it was read from
   std::string name;                // file stem
   std::uint64_t seed = 1;          // YAML: an integer >= 0
+  // [s] T, the robot side's one sample period (issue 17): sample times t_k = k T, message utime
+  // k T in us, the realtime period, the simulator's step. [0.0005, 0.1], whole microseconds. The
+  // estimator's EKF has its own `ekf.sample_time_s` (config/estimator.yaml): the two must agree
+  // (`reflex scenario run` refuses a run where they differ).
+  double sample_period_s = kDefaultSamplePeriod_s;
   double duration_s = 10.0;        // [s] sample time; the bridge exits 0 after it, [0.001, 3600]
   std::string robot;               // robot file ("" -> default / --robot)
   double approach_speed_mps = 0.0; // [m/s] if > 0 the p2p speed limit (contact scenarios), [0, 3]
@@ -196,4 +199,4 @@ struct ScenarioConfig {
 // Throws config::ConfigError naming file, key, expected and actual.
 ScenarioConfig load_scenario(const std::string& path, const std::vector<std::string>& sets);
 
-}  // namespace reflex::bridge
+}  // namespace reflex::robot

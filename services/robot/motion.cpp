@@ -5,7 +5,7 @@
 
 #include "reflex/safety_cmd_t.hpp"
 
-namespace reflex::bridge {
+namespace reflex::robot {
 
 Motion::Motion(const core::Model& model, const core::Trajectory& traj, const ReactionConfig& rc)
     : model_(model), traj_(traj), rc_(rc) {
@@ -124,4 +124,4 @@ void Motion::reference(double t, core::TrajectorySample& ref) {
   last_ = ref;
 }
 
-}  // namespace reflex::bridge
+}  // namespace reflex::robot

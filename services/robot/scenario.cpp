@@ -5,22 +5,10 @@
 
 #include "reflex/config/yaml_reader.h"
 
-namespace reflex::bridge {
+namespace reflex::robot {
 
 using config::Reader;
 using core::kDegToRad;
-
-double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps) {
-  if (!(pen_m > 0.0)) return 0.0;
-  if (o.contact_law == "hunt_crossley") {
-    // Hunt & Crossley (1975): f = k_n pen^n (1 + 3/2 alpha pen_rate); k_n from the secant
-    // stiffness at the reference penetration.
-    const double k_n = o.stiffness_N_per_m * std::pow(kHcReferencePenetration_m, 1.0 - o.hc_exponent);
-    const double f = k_n * std::pow(pen_m, o.hc_exponent) * (1.0 + 1.5 * o.hc_alpha_s_per_m * pen_rate_mps);
-    return std::max(0.0, f);
-  }
-  return std::max(0.0, o.stiffness_N_per_m * pen_m + o.damping_Ns_per_m * pen_rate_mps);
-}
 
 namespace {
 
@@ -38,12 +26,18 @@ void read_limits(Reader& r, core::MotionLimits& m) {
   m.max_angacc_radps2 = acc_dps2 * kDegToRad;
 }
 
-void read_imu(Reader r, SimImuConfig& c) {
+void read_imu(Reader r, SimImuConfig& c, const SampleClock& clk) {
   r.get("position_m", c.position_m);
   r.get("euler_xyz_deg", c.euler_xyz_deg);
   r.get_range("delay_ms", c.delay_ms, 0, 50);
   r.get_range("rate_hz", c.rate_hz, 0.0, 8000.0);
-  if (c.rate_hz != 0.0) r.check_range("rate_hz", c.rate_hz, 1000.0, 8000.0);
+  // A board at least as fast as the sample rate: every sample then holds a board sample.
+  if (c.rate_hz != 0.0) r.check_range("rate_hz", c.rate_hz, clk.rate_hz(), 8000.0);
+  // The delay line holds whole samples, at most 63 (core::DelayLine<.., 64>).
+  const double delay_samples = c.delay_ms / clk.period_ms();
+  if (std::abs(delay_samples - std::round(delay_samples)) > 1e-9 || delay_samples > 63.0)
+    r.fail("delay_ms", "a whole number of samples of " + std::to_string(clk.period_ms()) + " ms, at most 63",
+           std::to_string(c.delay_ms) + " ms");
   r.check_range("position_m", c.position_m.norm(), 0.0, 1.0);
   for (int i = 0; i < 3; ++i) r.check_range("euler_xyz_deg", c.euler_xyz_deg[i], -90.0, 90.0);
   core::ImuNoiseConfig& n = c.noise;
@@ -132,7 +126,7 @@ void read_drive(Reader r, DriveConfig& d) {
   r.finish();
 }
 
-void read_sim(Reader r, SimConfig& s) {
+void read_sim(Reader r, SimConfig& s, const SampleClock& clk) {
   r.get("profile", s.profile);  // applied before (read_scenario); read here so it is a known key
   r.get_range("substeps", s.substeps, 1, 20);
   r.get_range("eq_timeconst_s", s.eq_timeconst_s, 0.0, 0.1);
@@ -144,12 +138,12 @@ void read_sim(Reader r, SimConfig& s) {
   r.check_range("eq_solimp[2]", s.eq_solimp[2], 0.0, 1.0);
   r.get_range("friction_timeconst_s", s.friction_timeconst_s, 0.0, 0.1);
   // Euler with a constraint time constant below 2 steps diverges (MuJoCo's refsafe rule).
-  const double dt_sub = 1e-3 / s.substeps;
+  const double dt_sub = clk.period_s() / s.substeps;
   if (s.eq_timeconst_s < 2.0 * dt_sub - 1e-12)
-    r.fail("eq_timeconst_s", ">= 2 * (1 ms / substeps) = " + std::to_string(2.0 * dt_sub),
+    r.fail("eq_timeconst_s", ">= 2 * (sample_period_s / substeps) = " + std::to_string(2.0 * dt_sub),
            std::to_string(s.eq_timeconst_s));
   if (s.friction_timeconst_s < 2.0 * dt_sub - 1e-12)
-    r.fail("friction_timeconst_s", ">= 2 * (1 ms / substeps) = " + std::to_string(2.0 * dt_sub),
+    r.fail("friction_timeconst_s", ">= 2 * (sample_period_s / substeps) = " + std::to_string(2.0 * dt_sub),
            std::to_string(s.friction_timeconst_s));
   r.get("coulomb_model", s.coulomb_model);
   r.check_one_of("coulomb_model", s.coulomb_model, {"tanh", "frictionloss"});
@@ -173,7 +167,7 @@ void read_sim(Reader r, SimConfig& s) {
     st.finish();
   }
   s.torque.resolution_Nm = s.drive.current_resolution_Nm;  // the torque is the drive's current value
-  read_imu(r.child("imu"), s.imu);
+  read_imu(r.child("imu"), s.imu, clk);
   {
     Reader g = r.child("geometry");
     g.get_range("platform_radius_m", s.geometry.platform_radius_m, 0.01, 0.5);
@@ -281,10 +275,16 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
   r.get("seed", seed);
   r.check_nonnegative("seed", static_cast<double>(seed));
   c.seed = static_cast<std::uint64_t>(seed);
+  r.get("sample_period_s", c.sample_period_s);
+  if (const char* why = sample_period_problem(c.sample_period_s); why[0] != '\0')
+    r.fail("sample_period_s", why, std::to_string(c.sample_period_s));
+  const SampleClock clk(c.sample_period_s);
   r.get_range("duration_s", c.duration_s, 0.001, 3600.0);
+  r.check_range("duration_s", c.duration_s, c.sample_period_s, 3600.0);
   r.get("robot", c.robot);
   r.get_range("approach_speed_mps", c.approach_speed_mps, 0.0, 3.0);
   r.get_range("watchdog_ms", c.watchdog_ms, 1.0, 10000.0);
+  r.check_range("watchdog_ms", c.watchdog_ms, clk.period_ms(), 10000.0);  // at least one sample
   {
     // The profile first: it sets defaults that every other key may override.
     Reader sp = r.child("sim");
@@ -294,7 +294,7 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     if (profile == "bench") apply_bench_profile(c);
     c.sim.profile = profile;
   }
-  read_sim(r.child("sim"), c.sim);
+  read_sim(r.child("sim"), c.sim, clk);
   read_trajectory(r.child("trajectory"), c.trajectory);
   {
     Reader o = r.child("obstacle");
@@ -374,4 +374,4 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
   return c;
 }
 
-}  // namespace reflex::bridge
+}  // namespace reflex::robot
