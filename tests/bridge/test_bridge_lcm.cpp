@@ -592,3 +592,43 @@ TEST_CASE("A latched STOP is obeyed whatever sample it answers; other late answe
     }
   }
 }
+
+TEST_CASE("--backend sim is the default; ethercat is refused naming what is missing; "
+          "sample_period_s reaches every stamp", "[bridge][lcm][backend]") {
+  require_netns();
+  auto once = [](std::vector<std::string> a) {
+    EchoPeer peer;  // one peer per run, as the determinism test
+    return peer.run(a);
+  };
+  const RunResult a = once(args("platform_collision", {"duration_s=0.3"}));
+  const RunResult b = once(args("platform_collision", {"duration_s=0.3"}, {"--backend", "sim"}));
+  REQUIRE(a.exit_code == 0);
+  REQUIRE(b.exit_code == 0);
+  REQUIRE(a.joints_raw.size() == 300);
+  REQUIRE(b.joints_raw.size() == 300);
+  for (std::size_t i = 0; i < a.joints_raw.size(); ++i)
+    REQUIRE(strip_joints(a.joints_raw[i]) == strip_joints(b.joints_raw[i]));
+
+  RunResult e = once(args("platform_collision", {}, {"--backend", "ethercat"}));
+  CHECK(e.exit_code == 2);
+  CHECK(e.stderr_text.find("no EtherCAT backend") != std::string::npos);
+  CHECK(e.stderr_text.find("services/robot/backend.h") != std::string::npos);
+  e = once(args("platform_collision", {}, {"--backend", "mujoco"}));
+  CHECK(e.exit_code == 2);
+  CHECK(e.stderr_text.find("expected sim or ethercat, got 'mujoco'") != std::string::npos);
+
+  // One period, configured once (issue 17): 2 ms samples stamp utime = 2000 seq on every channel.
+  const RunResult t = once(args("platform_collision", {"duration_s=0.3", "sample_period_s=0.002", "sim.substeps=8"}));
+  REQUIRE(t.exit_code == 0);
+  REQUIRE(t.joints_raw.size() == 150);
+  REQUIRE(t.truth.size() == 150);
+  REQUIRE(t.imu_raw.size() == 150);
+  for (std::size_t i = 0; i < t.joints_raw.size(); ++i) {
+    reflex::joints_t j{};
+    REQUIRE(j.decode(t.joints_raw[i].data(), 0, static_cast<int>(t.joints_raw[i].size())) >= 0);
+    CHECK(j.utime == 2000 * j.seq);
+    CHECK(t.truth[i].utime == 2000 * t.truth[i].seq);
+  }
+  CHECK(t.truth.back().seq == 149);
+  CHECK(once(args("platform_collision", {"sample_period_s=0.0011111"})).exit_code == 2);
+}
