@@ -1,5 +1,6 @@
-# On the robot PC: the hardware driver publishes REFLEX_JOINTS / REFLEX_IMU and obeys REFLEX_SAFETY;
-# this starts the pipeline around it (realtime). Use the robot network's URL, e.g.
+# On the robot PC: the robot side (reflex-bridge with a hardware backend, --backend ethercat once it
+# is built in; the contract any driver meets: docs/hardware.md) publishes REFLEX_JOINTS / REFLEX_IMU
+# and obeys REFLEX_SAFETY; this starts the pipeline around it (realtime). Use the robot network's URL, e.g.
 #   LCM_DEFAULT_URL='udpm://239.255.76.67:7667?ttl=1' reflex up config/launch/robot.yaml
 description: estimator, detector and safety for a real robot (no simulator)
 lcm_url: udpm://239.255.76.67:7667?ttl=1
