@@ -1,14 +1,15 @@
 # excitation: a windowed Fourier excitation in x, y, phi within the task space, no contact, for
 #   dynamics identification (reflex-calib): 6 harmonics of 0.5 Hz, 20 s, starting/ending at rest;
 #   coefficients optimised for the regressor's conditioning (see trajectory: below).
-# Keys (all optional; defaults in services/bridge/scenario.h; override any with --set key=value):
+# Keys (all optional; defaults in services/robot/scenario.h; override any with --set key=value):
 #   seed                      RNG seed of all sensor noise/biases (same seed -> identical run)
+#   sample_period_s           [s] the robot side's sample period T (default 0.001; whole us; = the estimator's ekf.sample_time_s)
 #   duration_s                [s] sample time; the bridge exits 0 after it
 #   robot                     true-robot file (relative to the repo root allowed; --robot wins)
 #   approach_speed_mps        [m/s] if > 0: speed limit of the p2p moves (contact scenarios)
 #   watchdog_ms               [ms] sample time without a valid safety command -> robot stops
 #   sim.profile               ideal (default) | bench: the bench's effects (docs/bench-profile.md); keys override
-#   sim.substeps              MuJoCo steps per 1 ms sample
+#   sim.substeps              MuJoCo steps per sample
 #   sim.eq_timeconst_s, sim.eq_dampratio, sim.eq_solimp   loop-closure constraint softness
 #   sim.friction_timeconst_s  [s] softness of MuJoCo's joint frictionloss constraint (coulomb_model frictionloss)
 #   sim.coulomb_model         tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)

@@ -132,7 +132,7 @@ class Sim {
   core::RobotConfig robot_;
   SimConfig sim_;
   double T_ = robot::kDefaultSamplePeriod_s;  // [s] sample period
-  std::int64_t T_ns_ = 1000000;               // [ns] the same
+  std::int64_t T_ns_ = 0;                     // [ns] the same (set from T_)
   ObstacleConfig obstacle_;
   core::Model model_;
   core::Workspace ws_;
