@@ -25,8 +25,8 @@ Vec3 contact_wrench_x(const core::Model& model, const SampleTruth& truth, core::
 
 class SimBackend final : public robot::Backend {
  public:
-  // robot: the true robot the bench simulates. Sensor noise seeds derive from the scenario's seed.
-  // Throws config::ConfigError-like std::runtime_error for sensor settings the period cannot carry.
+  // robot: the true robot the bench simulates. Sensor noise seeds derive from the scenario's seed;
+  // fault-drill times become samples of the scenario's period (load_scenario validated both).
   SimBackend(const robot::ScenarioConfig& sc, const core::RobotConfig& robot);
   const char* name() const override { return "sim"; }
   // Builds the MuJoCo bench assembled at s.x0_E (throws if unreachable or MuJoCo refuses it).
