@@ -107,6 +107,8 @@ struct Peer {
   safety_cmd_t cmd_at{};
   std::int64_t silent_from = -1;
   bool only_at = false;  // cmd_at answers sample `at` only, RUN the others
+  bool stale_first = false;  // before each answer to k >= 1, a RUN answering k - 1 again
+  std::int64_t out_of_turn_at = -1;  // at this sample, first a latched STOP answering the one before
   std::vector<std::int64_t> seqs, utimes;
   std::vector<Vec3> q;
   std::int64_t imu_msgs = 0;
@@ -122,6 +124,19 @@ struct Peer {
     utimes.push_back(j.utime);
     q.emplace_back(j.q_a_rad[0], j.q_a_rad[1], j.q_a_rad[2]);
     if (silent_from >= 0 && j.seq >= silent_from) return;
+    if (stale_first && j.seq >= 1) {
+      safety_cmd_t old{};
+      old.seq = old.answers_seq = j.seq - 1;
+      lcm.publish(service::channel::kSafety, &old);
+    }
+    if (j.seq == out_of_turn_at) {
+      safety_cmd_t stop{};
+      stop.mode = safety_cmd_t::STOP;
+      stop.latched = true;
+      stop.reason = "deadline (test)";
+      stop.seq = stop.answers_seq = j.seq - 1;
+      lcm.publish(service::channel::kSafety, &stop);
+    }
     safety_cmd_t c{};
     if (at >= 0 && (only_at ? j.seq == at : j.seq >= at)) c = cmd_at;
     c.seq = j.seq;
@@ -295,6 +310,33 @@ TEST_CASE("realtime: one sample per period on the absolute clock", "[robot][timi
   CHECK(peer.seqs.size() == 150);
   CHECK(wall_s > 0.299);
   CHECK(wall_s < 0.6);  // loaded machine: generous, but a free-running loop would take ~0.01 s
+}
+
+TEST_CASE("answers: a stale one is late, a latched STOP out of turn is obeyed", "[robot]") {
+  // Lockstep at 1 ms and realtime at 2 ms: the same bookkeeping.
+  const bool lockstep = GENERATE(true, false);
+  lcm::LCM lcm("memq://");
+  robot::LoopOptions o = lockstep ? options({"duration_s=0.8"})
+                                  : options({"sample_period_s=0.002", "sim.substeps=8", "duration_s=0.8"});
+  o.lockstep = lockstep;
+  const std::int64_t n = lockstep ? 800 : 400, k_stop = n / 2;  // cruising at 0.45 m/s
+  RigidBackend be(o.robot);
+  Peer peer(lcm);
+  peer.stale_first = true;
+  peer.out_of_turn_at = k_stop;
+  peer.at = k_stop;  // from then on STOP answers in turn
+  peer.cmd_at = command(safety_cmd_t::STOP);
+  robot::RobotLoop loop(o, be, lcm);
+  REQUIRE(loop.run() == 0);
+  CHECK(loop.counter("samples") == n);
+  CHECK(loop.counter("late_answers") == n - 1);  // every repeated answer to k - 1
+  CHECK(loop.counter("latched_stops_out_of_turn") == 1);
+  CHECK(loop.counter("missing_answers") == 0);
+  CHECK(loop.counter("watchdog_stops") == 0);
+  CHECK(loop.motion().mode() == +safety_cmd_t::STOP);
+  CHECK(loop.status().msg().detail.find("STOP by safety (answers seq " + std::to_string(k_stop - 1) + "): deadline (test)") !=
+        std::string::npos);
+  CHECK(be.xd().head<2>().norm() < 1e-3);
 }
 
 TEST_CASE("sample_period_s is validated: range and whole microseconds, key named", "[robot][config]") {
