@@ -593,7 +593,7 @@ TEST_CASE("A latched STOP is obeyed whatever sample it answers; other late answe
   }
 }
 
-TEST_CASE("--backend sim is the default; ethercat is refused naming what is missing; "
+TEST_CASE("The bridge's --backend: sim by default, ethercat refused naming what is missing, "
           "sample_period_s reaches every stamp", "[bridge][lcm][backend]") {
   require_netns();
   auto once = [](std::vector<std::string> a) {

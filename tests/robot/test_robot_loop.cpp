@@ -254,7 +254,7 @@ TEST_CASE("robot-side watchdog in sample time: a silent safety stops the robot h
   CHECK(be.xd().head<2>().norm() < 1e-3);
 }
 
-TEST_CASE("a rejected safety command stops hard and reports FAULT; RUN resumes as in the bridge",
+TEST_CASE("a rejected safety command stops hard and reports FAULT, RUN resumes as in the bridge",
           "[robot]") {
   lcm::LCM lcm("memq://");
   const robot::LoopOptions o = options({});
