@@ -29,7 +29,14 @@ int main(int argc, char** argv) {
       "config errors and a backend that cannot start exit 2.",
       {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
        {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: one sample per period"},
-       {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"}});
+       {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"},
+       service::kConfigReferenceFlag});
+  {
+    robot::ScenarioConfig defaults;
+    core::fields::ReferenceWriter w;
+    robot::detail::visit_scenario(w, defaults);
+    service::maybe_print_config_reference(f, w.str());
+  }
   // --config is the generic service-config flag; for the bridge its config is the scenario.
   const std::string scen = service::flag_value(f, "scenario", f.config_path);
   const std::string mode = service::flag_value(f, "mode", "lockstep");

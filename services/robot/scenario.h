@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "reflex/core/controller.h"
+#include "reflex/core/fields.h"
 #include "reflex/core/robot_config.h"
 #include "reflex/core/sensor_model.h"
 #include "reflex/core/trajectory.h"
@@ -19,6 +20,11 @@ namespace reflex::robot {
 
 using core::Vec2;
 using core::Vec3;
+constexpr double kPi = 3.14159265358979323846;
+// [x m, y m, phi deg] per entry <-> a flat list (the file's form of explicit Fourier coefficients);
+// a flat list whose length is not a multiple of 3 throws std::invalid_argument.
+std::vector<double> flatten_pose_list(const std::vector<core::Vec3>& poses_rad);
+std::vector<core::Vec3> unflatten_pose_list(const std::vector<double>& flat_deg);
 
 // The pylon of the paper's Fig. 9: a vertical cylinder fixed to the base, touching the robot in
 // the plane. Contact is a spring-damper in N/m (MuJoCo's soft contacts give acceleration-unit
@@ -183,6 +189,8 @@ struct ScenarioConfig {
   double sample_period_s = kDefaultSamplePeriod_s;
   double duration_s = 10.0;        // [s] sample time; the bridge exits 0 after it, [0.001, 3600]
   std::string robot;               // robot file ("" -> default / --robot)
+  // The contact the scenario stages (none | collision | clamping): the analysis' ground truth.
+  std::string contact_class = "none";
   double approach_speed_mps = 0.0; // [m/s] if > 0 the p2p speed limit (contact scenarios), [0, 3]
   SimConfig sim{};
   TrajectoryConfig trajectory{};
@@ -194,6 +202,191 @@ struct ScenarioConfig {
   double watchdog_ms = 10.0;       // [ms] of sample time without a valid command -> stop, [1, 1e4]
   LockstepConfig lockstep{};
 };
+
+// The scenario file's keys, once (reflex/core/fields.h): reading, bounds, the written YAML and
+// the key reference (docs/config-reference.md) come from this list. File units where they differ
+// from the struct's (deg, ug/rtHz, Hz for the controller gains) are converted by fields::mapped.
+// Rules across keys (a delay in whole samples, a time constant above two substeps, list lengths)
+// are in scenario.cpp (check_scenario_rules).
+namespace detail {
+using core::fields::above;
+using core::fields::at_least;
+using core::fields::closed;
+using core::fields::Meta;
+using core::fields::open_closed;
+
+template <class V>
+void visit_limits(V& v, core::MotionLimits& m) {
+  v.field("max_speed_mps", m.max_speed_mps, {"m/s", open_closed(0, 10), "translational speed limit"});
+  v.field("max_accel_mps2", m.max_accel_mps2, {"m/s^2", open_closed(0, 1000), "translational acceleration limit"});
+  core::fields::scaled(v, "max_rate_dps", m.max_rate_radps, core::kDegToRad, {"deg/s", open_closed(0, 3600), "rotation rate limit"});
+  core::fields::scaled(v, "max_angacc_dps2", m.max_angacc_radps2, core::kDegToRad,
+                       {"deg/s^2", open_closed(0, 1e6), "angular acceleration limit"});
+}
+
+template <class V>
+void visit_imu(V& v, SimImuConfig& c) {
+  v.field("position_m", c.position_m, {"m", closed(-1, 1), "IMU mounting (E)p_S (|p| <= 1 m)"});
+  v.field("euler_xyz_deg", c.euler_xyz_deg, {"deg", closed(-90, 90), "IMU mounting, intrinsic x-y-z, S relative to E"});
+  v.field("delay_ms", c.delay_ms, {"ms", closed(0, 50), "transport delay, whole samples (bench 3-4)"});
+  v.field("rate_hz", c.rate_hz, {"Hz", closed(0, 8000), "IMU board rate (0: ideal, one per sample; bench 1600; else >= the sample rate)"});
+  core::ImuNoiseConfig& n = c.noise;
+  const double g = core::kStandardGravity;
+  core::fields::scaled(v, "accel_noise_ug_per_rthz", n.accel_noise_density, 1e-6 * g, {"ug/rtHz", closed(0, 1e5), "accelerometer noise density"});
+  core::fields::scaled(v, "gyro_noise_dps_per_rthz", n.gyro_noise_density, core::kDegToRad, {"deg/s/rtHz", closed(0, 10), "gyroscope noise density"});
+  core::fields::scaled(v, "accel_bias_max_g", n.accel_bias_max, g, {"g", closed(0, 1), "accelerometer bias ~ U(-max, max) per axis and run"});
+  core::fields::scaled(v, "gyro_bias_max_dps", n.gyro_bias_max, core::kDegToRad, {"deg/s", closed(0, 100), "gyroscope bias ~ U(-max, max)"});
+  v.field("accel_resolution_mps2", n.accel_resolution, {"m/s^2", closed(0, 1), "accelerometer quantisation"});
+  core::fields::scaled(v, "gyro_resolution_dps", n.gyro_resolution, core::kDegToRad, {"deg/s", closed(0, 1), "gyroscope quantisation"});
+  v.field("noise_bandwidth_hz", n.noise_bandwidth_hz, {"Hz", closed(1, 1e4), "bandwidth of the white noise"});
+}
+
+template <class V>
+void visit_sim(V& v, SimConfig& s) {
+  v.field("profile", s.profile, {"", {}, "ideal (default) | bench: the bench's effects (docs/bench-profile.md); keys override"});
+  v.field("substeps", s.substeps, {"", closed(1, 20), "MuJoCo steps per sample"});
+  v.field("eq_timeconst_s", s.eq_timeconst_s, {"s", closed(0, 0.1), "loop-closure constraint softness (>= 2 substeps)"});
+  v.field("eq_dampratio", s.eq_dampratio, {"-", open_closed(0, 10), "loop-closure damping ratio"});
+  v.field("eq_solimp", s.eq_solimp, {"", closed(0, 1), "loop-closure solimp d0, dwidth in [1e-4, 0.99999], width [m]"});
+  v.field("friction_timeconst_s", s.friction_timeconst_s, {"s", closed(0, 0.1), "softness of the frictionloss constraint (>= 2 substeps)"});
+  v.field("coulomb_model", s.coulomb_model, {"", {}, "tanh (the robot file's smoothed law, model-consistent) | frictionloss (stick-slip)"});
+  v.group("encoder", "", [&](V& g) {
+    core::fields::scaled(g, "noise_deg", s.encoder.noise_rad, core::kDegToRad, {"deg", closed(0, 10), "encoder noise (ECN1313: 4e-4)"});
+    core::fields::scaled(g, "resolution_deg", s.encoder.resolution_rad, core::kDegToRad, {"deg", closed(0, 10), "encoder resolution (1.2e-5)"});
+  });
+  v.field("torque_noise_Nm", s.torque.noise_Nm, {"Nm", closed(0, 100), "std of the torque from motor current"});
+  v.group("drive", "servo drive, drive-train compliance (0: ideal)", [&](V& g) {
+    DriveConfig& d = s.drive;
+    g.field("current_bandwidth_hz", d.current_bandwidth_hz, {"Hz", closed(0, 1e5), "current loop, 0 (instant) or >= 10"});
+    g.field("ripple_Nm", d.ripple_Nm, {"Nm", closed(0, 10), "torque ripple amplitude"});
+    g.field("ripple_cycles_per_rev", d.ripple_cycles_per_rev, {"1/rev", closed(0, 1e4), "ripple periods per revolution"});
+    g.field("current_resolution_Nm", d.current_resolution_Nm, {"Nm", closed(0, 1), "quantisation of the measured torque (current)"});
+    g.field("stiffness_Nm_per_rad", d.stiffness_Nm_per_rad, {"Nm/rad", closed(0, 1e7), "motor-link coupling, 0 (rigid) or >= 100"});
+    g.field("damping_Nms_per_rad", d.damping_Nms_per_rad, {"Nm s/rad", closed(0, 1e4), "motor-link coupling damping"});
+    g.field("rotor_inertia_kgm2", d.rotor_inertia_kgm2, {"kg m^2", above(0), "the rotor's share of I1"});
+  });
+  v.group("structure", "link 2 bending (0: rigid)", [&](V& g) {
+    g.field("link2_stiffness_Nm_per_rad", s.structure.link2_stiffness_Nm_per_rad, {"Nm/rad", closed(0, 1e7), "0 or >= 100"});
+    g.field("link2_damping_Nms_per_rad", s.structure.link2_damping_Nms_per_rad, {"Nm s/rad", closed(0, 1e4), ""});
+  });
+  v.group("imu", "", [&](V& g) { visit_imu(g, s.imu); });
+  v.group("geometry", "contact shapes", [&](V& g) {
+    g.field("platform_radius_m", s.geometry.platform_radius_m, {"m", closed(0.01, 0.5), "platform disc"});
+    g.field("link1_radius_m", s.geometry.link1_radius_m, {"m", closed(0.001, 0.2), "link 1 capsule"});
+    g.field("link2_radius_m", s.geometry.link2_radius_m, {"m", closed(0.001, 0.2), "link 2 capsule"});
+  });
+  v.group("faults", "fault drills", [&](V& g) {
+    FaultConfig& f = s.faults;
+    const Meta t{"s", closed(0, 3600), "", 0, true};
+    g.field("imu_drop_start_s", f.imu_drop_start_s, {"s", closed(0, 3600), "starts of IMU bursts measured but not published", 0, true});
+    g.field("imu_drop_ms", f.imu_drop_ms, {"ms", closed(0, 1e4), "their lengths (one, or one each; default 20)", 0, true});
+    g.field("nan_imu_s", f.nan_imu_s, {t.unit, t.bounds, "IMU samples published as NaN", 0, true});
+    g.field("nan_joints_s", f.nan_joints_s, {t.unit, t.bounds, "joints samples published as NaN", 0, true});
+    g.field("nan_encoders_s", f.nan_encoders_s, {t.unit, t.bounds, "encoder values published as NaN (torques finite)", 0, true});
+  });
+}
+
+template <class V>
+void visit_trajectory(V& v, TrajectoryConfig& t) {
+  v.field("type", t.type, {"", {}, "rectangle | p2p | fourier | hold"});
+  visit_limits(v, t.limits);
+  v.field("start_dwell_s", t.start_dwell_s, {"s", closed(0, 100), "rest before moving"});
+  v.field("center_m", t.center_m, {"m", closed(-1, 1), "rectangle centre"});
+  v.field("size_m", t.size_m, {"m", closed(0, 1), "rectangle size"});
+  v.field("corner_phi_deg", t.corner_phi_deg, {"deg", closed(-180, 180), "platform angle at each of the 4 corners"});
+  v.field("laps", t.laps, {"", closed(1, 1000), "rectangle laps"});
+  v.field("dwell_s", t.dwell_s, {"s", closed(0, 100), "rest at each corner / waypoint"});
+  v.field("waypoints", t.waypoints, {"m, m, deg", closed(-180, 180), "p2p: flat [x, y, phi, ...], first = start pose (x, y in [-1, 1])"});
+  v.group("fourier", "excitation (reflex-calib)", [&](V& g) {
+    core::FourierConfig& c = t.fourier;
+    core::fields::mapped(
+        g, "center_m", c.center, [](const Vec3& x) { return Vec2(x[0], x[1]); },
+        [&c](const Vec2& f) { return Vec3(f[0], f[1], c.center[2]); }, {"m", closed(-1, 1), "centre x, y"});
+    core::fields::mapped(
+        g, "center_phi_deg", c.center, [](const Vec3& x) { return x[2] / core::kDegToRad; },
+        [&c](double f) { return Vec3(c.center[0], c.center[1], f * core::kDegToRad); },
+        {"deg", closed(-180, 180), "centre angle"});
+    core::fields::scaled_each(g, "amplitude_m_m_deg", c.amplitude, Vec3(1, 1, core::kDegToRad),
+                              {"m, m, deg", closed(0, 180), "max |x_j - c_j| (x, y in [0, 1])"});
+    g.field("base_frequency_hz", c.base_frequency_hz, {"Hz", closed(0.01, 10), ""});
+    g.field("harmonics", c.harmonics, {"", closed(1, 20), ""});
+    g.field("duration_s", c.duration_s, {"s", closed(0, 3600), "> 2 ramp_s"});
+    g.field("ramp_s", c.ramp_s, {"s", open_closed(0, 100), "window ramp"});
+    core::fields::mapped(
+        g, "seed", c.seed, [](std::uint64_t x) { return static_cast<std::int64_t>(x); },
+        [](std::int64_t f) { return static_cast<std::uint64_t>(f); }, {"", at_least(0), "random coefficients' seed"});
+    for (auto [key, coeffs] : {std::pair<const char*, std::vector<Vec3>*>{"sin_m_m_deg", &c.sin_coeffs},
+                               {"cos_m_m_deg", &c.cos_coeffs}})
+      core::fields::mapped(g, key, *coeffs, flatten_pose_list, unflatten_pose_list,
+                           {"m, m, deg", closed(-180, 180), "explicit coefficients [x, y, phi] per harmonic (x, y in [-1, 1])"});
+  });
+}
+
+template <class V>
+void visit_scenario(V& v, ScenarioConfig& c) {
+  core::fields::mapped(
+      v, "seed", c.seed, [](std::uint64_t x) { return static_cast<std::int64_t>(x); },
+      [](std::int64_t f) { return static_cast<std::uint64_t>(f); },
+      {"", at_least(0), "RNG seed of all sensor noise and biases (same seed, identical run)"});
+  v.field("contact_class", c.contact_class,
+          {"", {}, "the contact the scenario stages: none | collision | clamping (ground truth of the analysis)"});
+  v.field("sample_period_s", c.sample_period_s,
+          {"s", closed(kMinSamplePeriod_s, kMaxSamplePeriod_s), "the robot side's sample period (whole us; = the EKF's ekf.sample_time_s)"});
+  v.field("duration_s", c.duration_s, {"s", closed(0.001, 3600), "sample time; the bridge exits 0 after it"});
+  v.field("robot", c.robot, {"", {}, "true-robot file (relative to the repository allowed; --robot wins)"});
+  v.field("approach_speed_mps", c.approach_speed_mps, {"m/s", closed(0, 3), "if > 0: speed limit of the p2p moves (contact scenarios)"});
+  v.field("watchdog_ms", c.watchdog_ms, {"ms", closed(1, 1e4), "sample time without a valid safety command: the robot stops"});
+  v.group("sim", "", [&](V& g) { visit_sim(g, c.sim); });
+  v.group("trajectory", "", [&](V& g) { visit_trajectory(g, c.trajectory); });
+  v.group("obstacle", "the pylon (ISO/TS 15066 hand 75 N/mm, arm 30-40)", [&](V& g) {
+    ObstacleConfig& o = c.obstacle;
+    g.field("enabled", o.enabled, {"", {}, ""});
+    g.field("shape", o.shape, {"", {}, "cylinder"});
+    g.field("position_m", o.position_m, {"m", closed(-2, 2), "axis in world x-y"});
+    g.field("radius_m", o.radius_m, {"m", closed(0.001, 0.5), ""});
+    g.field("stiffness_N_per_m", o.stiffness_N_per_m, {"N/m", closed(1, 1e7), "contact stiffness"});
+    g.field("damping_Ns_per_m", o.damping_Ns_per_m, {"N s/m", closed(0, 1e5), ""});
+    g.field("friction_coeff", o.friction_coeff, {"-", closed(0, 2), "tangential Coulomb coefficient"});
+    g.field("friction_velocity_mps", o.friction_velocity_mps, {"m/s", open_closed(0, 10), "tanh smoothing of the friction"});
+    g.field("contact_law", o.contact_law, {"", {}, "kelvin_voigt | hunt_crossley"});
+    g.field("hc_exponent", o.hc_exponent, {"-", closed(1, 3), "Hunt-Crossley n (Hertz 1.5)"});
+    g.field("hc_alpha_s_per_m", o.hc_alpha_s_per_m, {"s/m", closed(0, 100), "Hunt-Crossley alpha"});
+  });
+  v.group("reaction", "stop / retract limits", [&](V& g) {
+    ReactionConfig& rc = c.reaction;
+    g.field("max_decel_mps2", rc.max_decel_mps2, {"m/s^2", closed(0.1, 1000), "stop deceleration"});
+    core::fields::scaled(g, "max_angdecel_dps2", rc.max_angdecel_radps2, core::kDegToRad, {"deg/s^2", closed(1, 1e5), "stop angular deceleration"});
+    g.group("move", "retract / release / resume moves", [&](V& m) { visit_limits(m, rc.move); });
+    core::fields::scaled_each(g, "max_distance_m_m_deg", rc.max_distance, Vec3(1, 1, core::kDegToRad),
+                              {"m, m, deg", closed(0, 180), "largest accepted retract / release component (x, y in [0, 1])"});
+  });
+  v.group("controller", "", [&](V& g) {
+    core::ControllerConfig& cc = c.controller;
+    // kp = (2 pi f)^2, kd = 2 zeta (2 pi f): the file gives bandwidth and damping per axis.
+    core::fields::mapped(
+        g, "bandwidth_hz", cc.kp, [](const Vec3& kp) { return Vec3(kp.cwiseSqrt() / (2.0 * kPi)); },
+        [&cc](const Vec3& f) {
+          const Vec3 zeta = cc.kd.cwiseQuotient(2.0 * cc.kp.cwiseSqrt());
+          const Vec3 w = 2.0 * kPi * f;
+          cc.kd = 2.0 * zeta.cwiseProduct(w);
+          return Vec3(w.cwiseProduct(w));
+        },
+        {"Hz", closed(0.1, 100), "per axis (x, y, phi); kp = (2 pi f)^2"});
+    core::fields::mapped(
+        g, "damping_ratio", cc.kd, [&cc](const Vec3& kd) { return Vec3(kd.cwiseQuotient(2.0 * cc.kp.cwiseSqrt())); },
+        [&cc](const Vec3& z) { return Vec3(2.0 * z.cwiseProduct(cc.kp.cwiseSqrt())); },
+        {"-", closed(0.05, 5), "per axis; kd = 2 zeta sqrt(kp)"});
+    g.field("max_torque_Nm", cc.max_torque_Nm, {"Nm", open_closed(0, 1000), "|tau_m,i| limit per active joint"});
+    g.field("friction_compensation", cc.friction_compensation, {"", {}, "feed forward the modelled friction"});
+  });
+  v.group("lockstep", "", [&](V& g) {
+    g.field("first_wait_ms", c.lockstep.first_wait_ms, {"ms", closed(0.01, 6e4), "wall wait for an answer while answers arrive (< total_timeout_s)"});
+    g.field("missing_wait_ms", c.lockstep.missing_wait_ms, {"ms", closed(0, 1000), "wall wait per sample once answers are missing"});
+    g.field("total_timeout_s", c.lockstep.total_timeout_s, {"s", closed(0.01, 3600), "no answer for this long ends the run (exit 1)"});
+    g.field("spin_us", c.lockstep.spin_us, {"us", closed(0, 1e4), "busy-poll before blocking for the answer"});
+  });
+}
+}  // namespace detail
 
 // Reads the scenario file, applies --set overrides (dotted.key=value) and validates.
 // Throws config::ConfigError naming file, key, expected and actual.

@@ -67,7 +67,7 @@ TEST_CASE("fields: the validator names the key path, the bounds and the value", 
   CHECK(why(d) == "demo config: key 'gains': expected at most 3 items, got 4");
   d = Demo{};
   d.gains = {1, -2};
-  CHECK(why(d) == "demo config: key 'gains': expected a finite number > 0, got -2");
+  CHECK(why(d) == "demo config: key 'gains[1]': expected a finite number > 0, got -2");
   d = Demo{};
   d.inner.n = 0;
   CHECK(why(d) == "demo config: key 'inner.n': expected an integer in [1, 10], got 0");

@@ -12,9 +12,19 @@ namespace reflex::config {
 
 class FieldReader {
  public:
+  static constexpr bool kWrites = true;
   explicit FieldReader(Reader& r) : r_(r) {}
   template <class T>
   void field(const char* key, T& v, const core::fields::Meta&) {
+    r_.get(key, v);
+  }
+  void field(const char* key, std::vector<double>& v, const core::fields::Meta& m) {
+    if (m.scalar_ok && r_.has(key) && r_.node()[key].IsScalar()) {
+      double x = 0.0;
+      r_.get(key, x, true);
+      v.assign(1, x);
+      return;
+    }
     r_.get(key, v);
   }
   // A map of vectors: the file's entries replace or add to the defaults (the caller decides what

@@ -93,7 +93,7 @@ void visit_fields(V& v, DetectorConfig& c) {
           {"", {}, "method whose events carry `primary` (the safety service reacts to them); one of the bank's"});
   v.field("mo_gains_per_s", c.mo_gains_per_s,
           {"1/s", open_closed(0, kMaxMoGainPerS), "momentum-observer bank, eq. (3), K_o = k I; distinct gains",
-           static_cast<std::size_t>(kMaxMoGains)});
+           static_cast<std::size_t>(kMaxMoGains), false, /*name_items=*/false});
   v.field("episode_clear_s", c.episode_clear_s,
           {"s", open_closed(0, 10), "all components below threshold this long ends a contact episode"});
   v.field("max_dt_s", c.max_dt_s, {"s", open_closed(0, 1), "a larger sample gap restarts the observers"});

@@ -40,6 +40,8 @@ struct Meta {
   Bounds bounds;     // of the number, or of each element of a list
   const char* doc;   // one line: what it does (the reference and the written YAML show it)
   std::size_t max_items = 0;  // lists: at most this many elements (0: no limit)
+  bool scalar_ok = false;     // lists: a single number stands for a list of one
+  bool name_items = true;     // lists: an error names the element (key[i]); false: the list
 };
 
 // An enumeration's YAML spelling, e.g. {{"stop", SafetyMode::kStop}, {"retract", ...}}.
@@ -57,6 +59,7 @@ std::string bounds_text(const Bounds& b);
 // Checks every key's bounds; throws std::invalid_argument "<what>: key '<path>': expected ..., got ...".
 class Validator {
  public:
+  static constexpr bool kWrites = false;
   explicit Validator(std::string what) : what_(std::move(what)) {}
   void field(const char* key, const double& v, const Meta& m) { check(key, v, m, false); }
   void field(const char* key, const std::int64_t& v, const Meta& m) {
@@ -68,7 +71,8 @@ class Validator {
   void field(const char* key, const std::vector<std::string>& v, const Meta& m) { count(key, v.size(), m); }
   void field(const char* key, const std::vector<double>& v, const Meta& m) {
     count(key, v.size(), m);
-    for (double x : v) check(key, x, m, false);
+    for (std::size_t i = 0; i < v.size(); ++i)
+      check(m.name_items ? (std::string(key) + "[" + std::to_string(i) + "]").c_str() : key, v[i], m, false);
   }
   template <int N>
   void field(const char* key, const Eigen::Matrix<double, N, 1>& v, const Meta& m) {
@@ -108,6 +112,7 @@ class Validator {
 // YAML text: "key: value  # [unit] doc", groups as nested mappings.
 class YamlWriter {
  public:
+  static constexpr bool kWrites = false;
   std::string str() const { return os_.str(); }
   void field(const char* key, const double& v, const Meta& m) { line(key, number(v), m); }
   void field(const char* key, const std::int64_t& v, const Meta& m) { line(key, std::to_string(v), m); }
@@ -153,6 +158,7 @@ class YamlWriter {
 // The key reference: one Markdown table row per key (key, unit, default, allowed, meaning).
 class ReferenceWriter {
  public:
+  static constexpr bool kWrites = false;
   std::string str() const { return os_.str(); }
   void field(const char* key, const double& v, const Meta& m) { row(key, number(v), m, bounds_text(m.bounds)); }
   void field(const char* key, const std::int64_t& v, const Meta& m) {
@@ -214,6 +220,37 @@ class ReferenceWriter {
   std::ostringstream os_;
   std::string prefix_;
 };
+
+// A key whose file value is a conversion of the member (deg in the file, rad in the struct, say):
+// every visitor sees to_file(x); a reading visitor (V::kWrites) stores from_file(file value) when
+// the file gave one.
+// Bounds and the reference are in the file's units.
+template <class V, class T, class ToFile, class FromFile>
+void mapped(V& v, const char* key, T& x, ToFile to_file, FromFile from_file, const Meta& m) {
+  auto f = to_file(x);
+  if constexpr (V::kWrites) {
+    const auto before = f;
+    v.field(key, f, m);
+    if (!(f == before)) x = from_file(f);  // a default stays exact (no round trip through the file's units)
+  } else {
+    v.field(key, f, m);
+  }
+}
+// file = member / scale (e.g. scale kDegToRad: the file in deg, the member in rad).
+template <class V, class T>
+void scaled(V& v, const char* key, T& x, double scale, const Meta& m) {
+  mapped(
+      v, key, x, [scale](const T& a) { return T(a / scale); }, [scale](const T& f) { return T(f * scale); }, m);
+}
+// Per component (a pose vector in m, m, deg).
+template <class V, int N>
+void scaled_each(V& v, const char* key, Eigen::Matrix<double, N, 1>& x, const Eigen::Matrix<double, N, 1>& scale,
+                 const Meta& m) {
+  using Vec = Eigen::Matrix<double, N, 1>;
+  mapped(
+      v, key, x, [&scale](const Vec& a) { return Vec(a.cwiseQuotient(scale)); },
+      [&scale](const Vec& f) { return Vec(f.cwiseProduct(scale)); }, m);
+}
 
 // Header of a ReferenceWriter table.
 std::string reference_header();
