@@ -132,6 +132,19 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--scenario", default="platform_collision", help="scenario for --check")
     sp.add_argument("--mode", default="realtime", choices=["lockstep", "realtime"], help="mode for --check")
 
+    ca = sub.add_parser("campaign", help="many runs over sampled parameters: results table, report (docs/campaigns.md)")
+    csub = ca.add_subparsers(dest="ccmd", required=True)
+    cr = csub.add_parser("run", help="run a campaign spec (resumes an interrupted one in the same --out)")
+    cr.add_argument("spec", help="campaign spec YAML (config/campaigns/*.yaml)")
+    cr.add_argument("--out", required=True, help="campaign directory (results.csv, runs/)")
+    cr.add_argument("--scheduler", metavar="ADDRESS",
+                    help="Dask distributed scheduler (e.g. tcp://host:8786); default: a local process pool")
+    cr.add_argument("--workers", type=int, help="local pool size (default: the CPU count)")
+    cr.add_argument("--keep-logs", action="store_true", help="keep every run's run.lcmlog")
+    crp = csub.add_parser("report", help="figures and report.md of a campaign directory")
+    crp.add_argument("dir", help="campaign directory (of campaign run --out)")
+    crp.add_argument("--out", help="where to write (default DIR/report)")
+
     bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
     bl.add_argument("--seconds", type=float, default=60.0)
     bl.add_argument("--out", help="results directory (default build/bench-latency, build/bench-twohost)")
@@ -229,6 +242,11 @@ def _main(args) -> int:
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
                         estimator_config=args.estimator_config)
         return 0 if res["ok"] else 1
+
+    if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
+        from .campaign import main_campaign
+
+        return main_campaign(args)
 
     if args.cmd == "report":
         from .report import main_report
