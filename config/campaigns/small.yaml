@@ -9,7 +9,9 @@ contact:
   sampling: {kind: grid}
   parameters:
     approach_speed_mps: {range: [0.3, 0.6], steps: 2}
-    contact_position: [0.3, 0.6]
+  scenario_parameters:
+    platform_collision: {contact_position: [0.5, 0.75]}   # rim position across the motion, 0.5 head-on
+    link1_collision: {contact_position: [0.3, 0.6]}       # fraction along chain 1's link 1
   tail_s: 0.5
 contact_free:
   scenario: contact_free_rectangle

@@ -14,10 +14,10 @@ from the triangle A_i B_i C_i), without running the simulator:
   translated along the link's direction at the pose of first touch by (s' - s) L; the link then
   still touches it at that pose (the distance to the link's line is unchanged), and the first
   touch along the path is searched again and the step repeated until |s - s'| < 0.01.
-- platform: the contact point is on the disc's rim; its position is the sideways offset of the
-  obstacle from the platform's straight path, in units of (r_obstacle + r_platform): 0 = head-on,
-  +-0.9 = a glancing touch on the left / right of the direction of motion. The obstacle is moved
-  perpendicular to the path, keeping its distance along the path.
+- platform: the contact point is on the disc's rim; its position p in [0, 1] is the sideways
+  offset of the obstacle from the platform's straight path, (2p - 1)(r_obstacle + r_platform):
+  0.5 = head-on, 0 / 1 = grazing on the right / left of the direction of motion. The obstacle
+  is moved perpendicular to the path, keeping its distance along the path.
 
 The time of first touch (P2PMove's profile at the scenario's approach speed) gives the run's
 duration: start dwell + time to contact + a tail for the reaction and the stop.
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,10 @@ MAX_ANGACC_DPS2 = 600.0
 
 class GeometryError(ValueError):
     """The contact geometry cannot be derived (no contact along the path, unreachable pose...)."""
+
+
+class Unreachable(GeometryError):
+    """The move leaves the workspace: the bridge refuses such a trajectory itself, with its reason."""
 
 
 def set_dotted(doc: dict, key: str, value):
@@ -87,6 +92,11 @@ class Chain:
 
 
 def load_robot(path) -> tuple[list[Chain], dict]:
+    return _load_robot(str(path))
+
+
+@lru_cache(maxsize=16)
+def _load_robot(path: str):
     p = Path(path)
     if not p.is_absolute():
         p = REPO / p
@@ -206,38 +216,81 @@ def move_time(doc, x0, x1, s: float) -> float:
     return hi
 
 
-def first_touch(doc, obstacle_xy=None, n=4000) -> Touch:
+def _first_hit_step(chains, x0, x1, o, r_ob, rad, n):
+    """The first of the n + 1 path steps at which any body touches the obstacle (vectorised
+    bodies_at / closest over the steps); None if none does."""
+    s = np.linspace(0.0, 1.0, n + 1)
+    x = x0[None, :] + s[:, None] * (x1 - x0)[None, :]
+    p = x[:, :2]
+    c, sn = np.cos(x[:, 2]), np.sin(x[:, 2])
+
+    def seg_dist(P0, P1):
+        d = P1 - P0
+        L2 = np.maximum(np.sum(d * d, axis=1), 1e-24)
+        t = np.clip(np.sum((o - P0) * d, axis=1) / L2, 0.0, 1.0)
+        return np.linalg.norm(P0 + t[:, None] * d - o, axis=1)
+
+    touch = np.linalg.norm(p - o, axis=1) < r_ob + rad["platform"]
+    for ch in chains:
+        C = p + np.stack([c * ch.c_E[0] - sn * ch.c_E[1], sn * ch.c_E[0] + c * ch.c_E[1]], axis=1)
+        d = C - ch.A
+        D = np.linalg.norm(d, axis=1)
+        cg = np.clip((ch.l1 ** 2 + D ** 2 - ch.l2 ** 2) / (2 * ch.l1 * D), -1.0, 1.0)
+        alpha = np.arctan2(d[:, 1], d[:, 0]) - ch.elbow * np.arccos(cg)
+        B = ch.A + ch.l1 * np.stack([np.cos(alpha), np.sin(alpha)], axis=1)
+        A = np.broadcast_to(ch.A, B.shape)
+        touch |= seg_dist(A, B) < r_ob + rad["link1"]
+        touch |= seg_dist(B, C) < r_ob + rad["link2"]
+        reach = (D > abs(ch.l1 - ch.l2)) & (D < ch.l1 + ch.l2)
+        if not reach.all():
+            bad = int(np.argmin(reach))
+            if not touch[:bad + 1].any():
+                raise Unreachable(f"the move leaves the reachable workspace at {100 * s[bad]:.0f} % of the path")
+    idx = np.nonzero(touch)[0]
+    return int(idx[0]) if len(idx) else None
+
+
+def first_touch(doc, obstacle_xy=None, n=400) -> Touch:
     """First body the obstacle touches along the scenario's p2p move (doc: the scenario with its
-    overrides applied)."""
+    overrides applied): a scan in n steps, then bisection of the first step that touches."""
     chains, _ = load_robot(doc.get("robot", "config/robots/imes_bench_sim.yaml"))
     ob = doc.get("obstacle") or {}
     o = np.array(obstacle_xy if obstacle_xy is not None else ob.get("position_m"), float)
     r_ob = float(ob.get("radius_m", 0.05))
     rad = radii(doc)
     x0, x1 = _waypoints(doc)
-    for k in range(n + 1):
-        s = k / n
+
+    def hit(s):
         x = x0 + s * (x1 - x0)
         segs = bodies_at(chains, x)
         if segs is None:
-            raise GeometryError(f"the move leaves the reachable workspace at {100 * s:.0f} % of the path")
+            raise Unreachable(f"the move leaves the reachable workspace at {100 * s:.0f} % of the path")
         hits = []
         for name, (P0, P1) in segs.items():
             r_b = rad["platform" if name == "platform" else name[-5:]]
             t, dist = closest(P0, P1, o)
             if dist < r_ob + r_b:
                 hits.append((dist - r_ob - r_b, name, t))
-        if hits:
-            _, name, t = min(hits)
-            if name == "platform":
-                d = (x1 - x0)[:2]
-                u = d / np.linalg.norm(d)
-                nrm = np.array([-u[1], u[0]])
-                pos = float((o - x[:2]) @ nrm) / (r_ob + rad["platform"])
-            else:
-                pos = t
-            t_s = float((doc.get("trajectory") or {}).get("start_dwell_s", 0.0)) + move_time(doc, x0, x1, s)
-            return Touch(name, pos, s, t_s, x)
+        return x, (min(hits) if hits else None)
+
+    k = _first_hit_step(chains, x0, x1, o, r_ob, rad, n)
+    if k is not None:
+        lo, hi = (k - 1) / n, k / n
+        if k == 0:
+            raise GeometryError("the obstacle touches the robot at the start pose")
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if hit(mid)[1] is not None else (mid, hi)
+        x, (_, name, t) = hit(hi)
+        if name == "platform":
+            d = (x1 - x0)[:2]
+            u = d / np.linalg.norm(d)
+            nrm = np.array([-u[1], u[0]])
+            pos = 0.5 * (1.0 + float((o - x[:2]) @ nrm) / (r_ob + rad["platform"]))
+        else:
+            pos = t
+        t_s = float((doc.get("trajectory") or {}).get("start_dwell_s", 0.0)) + move_time(doc, x0, x1, hi)
+        return Touch(name, pos, hi, t_s, x)
     raise GeometryError("the obstacle is never touched along the move")
 
 
@@ -250,14 +303,14 @@ def place_obstacle(doc, position: float, tol=0.01, iterations=8) -> tuple[np.nda
     chains, _ = load_robot(doc.get("robot", "config/robots/imes_bench_sim.yaml"))
     rad = radii(doc)
     if ref.body == "platform":
-        if not -0.95 <= position <= 0.95:
-            raise GeometryError(f"contact_position {position:g} on the platform: expected the sideways offset in [-0.95, 0.95]")
+        if not 0.025 <= position <= 0.975:
+            raise GeometryError(f"contact_position {position:g} on the platform: expected a rim position in [0.025, 0.975]")
         x0, x1 = _waypoints(doc)
         d = (x1 - x0)[:2]
         u = d / np.linalg.norm(d)
         nrm = np.array([-u[1], u[0]])
         along = float((o - x0[:2]) @ u)
-        new = x0[:2] + along * u + position * (float(ob.get("radius_m", 0.05)) + rad["platform"]) * nrm
+        new = x0[:2] + along * u + (2 * position - 1) * (float(ob.get("radius_m", 0.05)) + rad["platform"]) * nrm
         t = first_touch(doc, new)
         if t.body != "platform":
             raise GeometryError(f"contact_position {position:g}: {t.body} is touched before the platform")

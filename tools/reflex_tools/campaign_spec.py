@@ -23,7 +23,7 @@ SAMPLINGS = ("grid", "random", "lhs")
 TRANSPORTS = ("auto", "inproc", "udpm")
 TOP_KEYS = {"name", "description", "mode", "transport", "methods", "contact", "contact_free",
             "thresholds", "tradeoff_factors", "timeout_s"}
-CONTACT_KEYS = {"scenarios", "sampling", "parameters", "sets", "tail_s"}
+CONTACT_KEYS = {"scenarios", "sampling", "parameters", "scenario_parameters", "sets", "tail_s"}
 FREE_KEYS = {"scenario", "seeds", "duration_s", "sets"}
 SAMPLING_KEYS = {"kind", "n", "seed"}
 THRESHOLD_KEYS = {"source", "factor"}
@@ -32,7 +32,7 @@ THRESHOLD_KEYS = {"source", "factor"}
 PARAMS = {
     "seed": (0, 2 ** 31 - 1),
     "approach_speed_mps": (0.01, 3.0),            # bridge: [0, 3]; the issue asks for 0.1-0.8
-    "contact_position": (-1.0, 1.0),              # along the contacted body (campaign_geometry)
+    "contact_position": (0.0, 1.0),               # along the contacted body (campaign_geometry)
     "obstacle.stiffness_N_per_m": (1.0, 1e8),
     "obstacle.damping_Ns_per_m": (0.0, 1e5),
     "obstacle.radius_m": (0.001, 0.5),
@@ -70,6 +70,7 @@ class Spec:
     scenarios: list
     sampling: dict
     parameters: dict          # name -> {"values": [...]} | {"range": [lo, hi], "steps": n}
+    per_scenario: dict        # scenario -> parameters replacing (or adding to) `parameters` there
     sets: list
     tail_s: float
     free: dict | None         # {"scenario", "seeds": [...], "duration_s", "sets"}
@@ -217,10 +218,20 @@ def load_spec(path) -> Spec:
     if not isinstance(params, dict):
         raise _err(path, "contact.parameters", "a mapping name -> values | {range, steps}", params)
     params = {n: _check_param(path, n, s) for n, s in params.items()}
+    per = c.get("scenario_parameters") or {}
+    if not isinstance(per, dict):
+        raise _err(path, "contact.scenario_parameters", "a mapping scenario -> parameters", per)
+    for sn, ps in per.items():
+        if sn not in scen:
+            raise _err(path, f"contact.scenario_parameters.{sn}", "one of contact.scenarios (" + ", ".join(scen) + ")", sn)
+        if not isinstance(ps, dict):
+            raise _err(path, f"contact.scenario_parameters.{sn}", "a mapping name -> values | {range, steps}", ps)
+    per = {sn: {n: _check_param(path, n, s) for n, s in ps.items()} for sn, ps in per.items()}
     if kind == "grid":
-        for n, s in params.items():
-            if "range" in s and "steps" not in s:
-                raise _err(path, f"contact.parameters.{n}.steps", "an integer >= 1 (a grid needs steps for a range)", None)
+        for where, group in [("contact.parameters", params)] + [(f"contact.scenario_parameters.{k}", v) for k, v in per.items()]:
+            for n, s in group.items():
+                if "range" in s and "steps" not in s:
+                    raise _err(path, f"{where}.{n}.steps", "an integer >= 1 (a grid needs steps for a range)", None)
     sets = c.get("sets", [])
     if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
         raise _err(path, "contact.sets", "a list of 'key=value' scenario overrides", sets)
@@ -284,7 +295,7 @@ def load_spec(path) -> Spec:
     sp = Spec(path=path, doc=doc, name=str(doc.get("name", path.stem)), mode=mode, transport=transport,
               methods=list(methods), scenarios=list(scen), sampling={"kind": kind, "n": sampling.get("n"),
                                                                      "seed": sampling.get("seed", 0)},
-              parameters=params, sets=list(sets), tail_s=float(tail), free=free,
+              parameters=params, per_scenario=per, sets=list(sets), tail_s=float(tail), free=free,
               thresholds={"source": src, "factor": float(factor)}, factors=[float(f) for f in factors],
               timeout_s=timeout)
     sp.hash = spec_hash(doc)
@@ -309,24 +320,27 @@ def _from_unit(s, u: float, name: str):
     return int(round(v)) if name == "seed" else v
 
 
-def samples(sp: Spec) -> list[dict]:
-    """Parameter sets per contact scenario, in a fixed order (the same spec gives the same runs)."""
-    names = sorted(sp.parameters)
+def samples(sp: Spec, scenario: str | None = None) -> list[dict]:
+    """Parameter sets of one contact scenario, in a fixed order (the same spec gives the same runs)."""
+    params = dict(sp.parameters, **sp.per_scenario.get(scenario, {}))
+    names = sorted(params)
     kind = sp.sampling["kind"]
     if kind == "grid":
-        grids = [_grid_values(sp.parameters[n]) for n in names]
+        grids = [_grid_values(params[n]) for n in names]
         return [dict(zip(names, combo)) for combo in itertools.product(*grids)] if names else [{}]
     n = sp.sampling["n"]
+    # each scenario its own stream (the spec's seed + the scenario's place), reproducible
+    seed = sp.sampling["seed"] + (sp.scenarios.index(scenario) if scenario in sp.scenarios else 0)
     if kind == "random":
         import numpy as np
 
-        rng = np.random.default_rng(sp.sampling["seed"])
+        rng = np.random.default_rng(seed)
         u = rng.random((n, len(names)))
     else:
         from scipy.stats import qmc
 
-        u = qmc.LatinHypercube(d=max(1, len(names)), seed=sp.sampling["seed"]).random(n)
-    return [{nm: _from_unit(sp.parameters[nm], float(u[i, j]), nm) for j, nm in enumerate(names)} for i in range(n)]
+        u = qmc.LatinHypercube(d=max(1, len(names)), seed=seed).random(n)
+    return [{nm: _from_unit(params[nm], float(u[i, j]), nm) for j, nm in enumerate(names)} for i in range(n)]
 
 
 def _fmt_val(v):
@@ -358,7 +372,7 @@ def expand(sp: Spec) -> list[dict]:
     sdir = scenario_dir()
     for scen in sp.scenarios:
         base = yaml.safe_load((sdir / f"{scen}.yaml").read_text())
-        for ps in samples(sp):
+        for ps in samples(sp, scen):
             ps = {k: _fmt_val(v) for k, v in ps.items()}
             sets = list(sp.sets)
             seed = ps.get("seed", base.get("seed"))
@@ -378,6 +392,10 @@ def expand(sp: Spec) -> list[dict]:
                 task["expected_body"] = touch.body
                 task["expected_touch_s"] = round(touch.t_s, 4)
                 sets.append(f"duration_s={round(touch.t_s + sp.tail_s, 3):g}")
+            except geo.Unreachable as e:
+                # the bridge checks a trajectory against the workspace itself: the run goes to it,
+                # with the scenario's duration, and fails there with the bridge's own reason
+                task["geometry_note"] = f"{scen}: contact geometry: {e}"
             except (geo.GeometryError, KeyError, TypeError, ValueError) as e:
                 # recorded as a failed run with this reason; the rest of the campaign goes on
                 task["geometry_error"] = f"{scen}: contact geometry: {e}"
