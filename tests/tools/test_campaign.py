@@ -172,3 +172,46 @@ def test_report(local):
     med = np.median([float(x["detection_delay_ms"]) for x in rows])
     line = next(l for l in md.splitlines() if l.startswith("| direct_ekf |") and "(" in l)
     assert line.split("|")[3].strip().startswith(f"{med:.1f} (1.00)"), line
+
+
+def test_crossing_count_is_the_analysis_false_positive_count():
+    """The trade-off's crossings from the kept signals count as analysis.detect counts false positives."""
+    import numpy as np
+
+    from reflex_tools.analysis import crossings, detect
+    from reflex_tools.campaign import crossing_count, first_crossing_ms
+
+    rng = np.random.default_rng(4)
+    w = rng.normal(0, 1, (5000, 3))
+    u = np.arange(5000) * 1000
+    for thr in ([2.0, 2.5, 3.0], [1.0, 9.0, 9.0], [9.0, 9.0, 9.0]):
+        _, fp = detect(u, crossings(w, np.broadcast_to(thr, w.shape)), None)
+        assert crossing_count(np.abs(w).astype(np.float32), thr) == fp
+        det, _ = detect(u, crossings(w, np.broadcast_to(thr, w.shape)), 1_000_000)
+        got = first_crossing_ms(u[u >= 1_000_000], np.abs(w[u >= 1_000_000]), thr, 1_000_000)
+        assert (det is None and got is None) or got == (det - 1_000_000) / 1e3
+
+
+def test_suite_thresholds_from_a_contact_free_campaign(tmp_path):
+    from reflex_tools import paths
+
+    if paths.have_services():
+        pytest.skip("service executables not built")
+    spec = write(tmp_path, """
+    name: free
+    contact_free:
+      seeds: {first: 1, count: 3}
+      duration_s: 1.5
+    thresholds: {source: contact_free}
+    """)
+    reflex("scenario", "suite", "--out", tmp_path / "s", "--scenarios", "platform_collision", "--no-figures",
+           "--free-campaign", spec, "--workers", "2", timeout=900)
+    thr = json.loads((tmp_path / "s" / "thresholds.json").read_text())
+    peaks = [json.loads(f.read_text())["methods"] for f in (tmp_path / "s" / "free_campaign" / "runs").glob("*/summary.json")]
+    assert len(peaks) == 3
+    for m, v in thr.items():   # 2 x the largest |estimate| per axis over all three runs
+        assert v == pytest.approx([2 * max(p[m]["peak_abs_estimate"][i] for p in peaks) for i in range(3)], rel=1e-12)
+    md = (tmp_path / "s" / "report.md").read_text()
+    assert "over the 3 contact-free runs of the campaign" in md and "| campaign: 3 contact-free runs, 0.1 min |" in md
+    plat = json.loads((tmp_path / "s" / "platform_collision" / "summary.json").read_text())
+    assert plat["methods"]["direct_ekf"]["threshold"] == pytest.approx(thr["direct_ekf"], abs=1e-5)

@@ -104,6 +104,7 @@ def run_here(task: dict) -> dict:
         s = run_scenario(task["scenario"], d, seed=task["seed"], sets=task["sets"], mode=task["mode"],
                          detector_config=task["detector_config_path"],
                          estimator_config=task.get("estimator_config_path"), progress=False,
+                         robot=task.get("robot"),
                          max_wall_s=task.get("timeout_s"), **kw)
         res["summary"] = _compact(s)
         if s["run"]["exit_status"] != 0:
@@ -442,9 +443,18 @@ class _Dask:
         self.client.close()
 
 
-def prepare(sp, out: Path, keep_logs: bool) -> tuple[list, dict]:
-    """Tasks with their paths, the manifest checked or written."""
+def prepare(sp, out: Path, keep_logs: bool, overrides: dict | None = None) -> tuple[list, dict]:
+    """Tasks with their paths, the manifest checked or written. overrides (a caller's, e.g. the
+    suite's profile): {"sets": [...] for every run, "estimator_config": file, "robot": file}."""
     out.mkdir(parents=True, exist_ok=True)
+    if overrides:
+        import hashlib
+
+        h = hashlib.sha256((sp.hash + json.dumps(overrides, sort_keys=True)).encode())
+        for k in ("estimator_config", "robot"):
+            if overrides.get(k):
+                h.update(Path(overrides[k]).read_bytes())
+        sp.hash = h.hexdigest()[:16]
     man = out / "campaign.json"
     if man.exists():
         old = json.loads(man.read_text())
@@ -472,6 +482,12 @@ def prepare(sp, out: Path, keep_logs: bool) -> tuple[list, dict]:
         for k in FILE_PARAMS:
             if t.get(k):
                 t[f"{k}_path"] = str(resolve_file(t[k]))
+        if overrides:
+            t["sets"] = list(overrides.get("sets") or []) + list(t["sets"])
+            if overrides.get("estimator_config") and not t.get("estimator_config"):
+                t["estimator_config_path"] = str(overrides["estimator_config"])
+            if overrides.get("robot"):
+                t["robot"] = str(overrides["robot"])
         tasks.append(t)
     return tasks, {"transport": transport}
 
@@ -488,14 +504,15 @@ def derive(free_results: list, factor: float, methods_all) -> dict:
     return {m: [float(factor * x) for x in v] for m, v in thr.items()}
 
 
-def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, log=None) -> dict:
+def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, log=None,
+                 overrides: dict | None = None) -> dict:
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     from .methods import methods as all_methods
     from .suite import write_detector_config
 
     sp = load_spec(spec_path)
     out = Path(out)
-    tasks, info = prepare(sp, out, keep_logs)
+    tasks, info = prepare(sp, out, keep_logs, overrides)
     done = {}
     for t in tasks:
         f = Path(t["run_dir"]) / "result.json"
@@ -587,7 +604,8 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
     failed = [r for r in done.values() if r["status"] != "ok"]
     log(f"[campaign] finished: {len(done)} runs, {len(failed)} failed; table {out / 'results.csv'}")
     return {"done": len(done), "failed": len(failed), "runs": len(tasks), "table": out / "results.csv",
-            "thresholds": campaign_thr["thr"]}
+            "thresholds": campaign_thr["thr"], "results": [done[i] for i in sorted(done)],
+            "tasks": tasks}
 
 
 def main_campaign(args) -> int:

@@ -260,8 +260,10 @@ def report(d: Path, out: Path | None = None) -> Path:
         ax.text(ax.get_xlim()[0], qs * 2, f" {reg} transient {2 * qs:.0f} N", fontsize=7, va="bottom")
     ax.set_xlabel("speed at contact [m/s]")
     ax.set_ylabel("peak contact force [N]")
+    if regions_seen:
+        ax.set_ylim(0, max(ax.get_ylim()[1], 1.08 * ISO_TRANSIENT_FACTOR * max(ISO_REGIONS[r][1] for r in regions_seen)))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     atomic.save_figure(fig, out / "peak_force.png", dpi=110)
     plt.close(fig)

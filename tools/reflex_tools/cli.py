@@ -93,6 +93,12 @@ def parser() -> argparse.ArgumentParser:
                     help="further contact-free runs (seeds 1001, ...) checked for false positives")
     su.add_argument("--estimator-config", help="estimator config YAML for every run (default config/estimator.yaml; "
                                                "the paper's filter: config/estimator_paper.yaml)")
+    su.add_argument("--free-campaign", metavar="SPEC",
+                    help="thresholds and false-positive figures from a campaign of contact-free runs "
+                         "(e.g. config/campaigns/contact_free_thresholds.yaml: 60 seeds x 12 s) instead "
+                         "of one contact_free_rectangle run (docs/campaigns.md)")
+    su.add_argument("--workers", type=int, help="--free-campaign: local pool size (default: the CPU count)")
+    su.add_argument("--scheduler", metavar="ADDRESS", help="--free-campaign: a Dask scheduler to run it on")
     su.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
@@ -240,7 +246,8 @@ def _main(args) -> int:
                         profile=args.profile, protocol=args.protocol, free_seconds=args.free_seconds,
                         holdout_seeds=args.holdout_seeds,
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
-                        estimator_config=args.estimator_config)
+                        estimator_config=args.estimator_config, free_campaign=args.free_campaign,
+                        workers=args.workers, scheduler=args.scheduler)
         return 0 if res["ok"] else 1
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)

@@ -114,7 +114,8 @@ def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple
 def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=(), factor: float = 2.0,
               figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
               protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0,
-              calibrate: bool = False, estimator_config=None) -> dict:
+              calibrate: bool = False, estimator_config=None, free_campaign=None, workers=None,
+              scheduler=None) -> dict:
     """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
     gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
     the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
@@ -145,7 +146,10 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     no_reaction = out / "detector_no_reaction.yaml"
     write_detector_config({m: [1e8, 1e8, 1e8] for m in all_methods()}, no_reaction)
     thr_all = {}
-    for seed in seed_list:
+    if free_campaign:
+        thr_all = _thresholds_from_campaign(free_campaign, out, runs, sets, factor, robot, estimator_config,
+                                            workers, scheduler, log)
+    for seed in ([] if free_campaign else seed_list):
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
         log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
@@ -169,7 +173,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     # The derivation runs' false positives against the derived thresholds (their own were unreachable).
     from .logread import read_log
 
-    for i, (d, s) in enumerate(runs["free"]):
+    for i, (d, s) in enumerate([] if free_campaign else runs["free"]):
         re = analysis.analyse(read_log(str(d / "run.lcmlog"), allow_truncated=True), scenario=s["scenario"],
                               seed=s["seed"], mode=mode, thresholds=thr_all)
         s["methods"] = re["methods"]
@@ -205,7 +209,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     if figures_on:
         from .report import figures
 
-        for d, s in runs["free"][:1] + [v[0] for v in runs["contact"].values()]:
+        for d, s in ([] if free_campaign else runs["free"][:1]) + [v[0] for v in runs["contact"].values()]:
             try:
                 figs[s["scenario"]] = [p.relative_to(out) for p in figures(str(d / "run.lcmlog"), d, s)]
             except Exception as e:  # a figure must never lose the report
@@ -224,6 +228,43 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         s["run"]["exit_status"] == 0 for v in runs["contact"].values() for _, s in v)
     return {"ok": ok, "report": out / "report.md", "markdown": md, "checks": checks, "runs": runs,
             "thresholds": thr_all}
+
+
+def _thresholds_from_campaign(spec, out: Path, runs: dict, sets, factor, robot, estimator_config, workers,
+                              scheduler, log) -> dict:
+    """Thresholds from a campaign of contact-free runs: factor x the largest |estimate| per axis over
+    all of them (after each run's first 0.2 s); their false positives against those thresholds from
+    the signals each run kept. Fills runs["free"] with (run folder, summary) and runs["free_campaign"]."""
+    from .campaign import crossing_count, derive, load_signals, run_campaign
+    from .campaign_spec import load_spec
+    from .methods import methods as all_methods
+
+    sp = load_spec(spec)
+    if sp.scenarios or not sp.free:
+        raise SystemExit(f"reflex suite: --free-campaign {spec}: expected a spec of contact-free runs only "
+                         "(a contact_free section, no contact scenarios)")
+    cdir = out / "free_campaign"
+    log(f"== campaign of {len(sp.free['seeds'])} contact-free runs ({spec}) -> {cdir}")
+    res = run_campaign(spec, cdir, workers=workers, scheduler=scheduler, log=log,
+                       overrides={"sets": list(sets), "estimator_config": estimator_config, "robot": robot})
+    ok = [r for r in res["results"] if r["status"] == "ok"]
+    if not ok:
+        raise SystemExit(f"reflex suite: no contact-free run of {cdir} succeeded: no thresholds")
+    thr = derive(ok, factor, all_methods())
+    by_index = {t["index"]: t for t in res["tasks"]}
+    for r in ok:
+        d = Path(by_index[r["index"]]["run_dir"])
+        s = json.loads((d / "summary.json").read_text())
+        sig = load_signals(d)
+        for m, v in s["methods"].items():
+            if f"w_{m}" in sig and m in thr:
+                v["false_positives"] = crossing_count(sig[f"w_{m}"], thr[m])
+                v["first_fp_s"] = None
+        s["contact_free_s"] = r["contact_free_s"]
+        runs["free"].append((d, s))
+    runs["free_campaign"] = {"spec": str(spec), "dir": str(cdir), "runs": len(res["results"]), "ok": len(ok),
+                             "seconds": sum(r["contact_free_s"] for r in ok)}
+    return thr
 
 
 def report_md(runs, thr, factor, figs, mode, wall_s):
@@ -249,7 +290,11 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
                  f"`{EXCITATION}` run in the same profile (dynamics θ1..θ5 {cal['dynamics']['inertial']}, "
                  f"IMU (E)p_S {cal['imu']['position_m']} m, φ_xyz {cal['imu']['euler_xyz_deg']} deg; "
                  "`robot_calibrated.yaml`), not the simulator's true file.\n")
-    L.append(f"Thresholds: {factor:g} × the largest |estimate| per axis in `contact_free_rectangle` "
+    fc = runs.get("free_campaign")
+    src = (f"over the {fc['ok']} contact-free runs of the campaign `{fc['spec']}` ({fc['seconds'] / 60:.1f} min of "
+           f"motion after each run's first 0.2 s; `{fc['dir']}`, `reflex campaign report` for its distributions)"
+           if fc else f"in {len(free)} `contact_free_rectangle` run(s) of {sum(s['duration_s'] for s in free):.1f} s")
+    L.append(f"Thresholds: {factor:g} × the largest |estimate| per axis {src} "
              "(paper V-C: safety factor 2). Detection duration Δt_det = first sample whose estimate "
              "crosses a threshold − first ground-truth sample with contact force > 0.\n")
 
@@ -349,7 +394,13 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     L.append("## False positives\n")
     L.append("| run | " + " | ".join(COL_HEAD[c] for c in TABLE_COLS) + " |")
     L.append("|---" * (len(TABLE_COLS) + 1) + "|")
-    for s in free:
+    if fc:   # one row for the campaign, and its rate per hour
+        hours = fc["seconds"] / 3600.0
+        n = {c: sum(s["methods"].get(c, {}).get("false_positives", 0) for s in free) for c in TABLE_COLS}
+        L.append(f"| campaign: {fc['ok']} contact-free runs, {fc['seconds'] / 60:.1f} min | "
+                 + " | ".join(str(n[c]) for c in TABLE_COLS) + " |")
+        L.append("| per hour | " + " | ".join(f"{n[c] / hours:.1f}" if hours else "–" for c in TABLE_COLS) + " |")
+    for s in ([] if fc else free):
         L.append(f"| {s['scenario']} seed {s['seed']} ({s['duration_s']:.1f} s) | " +
                  " | ".join(str(s["methods"].get(c, {}).get("false_positives", "–")) for c in TABLE_COLS) + " |")
     for name, lst in contact.items():
