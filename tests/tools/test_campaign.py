@@ -115,6 +115,9 @@ def test_interrupted_campaign_resumes(local, tmp_path):
     assert "interrupted" in err and "resume" in err
     first = {f: f.stat().st_mtime_ns for f in (d / "runs").glob("*/result.json")}
     assert 2 <= len(first) < 5
+    # the run the interrupt cut short left no result (it is done again), only finished ones did
+    assert all(json.loads(f.read_text())["status"] == "ok" for f in first), [f.read_text() for f in first]
+    assert list((d / "runs").glob("*.part-*")), "the interrupt should have hit a run under way"
     # a different spec in the same folder is refused
     other = write(tmp_path, SPEC.replace("[0.4, 0.6]", "[0.4, 0.5]"), "other.yaml")
     r = reflex("campaign", "run", other, "--out", d, check=False)

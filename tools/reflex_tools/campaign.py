@@ -40,6 +40,7 @@ from .paths import REPO
 SKIP_S = 0.2            # [s] start-up left out of contact-free signals (as the thresholds' derivation)
 WINDOW_S = 0.25         # [s] contact-run signals kept from the onset on (trade-off recomputation)
 DEFAULT_TIMEOUT_S = 900.0
+INTERRUPTED_RC = (128 + signal.SIGINT, 128 + signal.SIGTERM)   # the launcher's exit status on a signal
 CSV_FIXED = ["run_id", "index", "kind", "scenario"]
 CSV_TAIL = ["method", "status", "detected", "detection_delay_ms", "threshold", "false_positives",
             "contact_free_s", "onset_s", "peak_force_n", "contact_speed_mps", "contact_body", "expected_body",
@@ -107,6 +108,9 @@ def run_here(task: dict) -> dict:
                          robot=task.get("robot"),
                          max_wall_s=task.get("timeout_s"), **kw)
         res["summary"] = _compact(s)
+        if s["run"]["exit_status"] in INTERRUPTED_RC:
+            # the runner stopped on our SIGTERM (an interrupted campaign): no result, done again on resume
+            raise KeyboardInterrupt
         if s["run"]["exit_status"] != 0:
             res["status"] = "failed"
             res["reason"] = _failure_reason(d, f"run exit status {s['run']['exit_status']}"
@@ -184,7 +188,10 @@ def main_worker(argv) -> int:
     def term(signum, frame):
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, term)
-    run_here(task)
+    try:
+        run_here(task)
+    except KeyboardInterrupt:
+        return 128 + signal.SIGTERM
     return 0
 
 
@@ -230,7 +237,7 @@ def execute_task(task: dict) -> dict:
            "params": task["params"], "seed": task["seed"], "status": "failed",
            "expected_body": task.get("expected_body"), "transport": task["transport"],
            "reason": ("timeout" if rc is None else f"attempt process exit {rc}") + (f": {out_text}" if out_text else "")}
-    if rc is not None and rc < 0 and -rc in (signal.SIGTERM, signal.SIGINT, signal.SIGKILL):
+    if rc is not None and (rc in INTERRUPTED_RC or (rc < 0 and -rc in (signal.SIGTERM, signal.SIGINT, signal.SIGKILL))):
         res["interrupted"] = True   # killed by us (an interrupt): not a result, done again on resume
         return res
     if d.exists():
