@@ -39,5 +39,5 @@ contact_free:
   seeds: {first: 1, count: 60}
   duration_s: 12.0
 thresholds: {source: contact_free, factor: 2.0}
-tradeoff_factors: [1.0, 1.25, 1.5, 2.0, 2.5, 3.0]     # x the derived thresholds = factor 2 .. 6
+tradeoff_factors: [0.5, 0.625, 0.75, 0.875, 1.0, 1.5, 2.0]   # x the derived thresholds: factor 1 .. 4
 timeout_s: 600

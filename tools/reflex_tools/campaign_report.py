@@ -106,7 +106,9 @@ def report(d: Path, out: Path | None = None) -> Path:
     L.append("## Detection delay per scenario and method\n")
     L.append("Δt_det = first sample over the threshold − contact onset (analysis.py), at the thresholds the "
              "run used. The oracle (true projected wrench against the direct_ekf threshold) is the bound no "
-             "estimate can beat with these thresholds.\n")
+             "estimate can beat with these thresholds. The robot reacts on the detector's primary method "
+             "(direct_ekf unless a run's detector config says otherwise): a slower method that the retracting "
+             "robot's contact force never brings over its threshold counts as not detected.\n")
     L.append("| scenario | method | runs | detected | median [ms] | p90 [ms] | max [ms] |\n|---|---|---|---|---|---|---|")
     fig, axes = plt.subplots(1, max(1, len(scen)), figsize=(4.2 * max(1, len(scen)), 3.6), squeeze=False)
     for ax, s in zip(axes[0], scen):
@@ -147,11 +149,23 @@ def report(d: Path, out: Path | None = None) -> Path:
         fp[m] = n
     L.append(f"{len(free)} contact-free runs, {hours * 60:.1f} min; a false positive is a rising edge of "
              "any |F_i| > thr_i. Upper bound: one-sided 95 % Poisson bound (3 / T for none).\n")
-    L.append("| method | false positives | per hour | 95 % upper bound per hour |\n|---|---|---|---|")
+    cvfp = {}
+    if src == "contact_free" and len(free) >= 2:
+        L.append(f"These runs made the thresholds (in-sample); the last columns judge each half of them by "
+                 f"the thresholds of the other half ({dfac:g} × its largest |estimate|, 2-fold by run index), "
+                 "which is what unseen contact-free motion would meet.\n")
+        cvfp = {m: _crossvalidated_fp(free, sigs, m, dfac) for m in methods if m != ORACLE}
+    L.append("| method | false positives | per hour | 95 % upper bound per hour |"
+             + (" held out (2-fold) | per hour | 95 % upper bound |\n|---|---|---|---|---|---|---|" if cvfp else "\n|---|---|---|---|"))
     for m in methods:
         if m == ORACLE:
             continue
-        L.append(f"| {m} | {fp[m]} | {_f(fp[m] / hours if hours else None)} | {_f(poisson_upper(fp[m], hours))} |")
+        row = f"| {m} | {fp[m]} | {_f(fp[m] / hours if hours else None)} | {_f(poisson_upper(fp[m], hours))} |"
+        if cvfp:
+            c = cvfp.get(m)
+            row += (f" {c} | {_f(c / hours if hours else None)} | {_f(poisson_upper(c, hours))} |" if c is not None
+                    else " – | – | – |")
+        L.append(row)
     L.append("")
     if hours:
         fig, ax = plt.subplots(figsize=(6, 3.2))
@@ -176,6 +190,15 @@ def report(d: Path, out: Path | None = None) -> Path:
              f"by each factor; x: {xl}. A contact run's robot reacted at the thresholds it used, so a larger "
              "threshold that the retracting robot no longer reaches counts as not detected (censored): "
              "the delays above 1× are lower bounds of what a robot reacting later would see.\n")
+    # Thresholds derived from these very runs never cross in them at factor >= 1: the false-positive
+    # side of the trade-off is then 2-fold cross-validated (odd runs' thresholds on the even runs
+    # and the other way round), so every run is judged by thresholds it did not make.
+    cv = src == "contact_free" and len(free) >= 2
+    if cv:
+        L.append("The contact-free runs made the thresholds, so their own false positives at factor ≥ 1 are "
+                 "zero by construction: the false-positive rates below are **2-fold cross-validated** — "
+                 "thresholds derived (× factor) from the runs of odd index, counted on those of even index, "
+                 "and the other way round.\n")
     head = "| method | " + " | ".join(f"{x:g}" for x in xs) + " |"
     L.append("False positives per hour:\n\n" + head + "\n|---" * 1 + "|---" * len(xs) + "|")
     trade = {}
@@ -187,8 +210,11 @@ def report(d: Path, out: Path | None = None) -> Path:
         fph, med, rate = [], [], []
         for f in factors:
             t = [f * b for b in base]
-            n = sum(crossing_count(sigs[id(r)][f"w_{m}"], t) for r in free if f"w_{m}" in sigs[id(r)])
-            fph.append(n / hours if hours and m != ORACLE else None)
+            if cv:
+                n = _crossvalidated_fp(free, sigs, m, f * dfac)
+            else:
+                n = sum(crossing_count(sigs[id(r)][f"w_{m}"], t) for r in free if f"w_{m}" in sigs[id(r)])
+            fph.append(n / hours if hours and m != ORACLE and n is not None else None)
             dl = []
             for r in contact:
                 sg = csigs[id(r)]
@@ -212,7 +238,7 @@ def report(d: Path, out: Path | None = None) -> Path:
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
         for m, (fph, med, rate) in trade.items():
             if m != ORACLE and hours:
-                a1.plot(xs, [v if v else np.nan for v in fph], "o-", label=m)
+                a1.plot(xs, [v if v is not None else np.nan for v in fph], "o-", label=m)
             a2.plot(xs, [v if v is not None else np.nan for v in med], "o-" if m != ORACLE else "k--", label=m)
         a1.set_yscale("symlog", linthresh=1.0)
         a1.set_xlabel(xl)
@@ -279,6 +305,19 @@ def report(d: Path, out: Path | None = None) -> Path:
     atomic.write_text(p, "\n".join(L) + "\n")
     print(f"report: {p}")
     return p
+
+
+def _crossvalidated_fp(free, sigs, m, factor):
+    """False positives of method m over the contact-free runs, each half judged by the thresholds
+    (factor x the largest |estimate| per axis) of the other half (by run index parity)."""
+    halves = [[r for r in free if r["index"] % 2 == k and f"w_{m}" in sigs[id(r)]] for k in (0, 1)]
+    if not all(halves):
+        return None
+    n = 0
+    for a, b in ((0, 1), (1, 0)):
+        peak = np.max([np.max(sigs[id(r)][f"w_{m}"], axis=0) for r in halves[a] if len(sigs[id(r)][f"w_{m}"])], axis=0)
+        n += sum(crossing_count(sigs[id(r)][f"w_{m}"], factor * peak) for r in halves[b])
+    return n
 
 
 def _scenario_stiffness(name: str) -> float:
