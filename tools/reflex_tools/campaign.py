@@ -40,6 +40,9 @@ from .paths import REPO
 SKIP_S = 0.2            # [s] start-up left out of contact-free signals (as the thresholds' derivation)
 WINDOW_S = 0.25         # [s] contact-run signals kept from the onset on (trade-off recomputation)
 DEFAULT_TIMEOUT_S = 900.0
+# failures of the machine rather than of the run (a service binary being rebuilt beside the
+# campaign, seen): recorded, and done again when the campaign is started again
+ENVIRONMENT_ERRORS = ("missing service executables", "reflex-record not found", "Text file busy")
 INTERRUPTED_RC = (128 + signal.SIGINT, 128 + signal.SIGTERM)   # the launcher's exit status on a signal
 CSV_FIXED = ["run_id", "index", "kind", "scenario"]
 CSV_TAIL = ["method", "status", "detected", "detection_delay_ms", "threshold", "false_positives",
@@ -121,6 +124,8 @@ def run_here(task: dict) -> dict:
     except (Exception, SystemExit) as e:   # run_scenario ends a refused run with SystemExit
         res["status"] = "failed"
         res["reason"] = _failure_reason(d, f"{type(e).__name__}: {e}")
+    if res["status"] != "ok" and any(k in (res["reason"] or "") for k in ENVIRONMENT_ERRORS):
+        res["retry"] = True   # the machine's fault, not the run's: done again on the next start
     res["wall_s"] = round(time.monotonic() - t0, 2)
     if not task.get("keep_logs"):
         for f in ("run.lcmlog", "run.lcmlog.stats.json"):
@@ -524,7 +529,11 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
     for t in tasks:
         f = Path(t["run_dir"]) / "result.json"
         if f.exists():
-            done[t["index"]] = json.loads(f.read_text())
+            r = json.loads(f.read_text())
+            if r.get("retry"):
+                shutil.rmtree(f.parent, ignore_errors=True)
+                continue
+            done[t["index"]] = r
     free = [t for t in tasks if t["kind"] == "free"]
     contact = [t for t in tasks if t["kind"] == "contact"]
     no_reaction = out / "detector_no_reaction.yaml"
@@ -609,7 +618,10 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
          "contact_free_runs": len([1 for t in free if done.get(t["index"], {}).get("status") == "ok"]),
          "thresholds": campaign_thr["thr"]}, indent=1) + "\n")
     failed = [r for r in done.values() if r["status"] != "ok"]
-    log(f"[campaign] finished: {len(done)} runs, {len(failed)} failed; table {out / 'results.csv'}")
+    env = [r for r in failed if r.get("retry")]
+    log(f"[campaign] finished: {len(done)} runs, {len(failed)} failed; table {out / 'results.csv'}"
+        + (f"; {len(env)} of them for the machine's reasons (e.g. a service binary missing): start the same "
+           "command again to do them again" if env else ""))
     return {"done": len(done), "failed": len(failed), "runs": len(tasks), "table": out / "results.csv",
             "thresholds": campaign_thr["thr"], "results": [done[i] for i in sorted(done)],
             "tasks": tasks}
