@@ -107,8 +107,12 @@ def test_interrupted_campaign_resumes(local, tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "reflex_tools.cli", "campaign", "run", str(spec), "--out", str(d),
                           "--workers", "1"], stderr=subprocess.PIPE, text=True, env=env)
     t_end = time.monotonic() + 300
-    while time.monotonic() < t_end and len(list((d / "runs").glob("*/result.json"))) < 2:
-        time.sleep(0.2)
+    # kill while a run is under way (its .part folder exists), after two have finished
+    while time.monotonic() < t_end and (len(list((d / "runs").glob("*/result.json"))) < 2
+                                        or not [x for x in (d / "runs").glob("*.part-*") if x.is_dir()]):
+        time.sleep(0.1)
+    time.sleep(0.3)   # into the run: its services start
+    under_way = {x.name.split(".part-")[0] for x in (d / "runs").glob("*.part-*") if x.is_dir()}
     p.send_signal(signal.SIGTERM)
     err = p.communicate(timeout=60)[1]
     assert p.returncode == 130, err
@@ -117,7 +121,8 @@ def test_interrupted_campaign_resumes(local, tmp_path):
     assert 2 <= len(first) < 5
     # the run the interrupt cut short left no result (it is done again), only finished ones did
     assert all(json.loads(f.read_text())["status"] == "ok" for f in first), [f.read_text() for f in first]
-    assert list((d / "runs").glob("*.part-*")), "the interrupt should have hit a run under way"
+    # the run the signal cut short (over udpm a run takes seconds: always one) left no result
+    assert under_way and not any((d / "runs" / n / "result.json").exists() for n in under_way)
     # a different spec in the same folder is refused
     other = write(tmp_path, SPEC.replace("[0.4, 0.6]", "[0.4, 0.5]"), "other.yaml")
     r = reflex("campaign", "run", other, "--out", d, check=False)
