@@ -48,9 +48,7 @@ def table(d):
 
 
 @pytest.fixture(scope="module")
-def local(tmp_path_factory, request):
-    if request.config.getoption("--co", default=False):
-        return None
+def local(tmp_path_factory):
     from reflex_tools import paths
 
     if paths.have_services():

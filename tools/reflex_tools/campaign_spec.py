@@ -91,8 +91,16 @@ def _num(x):
 
 def spec_hash(doc: dict) -> str:
     """Hash of the parsed spec (comments and layout do not count) and of the contents of the
-    config files it names, so a changed estimator file is a different campaign."""
+    scenario and config files it names, so a changed scenario or estimator file is a different
+    campaign."""
     h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode())
+    names = list((doc.get("contact") or {}).get("scenarios") or [])
+    if isinstance(doc.get("contact_free"), dict):
+        names.append(doc["contact_free"].get("scenario", FREE_SCENARIO))
+    for n in names:
+        f = scenario_dir() / f"{n}.yaml"
+        if isinstance(n, str) and f.is_file():
+            h.update(f.read_bytes())
     params = ((doc.get("contact") or {}).get("parameters") or {})
     for k in FILE_PARAMS:
         spec = params.get(k)
