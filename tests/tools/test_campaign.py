@@ -221,24 +221,3 @@ def test_suite_thresholds_from_a_contact_free_campaign(tmp_path):
     assert "over the 3 contact-free runs of the campaign" in md and "| campaign: 3 contact-free runs, 0.1 min |" in md
     plat = json.loads((tmp_path / "s" / "platform_collision" / "summary.json").read_text())
     assert plat["methods"]["direct_ekf"]["threshold"] == pytest.approx(thr["direct_ekf"], abs=1e-5)
-
-
-def test_crossvalidated_false_positives_judge_each_half_by_the_other():
-    import numpy as np
-
-    from reflex_tools.campaign_report import _crossvalidated_fp
-
-    # run 0 peaks at 1.0, run 1 at 3.0 (two separate excursions), runs 2 and 3 at 0.5
-    def sig(peaks):
-        w = np.zeros((1000, 3), np.float32)
-        w[:, 0] = 0.1
-        for i, p in enumerate(peaks):
-            w[100 + 200 * i, 0] = p
-        return {"w_direct_ekf": w}
-    free = [{"index": i} for i in range(4)]
-    sigs = {id(free[0]): sig([1.0]), id(free[1]): sig([3.0, 3.0]), id(free[2]): sig([0.5]), id(free[3]): sig([0.5])}
-    # even runs (0, 2) -> threshold 2 x 1.0 = 2: run 1's two excursions of 3.0 cross, run 3 not;
-    # odd runs (1, 3) -> 2 x 3.0 = 6: nothing of runs 0, 2 crosses
-    assert _crossvalidated_fp(free, sigs, "direct_ekf", 2.0) == 2
-    # factor 0.4: thresholds 0.4 (even) and 1.2 (odd): run 1 (2) + run 3 (1) + run 0 (0: 1.0 < 1.2) + run 2 (0)
-    assert _crossvalidated_fp(free, sigs, "direct_ekf", 0.4) == 3

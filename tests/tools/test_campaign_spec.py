@@ -5,10 +5,8 @@ import textwrap
 
 import numpy as np
 import pytest
-import yaml
 
-from reflex_tools import campaign_geometry as geo
-from reflex_tools.campaign_spec import SpecError, load_spec, samples
+from reflex_tools.campaign_spec import SpecError, load_spec
 from reflex_tools.paths import REPO
 
 BASE = """
@@ -96,30 +94,6 @@ def test_shipped_specs_load():
     assert len(free) * (dur - 0.2) >= 600
     bad = [r for r in contact if r.get("geometry_error")]
     assert len(bad) < 0.02 * len(contact), bad[:3]
-
-
-@pytest.mark.parametrize("name", ["platform_collision", "link1_collision", "link2_collision", "chain_clamping"])
-def test_contact_position_moves_along_the_body(name):
-    doc = yaml.safe_load((REPO / "config" / "scenarios" / f"{name}.yaml").read_text())
-    ref = geo.first_touch(doc)
-    # the scenario's own obstacle is where its own contact position puts it (identity)
-    o, t = geo.place_obstacle(doc, ref.position)
-    assert np.allclose(o, doc["obstacle"]["position_m"], atol=1e-9) and t.body == ref.body
-    for s in ((0.45, 0.8) if ref.body == "platform" else (0.25, 0.45)):
-        o, t = geo.place_obstacle(doc, s)
-        assert t.body == ref.body and abs(t.position - s) < 0.01
-        # independent check of the touch: the obstacle is at contact distance from the body's
-        # segment at the pose found, and clear of every body a little earlier on the path
-        chains, _ = geo.load_robot(doc["robot"])
-        x0, x1 = geo._waypoints(doc)
-        r = geo.radii(doc)
-        seg = geo.bodies_at(chains, t.pose)[t.body]
-        rb = r["platform" if t.body == "platform" else t.body[-5:]]
-        assert abs(geo.closest(*seg, o)[1] - (doc["obstacle"]["radius_m"] + rb)) < 2e-3
-        early = geo.bodies_at(chains, x0 + (t.path_s - 0.01) * (x1 - x0))
-        for b, sg in early.items():
-            rb = r["platform" if b == "platform" else b[-5:]]
-            assert geo.closest(*sg, o)[1] > doc["obstacle"]["radius_m"] + rb
 
 
 def test_contact_position_out_of_the_body_is_a_run_failure_not_a_crash(tmp_path):

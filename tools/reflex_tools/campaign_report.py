@@ -181,7 +181,7 @@ def report(d: Path, out: Path | None = None) -> Path:
         L.append("![false positives per hour](false_positives.png)\n")
 
     # -- trade-off, recomputed from the kept signals
-    xl = (f"threshold factor over the contact-free maximum" if src == "contact_free"
+    xl = ("threshold factor over the contact-free maximum" if src == "contact_free"
           else "scale of the configured thresholds")
     xs = [f * (dfac if src == "contact_free" else 1.0) for f in factors]
     L.append("## Threshold trade-off\n")
