@@ -221,3 +221,28 @@ def test_suite_thresholds_from_a_contact_free_campaign(tmp_path):
     assert "over the 3 contact-free runs of the campaign" in md and "| campaign: 3 contact-free runs, 0.1 min |" in md
     plat = json.loads((tmp_path / "s" / "platform_collision" / "summary.json").read_text())
     assert plat["methods"]["direct_ekf"]["threshold"] == pytest.approx(thr["direct_ekf"], abs=1e-5)
+
+
+def test_transport_follows_run_scenario_signature(monkeypatch):
+    """`transport: auto` is inproc once run_scenario takes `transport`, udpm (a namespace per run)
+    before; asking for inproc from a run_scenario without it is a clear error."""
+    import inspect
+
+    from reflex_tools import campaign, scenario
+    from reflex_tools.campaign_spec import SpecError
+
+    have = "transport" in inspect.signature(scenario.run_scenario).parameters
+    assert campaign.resolve_transport("auto") == ("inproc" if have else "udpm")
+    assert campaign.resolve_transport("udpm") == "udpm"
+
+    def without(name, out, seed=None, sets=(), mode="lockstep"):
+        pass
+
+    def with_transport(name, out, seed=None, sets=(), mode="lockstep", transport="udpm"):
+        pass
+    monkeypatch.setattr(scenario, "run_scenario", without)
+    assert campaign.resolve_transport("auto") == "udpm"
+    with pytest.raises(SpecError, match="transport 'inproc': this run_scenario offers udpm"):
+        campaign.resolve_transport("inproc")
+    monkeypatch.setattr(scenario, "run_scenario", with_transport)
+    assert campaign.resolve_transport("auto") == "inproc"
