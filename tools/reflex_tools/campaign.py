@@ -459,6 +459,7 @@ def prepare(sp, out: Path, keep_logs: bool, overrides: dict | None = None) -> tu
     """Tasks with their paths, the manifest checked or written. overrides (a caller's, e.g. the
     suite's profile): {"sets": [...] for every run, "estimator_config": file, "robot": file}."""
     out.mkdir(parents=True, exist_ok=True)
+    overrides = {k: v for k, v in (overrides or {}).items() if v}   # none given: the spec's own hash
     if overrides:
         import hashlib
 

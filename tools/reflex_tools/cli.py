@@ -97,8 +97,9 @@ def parser() -> argparse.ArgumentParser:
                     help="thresholds and false-positive figures from a campaign of contact-free runs "
                          "(e.g. config/campaigns/contact_free_thresholds.yaml: 60 seeds x 12 s) instead "
                          "of one contact_free_rectangle run (docs/campaigns.md)")
-    su.add_argument("--workers", type=int, help="--free-campaign: local pool size (default: the CPU count)")
-    su.add_argument("--scheduler", metavar="ADDRESS", help="--free-campaign: a Dask scheduler to run it on")
+    su.add_argument("--workers", type=int, help="--free-campaign: local pool size (default: the CPU count); "
+                    "on a cluster run it first with `reflex campaign run SPEC --out OUT/free_campaign "
+                    "--scheduler ADDRESS` (the suite then finds its runs done)")
     su.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
@@ -247,7 +248,7 @@ def _main(args) -> int:
                         holdout_seeds=args.holdout_seeds,
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
                         estimator_config=args.estimator_config, free_campaign=args.free_campaign,
-                        workers=args.workers, scheduler=args.scheduler)
+                        workers=args.workers)
         return 0 if res["ok"] else 1
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
