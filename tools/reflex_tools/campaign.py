@@ -554,6 +554,7 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
         f"{len(done)} already done; transport {info['transport']}; "
         + (f"Dask scheduler {scheduler} ({nworkers} worker threads)" if scheduler else f"local pool of {nworkers}"))
     prog = Progress(len(tasks), len(done), nworkers)
+    prog.failed = sum(r["status"] != "ok" for r in done.values())
     rows_cache = {}
     campaign_thr = {"thr": cfg_thr}
 
