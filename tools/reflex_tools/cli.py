@@ -100,6 +100,13 @@ def parser() -> argparse.ArgumentParser:
                     help="further contact-free runs (seeds 1001, ...) checked for false positives")
     su.add_argument("--estimator-config", help="estimator config YAML for every run (default config/estimator.yaml; "
                                                "the paper's filter: config/estimator_paper.yaml)")
+    su.add_argument("--free-campaign", metavar="SPEC",
+                    help="thresholds and false-positive figures from a campaign of contact-free runs "
+                         "(e.g. config/campaigns/contact_free_thresholds.yaml: 60 seeds x 12 s) instead "
+                         "of one contact_free_rectangle run (docs/campaigns.md)")
+    su.add_argument("--workers", type=int, help="--free-campaign: local pool size (default: the CPU count); "
+                    "on a cluster run it first with `reflex campaign run SPEC --out OUT/free_campaign "
+                    "--scheduler ADDRESS` (the suite then finds its runs done)")
     su.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
@@ -138,6 +145,19 @@ def parser() -> argparse.ArgumentParser:
                     "(isolated); writes DIR/spy_check.json and DIR/spy.png")
     sp.add_argument("--scenario", default="platform_collision", help="scenario for --check")
     sp.add_argument("--mode", default="realtime", choices=["lockstep", "realtime"], help="mode for --check")
+
+    ca = sub.add_parser("campaign", help="many runs over sampled parameters: results table, report (docs/campaigns.md)")
+    csub = ca.add_subparsers(dest="ccmd", required=True)
+    cr = csub.add_parser("run", help="run a campaign spec (resumes an interrupted one in the same --out)")
+    cr.add_argument("spec", help="campaign spec YAML (config/campaigns/*.yaml)")
+    cr.add_argument("--out", required=True, help="campaign directory (results.csv, runs/)")
+    cr.add_argument("--scheduler", metavar="ADDRESS",
+                    help="Dask distributed scheduler (e.g. tcp://host:8786); default: a local process pool")
+    cr.add_argument("--workers", type=int, help="local pool size (default: the CPU count)")
+    cr.add_argument("--keep-logs", action="store_true", help="keep every run's run.lcmlog")
+    crp = csub.add_parser("report", help="figures and report.md of a campaign directory")
+    crp.add_argument("dir", help="campaign directory (of campaign run --out)")
+    crp.add_argument("--out", help="where to write (default DIR/report)")
 
     bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
     bl.add_argument("--seconds", type=float, default=60.0)
@@ -240,8 +260,14 @@ def _main(args) -> int:
                         profile=args.profile, protocol=args.protocol, free_seconds=args.free_seconds,
                         holdout_seeds=args.holdout_seeds,
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
-                        estimator_config=args.estimator_config)
+                        estimator_config=args.estimator_config, free_campaign=args.free_campaign,
+                        workers=args.workers)
         return 0 if res["ok"] else 1
+
+    if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
+        from .campaign import main_campaign
+
+        return main_campaign(args)
 
     if args.cmd == "report":
         from .report import main_report
