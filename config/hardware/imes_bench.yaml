@@ -7,6 +7,7 @@ bus:
   interface: eth1          # the EtherCAT port of the real-time PC (BENCH)
   cycle_time_ms: 1.0       # the paper's 1 kHz
   watchdog_ms: 10.0        # no valid exchange this long -> quick stop (= the robot-side watchdog)
+  max_lost_frames: 3       # frames lost in a row (none came back) -> the bridge stops the drives
 
 drives:                    # one per active joint, joint = chain index 0..2
   - name: drive1

@@ -1,6 +1,7 @@
 // reflex-bridge: the robot side of the pipeline. --backend sim (default): the simulated IMES 3-RRR
-// bench (MuJoCo 2.2); --backend ethercat: the real bench (not part of this build yet: a clear
-// start-up error naming what is missing).
+// bench (MuJoCo 2.2); --backend ethercat: the real bench over EtherCAT (EthercatBackend on the SOEM
+// master, services/ethercat/backend; realtime only). A build without the SOEM master refuses
+// --backend ethercat at start-up, naming what is missing.
 #include <unistd.h>
 
 #include <iostream>
@@ -8,6 +9,10 @@
 #include "bridge.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/config/yaml_reader.h"
+#ifdef REFLEX_HAVE_ETHERCAT
+#include "ethercat_backend.h"
+#include "reflex/ethercat/hardware_config.h"
+#endif
 
 namespace {
 
@@ -29,7 +34,9 @@ int main(int argc, char** argv) {
       "config errors and a backend that cannot start exit 2.",
       {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
        {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: one sample per period"},
-       {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"}});
+       {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"},
+       {"hardware", "FILE", "--backend ethercat: the bus (default config/hardware/imes_bench.yaml); "
+                            "--set hardware.KEY=VALUE overrides its keys, e.g. hardware.bus.interface=eth1"}});
   // --config is the generic service-config flag; for the bridge its config is the scenario.
   const std::string scen = service::flag_value(f, "scenario", f.config_path);
   const std::string mode = service::flag_value(f, "mode", "lockstep");
@@ -46,14 +53,34 @@ int main(int argc, char** argv) {
     std::cerr << prog << ": --backend: expected sim or ethercat, got '" << backend << "'\n";
     return 2;
   }
+#ifndef REFLEX_HAVE_ETHERCAT
   if (backend == "ethercat") {
-    // No EtherCAT backend exists in this build: say what is missing rather than run anything.
-    std::cerr << prog << ": --backend ethercat: this reflex-bridge has no EtherCAT backend: the "
-                 "EtherCAT master and the drive/IMU process data (a robot::Backend, services/robot/"
-                 "backend.h; contract in docs/hardware.md) are not built in. Use --backend sim, or a "
-                 "build with the EtherCAT backend.\n";
+    // This build has no SOEM master: say what is missing rather than run anything.
+    std::cerr << prog << ": --backend ethercat: this reflex-bridge was built without the EtherCAT "
+                 "master (SOEM; REFLEX_BUILD_ETHERCAT, docs/ethercat.md \"Build\"), so it has no EtherCAT "
+                 "backend. Use --backend sim, or rebuild with the master.\n";
     return 2;
   }
+#endif
+  if (backend == "ethercat" && mode != "realtime") {
+    std::cerr << prog << ": --backend ethercat: --mode " << mode << " refused: a real robot cannot wait for "
+                 "the pipeline's answers, the bus cycle is the clock; use --mode realtime\n";
+    return 2;
+  }
+  // --set hardware.KEY=VALUE goes to the hardware config, every other --set to the scenario.
+  std::vector<std::string> scen_sets, hw_sets;
+  for (const auto& s : f.sets) {
+    if (s.rfind("hardware.", 0) == 0) {
+      if (backend != "ethercat") {
+        std::cerr << prog << ": --set " << s << ": hardware keys need --backend ethercat\n";
+        return 2;
+      }
+      hw_sets.push_back(s.substr(9));
+    } else {
+      scen_sets.push_back(s);
+    }
+  }
+  const std::string hardware = service::flag_value(f, "hardware", "config/hardware/imes_bench.yaml");
   for (const auto& e : f.extra)
     if (e.first.empty()) {
       std::cerr << prog << ": unexpected argument '" << e.second << "' (see --help)\n";
@@ -63,7 +90,7 @@ int main(int argc, char** argv) {
   opt.lockstep = mode == "lockstep";
   opt.max_runtime_s = f.max_runtime_s;
   try {
-    opt.scenario = bridge::load_scenario(resolve(scen), f.sets);
+    opt.scenario = bridge::load_scenario(resolve(scen), scen_sets);
     std::string robot = !f.robot_path.empty() ? f.robot_path
                         : !opt.scenario.robot.empty() ? opt.scenario.robot
                                                       : "config/robots/imes_bench_sim.yaml";
@@ -72,6 +99,36 @@ int main(int argc, char** argv) {
     std::cerr << prog << ": config error: " << e.what() << "\n";
     return 2;
   }
+#ifdef REFLEX_HAVE_ETHERCAT
+  if (backend == "ethercat") {
+    ethercat::HardwareConfig hw;
+    try {
+      hw = ethercat::load_hardware(resolve(hardware), hw_sets);
+    } catch (const config::ConfigError& e) {
+      std::cerr << prog << ": config error: " << e.what() << "\n";
+      return 2;
+    }
+    service::install_signal_handlers();
+    auto lcm = service::make_lcm(f, prog, service::Source::kBridge);
+    try {
+      robot::LoopOptions lo;
+      lo.scenario = opt.scenario;
+      // The controller's model as the sim backend's: the robot file's physical masses.
+      lo.robot = bridge::simulated_model_config(opt.robot);
+      lo.lockstep = false;
+      lo.max_runtime_s = opt.max_runtime_s;
+      lo.program = prog;
+      ethercat::EthercatBackend be(hw, lo.robot);
+      robot::RobotLoop loop(lo, be, *lcm);
+      std::cerr << prog << ": EtherCAT on " << hw.interface << ": " << be.master().found().size()
+                << " slaves in OP, drives enabled; " << service::channel_filter_note(*lcm) << "\n";
+      return loop.run();
+    } catch (const std::exception& e) {
+      std::cerr << prog << ": " << e.what() << "\n";
+      return 2;
+    }
+  }
+#endif
   service::install_signal_handlers();
   auto lcm = service::make_lcm(f, prog, service::Source::kBridge);
   try {

@@ -35,3 +35,7 @@ set(REFLEX_ETHERCAT_MASTER ON CACHE INTERNAL "SOEM master built")
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/master/CMakeLists.txt)
   add_subdirectory(master)
 endif()
+# The bridge's EtherCAT backend (needs the master and reflex_robot).
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/backend/CMakeLists.txt)
+  add_subdirectory(backend)
+endif()

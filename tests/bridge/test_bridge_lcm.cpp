@@ -593,7 +593,7 @@ TEST_CASE("A latched STOP is obeyed whatever sample it answers; other late answe
   }
 }
 
-TEST_CASE("The bridge's --backend: sim by default, ethercat refused naming what is missing, "
+TEST_CASE("The bridge's --backend: sim by default, ethercat in lockstep refused, "
           "sample_period_s reaches every stamp", "[bridge][lcm][backend]") {
   require_netns();
   auto once = [](std::vector<std::string> a) {
@@ -611,8 +611,10 @@ TEST_CASE("The bridge's --backend: sim by default, ethercat refused naming what 
 
   RunResult e = once(args("platform_collision", {}, {"--backend", "ethercat"}));
   CHECK(e.exit_code == 2);
-  CHECK(e.stderr_text.find("no EtherCAT backend") != std::string::npos);
-  CHECK(e.stderr_text.find("services/robot/backend.h") != std::string::npos);
+  // Built with the SOEM master: lockstep (the default mode) is refused on hardware; without it,
+  // the missing master is named.
+  CHECK((e.stderr_text.find("--mode lockstep refused: a real robot cannot wait") != std::string::npos ||
+         e.stderr_text.find("built without the EtherCAT master") != std::string::npos));
   e = once(args("platform_collision", {}, {"--backend", "mujoco"}));
   CHECK(e.exit_code == 2);
   CHECK(e.stderr_text.find("expected sim or ethercat, got 'mujoco'") != std::string::npos);

@@ -70,6 +70,15 @@ def parser() -> argparse.ArgumentParser:
                           "scenario's own robot")
     run.add_argument("--fault", action="append", default=[],
                      help="kill:SERVICE[@T] | flood:CHANNEL[@T][:RATE] | nan:imu[@T] | drop:imu[@T][:MS]")
+    run.add_argument("--backend", choices=["sim", "ethercat"], default="sim",
+                     help="sim (default): the bridge simulates the bench; ethercat: the bridge's EtherCAT "
+                          "backend (SOEM) against reflex-ethercat-emu with the scenario's MuJoCo world on a "
+                          "veth pair in the run's namespace; realtime only (docs/hardware.md)")
+    run.add_argument("--hardware", metavar="FILE",
+                     help="--backend ethercat: the bus config (default config/hardware/imes_bench.yaml)")
+    run.add_argument("--bus-fault", action="append", default=[], metavar="SAMPLE:CMD",
+                     help="--backend ethercat: an emulator drill at a world sample, e.g. '400:drop 5', "
+                          "'400:fault 2', '400:link-down 100', '400:stall', or wrong-identity:POS")
     run.add_argument("--spy", action="store_true", help="start lcm-spy inside the run's namespace")
     run.add_argument("--two-hosts", action="store_true",
                      help="the bridge on a simulated robot PC, the other services and the recorder on a "
@@ -206,13 +215,17 @@ def _main(args) -> int:
                 return 2
             try:
                 with pipeline_link() if args.two_hosts else nullcontext() as link:
+                    # a robot on a bus runs realtime: that is the default with --backend ethercat
+                    mode = ("realtime" if args.backend == "ethercat" and
+                            not any(a == "--mode" or a.startswith("--mode=") for a in sys.argv) else args.mode)
                     summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set,
-                                                 mode=args.mode, faults=args.fault, spy=args.spy,
+                                                 mode=mode, faults=args.fault, spy=args.spy,
                                                  detector_config=args.detector_config, svc_sets=svc,
                                                  estimator_config=args.estimator_config,
                                                  echo=args.echo, robot=args.robot,
                                                  hosts=link.process_map() if link else None,
-                                                 transport=args.transport)
+                                                 transport=args.transport, backend=args.backend,
+                                                 hardware=args.hardware, bus_faults=args.bus_fault)
             except HostsError as e:
                 print(f"reflex scenario run --two-hosts: {e}", file=sys.stderr)
                 return 2

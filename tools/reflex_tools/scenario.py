@@ -289,7 +289,8 @@ def services_robot_args(out: Path, robot) -> dict:
 
 
 def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, spy: bool,
-                log_url: str, robot=None, estimator_config=None) -> list[ProcSpec]:
+                log_url: str, robot=None, estimator_config=None, backend: str = "sim",
+                hardware=None, bus_args=()) -> list[ProcSpec]:
     missing = have_services()
     if missing:
         raise SystemExit(f"reflex: missing service executables {missing} in {service_exe('x').parent} "
@@ -326,12 +327,24 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         from .spy import spy_spec
 
         specs.append(spy_spec())
+    if backend == "ethercat":
+        # the emulated bus with the scenario's world behind it, then the EtherCAT bridge on it
+        from . import ethercat_run
+
+        world_sets = ([f"seed={seed}"] if seed is not None else []) + list(sets)
+        specs.append(ethercat_run.emulator_spec(str(service_exe("ethercat-emu")), scen, hardware, world_sets,
+                                                bus_args))
+        bridge_args += ethercat_run.bridge_args(hardware)
     specs.append(ProcSpec("bridge", str(service_exe("bridge")), bridge_args + extra("bridge"),
                           ready="none", ends_run=True))
     # real-time scheduling of the pipeline, as on a robot PC: default in realtime mode where
     # permitted (REFLEX_RT_PRIORITY=N overrides, 0 turns it off; see rtprio.py)
     prio = rtprio.pipeline_priority(mode == "realtime", "reflex scenario run")
     rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex scenario run") if prio else None)
+    if backend == "ethercat":
+        from . import ethercat_run
+
+        ethercat_run.prioritise(specs, prio, rtprio.PRIORITY_LADDER)
     return specs
 
 
@@ -351,14 +364,29 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
                  spy: bool = False, detector_config=None, svc_sets=None, progress: bool = True,
                  echo: bool = False, thresholds_override=None, max_wall_s: float | None = None,
                  robot=None, on_start=None, hosts: dict | None = None, estimator_config=None,
-                 transport: str = "udpm") -> dict:
+                 transport: str = "udpm", backend: str = "sim", hardware=None, bus_faults=()) -> dict:
     """Runs one scenario (must be inside a private namespace, or with an explicit LCM_DEFAULT_URL)
     and returns its summary (also written to out/summary.json). on_start(spec, popen): called
     after each process started (drills and benchmarks, e.g. bench_record's stalls). hosts: command
     prefix per process name, to run processes on other hosts of a hosts.Link (the runner itself,
     its status watch and fault plan stay in this namespace, which must reach theirs).
     transport: "udpm" (default, the reference: four processes, the recorder) or "inproc"
-    (reflex-inproc, one process on memq://, lockstep only, no namespace needed; see run_inproc)."""
+    (reflex-inproc, one process on memq://, lockstep only, no namespace needed; see run_inproc).
+    backend: "sim" (the bridge simulates) or "ethercat" (the bridge's EtherCAT backend against
+    reflex-ethercat-emu with the scenario's MuJoCo world on a veth pair in this namespace; realtime
+    only; hardware: the bus config, bus_faults: the emulator's drills, see ethercat_run.py)."""
+    if backend not in ("sim", "ethercat"):
+        raise SystemExit(f"reflex scenario run: backend {backend!r}: expected sim or ethercat")
+    bus_args = ()
+    if backend == "ethercat":
+        from . import ethercat_run
+
+        ethercat_run.check_run(mode, transport, hosts)
+        hardware = ethercat_run.hardware_path(hardware)
+        bus_args = ethercat_run.parse_bus_faults(bus_faults)
+        ethercat_run.make_veth()
+    elif bus_faults or hardware:
+        raise SystemExit("reflex scenario run: --hardware / --bus-fault need --backend ethercat")
     if transport not in TRANSPORTS:
         raise SystemExit(f"reflex scenario run: transport {transport!r}: expected one of {', '.join(TRANSPORTS)}")
     if transport == "inproc":
@@ -376,7 +404,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     write_pidfile(out / "netns.pid")
     sets = list(sets) + bridge_sets(parse_faults(faults))
     specs = build_specs(scen, out, mode, seed, sets, detector_config, svc_sets or {}, spy,
-                        with_url_opts(url, LOGGER_URL_OPTS), robot=robot, estimator_config=estimator_config)
+                        with_url_opts(url, LOGGER_URL_OPTS), robot=robot, estimator_config=estimator_config,
+                        backend=backend, hardware=hardware, bus_args=bus_args)
     for s in specs:
         s.quiet = not echo and s.name != "spy"
     # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
@@ -443,7 +472,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
 
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
                       "commands": {s.name: [s.command] + s.args for s in specs},
-                      "sets": list(sets), "transport": "udpm"}
+                      "sets": list(sets), "transport": "udpm", "backend": backend}
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
                                    if k in udp1}
     summary["run"]["exits"] = {n: launcher.describe_exit(p.returncode) for n, p in launcher.procs.items()}

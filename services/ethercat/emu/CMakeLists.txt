@@ -5,3 +5,11 @@ target_link_libraries(reflex_ethercat_emu PUBLIC reflex_ethercat)
 add_executable(reflex-ethercat-emu main.cpp)
 target_link_libraries(reflex-ethercat-emu PRIVATE reflex_ethercat_emu)
 target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_VERSION="${PROJECT_VERSION}" REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")
+# The simulated world behind the bus (--scenario): the sim backend's MuJoCo bench and sensor
+# models, and REFLEX_TRUTH over LCM. Only where the sim bridge is built (REFLEX_BUILD_SIM).
+if(TARGET reflex_bridge)
+  target_sources(reflex-ethercat-emu PRIVATE mujoco_plant.cpp)
+  target_link_libraries(reflex-ethercat-emu PRIVATE reflex_bridge reflex_service)
+  target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_EMU_MUJOCO=1)
+  target_compile_options(reflex-ethercat-emu PRIVATE -fno-strict-aliasing)
+endif()

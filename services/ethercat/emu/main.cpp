@@ -3,6 +3,8 @@
 // frames through a raw AF_PACKET socket (EtherType 0x88A4). Faults are injected from the command
 // line (--at CYCLE:COMMAND) or a control socket (--control PATH, one command per datagram):
 //   link-down MS | drop N | fault POS | fault-hold POS | clear POS | stall | unstall | quit
+// --scenario FILE puts the MuJoCo bench behind the bus (mujoco_plant.h): the scenario's robot,
+// obstacle, profile and seed, and REFLEX_TRUTH on LCM (evaluation in simulation only).
 #include <arpa/inet.h>
 #include <linux/if_packet.h>
 #include <net/if.h>
@@ -15,13 +17,20 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "plant.h"
 #include "reflex/config/yaml_reader.h"
+#ifdef REFLEX_EMU_MUJOCO
+#include "mujoco_plant.h"
+#include "reflex/config/robot_yaml.h"
+#include "reflex/service/runtime.h"
+#endif
 #include "reflex/ethercat/hardware_config.h"
 #include "slaves.h"
 
@@ -42,7 +51,16 @@ void usage() {
       "  fault-hold POS the same, and it persists until 'clear POS'\n"
       "  stall | unstall  the IMU counter stops / runs again\n"
       "  quit\n"
-      "Prints 'ready' on stdout once it listens.\n");
+      "Prints 'ready' on stdout once it listens.\n"
+      "The simulated world (a build with MuJoCo):\n"
+      "  --scenario FILE [--set KEY=VALUE]... [--robot FILE] [--keys FILE] [--lcm-url URL]\n"
+      "      the MuJoCo bench of the scenario behind the bus (its robot, obstacle, profile, seed),\n"
+      "      one world sample per process-data frame, starting with the first frame after all\n"
+      "      drives are enabled; publishes REFLEX_TRUTH signed as the bridge (ground truth for the\n"
+      "      analysis: simulation only) and ends duration_s + 2 s of sample time after sample 0.\n"
+      "      --at CYCLE then counts world samples. Without --scenario: a first-order joint model.\n"
+      "Every controlword change is logged to stderr with the world sample, e.g.\n"
+      "  [emu] drive 2: controlword 0x0002 (quick stop) at sample 412 (frame 530, rx 531): operation enabled -> quick stop active\n");
 }
 
 bool set_link(const std::string& ifname, bool up) {
@@ -61,8 +79,11 @@ bool set_link(const std::string& ifname, bool up) {
 struct Emulator {
   std::string ifname;
   Bus bus;
-  FirstOrderPlant plant;
+  std::unique_ptr<Plant> plant;
   PlantInput plant_in;
+  // The world's sample (-1: not started, or no world): set by the MuJoCo plant.
+  std::function<long long()> world_sample = [] { return -1LL; };
+  std::uint64_t rx_frames = 0;  // EtherCAT frames received (dropped ones included)
   std::vector<EmuDrive*> drives_by_pos = std::vector<EmuDrive*>(8, nullptr);
   EmuImu* imu = nullptr;
   int drop = 0;
@@ -76,7 +97,8 @@ struct Emulator {
     std::string c;
     long arg = 0;
     is >> c >> arg;
-    std::fprintf(stderr, "[emu] cycle %llu: %s\n", static_cast<unsigned long long>(bus.pd_frames), line.c_str());
+    std::fprintf(stderr, "[emu] cycle %llu: %s (sample %lld, rx %llu)\n", static_cast<unsigned long long>(bus.pd_frames),
+                 line.c_str(), world_sample(), static_cast<unsigned long long>(rx_frames));
     if (c == "link-down") {
       link_down = set_link(ifname, false);
       link_up_at = std::chrono::steady_clock::now() + std::chrono::milliseconds(arg);
@@ -104,6 +126,8 @@ int main(int argc, char** argv) {
   int wrong_identity = 0;
   std::multimap<unsigned long long, std::string> schedule;
   bool verbose = false;
+  std::string scenario_path, robot_path, keys_path, lcm_url;
+  std::vector<std::string> sets;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -117,6 +141,11 @@ int main(int argc, char** argv) {
     else if (a == "--control") control = next();
     else if (a == "--wrong-identity") wrong_identity = std::atoi(next().c_str());
     else if (a == "--verbose") verbose = true;
+    else if (a == "--scenario") scenario_path = next();
+    else if (a == "--set") sets.push_back(next());
+    else if (a == "--robot") robot_path = next();
+    else if (a == "--keys") keys_path = next();
+    else if (a == "--lcm-url") lcm_url = next();
     else if (a == "--at") {
       const std::string v = next();
       const auto colon = v.find(':');
@@ -136,6 +165,42 @@ int main(int argc, char** argv) {
   Emulator emu;
   emu.ifname = ifname;
   emu.verbose = verbose;
+  double world_end_s = 0.0;  // [s] of sample time: the world ends then (0: never)
+#ifdef REFLEX_EMU_MUJOCO
+  reflex::service::LcmPtr lcm;
+  MujocoPlant* world = nullptr;
+  if (!scenario_path.empty()) {
+    try {
+      const auto sc = reflex::robot::load_scenario(scenario_path, sets);
+      const std::string rp = !robot_path.empty() ? robot_path
+                             : !sc.robot.empty() ? sc.robot
+                                                 : "config/robots/imes_bench_sim.yaml";
+      const auto robot = reflex::config::load_robot(rp);
+      reflex::service::CommonFlags f;
+      f.lcm_url = lcm_url;
+      f.keys_path = keys_path;
+      lcm = reflex::service::make_lcm(f, "reflex-ethercat-emu", reflex::service::Source::kBridge);
+      auto p = std::make_unique<MujocoPlant>(sc, robot, cfg, lcm.get());
+      world = p.get();
+      world_end_s = sc.duration_s + 2.0;
+      emu.plant = std::move(p);
+    } catch (const reflex::config::ConfigError& e) {
+      std::fprintf(stderr, "reflex-ethercat-emu: config error: %s\n", e.what());
+      return 2;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "reflex-ethercat-emu: %s\n", e.what());
+      return 2;
+    }
+    emu.world_sample = [world] { return static_cast<long long>(world->sample()); };
+  }
+#else
+  if (!scenario_path.empty()) {
+    std::fprintf(stderr, "reflex-ethercat-emu: --scenario needs a build with MuJoCo (the sim bridge)\n");
+    return 2;
+  }
+#endif
+  if (!emu.plant) emu.plant = std::make_unique<FirstOrderPlant>();
+  const bool world_plant = !scenario_path.empty();
   // Slaves in bus order, as the config places them.
   const int n = cfg.slave_count();
   for (int pos = 1; pos <= n; ++pos) {
@@ -143,7 +208,7 @@ int main(int argc, char** argv) {
     if (cfg.imu.position == pos) {
       Identity id = cfg.imu.identity;
       if (wrong_identity == pos) id.product += 1;
-      auto s = std::make_unique<EmuImu>(pos, last, id, &emu.plant);
+      auto s = std::make_unique<EmuImu>(pos, last, id, emu.plant.get());
       emu.imu = s.get();
       emu.bus.slaves.push_back(std::move(s));
       continue;
@@ -152,7 +217,17 @@ int main(int argc, char** argv) {
       if (d.position != pos) continue;
       Identity id = d.identity;
       if (wrong_identity == pos) id.product += 1;
-      auto s = std::make_unique<EmuDrive>(pos, last, id, d.scaling, d.joint, &emu.plant, &emu.plant_in);
+      auto s = std::make_unique<EmuDrive>(pos, last, id, d.scaling, d.joint, emu.plant.get(), &emu.plant_in);
+      s->on_controlword = [&emu](int p, std::uint16_t cw, DriveState from, DriveState to) {
+        const char* what = (cw & 0x80) ? "fault reset"
+                           : (cw & 0x06) == 0x02 ? "quick stop"
+                           : (cw & 0x02) == 0 ? "disable voltage"
+                           : (cw & 0x0F) == 0x0F ? "enable operation"
+                           : (cw & 0x07) == 0x07 ? "switch on" : "shutdown";
+        std::fprintf(stderr, "[emu] drive %d: controlword 0x%04x (%s) at sample %lld (frame %llu, rx %llu): %s -> %s\n", p,
+                     cw, what, emu.world_sample(), static_cast<unsigned long long>(emu.bus.pd_frames),
+                     static_cast<unsigned long long>(emu.rx_frames), to_string(from), to_string(to));
+      };
       emu.drives_by_pos[pos] = s.get();
       emu.bus.slaves.push_back(std::move(s));
     }
@@ -179,6 +254,26 @@ int main(int argc, char** argv) {
   std::printf("ready\n");
   std::fflush(stdout);
 
+  // The MuJoCo world steps inside the frame, before it is answered; schedule by world sample.
+  std::int64_t last_scheduled = -1;
+  auto run_schedule = [&](unsigned long long at) {
+    auto range = schedule.equal_range(at);
+    for (auto it = range.first; it != range.second; ++it) emu.command(it->second);
+  };
+  if (world_plant) {
+    emu.bus.between = [&] {
+      emu.plant->step(cfg.cycle_time_s, emu.plant_in);
+      const long long ks = emu.world_sample();
+      if (ks >= 0 && ks != last_scheduled) {
+        last_scheduled = ks;
+        run_schedule(static_cast<unsigned long long>(ks));
+        if (world_end_s > 0 && ks * cfg.cycle_time_s > world_end_s) {
+          std::fprintf(stderr, "[emu] world: sample %lld, past duration_s + 2 s; quitting\n", ks);
+          emu.quit = true;
+        }
+      }
+    };
+  }
   std::vector<std::uint8_t> buf(2048);
   while (!emu.quit) {
     if (emu.link_down && std::chrono::steady_clock::now() >= emu.link_up_at) {
@@ -196,14 +291,19 @@ int main(int argc, char** argv) {
     if (!(fds[0].revents & POLLIN)) continue;
     const ssize_t k = recv(sock, buf.data(), buf.size(), 0);
     if (k <= 0) continue;
-    if (emu.drop > 0) { --emu.drop; continue; }
+    ++emu.rx_frames;
+    if (emu.drop > 0) {
+      --emu.drop;
+      std::fprintf(stderr, "[emu] dropped frame (rx %llu, sample %lld)\n", static_cast<unsigned long long>(emu.rx_frames),
+                   emu.world_sample());
+      continue;
+    }
     const std::uint64_t before = emu.bus.pd_frames;
     if (!emu.bus.process(buf.data(), static_cast<int>(k), cfg.cycle_time_s)) continue;
     if (send(sock, buf.data(), static_cast<size_t>(k), 0) < 0 && verbose) std::perror("[emu] send");
-    if (emu.bus.pd_frames != before) {
-      emu.plant.step(cfg.cycle_time_s, emu.plant_in);
-      auto range = schedule.equal_range(emu.bus.pd_frames);
-      for (auto it = range.first; it != range.second; ++it) emu.command(it->second);
+    if (emu.bus.pd_frames != before && !world_plant) {
+      emu.plant->step(cfg.cycle_time_s, emu.plant_in);
+      run_schedule(emu.bus.pd_frames);
     }
   }
   close(sock);

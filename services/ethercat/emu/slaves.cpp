@@ -302,6 +302,13 @@ std::uint16_t EmuDrive::statusword() const {
 }
 
 void EmuDrive::apply_controlword(std::uint16_t cw) {
+  const std::uint16_t prev = prev_cw_;
+  const DriveState before = state_;
+  step_controlword(cw);
+  if (on_controlword && cw != prev) on_controlword(position(), cw, before, state_);
+}
+
+void EmuDrive::step_controlword(std::uint16_t cw) {
   const bool reset_edge = (cw & 0x80) && !(prev_cw_ & 0x80);
   prev_cw_ = cw;
   if (fault_ && state_ != DriveState::Fault && state_ != DriveState::FaultReactionActive) {
@@ -517,16 +524,44 @@ bool Bus::process(std::uint8_t* frame, int len, double dt_s) {
   const std::uint16_t hdr = get_u16(frame + 14);
   if ((hdr >> 12) != 1) return false;  // EtherCAT commands
   const int end = std::min(len, 16 + (hdr & 0x07FF));
-  // First pass: is there process data in this frame? Then the inputs are refreshed first.
-  bool pd = false;
+  // First pass: is there process data in this frame (and nothing but)?
+  bool pd = false, only_logical = true;
   for (int p = 16; p + 12 <= end;) {
     const std::uint8_t cmd = frame[p];
     const int dlen = get_u16(frame + p + 6) & 0x07FF;
-    if (cmd >= 10 && cmd <= 12) pd = true;
+    if (cmd >= 10 && cmd <= 12) pd = true; else only_logical = false;
     if (!(get_u16(frame + p + 6) & 0x8000)) break;
     p += 10 + dlen + 2;
   }
+  if (pd && only_logical && between) {
+    // Outputs first (on a scratch copy: the slaves' memory takes the master's outputs), the
+    // plant, then the real pass reads the inputs it produced. Logical datagrams have no other
+    // side effects, so the second pass only rewrites the same outputs.
+    std::uint8_t scratch[2048];
+    if (len <= static_cast<int>(sizeof scratch)) {
+      std::memcpy(scratch, frame, static_cast<std::size_t>(len));
+      datagrams(scratch, end);
+      for (auto& s : slaves) s->take_outputs(dt_s);
+      between();
+      for (auto& s : slaves) s->update_inputs();
+      datagrams(frame, end);
+      ++pd_frames;
+      frame[6] |= 0x02;
+      return true;
+    }
+  }
   if (pd) for (auto& s : slaves) s->update_inputs();
+  datagrams(frame, end);
+  if (pd) {
+    for (auto& s : slaves) s->take_outputs(dt_s);
+    ++pd_frames;
+  }
+  // The frame went through the ring: a real ESC marks the source MAC as locally administered.
+  frame[6] |= 0x02;
+  return true;
+}
+
+void Bus::datagrams(std::uint8_t* frame, int end) {
   for (int p = 16; p + 12 <= end;) {
     const std::uint8_t cmd = frame[p];
     std::uint16_t adp = get_u16(frame + p + 2);
@@ -577,13 +612,6 @@ bool Bus::process(std::uint8_t* frame, int len, double dt_s) {
     if (!(lenf & 0x8000)) break;
     p += 10 + dlen + 2;
   }
-  if (pd) {
-    for (auto& s : slaves) s->take_outputs(dt_s);
-    ++pd_frames;
-  }
-  // The frame went through the ring: a real ESC marks the source MAC as locally administered.
-  frame[6] |= 0x02;
-  return true;
 }
 
 }  // namespace reflex::ethercat::emu

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -90,6 +91,9 @@ class EmuDrive : public Slave {
   void take_outputs(double dt_s) override;
 
   void inject_fault(bool persist) { fault_ = true; fault_persists_ = persist; }
+  // Called when the controlword taken from the outputs changes (the emulator logs quick stops
+  // with its sample time): bus position, the new controlword, the state before and after.
+  std::function<void(int, std::uint16_t, DriveState, DriveState)> on_controlword;
   void clear_fault() { fault_persists_ = false; }
   DriveState state() const { return state_; }
 
@@ -104,6 +108,7 @@ class EmuDrive : public Slave {
   std::uint32_t sdo_write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, int size);
   std::uint16_t statusword() const;
   void apply_controlword(std::uint16_t cw);
+  void step_controlword(std::uint16_t cw);
 
   Identity id_;
   DriveScaling scaling_;
@@ -139,6 +144,13 @@ class Bus {
   bool process(std::uint8_t* frame, int len, double dt_s);
   std::vector<std::unique_ptr<Slave>> slaves;
   std::uint64_t pd_frames = 0;
+  // If set: a process-data frame of logical datagrams only is answered after the outputs were
+  // taken and this ran (the plant steps on the frame's torques, and the same frame carries the
+  // result back); otherwise the inputs are latched as the frame arrives, before the outputs act.
+  std::function<void()> between;
+
+ private:
+  void datagrams(std::uint8_t* frame, int end);
 };
 
 }  // namespace reflex::ethercat::emu

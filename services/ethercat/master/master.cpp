@@ -1,5 +1,6 @@
 #include "master.h"
 
+#include <fcntl.h>
 #include <net/if.h>
 #include <time.h>
 
@@ -135,6 +136,15 @@ void Master::start(const std::string& interface) {
   if (ecx_init(&ctx, ifname.c_str()) <= 0)
     throw MasterError("EtherCAT: cannot open interface '" + ifname + "' (raw socket; needs CAP_NET_RAW)");
   impl_->open = true;
+  // SOEM's receive waits with SO_RCVTIMEO = 1 us, which the kernel rounds up to a timer tick and
+  // repeats: one lost frame cost 10-12 ms (docs/ethercat.md, "Findings"). Non-blocking, its
+  // receive polls until its own timeout (EC_TIMEOUTRET) instead.
+  {
+    const int fd = impl_->port.sockhandle;
+    const int fl = fcntl(fd, F_GETFL, 0);
+    if (fl < 0 || fcntl(fd, F_SETFL, fl | O_NONBLOCK) != 0)
+      throw MasterError("EtherCAT: cannot make the raw socket on '" + ifname + "' non-blocking");
+  }
   auto fail = [&](const std::string& msg) {
     stop();
     throw MasterError("EtherCAT on " + ifname + ": " + msg);
@@ -241,6 +251,10 @@ void Master::request(DriveRequest r) {
     last_good_s_ = monotonic_s();
   }
   for (auto& s : seq_) s.request(r);
+  // A stop goes out with the very next frame: the controlwords chosen in the last cycle (an
+  // enable, or a fault reset of a drive that just faulted) must not be sent once more.
+  if (r == DriveRequest::QuickStop || r == DriveRequest::Disable)
+    cw_.fill(r == DriveRequest::QuickStop ? cw::kQuickStop : cw::kDisableVoltage);
 }
 
 JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
@@ -282,6 +296,7 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
   if (!watchdog_ && now - last_good_s_ >= cfg_.watchdog_s) {
     watchdog_ = true;
     for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+    cw_.fill(cw::kQuickStop);
   }
   if (s.ok) {
     for (int j = 0; j < kNumDrives; ++j) {
@@ -289,6 +304,7 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
           std::abs(s.q_rad[j] - q_prev_[j]) > cfg_.drives[j].speed_limit_radps * cfg_.cycle_time_s) {
         overspeed_[j] = true;
         for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+        cw_.fill(cw::kQuickStop);
       }
       q_prev_[j] = s.q_rad[j];
     }

@@ -213,6 +213,7 @@ HardwareConfig load_hardware(const std::string& path, const std::vector<std::str
     bus.fail("watchdog_ms", "at least two cycles (" + std::to_string(2 * cycle_ms) + " ms)", std::to_string(watchdog_ms));
   c.cycle_time_s = cycle_ms * 1e-3;
   c.watchdog_s = watchdog_ms * 1e-3;
+  bus.get_range("max_lost_frames", c.max_lost_frames, 1, 1000, false);
   bus.finish();
 
   if (!root.has("drives")) root.missing("drives");

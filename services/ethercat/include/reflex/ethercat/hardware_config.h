@@ -64,6 +64,9 @@ struct HardwareConfig {
   std::string interface;      // network interface of the EtherCAT port
   double cycle_time_s = 1e-3;
   double watchdog_s = 0.01;   // no valid exchange for this long -> drives quick stop
+  // [frames] process-data frames lost in a row (no frame back) before the robot-side backend
+  // stops the drives ([1, 1000]; the wall-time watchdog above stops them in any case).
+  int max_lost_frames = 3;
   std::array<DriveSlave, kNumDrives> drives;  // by joint index
   ImuSlave imu;
   int slave_count() const { return kNumDrives + 1; }
