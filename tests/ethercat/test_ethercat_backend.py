@@ -187,7 +187,9 @@ def test_imu_counter_stall(bus, tmp_path):
 
 def test_safety_silent(bus, tmp_path):
     out, _ = _drill(tmp_path, "--fault", "kill:safety@0.3")
-    s = _fault_end(out, r"watchdog: no valid safety command for 10 ms .*last answered seq (\d+)", state="STOPPED")
+    # the loop's watchdog stops hard; the quick-stopped drives then latch the backend's FAULT
+    s = _fault_end(out, r"backend ethercat fault .*drives quick-stopped \(watchdog: no valid safety command for "
+                        r"10 ms .*last answered seq (\d+)")
     last = int(re.search(r"last answered seq (\d+)", bridge_status(s)["detail"]).group(1))
     qs = quick_stops(out)
     assert {p for p, *_ in qs} == {1, 2, 3}, qs

@@ -245,11 +245,14 @@ void EthercatBackend::finish_sample(std::int64_t) {
   }
 }
 
-void EthercatBackend::quick_stop(const char*) {
+void EthercatBackend::quick_stop(const char* reason) {
   if (stopping_ || !started_) return;
   stopping_ = true;
   stop_cycles_ = 0;
   master_.request(DriveRequest::QuickStop);  // goes out with the next frame (master.cpp)
+  // The drives no longer follow torques: from now on this is a fault (docs/hardware.md, "Hard
+  // stops and the backend"); a fault of our own keeps its first reason.
+  fault("drives quick-stopped (%s)", reason && reason[0] ? reason : "stop requested");
 }
 
 }  // namespace reflex::ethercat

@@ -27,6 +27,8 @@
 
 namespace reflex::ethercat {
 
+using core::Vec3;
+
 class EthercatBackend final : public robot::Backend {
  public:
   // hw: the hardware config (load_hardware); robot: the controller's robot (for the forward

@@ -10,6 +10,7 @@ target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_VERSION="${PROJECT
 if(TARGET reflex_bridge)
   target_sources(reflex-ethercat-emu PRIVATE mujoco_plant.cpp)
   target_link_libraries(reflex-ethercat-emu PRIVATE reflex_bridge reflex_service)
-  target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_EMU_MUJOCO=1)
+  get_filename_component(_repo "${CMAKE_CURRENT_SOURCE_DIR}/../../.." ABSOLUTE)
+  target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_EMU_MUJOCO=1 REFLEX_SOURCE_DIR="${_repo}")
   target_compile_options(reflex-ethercat-emu PRIVATE -fno-strict-aliasing)
 endif()

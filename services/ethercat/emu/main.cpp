@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -62,6 +63,9 @@ void usage() {
       "Every controlword change is logged to stderr with the world sample, e.g.\n"
       "  [emu] drive 2: controlword 0x0002 (quick stop) at sample 412 (frame 530, rx 531): operation enabled -> quick stop active\n");
 }
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
 
 bool set_link(const std::string& ifname, bool up) {
   const int fd = socket(AF_INET, SOCK_DGRAM, 0);
@@ -171,11 +175,13 @@ int main(int argc, char** argv) {
   MujocoPlant* world = nullptr;
   if (!scenario_path.empty()) {
     try {
-      const auto sc = reflex::robot::load_scenario(scenario_path, sets);
+      // Relative paths as the bridge takes them (scenario files name robot files so).
+      auto resolve = [](const std::string& p) { return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR); };
+      const auto sc = reflex::robot::load_scenario(resolve(scenario_path), sets);
       const std::string rp = !robot_path.empty() ? robot_path
                              : !sc.robot.empty() ? sc.robot
                                                  : "config/robots/imes_bench_sim.yaml";
-      const auto robot = reflex::config::load_robot(rp);
+      const auto robot = reflex::config::load_robot(resolve(rp));
       reflex::service::CommonFlags f;
       f.lcm_url = lcm_url;
       f.keys_path = keys_path;
@@ -274,8 +280,13 @@ int main(int argc, char** argv) {
       }
     };
   }
+  // SIGINT / SIGTERM (the launcher's stop): leave the loop and exit 0.
+  struct sigaction sa{};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
   std::vector<std::uint8_t> buf(2048);
-  while (!emu.quit) {
+  while (!emu.quit && !g_stop) {
     if (emu.link_down && std::chrono::steady_clock::now() >= emu.link_up_at) {
       set_link(ifname, true);
       emu.link_down = false;

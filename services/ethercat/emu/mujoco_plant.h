@@ -31,6 +31,8 @@
 
 namespace reflex::ethercat::emu {
 
+using core::Vec3;
+
 class MujocoPlant : public Plant {
  public:
   // robot: the true robot (the scenario's robot file); hw: for the IMU's units and axes (the
