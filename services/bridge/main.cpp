@@ -4,6 +4,7 @@
 // --backend ethercat at start-up, naming what is missing.
 #include <unistd.h>
 
+#include <algorithm>
 #include <iostream>
 
 #include "bridge.h"

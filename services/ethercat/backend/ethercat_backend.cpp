@@ -2,6 +2,8 @@
 
 #include <time.h>
 
+#include <Eigen/Dense>
+
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -135,24 +137,27 @@ void EthercatBackend::start(const robot::BackendStart& s) {
                   kStartTol_rad * 180.0 / M_PI);
     throw std::runtime_error(buf);
   }
+  // The observer starts at rest where the encoders say (critically damped: alpha = 1 - th^2,
+  // beta = (1 - th)^2 with th = exp(-2 pi f T)).
+  const double th = std::exp(-2.0 * M_PI * kObserverBandwidth_Hz * T_);
+  alpha_ = 1.0 - th * th;
+  beta_ = (1.0 - th) * (1.0 - th);
+  xh_ = x;
+  vh_.setZero();
+  acc_.setZero();
 }
 
 void EthercatBackend::platform_state(std::int64_t k, Vec3& x, Vec3& xd) {
-  // The newest frame is one period old: carry it forward with its rate.
-  const Vec3 q_pred = q_ + qd_ * T_;
-  if (!fk(q_pred, x)) {
-    fault("forward kinematics failed at sample %lld for q = (%.4f, %.4f, %.4f) rad", static_cast<long long>(k),
-          q_pred[0], q_pred[1], q_pred[2]);
+  // The last frame's estimate carried one period ahead with the last torque's acceleration.
+  xp_ = xh_ + T_ * vh_ + 0.5 * T_ * T_ * acc_;
+  vp_ = vh_ + T_ * acc_;
+  x = xp_;
+  xd = vp_;
+  if (!xp_.allFinite() || !vp_.allFinite()) {
+    fault("state observer diverged at sample %lld", static_cast<long long>(k));
     x = x_seed_;
     xd.setZero();
-    return;
   }
-  if (!model_.kinematics(x, Vec3::Zero(), ws_)) {
-    fault("kinematics failed at sample %lld", static_cast<long long>(k));
-    xd.setZero();
-    return;
-  }
-  xd = ws_.lu_J_qa_x.solve(qd_);  // qd_a = J_qa_x xd
 }
 
 void EthercatBackend::check(const JointSample& s, std::int64_t k) {
@@ -195,6 +200,15 @@ void EthercatBackend::apply_torques(std::int64_t k, const Vec3& tau) {
   // loop): the first sample re-arms it (the drives are enabled already, nothing else changes).
   if (k == 0 && !stopping_) master_.request(DriveRequest::Enable);
   const std::array<double, kNumDrives> t{tau[0], tau[1], tau[2]};
+  // The acceleration this torque produces by the model, at the predicted state (the drives act
+  // only in operation enabled).
+  acc_.setZero();
+  if (last_.torque_enabled && !stopping_ && model_.kinematics(xp_, vp_, ws_)) {
+    model_.dynamics(ws_);
+    const Vec3 F = ws_.J_qa_x.transpose() * tau - ws_.c_x - ws_.g_x - ws_.F_fr_x;
+    acc_ = ws_.M_x.ldlt().solve(F);
+    if (!acc_.allFinite()) acc_.setZero();
+  }
   const JointSample s = master_.cycle(t);
   check(s, k);
   last_ = s;
@@ -207,10 +221,26 @@ void EthercatBackend::apply_torques(std::int64_t k, const Vec3& tau) {
     qd_ = (k == 0 || !have_q_) ? Vec3::Zero() : Vec3((q - q_) / T_);
     q_ = q;
     have_q_ = true;
+    // Observer correction with this frame's pose (sample k).
+    Vec3 z;
+    x_seed_ = xp_;
+    if (fk(q_, z)) {
+      const Vec3 r = z - xp_;
+      xh_ = xp_ + alpha_ * r;
+      vh_ = vp_ + (beta_ / T_) * r;
+    } else {
+      fault("forward kinematics failed at sample %lld for q = (%.4f, %.4f, %.4f) rad", static_cast<long long>(k),
+            q_[0], q_[1], q_[2]);
+      xh_ = xp_;
+      vh_ = vp_;
+    }
   } else {
-    // No valid frame: the joints of this sample are the prediction the controller used (at most
-    // bus.max_lost_frames - 1 samples in a row before the fault above), the rate kept.
+    // No valid frame: the joints of this sample are the previous ones carried on with their rate
+    // (at most bus.max_lost_frames - 1 samples in a row before the fault above), the observer
+    // runs on its prediction.
     q_ += qd_ * T_;
+    xh_ = xp_;
+    vh_ = vp_;
   }
 }
 

@@ -31,6 +31,8 @@ using core::Vec3;
 
 class EthercatBackend final : public robot::Backend {
  public:
+  // [Hz] the observer's bandwidth (critically damped alpha-beta; see xh_).
+  static constexpr double kObserverBandwidth_Hz = 30.0;
   // hw: the hardware config (load_hardware); robot: the controller's robot (for the forward
   // kinematics of the encoders); interface: overrides hw.interface when not empty.
   EthercatBackend(HardwareConfig hw, const core::RobotConfig& robot, std::string interface = "");
@@ -55,6 +57,15 @@ class EthercatBackend final : public robot::Backend {
   void check(const JointSample& s, std::int64_t k);
   bool fk(const Vec3& q, Vec3& x);
 
+  // The controller's state: a model-based alpha-beta observer in operational space. Encoder
+  // rates at 1 kHz carry ~1e-2 rad/s of noise, which the PD's kd (226 1/s) turns into ~1 Nm of
+  // torque chatter (the sim's controller sees the exact state); the observer integrates the
+  // acceleration that the applied torque produces by the model (eq. 1: M_x xdd = J_qa_x^T tau_m -
+  // c_x - g_x - F_fr,x) and corrects with the forward kinematics of each frame's encoders.
+  Vec3 xh_ = Vec3::Zero(), vh_ = Vec3::Zero();   // estimate at the last frame's sample
+  Vec3 xp_ = Vec3::Zero(), vp_ = Vec3::Zero();   // prediction for the current sample
+  Vec3 acc_ = Vec3::Zero();                      // model acceleration of the last torque
+  double alpha_ = 0.0, beta_ = 0.0;
   HardwareConfig hw_;
   std::string interface_;
   Master master_;

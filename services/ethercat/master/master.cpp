@@ -136,15 +136,6 @@ void Master::start(const std::string& interface) {
   if (ecx_init(&ctx, ifname.c_str()) <= 0)
     throw MasterError("EtherCAT: cannot open interface '" + ifname + "' (raw socket; needs CAP_NET_RAW)");
   impl_->open = true;
-  // SOEM's receive waits with SO_RCVTIMEO = 1 us, which the kernel rounds up to a timer tick and
-  // repeats: one lost frame cost 10-12 ms (docs/ethercat.md, "Findings"). Non-blocking, its
-  // receive polls until its own timeout (EC_TIMEOUTRET) instead.
-  {
-    const int fd = impl_->port.sockhandle;
-    const int fl = fcntl(fd, F_GETFL, 0);
-    if (fl < 0 || fcntl(fd, F_SETFL, fl | O_NONBLOCK) != 0)
-      throw MasterError("EtherCAT: cannot make the raw socket on '" + ifname + "' non-blocking");
-  }
   auto fail = [&](const std::string& msg) {
     stop();
     throw MasterError("EtherCAT on " + ifname + ": " + msg);
