@@ -345,7 +345,9 @@ int RobotLoop::run() {
     const double t_next = clock_.t(k_ + 1);
     check_backend(t_next);
     // Robot-side watchdog in sample time.
-    if (motion_->moving() && motion_->mode() != kModeWatchdog &&
+    // (Not after a hard stop of a fault: the robot brakes already, and the FAULT with its reason
+    // must not turn into a watchdog STOPPED.)
+    if (motion_->moving() && motion_->mode() != kModeWatchdog && motion_->mode() != kModeFault &&
         t_next - last_valid_cmd_t_ > sc.watchdog_ms * 1e-3 + 1e-9) {
       status_.inc(c_watchdog_);
       char buf[200];

@@ -144,7 +144,9 @@ def test_link_down(bus, tmp_path):
 
 def test_five_frames_dropped(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:drop 5")
-    _fault_end(out, rf"backend ethercat fault .*{MAX_LOST} process-data frames lost in a row")
+    # SOEM's blocking receive makes one lost frame cost 10-12 ms of wall time (docs/ethercat.md,
+    # "Findings"), so the master's 10 ms wall watchdog may name it first
+    _fault_end(out, rf"backend ethercat fault .*({MAX_LOST} process-data frames lost in a row|EtherCAT watchdog)")
     (cmd, k0, rx0), = [c for c in commands(out) if c[0].startswith("drop")]
     qs = quick_stops(out)
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
