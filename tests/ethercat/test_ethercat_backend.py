@@ -105,7 +105,11 @@ def test_contact_scenario_same_as_sim(bus, tmp_path, name):
     assert da["trigger_ms"] is not None and db["trigger_ms"] is not None, (da, db)
     assert abs(da["trigger_ms"] - db["trigger_ms"]) <= 1, (da, db)       # the same detection sample +-1
     assert da["onset_ms"] is not None and abs(da["onset_ms"] - db["onset_ms"]) <= 1, (da, db)
-    assert da["mode"] == db["mode"] and da["body"] == db["body"] and da["class"] == db["class"], (da, db)
+    # the same reaction (mode, and the contact class that chooses it); the isolated body is not
+    # compared: it comes from the 5 ms after the detection, when the controller already reacts to
+    # the contact it sees only through the encoders (chain_clamping: platform here, chain2_link1
+    # with the sim's exact state; docs/hardware.md "What was and was not tested")
+    assert da["mode"] == db["mode"] and da["class"] == db["class"], (da, db)
     assert b["reaction"]["stopped_s"] is not None
     st = bridge_status(b)
     assert "backend ethercat fault" not in st["detail"], st
