@@ -39,6 +39,11 @@ def _bus_reason() -> str:
     if not all(os.access(paths.service_exe(n), os.X_OK) for n in ("bridge", "estimator", "detector", "safety",
                                                                     "ethercat-emu")):
         return f"service executables (incl. reflex-ethercat-emu) not built in {paths.bin_dir()}"
+    # a build without the SOEM master (REFLEX_BUILD_ETHERCAT=AUTO offline) has no EtherCAT backend
+    b = subprocess.run([str(paths.service_exe("bridge")), "--backend", "ethercat", "--scenario", "none",
+                        "--mode", "lockstep"], capture_output=True, text=True, timeout=30)
+    if "built without the EtherCAT master" in b.stderr:
+        return "reflex-bridge was built without the EtherCAT master (SOEM not available at configure time)"
     r = subprocess.run([str(REPO / "tools" / "netns-run"), "sh", "-c",
                         "ip link add t0 type veth peer name t1 && python3 -c 'import socket; "
                         "socket.socket(socket.AF_PACKET, socket.SOCK_RAW)'"],
