@@ -6,8 +6,8 @@ catch_discover_tests(test_ethercat)
 
 # End to end over veth in a private network namespace (needs the SOEM master).
 if(REFLEX_ETHERCAT_MASTER)
-  add_executable(test_ethercat_bus test_ethercat_bus.cpp test_master_alloc.cpp)
-  target_link_libraries(test_ethercat_bus PRIVATE reflex_ethercat_master reflex_catch_main)
+  add_executable(test_ethercat_bus test_ethercat_bus.cpp test_master_alloc.cpp test_ethercat_backend_start.cpp)
+  target_link_libraries(test_ethercat_bus PRIVATE reflex_ethercat_master reflex_ethercat_backend reflex_catch_main)
   target_compile_definitions(test_ethercat_bus PRIVATE REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     REFLEX_BIN_DIR="$<TARGET_FILE_DIR:reflex-ethercat-emu>")
   add_dependencies(test_ethercat_bus reflex-ethercat-emu)
