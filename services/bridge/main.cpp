@@ -37,7 +37,14 @@ int main(int argc, char** argv) {
        {"mode", "lockstep|realtime", "lockstep (default): step after each answer; realtime: one sample per period"},
        {"backend", "sim|ethercat", "sim (default): the MuJoCo bench; ethercat: the real bench (docs/hardware.md)"},
        {"hardware", "FILE", "--backend ethercat: the bus (default config/hardware/imes_bench.yaml); "
-                            "--set hardware.KEY=VALUE overrides its keys, e.g. hardware.bus.interface=eth1"}});
+                            "--set hardware.KEY=VALUE overrides its keys, e.g. hardware.bus.interface=eth1"},
+       service::kConfigReferenceFlag});
+  {
+    robot::ScenarioConfig defaults;
+    core::fields::ReferenceWriter w;
+    robot::detail::visit_scenario(w, defaults);
+    service::maybe_print_config_reference(f, w.str());
+  }
   // --config is the generic service-config flag; for the bridge its config is the scenario.
   const std::string scen = service::flag_value(f, "scenario", f.config_path);
   const std::string mode = service::flag_value(f, "mode", "lockstep");
