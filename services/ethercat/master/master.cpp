@@ -1,5 +1,6 @@
 #include "master.h"
 
+#include <fcntl.h>
 #include <net/if.h>
 #include <time.h>
 
@@ -241,6 +242,10 @@ void Master::request(DriveRequest r) {
     last_good_s_ = monotonic_s();
   }
   for (auto& s : seq_) s.request(r);
+  // A stop goes out with the very next frame: the controlwords chosen in the last cycle (an
+  // enable, or a fault reset of a drive that just faulted) must not be sent once more.
+  if (r == DriveRequest::QuickStop || r == DriveRequest::Disable)
+    cw_.fill(r == DriveRequest::QuickStop ? cw::kQuickStop : cw::kDisableVoltage);
 }
 
 JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
@@ -282,6 +287,7 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
   if (!watchdog_ && now - last_good_s_ >= cfg_.watchdog_s) {
     watchdog_ = true;
     for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+    cw_.fill(cw::kQuickStop);
   }
   if (s.ok) {
     for (int j = 0; j < kNumDrives; ++j) {
@@ -289,6 +295,7 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
           std::abs(s.q_rad[j] - q_prev_[j]) > cfg_.drives[j].speed_limit_radps * cfg_.cycle_time_s) {
         overspeed_[j] = true;
         for (auto& q : seq_) q.request(DriveRequest::QuickStop);
+        cw_.fill(cw::kQuickStop);
       }
       q_prev_[j] = s.q_rad[j];
     }
