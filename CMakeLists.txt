@@ -106,6 +106,7 @@ endif()
 foreach(_p reflex-ethercat-check)
   if(TARGET ${_p})
     list(APPEND _reflex_programs ${_p})
+    set_target_properties(${_p} PROPERTIES INSTALL_RPATH "")  # links no LCM: nothing to find
   endif()
 endforeach()
 install(TARGETS ${_reflex_programs} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
