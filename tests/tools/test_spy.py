@@ -32,7 +32,7 @@ def test_spy_lookup_can_fail(tmp_path):
     """The type lookup reports a foreign fingerprint as unknown (the check can fail)."""
     if shutil.which("javac") is None or paths.types_jar() is None:
         pytest.skip("javac or build/share/java/reflex_lcmtypes.jar missing")
-    from reflex_tools.spy import jar_fingerprints, spy_lookup
+    from reflex_tools.spy_check import jar_fingerprints, spy_lookup
 
     fps = jar_fingerprints(paths.types_jar())
     joints = fps["reflex.joints_t"]

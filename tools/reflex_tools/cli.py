@@ -300,7 +300,7 @@ def _main(args) -> int:
         if args.check:
             if not netns.in_netns():
                 netns.reexec_isolated()
-            from .spy import spy_check
+            from .spy_check import spy_check
 
             res = spy_check(Path(args.check), scenario=args.scenario, mode=args.mode)
             (Path(args.check) / "spy_check.json").write_text(json.dumps(res, indent=2) + "\n")
