@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from reflex_tools import analysis, synth
+from reflex_tools import analysis
 from reflex_tools.logread import read_log
+
+import synth  # tests/tools/synth.py: logs with known answers
 
 
 @pytest.fixture(scope="module")

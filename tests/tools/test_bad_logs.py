@@ -12,8 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from reflex_tools import analysis, logread, synth
+from reflex_tools import analysis, logread
 from reflex_tools.logread import LogError
+
+import synth  # tests/tools/synth.py: logs with known answers
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -7,7 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from reflex_tools import report, synth
+from reflex_tools import report
+
+import synth  # tests/tools/synth.py: logs with known answers
 
 
 def test_report_writes_figures(tmp_path):

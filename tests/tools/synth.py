@@ -1,11 +1,12 @@
-"""Synthetic logs with known answers (for the tests of the analysis and the report)."""
+"""Synthetic logs with known answers (a test fixture of the analysis and the report; imported by
+the tests of tests/tools, which pytest puts on the path with their conftest)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from .paths import CH_CONTACT, CH_JOINTS, CH_SAFETY, CH_STATE, CH_TRUTH, CH_WRENCH, ensure_types
+from reflex_tools.paths import CH_CONTACT, CH_JOINTS, CH_SAFETY, CH_STATE, CH_TRUTH, CH_WRENCH, ensure_types
 
 
 def write_step_log(path: str, n: int = 1000, onset_k: int = 500, force_n: float = 50.0,
