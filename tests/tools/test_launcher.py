@@ -87,3 +87,24 @@ def test_launch_file_errors_name_the_key(python, tmp_path):
     r = subprocess.run([python, "-m", "reflex_tools.cli", "up", str(y)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
     assert "colour" in r.stderr and "processes[0]" in r.stderr
+
+
+def test_on_start_hook_sees_each_child_before_it_is_waited_for(python, tmp_path):
+    """Launcher(on_start=...) is called once per process, in start order, with that process's
+    Popen, as soon as it runs (before its readiness wait): what the scenario runner starts its
+    fault plan and wall-clock limit on."""
+    import io
+
+    from reflex_tools.launch import Launcher, ProcSpec
+
+    seen = []
+    specs = [ProcSpec("first", python, ["-c", "import time; time.sleep(5)"], ready="delay:0.5"),
+             ProcSpec("second", python, ["-c", "pass"], ready="none", ends_run=True)]
+    launcher = Launcher(specs, log_dir=tmp_path, out=io.StringIO(),
+                        on_start=lambda spec, p: seen.append((spec.name, p.pid, time.monotonic())))
+    assert launcher.run() == 0
+    assert [n for n, _, _ in seen] == ["first", "second"]
+    for name, pid, t in seen:
+        assert pid == launcher.procs[name].pid
+        assert launcher.started_at[name] <= t
+    assert seen[0][2] < launcher.ready_at["first"] - 0.4   # called before the 0.5 s readiness delay

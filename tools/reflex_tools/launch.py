@@ -130,8 +130,12 @@ class StatusWatch:
 class Launcher:
     def __init__(self, specs: list[ProcSpec], lcm_url: str | None = None, ready_timeout_s: float = 15.0,
                  stop_timeout_s: float = 3.0, log_dir: str | Path | None = None, out=None,
-                 prefix_color: bool | None = None, keys_path: str | Path | None = None):
+                 prefix_color: bool | None = None, keys_path: str | Path | None = None,
+                 on_start=None):
         self.specs = specs
+        # on_start(spec, popen): called as soon as each process has started, before it is waited
+        # for (a scenario's fault plan and timers start with the bridge, drills attach to a child)
+        self.on_start = on_start
         # The services authenticate every message (docs/security.md): a deployment key file
         # (--keys / $REFLEX_KEYS), or, for a simulated run in its own namespace, ephemeral keys
         # that live as long as the launch.
@@ -205,6 +209,8 @@ class Launcher:
         th = threading.Thread(target=self._pump, args=(spec, i, p.stdout), daemon=True)
         th.start()
         self.threads.append(th)
+        if self.on_start is not None:
+            self.on_start(spec, p)
         return p
 
     def wait_ready(self, spec: ProcSpec):

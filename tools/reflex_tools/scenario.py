@@ -416,21 +416,17 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     plan = FaultPlan(parse_faults(faults), url)
     dur = scenario_duration(scen, sets)
     bar = Progress(dur, enabled=progress)
-    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3,
-                        out=sys.stderr if not echo else sys.stdout)
     t_bridge = {}
-    orig_start_one = launcher.start_one
 
-    def start_one(spec, i):
-        p = orig_start_one(spec, i)
+    def started(spec, p):
         if on_start is not None:
             on_start(spec, p)
         if spec.name == "bridge":
             t_bridge["start"] = time.monotonic()
             plan.start(launcher)
-        return p
 
-    launcher.start_one = start_one
+    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3,
+                        out=sys.stderr if not echo else sys.stdout, on_start=started)
     limit = max_wall_s or ((dur or 30.0) * (3.0 if mode == "realtime" else 2.0) + 60.0)
 
     def until():
