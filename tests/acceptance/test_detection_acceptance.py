@@ -12,10 +12,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tools"))
 from reflex_tools import paths  # noqa: E402
+from reflex_tools.paper import PAPER_T3 as PAPER_REDUCTION  # noqa: E402 (Table III [%])
 
 CONTACT = ["platform_collision", "link1_collision", "link2_collision", "chain_clamping"]
-PAPER_REDUCTION = {"platform_collision": 50, "link1_collision": 40, "link2_collision": 32,
-                   "chain_clamping": 17}
 FP_SEEDS = [2, 3, 4, 5, 6]
 
 

@@ -1,6 +1,6 @@
 """Estimator acceptance on logs the sim produced (issues 4 and 18): the whole pipeline runs the
 contact_free_rectangle scenario in lockstep (reflex scenario run, private network namespace),
-and the project's analysis code (reflex_tools.analysis.nrmse_snr, logread) computes, from the
+and the project's analysis code (reflex_tools.metrics.nrmse_snr, logread) computes, from the
 recorded log alone, NRMSE = RMSE / range(true) and SNR = 10 log10(sum y^2 / sum (y - yhat)^2) of
 the EKF and the numerical baseline against the ground truth.
 
@@ -56,7 +56,7 @@ def run(tmp: Path, name: str, scen_sets=(), est_sets=(), est_config=None) -> dic
 
 
 def figures(log_path: Path) -> dict:
-    from reflex_tools.analysis import nrmse_snr
+    from reflex_tools.metrics import nrmse_snr
     from reflex_tools.logread import read_log
 
     log = read_log(str(log_path))

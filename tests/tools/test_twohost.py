@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from reflex_tools import analysis, hosts, paths
+from reflex_tools import hosts, metrics, paths
 from reflex_tools.scenario import CONTACT_SCENARIOS
 
 HERE = Path(__file__).resolve().parent
@@ -110,7 +110,7 @@ def test_rogue_cannot_move_the_held_robot(drill):
     assert reaction["triggered"] and reaction["latched"] and reaction["final_mode"] != "RUN", reaction
     assert set(r["last_motion_command"]["modes_after"]) <= {1, 4} and r["rest_s"] is not None, r
     assert r["rest_samples_under_attack"] >= 1000, r
-    assert r["max_speed_after_rest_mps"] < analysis.REST_V_MPS, r
+    assert r["max_speed_after_rest_mps"] < metrics.REST_V_MPS, r
     assert r["drift_after_rest_m"] < 1e-3, r
     # every command the safety sent from the attack on holds; the bridge never resumed, no reset taken
     assert r["authentic_run_cmds_after_attack"] == 0 and r["authentic_cmds_after_attack"] > 1000, r

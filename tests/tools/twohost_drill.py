@@ -27,7 +27,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tools"))
 
-from reflex_tools import analysis, auth, hosts, rogue, rtprio  # noqa: E402
+from reflex_tools import analysis, auth, hosts, metrics, rogue, rtprio  # noqa: E402
 from reflex_tools.logread import read_log  # noqa: E402
 from reflex_tools.paths import ISOLATED_URL  # noqa: E402
 from reflex_tools.scenario import CONTACT_SCENARIOS, run_scenario  # noqa: E402
@@ -174,7 +174,7 @@ def rogue_run(out: Path, link, host_map, deploy_keys: Path, rogue_keys: Path) ->
         i = int(motion[-1]) if len(motion) else int(np.argmax(modes != 0))
         res["last_motion_command"] = {"mode": int(modes[i]), "at_s": float(sf["utime"][i]) / 1e6,
                                       "modes_after": sorted({int(m) for m in modes[i + 1:]})}
-        rest_us = analysis.rest_time(tr, int(sf["utime"][i]))
+        rest_us = metrics.rest_time(tr, int(sf["utime"][i]))
         res["rest_s"] = None if rest_us is None else rest_us / 1e6
         if rest_us is not None:
             after = tr["utime"] >= rest_us

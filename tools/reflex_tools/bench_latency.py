@@ -28,7 +28,7 @@ import threading
 import time
 from pathlib import Path
 
-from .analysis import percentiles
+from .metrics import percentiles
 from .netns import in_netns, isolated_url
 from . import atomic, rtprio
 from .paths import CH_SAFETY, REPO

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from . import atomic
-from .suite import PAPER_T2, PAPER_THR, ROW_NAME, _fmt
+from .paper import PAPER_T2, PAPER_THR, ROW_NAME
+from .suite import _fmt
 
 METHODS = ("direct_ekf", "mo_k135")
 LABEL = {"direct_ekf": "direct (EKF)", "mo_k135": "MO k=135"}

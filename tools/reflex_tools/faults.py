@@ -203,7 +203,7 @@ class FaultPlan:
 
     # evaluation from the log -------------------------------------------------------------------
     def evaluate(self, summary: dict, log_path: str) -> list[dict]:
-        from . import analysis
+        from . import metrics
         from .logread import read_log
 
         log = read_log(log_path, allow_truncated=True)
@@ -212,7 +212,7 @@ class FaultPlan:
             r = {"spec": f.spec, "fired_s": None if f.fired_us is None else f.fired_us / 1e6}
             exits = summary["run"]["exits"]
             if f.kind == "kill" and f.fired_us is not None:
-                rest = analysis.rest_time(log.truth, f.fired_us)
+                rest = metrics.rest_time(log.truth, f.fired_us)
                 tr = log.truth
                 i = int(np.searchsorted(tr["utime"], f.fired_us)) if len(tr["seq"]) else 0
                 if len(tr["seq"]) and i < len(tr["seq"]):
@@ -262,8 +262,8 @@ class FaultPlan:
                 r["bridge_imu_dropped"] = log.status.get("bridge", {}).get("counters", {}).get("imu_dropped")
                 r["reaction"] = summary["reaction"]
                 st = log.state
-                r["imu_gap_samples"] = analysis.seq_gaps(log.imu["seq"])
-                r["state_gaps"] = analysis.seq_gaps(st["seq"])
+                r["imu_gap_samples"] = metrics.seq_gaps(log.imu["seq"])
+                r["state_gaps"] = metrics.seq_gaps(st["seq"])
                 r["imu_not_fresh_samples"] = int(np.sum(st["imu_fresh"] == 0)) if len(st["seq"]) else None
                 r["estimator_status"] = log.status.get("estimator", {}).get("counters")
             r["log_gaps"] = summary["log"]["gaps"]

@@ -16,8 +16,10 @@ import numpy as np
 import yaml
 
 from . import analysis, atomic
+from .metrics import nrmse_snr
 from .logread import InputError, Log, check_input_file, read_log, require_channels
 from .methods import methods, plot_style
+from .paper import FIGURES
 from .paths import CH_IMU, CH_TRUTH, CH_WRENCH, REPO
 
 AXES = ["x", "y", "phi"]
@@ -53,8 +55,8 @@ def fig_accel(log, out: Path, title: str = "") -> Path | None:
     plt = _plt()
     fig, axs = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     for i, ax in enumerate(axs):
-        n_e, s_e = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), ekf[:, i:i + 1].repeat(3, 1))
-        n_n, s_n = analysis.nrmse_snr(y[:, i:i + 1].repeat(3, 1), num[:, i:i + 1].repeat(3, 1))
+        n_e, s_e = nrmse_snr(y[:, i:i + 1].repeat(3, 1), ekf[:, i:i + 1].repeat(3, 1))
+        n_n, s_n = nrmse_snr(y[:, i:i + 1].repeat(3, 1), num[:, i:i + 1].repeat(3, 1))
         ax.plot(t, num[:, i], color="C1", lw=0.7, alpha=0.8, label=f"Num ({_metrics(n_n[0], s_n[0])})")
         ax.plot(t, ekf[:, i], color="C3", lw=1.0, label=f"EKF ({_metrics(n_e[0], s_e[0])})")
         ax.plot(t, y[:, i], color="k", lw=1.0, ls="--", label="true")
@@ -63,7 +65,7 @@ def fig_accel(log, out: Path, title: str = "") -> Path | None:
         ax.legend(loc="upper right", fontsize=8)
     axs[-1].set_xlabel("sample time [s]")
     axs[0].set_title(title or "Platform acceleration: EKF (IMU + encoders) vs numerical differentiation "
-                     "(paper Fig. 4/8)")
+                     f"(paper {FIGURES['accel']})")
     fig.tight_layout()
     p = out / "accel.png"
     atomic.save_figure(fig, p, dpi=110)
@@ -115,7 +117,7 @@ def fig_forces(log, summary: dict, out: Path, title: str = "", window_ms=(-40.0,
     axs[0].legend(loc="upper left", fontsize=7, ncol=2)
     axs[-1].set_xlabel("sample time [s]  (grey: contact onset; dash-dot: detection; dotted: thresholds)")
     axs[0].set_title(title or f"External wrench estimates vs ground truth: {summary.get('scenario', '')} "
-                     "(paper Fig. 5/10)")
+                     f"(paper {FIGURES['forces']})")
     fig.tight_layout()
     p = out / "forces.png"
     atomic.save_figure(fig, p, dpi=110)
@@ -198,13 +200,13 @@ def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) ->
         for (name, m), color in zip(models, ("C1", "C2")):
             f, w = imu_model(x, xd, xdd, m["position_m"], m["euler_xyz_deg"])
             mod = (f if row < 2 else w)[:, col]
-            n, s = analysis.nrmse_snr(meas[:, col:col + 1].repeat(3, 1), mod[:, None].repeat(3, 1))
+            n, s = nrmse_snr(meas[:, col:col + 1].repeat(3, 1), mod[:, None].repeat(3, 1))
             ax.plot(t, mod, color=color, lw=1.0, label=f"modelled {name} ({_metrics(n[0], s[0])})")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axs[-1].set_xlabel("sample time [s]")
-    axs[0].set_title("IMU: measured vs modelled before/after calibration (paper Fig. 7)")
+    axs[0].set_title(f"IMU: measured vs modelled before/after calibration (paper {FIGURES['imu_calib']})")
     fig.tight_layout()
     p = out / "imu_calib.png"
     atomic.save_figure(fig, p, dpi=110)
@@ -224,7 +226,7 @@ def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_ya
     made = []
     scen = summary.get("scenario", "")
     for p in (fig_accel(log, out, f"{title_prefix}{scen}: platform acceleration, EKF vs numeric vs truth "
-                                  "(paper Fig. 4/8)"),
+                                  f"(paper {FIGURES['accel']})"),
               fig_forces(log, summary, out)):
         if p:
             made.append(p)
