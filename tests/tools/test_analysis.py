@@ -164,3 +164,50 @@ def test_not_evaluated_samples_and_the_stop_after_the_last_sample(tmp_path):
     assert re["after_last_sample"]["answers_seq"] == n and re["after_last_sample"]["mode"] == "STOP", re
     assert "no joints sample" in re["after_last_sample"]["reason"]
     assert analysis.validate_summary(r) == []
+
+
+def _scenario(tmp_path, name, text):
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(text)
+    return f
+
+
+def test_contact_class_from_the_scenario_file(step, tmp_path):
+    """The ground-truth class is the scenario's own `contact_class` (the synthetic run touches one
+    body, and its event says collision): the key decides over the name and over the bodies."""
+    path, _ = step
+    f = _scenario(tmp_path, "synthetic", "duration_s: 1.0\ncontact_class: clamping\n")
+    s = analysis.analyse(path, scenario="synthetic", scenario_file=f)
+    assert s["contact"]["staged_class"] == "clamping"
+    assert s["contact"]["class_source"] == "scenario contact_class"
+    assert s["isolation"]["class_truth"] == "clamping" and s["isolation"]["class_correct"] is False
+    f = _scenario(tmp_path, "a_clamp_named_collision", "contact_class: collision\n")
+    s = analysis.analyse(path, scenario="a_clamp_named_collision", scenario_file=f)
+    assert s["isolation"]["class_truth"] == "collision" and s["isolation"]["class_correct"] is True
+    assert analysis.validate_summary(s) == []
+
+
+def test_contact_class_falls_back_to_the_name_with_a_deprecation(step, tmp_path):
+    path, _ = step
+    f = _scenario(tmp_path, "my_clamping", "duration_s: 1.0\n")
+    with pytest.warns(DeprecationWarning, match="contact_class"):
+        s = analysis.analyse(path, scenario="my_clamping", scenario_file=f)
+    assert s["contact"]["staged_class"] is None and "deprecated" in s["contact"]["class_source"]
+    assert s["isolation"]["class_truth"] == "clamping"
+    with pytest.warns(DeprecationWarning):
+        s = analysis.analyse(path, scenario="synthetic")   # no file at all (reflex report LOG)
+    assert s["isolation"]["class_truth"] == "collision"
+
+
+def test_contact_class_none_and_bad_values(step, tmp_path):
+    path, _ = step
+    # a contact the scenario does not stage: the truth's bodies alone (one body: a collision)
+    f = _scenario(tmp_path, "free_clamp", "contact_class: none\n")
+    s = analysis.analyse(path, scenario="free_clamp", scenario_file=f)
+    assert s["contact"]["staged_class"] == "none" and s["isolation"]["class_truth"] == "collision"
+    from reflex_tools.logread import InputError
+
+    f = _scenario(tmp_path, "bad", "contact_class: pinch\n")
+    with pytest.raises(InputError, match=r"bad.yaml: key 'contact_class': expected one of none, collision, "
+                                         r"clamping, got 'pinch'"):
+        analysis.analyse(path, scenario="bad", scenario_file=f)

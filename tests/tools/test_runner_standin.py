@@ -63,3 +63,18 @@ def test_kill_fault_keeps_the_log(standin, tmp_path):
     assert s["run"]["exits"]["detector"] == "killed by SIGKILL"
     # the log written before and after the kill is intact: it spans the whole run
     assert s["samples"] >= 995 and s["duration_s"] == pytest.approx(1.0, abs=0.01), s["log"]
+
+
+def test_scenario_run_takes_the_contact_class_from_the_scenario_file(standin, tmp_path):
+    """run_scenario gives the analysis the scenario file it resolved: its contact_class is the
+    truth's class (the stand-in touches one body, and the name says nothing of a clamp)."""
+    s_dir = Path(standin["REFLEX_SCENARIO_DIR"])
+    (s_dir / "fake_staged.yaml").write_text("duration_s: 1.0\ncontact_s: 0.5\nseed: 7\ncontact_class: clamping\n")
+    out = tmp_path / "staged"
+    r = subprocess.run([sys.executable, "-m", "reflex_tools.cli", "scenario", "run", "fake_staged", "--out",
+                        str(out)], env=standin, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["contact"]["staged_class"] == "clamping"
+    assert s["contact"]["class_source"] == "scenario contact_class"
+    assert s["isolation"]["class_truth"] == "clamping"
