@@ -32,3 +32,16 @@ def save_figure(fig, path, **kw):
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **kw)
+
+
+def finish_figure(fig, path, dpi: int = 110) -> Path:
+    """A matplotlib figure's last step: tight layout, saved whole or not at all, closed even when
+    saving fails. Returns path."""
+    import matplotlib.pyplot as plt
+
+    try:
+        fig.tight_layout()
+        save_figure(fig, path, dpi=dpi)
+    finally:
+        plt.close(fig)
+    return Path(path)

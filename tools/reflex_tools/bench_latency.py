@@ -157,12 +157,7 @@ def cdf_figure(acc: dict, path: Path, goal_us: float = 300.0) -> Path:
     ax.set_title("pipeline latency, realtime, udpm")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    try:
-        atomic.save_figure(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
-    return path
+    return atomic.finish_figure(fig, path, dpi=120)
 
 
 def main(argv=None) -> int:

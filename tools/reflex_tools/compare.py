@@ -96,12 +96,7 @@ def figure(bench: dict, ideal: dict, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("detection duration [ms]")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    try:
-        atomic.save_figure(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
-    return path
+    return atomic.finish_figure(fig, path, dpi=120)
 
 
 def main_compare(args) -> int:
