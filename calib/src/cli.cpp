@@ -16,6 +16,7 @@
 #include "reflex/calib/imu_calib.h"
 #include "reflex/calib/log_data.h"
 #include "reflex/config/robot_yaml.h"
+#include "reflex/core/imu_model.h"
 #include "reflex/core/model.h"
 #include "reflex/core/thresholds.h"
 #include "reflex/service/runtime.h"
@@ -57,13 +58,19 @@ const char* kUsage =
     "      from the random series of seeds N.. (default 7, 4 starts); writes a scenario's\n"
     "      `trajectory:` block. Defaults: 6 harmonics of 0.5 Hz, 20 s, ramp 1 s, amplitude\n"
     "      0.16,0.16,24; limits 1.4 m/s, 14 m/s^2, 180 deg/s, 3000 deg/s^2.\n"
+    "  reflex-calib imu-model --log LOG --robot ROBOT.yaml --out SIGNALS.csv\n"
+    "      the IMU model of eqs. (8)-(9) (core::imu_output) on the simulator's logged platform\n"
+    "      states (REFLEX_TRUTH x, xd, xdd) with the mounting `imu:` and the gravity\n"
+    "      `dynamics.gravity_mps2` of ROBOT.yaml: one CSV row per state, utime_us, the specific\n"
+    "      force f_S [m/s^2] and the angular rate omega_S [rad/s] in the sensor frame S (what\n"
+    "      `reflex report --calib-log` plots against the measured IMU).\n"
     "  reflex-calib thresholds --log LOG [--factor 2] --out FILE\n"
     "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
     "      axis x factor; writes the detector config's `thresholds:` key.\n"
     "\n"
     "\n"
     "Logs are read through service::LogReader: a missing, empty, cut, corrupt or non-LCM log is\n"
-    "refused with the byte offset; --allow-truncated (imu, dynamics, thresholds) reads a log cut\n"
+    "refused with the byte offset; --allow-truncated (imu, dynamics, imu-model, thresholds) reads a log cut\n"
     "in its last event (a recording killed at the end) up to it, with a warning.\n"
     "Exit status 0 on success; 1 if the input cannot be calibrated (bad log, missing channel, too\n"
     "short, not exciting enough, unwritable output; no output file is written); 2 on usage errors.\n";
@@ -102,7 +109,7 @@ double to_number(const std::string& flag, const std::string& v) {
 
 Args parse(int argc, const char* const* argv) {
   Args a;
-  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics, excitation or thresholds)");
+  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics, excitation, imu-model or thresholds)");
   a.cmd = argv[1];
   const std::map<std::string, std::set<std::string>> allowed = {
       {"imu",
@@ -115,6 +122,7 @@ Args parse(int argc, const char* const* argv) {
        {"--robot", "--out", "--seed", "--starts", "--iterations", "--harmonics",
         "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
         "--max-rate", "--max-angacc", "--quiet"}},
+      {"imu-model", {"--log", "--robot", "--out", "--quiet", "--allow-truncated"}},
       {"thresholds", {"--log", "--out", "--factor", "--quiet", "--allow-truncated"}}};
   auto integer = [](const std::string& flag, const std::string& v, long lo, long hi) {
     const double d = to_number(flag, v);
@@ -307,6 +315,37 @@ int run_excitation(const Args& a, std::ostream& out) {
   return 0;
 }
 
+// The report's "modelled" IMU signals come from here, so that the project has one IMU model
+// (core::imu_output, also the EKF's and the calibration's): evaluated on the true states with the
+// robot file's mounting and gravity, no bias (the figure compares mountings).
+int run_imu_model(const Args& a, std::ostream& out) {
+  const core::RobotConfig cfg = config::load_robot(a.robot);
+  LogData log = read_log(a.log, a.allow_truncated);
+  warn_truncated(log.truncated, out);
+  if (log.truth.empty())
+    throw CalibError("log '" + a.log + "' has no " + std::string(kTruthChannel) +
+                     " samples (truth_t): the modelled IMU signals need the simulator's platform "
+                     "states");
+  const core::Vec3 euler_rad = cfg.imu.euler_xyz_deg * core::kDegToRad;
+  std::ostringstream csv;
+  csv << "utime_us,f_x_mps2,f_y_mps2,f_z_mps2,omega_x_radps,omega_y_radps,omega_z_radps\n"
+      << std::setprecision(17);
+  for (const TruthSample& s : log.truth) {
+    core::Vec3 omega_S, f_S;
+    core::imu_output<double>(s.x, s.xd, s.xdd, cfg.imu.position_m, euler_rad,
+                             cfg.dynamics.gravity_mps2, omega_S, f_S);
+    csv << s.utime << ',' << f_S[0] << ',' << f_S[1] << ',' << f_S[2] << ',' << omega_S[0] << ','
+        << omega_S[1] << ',' << omega_S[2] << '\n';
+  }
+  config::write_file_atomic(a.out, csv.str());
+  if (!a.quiet)
+    out << "reflex-calib imu-model: " << log.truth.size() << " states, imu p = ["
+        << cfg.imu.position_m.transpose() << "] m, euler = [" << cfg.imu.euler_xyz_deg.transpose()
+        << "] deg, g = [" << cfg.dynamics.gravity_mps2.transpose() << "] m/s^2\n";
+  out << "wrote " << a.out << "\n";
+  return 0;
+}
+
 int run_thresholds(const Args& a, std::ostream& out) {
   core::ThresholdAccumulator acc;
   std::size_t n_msgs = 0, n_bad = 0;
@@ -362,6 +401,7 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
     if (a.cmd == "imu") return run_imu(a, out);
     if (a.cmd == "dynamics") return run_dynamics(a, out);
     if (a.cmd == "excitation") return run_excitation(a, out);
+    if (a.cmd == "imu-model") return run_imu_model(a, out);
     return run_thresholds(a, out);
   } catch (const CalibError& e) {
     err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";

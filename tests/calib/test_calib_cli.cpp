@@ -309,3 +309,49 @@ TEST_CASE("cli: --allow-truncated calibrates from the events before a cut last e
   CHECK(YAML::LoadFile(out)["imu"]["position_m"][0].as<double>() == Approx(0.075).margin(1e-5));
   for (const auto& p : {full, log, robot, out}) std::remove(p.c_str());
 }
+
+TEST_CASE("cli: imu-model evaluates eqs. (8)-(9) on the logged states, gravity from the robot file",
+          "[cli]") {
+  // Known answer: the robot at rest (home pose, turned about z only), sensor rolled 10 deg about
+  // x and 5 mm off E's origin: no rate, the specific force is -g rotated into S, i.e.
+  // Rx(10 deg)^T [0, 0, 9.7] = [0, 9.7 sin 10 deg, 9.7 cos 10 deg] for g = [0, 0, -9.7].
+  test::SynthOptions so;
+  so.duration_s = 0.05;
+  so.motion_scale = 0.0;
+  const std::string log = test::tmp_path("rest.lcm");
+  test::write_synthetic_log(log, test::robot_with_imu({5, 0, -97}, {0, 0, 0}), so);
+  const std::string robot = test::tmp_path("robot_g.yaml");
+  std::ofstream(robot) << "name: g_test\nimu:\n  position_m: [0.005, 0, -0.097]\n"
+                          "  euler_xyz_deg: [10, 0, 0]\ndynamics:\n  gravity_mps2: [0, 0, -9.7]\n";
+  const std::string out_csv = test::tmp_path("signals.csv");
+  const Run r = cli({"imu-model", "--log", log, "--robot", robot, "--out", out_csv, "--quiet"});
+  INFO(r.out << r.err);
+  REQUIRE(r.rc == 0);
+  std::ifstream in(out_csv);
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == "utime_us,f_x_mps2,f_y_mps2,f_z_mps2,omega_x_radps,omega_y_radps,omega_z_radps");
+  const double s = std::sin(10.0 * core::kDegToRad), c = std::cos(10.0 * core::kDegToRad);
+  int rows = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    REQUIRE(v.size() == 7);
+    CHECK(v[1] == Approx(0.0).margin(1e-12));
+    CHECK(v[2] == Approx(9.7 * s).epsilon(1e-12));
+    CHECK(v[3] == Approx(9.7 * c).epsilon(1e-12));
+    for (int k = 4; k < 7; ++k) CHECK(v[k] == Approx(0.0).margin(1e-12));
+    ++rows;
+  }
+  CHECK(rows == 50);
+  // without REFLEX_TRUTH: refused, naming the channel, nothing written
+  so.write_truth = false;
+  const std::string no_truth = test::tmp_path("no_truth.lcm"), out2 = test::tmp_path("signals2.csv");
+  test::write_synthetic_log(no_truth, test::robot_with_imu({5, 0, -97}, {0, 0, 0}), so);
+  const Run bad = cli({"imu-model", "--log", no_truth, "--robot", robot, "--out", out2});
+  CHECK(bad.rc == 1);
+  CHECK(bad.err.find("REFLEX_TRUTH") != std::string::npos);
+  CHECK_FALSE(exists(out2));
+}

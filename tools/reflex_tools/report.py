@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from .metrics import nrmse_snr
 from .logread import InputError, Log, check_input_file, read_log, require_channels
 from .methods import methods, plot_style
 from .paper import FIGURES
-from .paths import CH_IMU, CH_TRUTH, CH_WRENCH, REPO
+from .paths import CH_IMU, CH_TRUTH, CH_WRENCH, REPO, service_exe
 
 AXES = ["x", "y", "phi"]
 ACC_UNITS = ["m/s²", "m/s²", "rad/s²"]
@@ -66,11 +67,7 @@ def fig_accel(log, out: Path, title: str = "") -> Path | None:
     axs[-1].set_xlabel("sample time [s]")
     axs[0].set_title(title or "Platform acceleration: EKF (IMU + encoders) vs numerical differentiation "
                      f"(paper {FIGURES['accel']})")
-    fig.tight_layout()
-    p = out / "accel.png"
-    atomic.save_figure(fig, p, dpi=110)
-    plt.close(fig)
-    return p
+    return atomic.finish_figure(fig, out / "accel.png")
 
 
 def fig_forces(log, summary: dict, out: Path, title: str = "", window_ms=(-40.0, 120.0)) -> Path | None:
@@ -118,53 +115,83 @@ def fig_forces(log, summary: dict, out: Path, title: str = "", window_ms=(-40.0,
     axs[-1].set_xlabel("sample time [s]  (grey: contact onset; dash-dot: detection; dotted: thresholds)")
     axs[0].set_title(title or f"External wrench estimates vs ground truth: {summary.get('scenario', '')} "
                      f"(paper {FIGURES['forces']})")
-    fig.tight_layout()
-    p = out / "forces.png"
-    atomic.save_figure(fig, p, dpi=110)
-    plt.close(fig)
-    return p
+    return atomic.finish_figure(fig, out / "forces.png")
 
 
-# ---- IMU model (eqs. 8-9) for the calibration figure --------------------------------------------
-def _rot_xyz(deg):
-    a, b, c = np.radians(deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
-    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
-    return rx @ ry @ rz
+# ---- the IMU model (eqs. 8-9) for the calibration figure: the project's one, in C++ -------------
+ASSUMED_ROBOT = REPO / "config" / "robots" / "imes_bench.yaml"
+IMU_MODEL_COLUMNS = "utime_us,f_x_mps2,f_y_mps2,f_z_mps2,omega_x_radps,omega_y_radps,omega_z_radps"
 
 
-def imu_model(x, xd, xdd, p_S_E, euler_xyz_deg, g=(0.0, 0.0, -9.81)):
-    """Modelled specific force and angular rate in S (eqs. 8-9, no bias) of a planar platform
-    with pose x = (x, y, phi): a_S = a_E + alpha x r + omega x (omega x r), f = a_S - g."""
-    R_ES = _rot_xyz(euler_xyz_deg)
-    p = np.asarray(p_S_E, float)
-    n = len(x)
-    f = np.zeros((n, 3))
-    w = np.zeros((n, 3))
-    for k in range(n):
-        phi, phid, phidd = x[k, 2], xd[k, 2], xdd[k, 2]
-        c, s = math.cos(phi), math.sin(phi)
-        R0E = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        r = R0E @ p
-        om = np.array([0, 0, phid])
-        al = np.array([0, 0, phidd])
-        a = np.array([xdd[k, 0], xdd[k, 1], 0.0]) + np.cross(al, r) + np.cross(om, np.cross(om, r))
-        R0S = R0E @ R_ES
-        f[k] = R0S.T @ (a - np.asarray(g))
-        w[k] = R0S.T @ om
+def modelled_imu(log_path, robot_yaml):
+    """(utime [us], f_S [m/s²], omega_S [rad/s]) per REFLEX_TRUTH state of the log, as the
+    project's IMU model predicts them (core::imu_output through `reflex-calib imu-model`) with the
+    mounting `imu:` and the gravity `dynamics.gravity_mps2` of robot_yaml. No second model here."""
+    import subprocess
+    import tempfile
+
+    exe = service_exe("calib")
+    if not os.access(exe, os.X_OK):
+        raise SystemExit(f"reflex report: {exe} not found: the modelled IMU signals come from "
+                         "reflex-calib imu-model (build it: make build, or set REFLEX_BIN)")
+    with tempfile.TemporaryDirectory(prefix="reflex_imu_model_") as d:
+        csv = Path(d) / "signals.csv"
+        r = subprocess.run([str(exe), "imu-model", "--log", str(log_path), "--robot", str(robot_yaml),
+                            "--out", str(csv), "--quiet", "--allow-truncated"],
+                           capture_output=True, text=True, timeout=300)
+        if r.returncode != 0:
+            raise InputError(f"reflex-calib imu-model --log {log_path} --robot {robot_yaml}: exit "
+                             f"{r.returncode}: {(r.stderr or r.stdout).strip()[-400:]}")
+        with open(csv) as f:
+            head = f.readline().strip()
+        if head != IMU_MODEL_COLUMNS:
+            raise InputError(f"{csv}: columns {head!r}, expected {IMU_MODEL_COLUMNS!r}")
+        v = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    return v[:, 0].astype(np.int64), v[:, 1:4], v[:, 4:7]
+
+
+def imu_model(x, xd, xdd, p_S_E, euler_xyz_deg, robot=ASSUMED_ROBOT):
+    """The IMU model on given platform states (n x 3 arrays, world frame) for a mounting
+    (E)p_S [m] and intrinsic x-y-z Euler angles [deg]: modelled_imu on a log of those states,
+    with robot's gravity. Returns (f_S, omega_S), n x 3 each."""
+    import tempfile
+
+    import lcm
+
+    from .paths import ensure_types
+
+    t = ensure_types()
+    doc = yaml.safe_load(Path(robot).read_text())
+    doc["imu"] = {"position_m": [float(v) for v in p_S_E], "euler_xyz_deg": [float(v) for v in euler_xyz_deg]}
+    with tempfile.TemporaryDirectory(prefix="reflex_imu_states_") as d:
+        robot_yaml, log_path = Path(d) / "robot.yaml", Path(d) / "states.lcmlog"
+        robot_yaml.write_text(yaml.safe_dump(doc, sort_keys=False))
+        log = lcm.EventLog(str(log_path), "w", overwrite=True)
+        for k in range(len(x)):
+            m = t.truth_t()
+            m.utime, m.seq = 1000 * (k + 1), k
+            m.x_E, m.xd_E, m.xdd_E = ([float(v) for v in a[k]] for a in (x, xd, xdd))
+            log.write_event(m.utime, CH_TRUTH, m.encode())
+        log.close()
+        _, f, w = modelled_imu(log_path, robot_yaml)
     return f, w
+
+
+def read_yaml(p: str, what: str):
+    """The document of a YAML input file; InputError naming the file when it is missing,
+    unreadable or not YAML."""
+    check_input_file(p, what)
+    try:
+        return yaml.safe_load(Path(p).read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise InputError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
 
 
 def load_imu_mounting(path) -> dict:
     """The `imu:` block (position_m, euler_xyz_deg: 3 finite numbers each) of a robot YAML;
     InputError naming the file and key otherwise."""
     p = str(path)
-    check_input_file(p, "a robot YAML file")
-    try:
-        doc = yaml.safe_load(Path(p).read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise InputError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    doc = read_yaml(p, "a robot YAML file")
     imu = doc.get("imu") if isinstance(doc, dict) else None
     if not isinstance(imu, dict):
         raise InputError(f"{p}: key 'imu': expected a mapping with position_m and euler_xyz_deg, "
@@ -180,26 +207,25 @@ def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) ->
     log = calib_log if isinstance(calib_log, Log) else read_log(calib_log)
     require_channels(log, [CH_IMU, CH_TRUTH], "the IMU calibration figure (the "
                      "pose from the simulator's truth; real logs are not supported yet)")
-    before = load_imu_mounting(before_yaml)
-    after = load_imu_mounting(after_yaml) if after_yaml else None
-    src = log.truth
-    kin = (src["x"].reshape(-1, 3), src["xd"].reshape(-1, 3), src["xdd"].reshape(-1, 3))
-    kut = src["utime"]
-    # IMU utime = sample time it measured at: pair by utime
+    load_imu_mounting(before_yaml)
+    if after_yaml:
+        load_imu_mounting(after_yaml)
+    models = [("before", modelled_imu(log.path, before_yaml))]
+    if after_yaml:
+        models.append(("after", modelled_imu(log.path, after_yaml)))
+    # IMU utime = sample time it measured at: pair with the modelled states by utime
+    kut = models[0][1][0]
     common, i_i, i_k = np.intersect1d(log.imu["utime"], kut, return_indices=True)
     meas_f = log.imu["f"].reshape(-1, 3)[i_i]
     meas_w = log.imu["omega"].reshape(-1, 3)[i_i]
-    x, xd, xdd = (a[i_k] for a in kin)
     t = common / 1e6
-    models = [("before", before)] + ([("after", after)] if after else [])
     plt = _plt()
     fig, axs = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     rows = [(0, "f_S,x [m/s²]", meas_f, 0), (1, "f_S,y [m/s²]", meas_f, 1), (2, "ω_S,z [rad/s]", meas_w, 2)]
     for ax, (row, label, meas, col) in zip(axs, rows):
         ax.plot(t, meas[:, col], color="0.5", lw=0.7, label="measured")
-        for (name, m), color in zip(models, ("C1", "C2")):
-            f, w = imu_model(x, xd, xdd, m["position_m"], m["euler_xyz_deg"])
-            mod = (f if row < 2 else w)[:, col]
+        for (name, (_, f, w)), color in zip(models, ("C1", "C2")):
+            mod = (f if row < 2 else w)[i_k, col]
             n, s = nrmse_snr(meas[:, col:col + 1].repeat(3, 1), mod[:, None].repeat(3, 1))
             ax.plot(t, mod, color=color, lw=1.0, label=f"modelled {name} ({_metrics(n[0], s[0])})")
         ax.set_ylabel(label)
@@ -207,11 +233,7 @@ def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) ->
         ax.legend(fontsize=7, loc="upper right")
     axs[-1].set_xlabel("sample time [s]")
     axs[0].set_title(f"IMU: measured vs modelled before/after calibration (paper {FIGURES['imu_calib']})")
-    fig.tight_layout()
-    p = out / "imu_calib.png"
-    atomic.save_figure(fig, p, dpi=110)
-    plt.close(fig)
-    return p
+    return atomic.finish_figure(fig, out / "imu_calib.png")
 
 
 def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
@@ -231,7 +253,7 @@ def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_ya
         if p:
             made.append(p)
     if calib_log:
-        p = fig_calib(calib_log, str(REPO / "config" / "robots" / "imes_bench.yaml"), calib_yaml, out)
+        p = fig_calib(calib_log, str(ASSUMED_ROBOT), calib_yaml, out)
         if p:
             made.append(p)
     return made
@@ -245,11 +267,7 @@ def load_thresholds(path) -> dict:
     """{method: [fx N, fy N, mz Nm]} from a YAML file (a detector config's `thresholds:` or the
     mapping itself); InputError naming the file and the entry otherwise."""
     p = str(path)
-    check_input_file(p, "a thresholds file")
-    try:
-        doc = yaml.safe_load(Path(p).read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise InputError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    doc = read_yaml(p, "a thresholds file")
     thr = doc.get("thresholds", doc) if isinstance(doc, dict) else doc
     if not isinstance(thr, dict) or not thr:
         raise InputError(f"{p}: expected a mapping {{method: [fx N, fy N, mz Nm]}} (or a detector "
