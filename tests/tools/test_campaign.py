@@ -181,10 +181,11 @@ def test_report(local):
 
 
 def test_crossing_count_is_the_analysis_false_positive_count():
-    """The trade-off's crossings from the kept signals count as analysis.detect counts false positives."""
+    """The trade-off's crossings from the kept signals count false positives as the analysis does
+    (metrics.detect)."""
     import numpy as np
 
-    from reflex_tools.analysis import crossings, detect
+    from reflex_tools.metrics import crossings, detect
     from reflex_tools.campaign import crossing_count, first_crossing_ms
 
     rng = np.random.default_rng(4)

@@ -282,7 +282,7 @@ def detector_thresholds(path) -> dict:
 
 
 def crossing_count(w: np.ndarray, thr) -> int:
-    """Rising edges of any |F_i| > thr_i (analysis.detect's false-positive count)."""
+    """Rising edges of any |F_i| > thr_i (metrics.detect's false-positive count)."""
     if len(w) == 0:
         return 0
     ex = np.any(w > np.asarray(thr, dtype=np.float32), axis=1)
@@ -522,7 +522,7 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
                  overrides: dict | None = None) -> dict:
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     from .methods import methods as all_methods
-    from .suite import write_detector_config
+    from .run_configs import write_detector_config
 
     sp = load_spec(spec_path)
     out = Path(out)
@@ -628,24 +628,6 @@ def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, 
     return {"done": len(done), "failed": len(failed), "runs": len(tasks), "table": out / "results.csv",
             "thresholds": campaign_thr["thr"], "results": [done[i] for i in sorted(done)],
             "tasks": tasks}
-
-
-def main_campaign(args) -> int:
-    try:
-        if args.ccmd == "run":
-            try:
-                res = run_campaign(args.spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                                   keep_logs=args.keep_logs)
-            except KeyboardInterrupt:
-                return 130
-            return 0 if res["failed"] == 0 else 1
-        from .campaign_report import report
-
-        report(Path(args.dir), Path(args.out) if args.out else None)
-        return 0
-    except SpecError as e:
-        print(f"reflex campaign: error: {e}", file=sys.stderr)
-        return 2
 
 
 if __name__ == "__main__":

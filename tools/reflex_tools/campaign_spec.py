@@ -371,7 +371,7 @@ def expand(sp: Spec) -> list[dict]:
     if sp.free:
         fsets = list(sp.free["sets"])
         if sp.free["duration_s"]:
-            from .suite import free_sets
+            from .run_configs import free_sets
 
             fsets += free_sets(sp.free["duration_s"])
         for seed in sp.free["seeds"]:

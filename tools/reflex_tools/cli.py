@@ -278,7 +278,7 @@ def _main(args) -> int:
         return 0 if res["ok"] else 1
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
-        from .campaign import main_campaign
+        from .campaign_cli import main_campaign
 
         return main_campaign(args)
 
