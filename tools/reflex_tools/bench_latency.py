@@ -28,7 +28,7 @@ import threading
 import time
 from pathlib import Path
 
-from .analysis import percentiles
+from .metrics import percentiles
 from .netns import in_netns, isolated_url
 from . import atomic, rtprio
 from .paths import CH_SAFETY, REPO
@@ -157,12 +157,7 @@ def cdf_figure(acc: dict, path: Path, goal_us: float = 300.0) -> Path:
     ax.set_title("pipeline latency, realtime, udpm")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    try:
-        atomic.save_figure(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
-    return path
+    return atomic.finish_figure(fig, path, dpi=120)
 
 
 def main(argv=None) -> int:

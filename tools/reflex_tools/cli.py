@@ -278,7 +278,7 @@ def _main(args) -> int:
         return 0 if res["ok"] else 1
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
-        from .campaign import main_campaign
+        from .campaign_cli import main_campaign
 
         return main_campaign(args)
 
@@ -300,7 +300,7 @@ def _main(args) -> int:
         if args.check:
             if not netns.in_netns():
                 netns.reexec_isolated()
-            from .spy import spy_check
+            from .spy_check import spy_check
 
             res = spy_check(Path(args.check), scenario=args.scenario, mode=args.mode)
             (Path(args.check) / "spy_check.json").write_text(json.dumps(res, indent=2) + "\n")

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from . import atomic
-from .suite import PAPER_T2, PAPER_THR, ROW_NAME, _fmt
+from .paper import PAPER_T2, PAPER_THR, ROW_NAME
+from .suite import _fmt
 
 METHODS = ("direct_ekf", "mo_k135")
 LABEL = {"direct_ekf": "direct (EKF)", "mo_k135": "MO k=135"}
@@ -95,12 +96,7 @@ def figure(bench: dict, ideal: dict, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("detection duration [ms]")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    try:
-        atomic.save_figure(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
-    return path
+    return atomic.finish_figure(fig, path, dpi=120)
 
 
 def main_compare(args) -> int:

@@ -416,21 +416,17 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     plan = FaultPlan(parse_faults(faults), url)
     dur = scenario_duration(scen, sets)
     bar = Progress(dur, enabled=progress)
-    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3,
-                        out=sys.stderr if not echo else sys.stdout)
     t_bridge = {}
-    orig_start_one = launcher.start_one
 
-    def start_one(spec, i):
-        p = orig_start_one(spec, i)
+    def started(spec, p):
         if on_start is not None:
             on_start(spec, p)
         if spec.name == "bridge":
             t_bridge["start"] = time.monotonic()
             plan.start(launcher)
-        return p
 
-    launcher.start_one = start_one
+    launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3,
+                        out=sys.stderr if not echo else sys.stdout, on_start=started)
     limit = max_wall_s or ((dur or 30.0) * (3.0 if mode == "realtime" else 2.0) + 60.0)
 
     def until():
@@ -467,7 +463,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     # dropped and named in summary.log.truncated; an empty or unreadable log stops here (LogError)
     summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
                                seed=seed, mode=mode, wall_s=wall,
-                               thresholds=thresholds_override)
+                               thresholds=thresholds_override, scenario_file=scen)
     from .paths import version
 
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
@@ -585,7 +581,8 @@ def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lock
         tail = (out / "inproc.log").read_text()[-2000:] if (out / "inproc.log").exists() else ""
         raise SystemExit(f"reflex: no log written ({failure or 'reflex-inproc failed'}); see {out}/inproc.log\n{tail}")
     summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
-                               seed=seed, mode=mode, wall_s=wall, thresholds=thresholds_override)
+                               seed=seed, mode=mode, wall_s=wall, thresholds=thresholds_override,
+                               scenario_file=scen)
     from .paths import version
 
     for f in plan_faults:   # the bridge applies them at exactly their sample time
