@@ -1,12 +1,12 @@
-"""The paper's figures are written once, in reflex_tools.paper. suite.py still carries its own copy
-until it imports them (its owner switches it): the copy must equal the module, figure for figure."""
+"""The paper's figures are written once, in reflex_tools.paper; the suite uses the module's own
+objects (no copy)."""
 from reflex_tools import compare, paper, suite
 
 
 def test_the_suites_copy_equals_the_paper_module():
     for name in ("PAPER_THR", "PAPER_T2", "PAPER_SIM", "PAPER_T3", "ROW_NAME", "ISO_MIN", "ISO_MAX",
                  "ISO_UPPER_LIMB"):
-        assert getattr(suite, name) == getattr(paper, name), name
+        assert getattr(suite, name) is getattr(paper, name), name
 
 
 def test_known_figures():

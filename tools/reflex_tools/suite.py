@@ -20,23 +20,7 @@ from .methods import DIRECT, ORACLE, label, mo_methods
 MO = mo_methods()  # from config/detector.yaml (methods.py)
 TABLE_COLS = MO + DIRECT + [ORACLE]
 COL_HEAD = {c: label(c) for c in TABLE_COLS}
-# Paper Table II (real bench): thresholds and detection durations [ms]; None = not detected ("-").
-PAPER_THR = {"mo_k20": (13, 0.8), "mo_k100": (22, 2), "mo_k135": (29, 2.6), "mo_k200": (43, 3.8),
-             "mo_k500": (108, 9.2), "direct_ekf": (29, 2.2)}
-PAPER_T2 = {
-    "platform_collision": {"mo_k20": 12, "mo_k100": 6, "mo_k135": 6, "mo_k200": 6, "mo_k500": 6, "direct_ekf": 3},
-    "link1_collision": {"mo_k20": 14, "mo_k100": 10, "mo_k135": 10, "mo_k200": 11, "mo_k500": None, "direct_ekf": 6},
-    "link2_collision": {"mo_k20": 34, "mo_k100": 24, "mo_k135": 25, "mo_k200": None, "mo_k500": None,
-                        "direct_ekf": 17},
-    "chain_clamping": {"mo_k20": 41, "mo_k100": 41, "mo_k135": 47, "mo_k200": None, "mo_k500": None,
-                       "direct_ekf": 39},
-}
-PAPER_SIM = {"platform_collision": 1}   # paper IV-C: platform collision detected after 1 ms (simulation)
-PAPER_T3 = {"platform_collision": 50, "link1_collision": 40, "link2_collision": 32, "chain_clamping": 17}
-ROW_NAME = {"platform_collision": "Platform collision", "link1_collision": "First-link collision",
-            "link2_collision": "Second-link collision", "chain_clamping": "Chain clamping"}
-ISO_MIN, ISO_MAX = 110.0, 420.0          # [N] ISO/TS 15066 transient/quasi-static range cited by the paper
-ISO_UPPER_LIMB = (110.0, 210.0)          # [N] upper limbs, quasi-static
+from .paper import ISO_MAX, ISO_MIN, ISO_UPPER_LIMB, PAPER_SIM, PAPER_T2, PAPER_T3, PAPER_THR, ROW_NAME  # noqa: E402,F401
 
 
 def _fmt(v, p=0, dash="–"):
@@ -50,25 +34,10 @@ def _mean(vals):
     return float(np.mean(vals)) if vals else None
 
 
-def write_detector_config(thresholds: dict, path: Path, base: Path | None = None):
-    """A detector config with the derived thresholds on top of config/detector.yaml."""
-    base = base or (REPO / "config" / "detector.yaml")
-    doc = {}
-    if base.exists():
-        doc = yaml.safe_load(base.read_text()) or {}
-    doc["thresholds"] = {m: [round(float(v), 6) for v in t] for m, t in thresholds.items()}
-    atomic.write_text(path, "# thresholds derived by `reflex scenario suite` from contact_free_rectangle "
-                      "(factor applied)\n" + yaml.safe_dump(doc, sort_keys=False))
-
-
 HOLDOUT_SEED0 = 1001  # held-out contact-free seeds start here: never among the deriving ones
 
 
-def free_sets(seconds: float | None) -> list[str]:
-    """Overrides that make the contact-free rectangle `seconds` long (lapped, ~1.9 s per lap)."""
-    if not seconds:
-        return []
-    return [f"duration_s={seconds:g}", f"trajectory.laps={int(seconds / 1.8) + 1}"]
+from .run_configs import free_sets, write_detector_config  # noqa: E402,F401  (the campaign uses them too)
 
 
 ASSUMED_ROBOT = REPO / "config" / "robots" / "imes_bench.yaml"
