@@ -93,7 +93,7 @@ def _failure_reason(d: Path, why: str) -> str:
 def run_here(task: dict) -> dict:
     """Runs one task in this process (inside a namespace for udpm) into task["attempt_dir"] and
     renames it to task["run_dir"]. Returns the result (also written as result.json)."""
-    from .logread import read_log
+    from .logread import keep_logs, read_log
     from .scenario import run_scenario
 
     d = Path(task["attempt_dir"])
@@ -106,11 +106,12 @@ def run_here(task: dict) -> dict:
         if task.get("geometry_error"):
             raise RuntimeError(task["geometry_error"])
         kw = {"transport": task["transport"]} if len(transport_supported()) > 1 else {}
-        s = run_scenario(task["scenario"], d, seed=task["seed"], sets=task["sets"], mode=task["mode"],
-                         detector_config=task["detector_config_path"],
-                         estimator_config=task.get("estimator_config_path"), progress=False,
-                         robot=task.get("robot"),
-                         max_wall_s=task.get("timeout_s"), **kw)
+        with keep_logs() as read:     # the analysis' Log of run.lcmlog, for the signals below
+            s = run_scenario(task["scenario"], d, seed=task["seed"], sets=task["sets"], mode=task["mode"],
+                             detector_config=task["detector_config_path"],
+                             estimator_config=task.get("estimator_config_path"), progress=False,
+                             robot=task.get("robot"),
+                             max_wall_s=task.get("timeout_s"), **kw)
         res["summary"] = _compact(s)
         if s["run"]["exit_status"] in INTERRUPTED_RC:
             # the runner stopped on our SIGTERM (an interrupted campaign): no result, done again on resume
@@ -120,7 +121,7 @@ def run_here(task: dict) -> dict:
             res["reason"] = _failure_reason(d, f"run exit status {s['run']['exit_status']}"
                                                + (f" ({s['run']['failure']})" if s["run"].get("failure") else ""))
         else:
-            lg = read_log(str(d / "run.lcmlog"), allow_truncated=True)
+            lg = _log_of(read, d / "run.lcmlog") or read_log(str(d / "run.lcmlog"), allow_truncated=True)
             res.update(_signals(lg, s, task, d))
     except (Exception, SystemExit) as e:   # run_scenario ends a refused run with SystemExit
         res["status"] = "failed"
@@ -137,6 +138,18 @@ def run_here(task: dict) -> dict:
         shutil.rmtree(final)   # an earlier attempt's leftovers without a result
     os.replace(d, final)
     return res
+
+
+def _log_of(logs: list, path: Path):
+    """The Log of `path` among those read (each run's log is read once), or None. A Log read
+    without allow_truncated equals one read with it."""
+    for lg in logs:
+        try:
+            if os.path.samefile(lg.path, path):
+                return lg
+        except OSError:
+            continue
+    return None
 
 
 def _compact(s: dict) -> dict:

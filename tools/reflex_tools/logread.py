@@ -17,6 +17,7 @@ import mmap
 import os
 import stat
 import struct
+import threading
 from collections import defaultdict
 from dataclasses import dataclass, field
 
@@ -230,8 +231,9 @@ def read_log(path: str, allow_truncated: bool = False, fast: bool = True) -> Log
         lg = _read_log_fast(path, allow_truncated)
     else:
         lg = _read_log_reference(path, allow_truncated)
-    if _kept is not None:
-        _kept.append(lg)
+    kept = getattr(_keep, "logs", None)
+    if kept is not None:
+        kept.append(lg)
     return lg
 
 
@@ -745,23 +747,21 @@ def _read_log_fast(path: str, allow_truncated: bool = False) -> Log:
     return log
 
 
-_kept: list | None = None
+_keep = threading.local()    # .logs: the list of the innermost keep_logs() of this thread
 
 
 class keep_logs:
-    """`with keep_logs() as logs:` every Log read_log returns meanwhile is appended to `logs`, so
-    that a caller can use the Log a callee read instead of reading the file again (campaign.py:
-    run_scenario's analysis and the per-run signals read the same run.lcmlog)."""
+    """`with keep_logs() as logs:` every Log read_log returns meanwhile (in this thread) is
+    appended to `logs`, so that a caller can use the Log a callee read instead of reading the file
+    again (campaign.py: run_scenario's analysis and the per-run signals read one run.lcmlog)."""
 
     def __enter__(self) -> list:
-        global _kept
-        self._outer = _kept
-        _kept = []
-        return _kept
+        self._outer = getattr(_keep, "logs", None)
+        _keep.logs = []
+        return _keep.logs
 
     def __exit__(self, *exc):
-        global _kept
-        _kept = self._outer
+        _keep.logs = self._outer
         return False
 
 
