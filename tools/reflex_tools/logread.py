@@ -10,6 +10,10 @@ with LogError naming the file and what is wrong: missing, empty, not an LCM log,
 truncated at byte N. A truncated last event (a recording cut short by a crash) is an error unless
 the caller allows it (`reflex report --allow-truncated`); the complete events before it are then
 used and Log.truncated says what was dropped.
+
+The events' payloads are decoded per channel in bulk with numpy (see "bulk decoding" below: some
+10 times faster than one lcm-gen decode per event); read_log(..., fast=False) is the message by
+message reference it is tested against (tests/tools/test_logread_fast.py).
 """
 from __future__ import annotations
 
