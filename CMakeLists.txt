@@ -94,7 +94,7 @@ install(FILES ${CMAKE_BINARY_DIR}/reflexConfig.cmake ${CMAKE_BINARY_DIR}/reflexC
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/reflex)
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/reflex/config)
 # The services and tools; relative config paths resolve below <prefix>/share/reflex.
-set(_reflex_programs reflex-estimator reflex-detector reflex-safety reflex-record)
+set(_reflex_programs reflex-estimator reflex-detector reflex-safety reflex-record reflex-model-check)
 if(REFLEX_BUILD_SIM)
   list(APPEND _reflex_programs reflex-bridge reflex-inproc)
 endif()

@@ -3,6 +3,8 @@ add_subdirectory(config)
 add_subdirectory(common)
 # The robot side without a simulator (sample loop, executor, backend interface): always built.
 add_subdirectory(robot)
+# reflex-model-check (model + robot file): shipped, always built.
+add_subdirectory(model_check)
 foreach(svc bridge estimator detector safety recorder inproc ethercat)
   if((svc STREQUAL "bridge" OR svc STREQUAL "inproc") AND NOT REFLEX_BUILD_SIM)
     continue()

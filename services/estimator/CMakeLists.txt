@@ -11,4 +11,4 @@ target_compile_definitions(reflex-estimator PRIVATE REFLEX_SOURCE_DIR="${CMAKE_S
 # Benchmark (not a test): per-sample estimator step (FK + kinematics + EKF), median us.
 add_executable(bench-estimator bench_estimator.cpp)
 target_link_libraries(bench-estimator PRIVATE reflex_core)
-target_include_directories(bench-estimator PRIVATE ${CMAKE_SOURCE_DIR}/tests/estimator)
+target_include_directories(bench-estimator PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)

@@ -1,12 +1,12 @@
 // bench-estimator: per-sample cost of the estimator's 1 kHz path (FK + differential kinematics
 // + filter step + baseline), median and p99 in microseconds, for the paper's filter, the
-// variants, and the UKF beside the EKF (goal: <= 20 us median). Inputs are pre-generated synthetic samples (tests/estimator/synth.h).
+// variants, and the UKF beside the EKF (goal: <= 20 us median). Inputs are pre-generated synthetic samples (tests/support/estimator_synth.h).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <vector>
 
-#include "synth.h"
+#include "estimator_synth.h"
 
 using namespace reflex::core;
 

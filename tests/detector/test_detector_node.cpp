@@ -11,7 +11,7 @@
 #include "detector_yaml.h"
 #include "reflex/core/estimator.h"
 #include "reflex/config/robot_yaml.h"
-#include "synth.h"
+#include "detector_synth.h"
 
 using namespace reflex;
 using core::Vec3;

@@ -9,7 +9,7 @@
 #include "estimator_node.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/status_t.hpp"
-#include "synth.h"
+#include "estimator_synth.h"
 
 using namespace reflex;
 

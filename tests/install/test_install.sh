@@ -23,3 +23,21 @@ echo "$out" | grep -q "$tmp/prefix/share/reflex/config/detector.yaml" || {
   echo "the installed detector did not read the installed config (rc $rc): $out"; exit 1; }
 test $rc -ne 0 || { echo "a broken installed config was accepted"; exit 1; }
 echo "installed reflex-detector read $tmp/prefix/share/reflex/config/detector.yaml (refused it as broken: rc $rc)"
+# reflex-model-check is shipped: installed, it finds the installed robot file from any directory
+# and passes on it; a robot file that does not exist is refused by its path.
+test -x "$tmp/prefix/bin/reflex-model-check" || { echo "reflex-model-check not installed"; exit 1; }
+ver=$("$tmp/prefix/bin/reflex-model-check" --version)
+echo "$ver" | grep -qE '^reflex-model-check [0-9]+\.[0-9]+\.[0-9]+ \(git [0-9a-z-]+\)$' || {
+  echo "reflex-model-check --version: $ver"; exit 1; }
+out=$(cd "$tmp" && env -u REFLEX_DATA_DIR "$tmp/prefix/bin/reflex-model-check" 2>&1) || {
+  echo "installed reflex-model-check failed: $out"; exit 1; }
+echo "$out" | grep -q "($tmp/prefix/share/reflex/config/robots/imes_bench.yaml)" || {
+  echo "installed reflex-model-check did not read the installed robot file: $out"; exit 1; }
+echo "$out" | grep -q "result: PASS" || { echo "no PASS: $out"; exit 1; }
+set +e
+out=$(cd "$tmp" && "$tmp/prefix/bin/reflex-model-check" --robot no_such_robot.yaml 2>&1)
+rc=$?
+set -e
+test $rc -eq 1 && echo "$out" | grep -q "no_such_robot.yaml" || {
+  echo "a missing robot file gave rc $rc: $out"; exit 1; }
+echo "installed reflex-model-check: PASS on $tmp/prefix/share/reflex/config/robots/imes_bench.yaml, missing file refused"

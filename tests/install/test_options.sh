@@ -9,8 +9,9 @@ trap 'rm -rf "$tmp"' EXIT
 cmake -S "$src" -B "$tmp/min" -G Ninja -DREFLEX_VENV="$venv" -DREFLEX_BUILD_SIM=OFF -DREFLEX_BUILD_CALIB=OFF \
       -DREFLEX_BUILD_TESTS=OFF > "$tmp/min.log" 2>&1 || { cat "$tmp/min.log"; exit 1; }
 targets=$(cmake --build "$tmp/min" --target help)
-# reflex_robot: the robot side a hardware backend links, without the simulator
-for t in reflex-estimator reflex-detector reflex-safety reflex-record reflex_robot; do
+# reflex_robot: the robot side a hardware backend links, without the simulator; reflex-model-check:
+# shipped, so built without the tests
+for t in reflex-estimator reflex-detector reflex-safety reflex-record reflex-model-check reflex_robot; do
   echo "$targets" | grep -q "^$t:" || { echo "missing target $t"; exit 1; }
 done
 for t in reflex-bridge reflex-inproc reflex-calib test_bridge_sim; do

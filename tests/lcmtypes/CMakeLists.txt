@@ -1,3 +1,9 @@
+# Message contracts: every type round-trips, truncated or foreign buffers and lying lengths and
+# counts fail to decode cleanly (the mended decoders; lcm_layout.h aims at the fields).
+add_executable(test_lcmtypes test_lcmtypes.cpp)
+target_link_libraries(test_lcmtypes PRIVATE reflex_lcmtypes reflex_catch_main)
+catch_discover_tests(test_lcmtypes)
+
 # bench-fuzz: the generated decoders (mended by lcmtypes/mend_lcm_decoders.cmake) and the checked
 # log reader fed mutated input under AddressSanitizer + UndefinedBehaviorSanitizer. Only this
 # target is instrumented (the log reader's source is compiled into it); the rest of the build is

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "reflex/core/detector.h"
-#include "synth.h"
+#include "detector_synth.h"
 
 using namespace reflex::core;
 

@@ -6,7 +6,7 @@
 
 #include <catch2/catch.hpp>
 
-#include "synth.h"
+#include "estimator_synth.h"
 
 using namespace reflex::core;
 

@@ -9,7 +9,7 @@
 #include <catch2/catch.hpp>
 
 #include "reflex/core/ukf.h"
-#include "synth.h"
+#include "estimator_synth.h"
 
 namespace {
 std::atomic<long> g_allocs{0};

@@ -4,7 +4,7 @@
 #include <random>
 
 #include "reflex/core/isolation.h"
-#include "synth.h"
+#include "detector_synth.h"
 
 using namespace reflex::core;
 

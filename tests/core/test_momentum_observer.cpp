@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "reflex/core/momentum_observer.h"
-#include "synth.h"
+#include "detector_synth.h"
 
 using namespace reflex::core;
 

@@ -1,7 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include "reflex/core/direct_method.h"
-#include "synth.h"
+#include "detector_synth.h"
 
 using namespace reflex::core;
 

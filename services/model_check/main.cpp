@@ -9,16 +9,27 @@
 
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/model.h"
+#include "reflex/service/runtime.h"
 
 using namespace reflex::core;
 
+namespace {
+const char* kDefaultRobot = "config/robots/imes_bench.yaml";
+}  // namespace
+
 int main(int argc, char** argv) {
-  std::string path = "config/robots/imes_bench.yaml";
+  std::string path = kDefaultRobot;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
       std::cout << "Usage: reflex-model-check [--robot FILE]\n\nSelf-check of the 3-RRR model over "
-                   "the task space: IK/FK round trip, Jacobians vs finite differences, M_x.\n";
+                   "the task space: IK/FK round trip, Jacobians vs finite differences, M_x.\n"
+                   "A relative FILE (default " << kDefaultRobot << ") is also tried below $REFLEX_DATA_DIR,\n"
+                   "the install prefix's share/reflex and the source tree, as by the services.\n"
+                   "Exit 0: PASS, 1: FAIL or an unreadable robot file, 2: bad arguments.\n";
+      return 0;
+    } else if (a == "--version") {
+      std::cout << "reflex-model-check " << reflex::service::version_string() << "\n";
       return 0;
     } else if (a == "--robot" && i + 1 < argc) {
       path = argv[++i];
@@ -27,6 +38,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  path = reflex::service::resolve_path(path, REFLEX_SOURCE_DIR);
   RobotConfig cfg;
   try {
     cfg = reflex::config::load_robot(path);

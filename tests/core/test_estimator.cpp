@@ -4,7 +4,7 @@
 
 #include <catch2/catch.hpp>
 
-#include "synth.h"
+#include "estimator_synth.h"
 
 using namespace reflex::core;
 

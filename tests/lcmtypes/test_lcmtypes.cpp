@@ -14,7 +14,7 @@
 #include "reflex/status_t.hpp"
 #include "reflex/truth_t.hpp"
 #include "reflex/wrench_t.hpp"
-#include "../lcmtypes/lcm_layout.h"
+#include "lcm_layout.h"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// UKF unit tests (core/ukf.h; beside test_ekf, as the estimator's filters are tested here):
+// UKF unit tests (core/ukf.h; beside test_ekf, with the rest of core's tests):
 // weights, the sigma-point transform against the EKF where the output model is linear
 // (identical within 1e-9), the second-order mean the EKF misses, convergence, non-finite and
 // non-positive-definite input.
