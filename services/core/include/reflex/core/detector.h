@@ -43,7 +43,7 @@ constexpr int kMethodDirectNumeric = 1;
 // it the observer is just the raw momentum residual).
 constexpr double kMaxMoGainPerS = 1e4;
 // [N, N, Nm] largest threshold component: 1e9 is the "method off" idiom of contact-free
-// recordings (tests/calib_sim), anything physical is far below.
+// recordings (tests/calib/test_calib_sim.py), anything physical is far below.
 constexpr double kMaxThreshold = 1e9;
 
 struct DetectorConfig {
