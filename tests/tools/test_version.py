@@ -8,7 +8,8 @@ import pytest
 from reflex_tools import paths
 from tools_helpers import reflex, summary
 
-PROGRAMS = ["bridge", "estimator", "detector", "safety", "record", "calib"]
+PROGRAMS = ["bridge", "estimator", "detector", "safety", "record", "calib", "inproc", "model-check",
+            "ethercat-check", "ethercat-emu"]
 
 
 @pytest.mark.parametrize("name", PROGRAMS)
