@@ -43,7 +43,8 @@ DEFAULT_TIMEOUT_S = 900.0
 # failures of the machine rather than of the run (a service binary being rebuilt beside the
 # campaign, seen): recorded, and done again when the campaign is started again
 ENVIRONMENT_ERRORS = ("missing service executables", "reflex-record not found", "Text file busy",
-                      "Permission denied: ")   # a binary half-written by its linker (seen)
+                      "Permission denied: ",   # a binary half-written by its linker (seen)
+                      "(build it: make build)")   # a binary removed while the linker replaces it (seen)
 INTERRUPTED_RC = (128 + signal.SIGINT, 128 + signal.SIGTERM)   # the launcher's exit status on a signal
 CSV_FIXED = ["run_id", "index", "kind", "scenario"]
 CSV_TAIL = ["method", "status", "detected", "detection_delay_ms", "threshold", "false_positives",
