@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reflex_tools import logread, paths, scenario, synth
+import synth
+from reflex_tools import logread, paths, scenario
 from reflex_tools.logread import Log, LogError, MethodSeries
 
 from test_bad_logs import CASES, _make
