@@ -26,9 +26,7 @@ NOT_MIRRORED = {
 }
 # Files that break rule 2 in folders other work owns; the lead moves them. An entry that no longer
 # breaks the rule fails the check (remove it then).
-KNOWN_MISPLACED = {
-    "tests/bridge/test_sensors.cpp": "core/sensor_model.h only; belongs in tests/core",
-}
+KNOWN_MISPLACED: dict[str, str] = {}
 SOURCE_SUFFIXES = {".cpp", ".h", ".hpp", ".py", ".lcm"}
 SKIP_DIRS = {"__pycache__", ".pytest_cache"}
 

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "bridge.h"
-#include "../common/cpu_affinity.h"
+#include "cpu_affinity.h"
 #include "echo_peer.h"
 #include "reflex/config/robot_yaml.h"
 

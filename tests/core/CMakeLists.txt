@@ -11,6 +11,11 @@ add_executable(test_fields test_fields.cpp)
 target_link_libraries(test_fields PRIVATE reflex_core reflex_catch_main)
 catch_discover_tests(test_fields)
 
+# Sensor models (core/sensor_model.h: noise, bias, quantisation; what the sim bridge applies).
+add_executable(test_sensors test_sensors.cpp)
+target_link_libraries(test_sensors PRIVATE reflex_core reflex_catch_main)
+catch_discover_tests(test_sensors)
+
 # Estimation: EKF, UKF and the numerical baseline's filter, the estimator (kinematics + filter +
 # baseline) behaviour, no allocation per sample (replaces operator new: an executable of its own,
 # as test_core's dynamics), the synthetic end-to-end run (tests/support/estimator_synth.h).
