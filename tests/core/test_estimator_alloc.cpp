@@ -2,43 +2,19 @@
 // and the counter is read around add_imu + process_joints after warm-up, for the paper's filter
 // and the 15-state one, EKF and UKF, with a 3-sample IMU delay (re-filtering) and observability
 // every sample; and around the UKF's own predict / update.
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include <catch2/catch.hpp>
 
+#include "alloc_counter.h"
 #include "reflex/core/ukf.h"
 #include "estimator_synth.h"
-
-namespace {
-std::atomic<long> g_allocs{0};
-}
-
-void* operator new(std::size_t n) {
-  ++g_allocs;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, std::align_val_t a) {
-  ++g_allocs;
-  if (void* p = std::aligned_alloc(static_cast<std::size_t>(a), (n + static_cast<std::size_t>(a) - 1) / static_cast<std::size_t>(a) * static_cast<std::size_t>(a))) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
 
 using namespace reflex::core;
 
 TEST_CASE("counting operator new works (the check can fail)") {
-  const long before = g_allocs.load();
+  const long before = reflex::test::allocations();
   auto* v = new std::vector<double>(100);
   delete v;
-  CHECK(g_allocs.load() - before >= 2);
+  CHECK(reflex::test::allocations() - before >= 2);
 }
 
 TEST_CASE("no heap allocation per sample in the estimator") {
@@ -72,10 +48,10 @@ TEST_CASE("no heap allocation per sample in the estimator") {
     StateEstimate out;
     long allocs = 0;
     for (int k = 0; k < 600; ++k) {
-      const long before = g_allocs.load();
+      const long before = reflex::test::allocations();
       if (k >= 3) est.add_imu(im[k - 3]);
       est.process_joints(js[k], out);
-      allocs += g_allocs.load() - before;
+      allocs += reflex::test::allocations() - before;
     }
     INFO("bias states " << bias << " kind " << filter_kind_name(cfg.ekf.kind));
     CHECK(allocs == 0);
@@ -96,12 +72,12 @@ long ukf_allocs() {
   EkfMeasurement pose = m, imu = m;
   pose.has_imu = false;
   imu.has_pose = false;
-  const long before = g_allocs.load();
+  const long before = reflex::test::allocations();
   for (int k = 0; k < 100; ++k) {
     ukf.predict(st, 1 + k % 3);
     ukf.update(st, k % 3 == 0 ? m : k % 3 == 1 ? pose : imu);
   }
-  return g_allocs.load() - before;
+  return reflex::test::allocations() - before;
 }
 
 TEST_CASE("no heap allocation in the UKF's predict and update (9 and 15 states, every row subset)") {

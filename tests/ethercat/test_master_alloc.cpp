@@ -2,37 +2,19 @@
 // (in this test binary only) and read around Master::cycle after start-up, with the drives
 // being enabled, enabled, saturated and losing frames. (SOEM is C: its process data path works
 // on the context's fixed frame buffers, which this does not see.)
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include <catch2/catch.hpp>
 
+#include "alloc_counter.h"
 #include "bus_fixture.h"
 #include "master.h"
-
-namespace {
-std::atomic<long> g_allocs{0};
-}
-
-void* operator new(std::size_t n) {
-  ++g_allocs;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 using namespace reflex::ethercat;
 
 TEST_CASE("counting operator new works (the allocation check can fail)") {
-  const long before = g_allocs.load();
+  const long before = reflex::test::allocations();
   auto* v = new std::vector<double>(100);
   delete v;
-  CHECK(g_allocs.load() - before >= 1);
+  CHECK(reflex::test::allocations() - before >= 1);
 }
 
 TEST_CASE("Master::cycle allocates nothing: enabling, enabled, saturated, frames dropped") {
@@ -44,13 +26,13 @@ TEST_CASE("Master::cycle allocates nothing: enabling, enabled, saturated, frames
   m.start("ecm0");
   m.request(DriveRequest::Enable);
   int lost = 0;
-  const long before = g_allocs.load();
+  const long before = reflex::test::allocations();
   for (int k = 0; k < 500; ++k) {
     const double tau = k < 250 ? 0.2 : 100.0;
     const JointSample s = m.cycle({tau, tau, tau});
     if (!s.ok) ++lost;
   }
-  const long during = g_allocs.load() - before;
+  const long during = reflex::test::allocations() - before;
   CHECK(lost == 2);
   CHECK(during == 0);
 }
