@@ -19,6 +19,7 @@
 #include "reflex/core/imu_model.h"
 #include "reflex/core/model.h"
 #include "reflex/core/thresholds.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/runtime.h"
 #include "reflex/wrench_t.hpp"
 
@@ -26,54 +27,75 @@ namespace reflex::calib {
 
 namespace {
 
-const char* kUsage =
-    "reflex-calib: offline calibration from recorded LCM logs (Ceres).\n"
-    "\n"
-    "usage:\n"
-    "  reflex-calib imu --log LOG --robot ROBOT.yaml --out IMU.yaml [--bias] [--time-offset]\n"
-    "               [--robust] [--start S] [--duration S] [--cutoff HZ] [--quiet]\n"
-    "      IMU mounting (E)p_S and intrinsic xyz Euler angles by paper eq. (10) from\n"
-    "      REFLEX_JOINTS + REFLEX_IMU; writes `imu: {position_m, euler_xyz_deg}`. The height\n"
-    "      p_z is not observable for the planar robot and is kept from ROBOT.yaml.\n"
-    "      --bias: also fit gyro/accel bias; --time-offset: also fit the IMU delay;\n"
-    "      --robust: Huber loss.\n"
-    "  reflex-calib dynamics --log LOG --robot ROBOT.yaml --out DYN.yaml [--start S]\n"
-    "               [--duration S] [--cutoff HZ] [--holdout F] [--torque-hold S]\n"
-    "               [--free-platform-mass] [--signals encoders|truth] [--quiet]\n"
-    "      theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
-    "      writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
-    "      theta4 (platform mass) is not separable from mass at the link-2 tips and is kept\n"
-    "      from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the model at t_k\n"
-    "      is compared with (1 - S) tau_k + S tau_(k-1) (0: torque measured at the stamp;\n"
-    "      a command held over the next period acts about 0.5 later); --torque-hold auto:\n"
-    "      S estimated from the log (best torque fit), reported. --signals truth (sim logs):\n"
-    "      from REFLEX_TRUTH's state and applied torque instead, the model's error floor.\n"
-    "  reflex-calib excitation --robot ROBOT.yaml --out EXC.yaml [--seed N] [--starts K]\n"
-    "               [--iterations N] [--harmonics H] [--base-frequency HZ] [--duration S]\n"
-    "               [--ramp S] [--amplitude X_M,Y_M,PHI_DEG] [--max-speed MPS] [--max-accel MPS2]\n"
-    "               [--max-rate DPS] [--max-angacc DPS2] [--quiet]\n"
-    "      optimised excitation for `dynamics`: Fourier coefficients of the task-space\n"
-    "      trajectory minimising the condition number of the column-normalised regressor within\n"
-    "      the task space, the singularity guards of ROBOT.yaml and the motion limits; starts\n"
-    "      from the random series of seeds N.. (default 7, 4 starts); writes a scenario's\n"
-    "      `trajectory:` block. Defaults: 6 harmonics of 0.5 Hz, 20 s, ramp 1 s, amplitude\n"
-    "      0.16,0.16,24; limits 1.4 m/s, 14 m/s^2, 180 deg/s, 3000 deg/s^2.\n"
-    "  reflex-calib imu-model --log LOG --robot ROBOT.yaml --out SIGNALS.csv\n"
-    "      the IMU model of eqs. (8)-(9) (core::imu_output) on the simulator's logged platform\n"
-    "      states (REFLEX_TRUTH x, xd, xdd) with the mounting `imu:` and the gravity\n"
-    "      `dynamics.gravity_mps2` of ROBOT.yaml: one CSV row per state, utime_us, the specific\n"
-    "      force f_S [m/s^2] and the angular rate omega_S [rad/s] in the sensor frame S (what\n"
-    "      `reflex report --calib-log` plots against the measured IMU).\n"
-    "  reflex-calib thresholds --log LOG [--factor 2] --out FILE\n"
-    "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
-    "      axis x factor; writes the detector config's `thresholds:` key.\n"
-    "\n"
-    "\n"
+namespace cli = reflex::cli;
+
+struct Command {
+  const char* name;
+  const char* synopsis;     // the flags, as the overview lists them
+  const char* description;  // what it does (the overview and its --help)
+};
+
+const Command kCommands[] = {
+    {"imu",
+     "--log LOG --robot ROBOT.yaml --out IMU.yaml [--bias] [--time-offset]\n"
+     "               [--robust] [--start S] [--duration S] [--cutoff HZ] [--quiet]",
+     "IMU mounting (E)p_S and intrinsic xyz Euler angles by paper eq. (10) from\n"
+     "REFLEX_JOINTS + REFLEX_IMU; writes `imu: {position_m, euler_xyz_deg}`. The height\n"
+     "p_z is not observable for the planar robot and is kept from ROBOT.yaml.\n"
+     "--bias: also fit gyro/accel bias; --time-offset: also fit the IMU delay;\n"
+     "--robust: Huber loss."},
+    {"dynamics",
+     "--log LOG --robot ROBOT.yaml --out DYN.yaml [--start S]\n"
+     "               [--duration S] [--cutoff HZ] [--holdout F] [--torque-hold S]\n"
+     "               [--free-platform-mass] [--signals encoders|truth] [--quiet]",
+     "theta1..5 and 12 friction values from an excitation log (REFLEX_JOINTS with tau_m);\n"
+     "writes `dynamics: {inertial, friction}`; the last F (0.25) of the log validates.\n"
+     "theta4 (platform mass) is not separable from mass at the link-2 tips and is kept\n"
+     "from ROBOT.yaml unless --free-platform-mass. --torque-hold S: the model at t_k\n"
+     "is compared with (1 - S) tau_k + S tau_(k-1) (0: torque measured at the stamp;\n"
+     "a command held over the next period acts about 0.5 later); --torque-hold auto:\n"
+     "S estimated from the log (best torque fit), reported. --signals truth (sim logs):\n"
+     "from REFLEX_TRUTH's state and applied torque instead, the model's error floor."},
+    {"excitation",
+     "--robot ROBOT.yaml --out EXC.yaml [--seed N] [--starts K]\n"
+     "               [--iterations N] [--harmonics H] [--base-frequency HZ] [--duration S]\n"
+     "               [--ramp S] [--amplitude X_M,Y_M,PHI_DEG] [--max-speed MPS] [--max-accel MPS2]\n"
+     "               [--max-rate DPS] [--max-angacc DPS2] [--quiet]",
+     "optimised excitation for `dynamics`: Fourier coefficients of the task-space\n"
+     "trajectory minimising the condition number of the column-normalised regressor within\n"
+     "the task space, the singularity guards of ROBOT.yaml and the motion limits; starts\n"
+     "from the random series of seeds N.. (default 7, 4 starts); writes a scenario's\n"
+     "`trajectory:` block. Defaults: 6 harmonics of 0.5 Hz, 20 s, ramp 1 s, amplitude\n"
+     "0.16,0.16,24; limits 1.4 m/s, 14 m/s^2, 180 deg/s, 3000 deg/s^2."},
+    {"imu-model", "--log LOG --robot ROBOT.yaml --out SIGNALS.csv",
+     "the IMU model of eqs. (8)-(9) (core::imu_output) on the simulator's logged platform\n"
+     "states (REFLEX_TRUTH x, xd, xdd) with the mounting `imu:` and the gravity\n"
+     "`dynamics.gravity_mps2` of ROBOT.yaml: one CSV row per state, utime_us, the specific\n"
+     "force f_S [m/s^2] and the angular rate omega_S [rad/s] in the sensor frame S (what\n"
+     "`reflex report --calib-log` plots against the measured IMU)."},
+    {"thresholds", "--log LOG [--factor 2] --out FILE",
+     "per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
+     "axis x factor; writes the detector config's `thresholds:` key."},
+};
+
+const char* kNotes =
     "Logs are read through service::LogReader: a missing, empty, cut, corrupt or non-LCM log is\n"
     "refused with the byte offset; --allow-truncated (imu, dynamics, imu-model, thresholds) reads a log cut\n"
     "in its last event (a recording killed at the end) up to it, with a warning.\n"
-    "Exit status 0 on success; 1 if the input cannot be calibrated (bad log, missing channel, too\n"
-    "short, not exciting enough, unwritable output; no output file is written); 2 on usage errors.\n";
+    "Exit 1 if the input cannot be calibrated (bad log, missing channel, too short, not exciting\n"
+    "enough, unwritable output; no output file is written); 2 on usage errors and an unreadable or\n"
+    "invalid robot file.\n";
+
+std::string overview() {
+  std::string s = "reflex-calib: offline calibration from recorded LCM logs (Ceres).\n\nusage:\n";
+  for (const Command& c : kCommands) {
+    s += std::string("  reflex-calib ") + c.name + " " + c.synopsis + "\n";
+    std::istringstream d(c.description);
+    for (std::string line; std::getline(d, line);) s += "      " + line + "\n";
+  }
+  s += "  reflex-calib COMMAND --help: the command's flags (--flag VALUE and --flag=VALUE alike)\n\n";
+  return s + kNotes + "\n" + cli::exit_code_help();
+}
 
 struct Args {
   std::string cmd, log, robot, out;
@@ -84,107 +106,86 @@ struct Args {
   double torque_hold = 0.0;
   double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
   // excitation
-  std::int64_t seed = 7;
-  int starts = 4, iterations = 150, harmonics = 6;
+  long long seed = 7, starts = 4, iterations = 150, harmonics = 6;
   double base_frequency_hz = 0.5, exc_duration_s = 20.0, ramp_s = 1.0;
   core::Vec3 amplitude{0.16, 0.16, 24.0};  // [m, m, deg]
   double max_speed = 1.4, max_accel = 14.0, max_rate_dps = 180.0, max_angacc_dps2 = 3000.0;
 };
 
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using cli::UsageError;
 
-double to_number(const std::string& flag, const std::string& v) {
-  try {
-    std::size_t pos = 0;
-    const double d = std::stod(v, &pos);
-    if (pos != v.size() || !std::isfinite(d)) throw std::invalid_argument(v);
-    return d;
-  } catch (const std::exception&) {
-    throw UsageError(flag + ": expected a number, got '" + v + "'");
+constexpr double kHuge = 1e300;
+
+// The sub-command's flags, bound to `a`.
+cli::Parser command_parser(const Command& c, Args& a) {
+  cli::Parser p("reflex-calib", c.description, c.name);
+  const std::string cmd = c.name;
+  const bool reads_log = cmd != "excitation";
+  if (reads_log) {
+    p.text("log", "LOG", "the LCM log to read (required)", &a.log)
+        .option("allow-truncated", "read a log cut in its last event up to it, with a warning",
+                &a.allow_truncated);
   }
+  if (cmd != "thresholds") p.text("robot", "ROBOT.yaml", "robot file (required)", &a.robot);
+  p.text("out", "FILE", "the file to write (required)", &a.out)
+      .option("quiet", "no progress output", &a.quiet);
+  if (cmd == "imu" || cmd == "dynamics") {
+    p.number("start", "S", "skip the first S s of the log (default 0)", &a.start_s, 0, kHuge)
+        .number("duration", "S", "use S s from --start (default 0: all)", &a.duration_s, 0, kHuge)
+        .number("cutoff", "HZ", "low-pass of the trajectory (default 30)", &a.cutoff_hz, -kHuge, kHuge);
+  }
+  if (cmd == "imu") {
+    p.option("bias", "also fit gyro/accel bias", &a.bias)
+        .option("time-offset", "also fit the IMU delay", &a.time_offset)
+        .option("robust", "Huber loss", &a.robust);
+  }
+  if (cmd == "dynamics") {
+    p.number("holdout", "F", "last fraction of the log that validates, in (0, 0.9) (default 0.25)",
+             &a.holdout, -kHuge, kHuge)
+        .custom("torque-hold", "S|auto", "torque held S samples in [0, 1] (default 0), auto: estimated",
+                [&a](const std::string& v) {
+                  a.torque_hold = v == "auto" ? -1.0 : cli::to_number("torque-hold", v, -kHuge, kHuge);
+                })
+        .option("free-platform-mass", "identify theta4 too (else kept from ROBOT.yaml)", &a.free_platform_mass)
+        .custom("signals", "encoders|truth", "encoders (default) or REFLEX_TRUTH (sim logs)",
+                [&a](const std::string& v) {
+                  if (v != "encoders" && v != "truth")
+                    throw UsageError("--signals: expected 'encoders' or 'truth', got '" + v + "'");
+                  a.truth = v == "truth";
+                });
+  }
+  if (cmd == "thresholds")
+    p.number("factor", "F", "threshold = F x max |estimate| (default 2)", &a.factor, -kHuge, kHuge);
+  if (cmd == "excitation") {
+    p.integer("seed", "N", "first random seed (default 7)", &a.seed, 0, 1LL << 40)
+        .integer("starts", "K", "random starts (default 4)", &a.starts, 1, 100)
+        .integer("iterations", "N", "optimiser iterations per start (default 150)", &a.iterations, 1, 10000)
+        .integer("harmonics", "H", "Fourier harmonics (default 6)", &a.harmonics, 1, 20)
+        .number("base-frequency", "HZ", "in (0, 10] (default 0.5)", &a.base_frequency_hz, -kHuge, kHuge)
+        .number("duration", "S", "trajectory length (default 20)", &a.exc_duration_s, -kHuge, kHuge)
+        .number("ramp", "S", "ramp in and out (default 1)", &a.ramp_s, -kHuge, kHuge)
+        .custom("amplitude", "X_M,Y_M,PHI_DEG", "amplitude per axis (default 0.16,0.16,24)",
+                [&a](const std::string& v) {
+                  std::vector<double> xs;
+                  std::stringstream ss(v);
+                  for (std::string item; std::getline(ss, item, ',');)
+                    xs.push_back(cli::to_number("amplitude", item, -kHuge, kHuge));
+                  if (xs.size() != 3 || *std::min_element(xs.begin(), xs.end()) <= 0.0)
+                    throw UsageError("--amplitude: expected three positive numbers X_M,Y_M,PHI_DEG, got '" +
+                                     v + "'");
+                  a.amplitude = core::Vec3(xs[0], xs[1], xs[2]);
+                })
+        .number("max-speed", "MPS", "(default 1.4)", &a.max_speed, -kHuge, kHuge)
+        .number("max-accel", "MPS2", "(default 14)", &a.max_accel, -kHuge, kHuge)
+        .number("max-rate", "DPS", "(default 180)", &a.max_rate_dps, -kHuge, kHuge)
+        .number("max-angacc", "DPS2", "(default 3000)", &a.max_angacc_dps2, -kHuge, kHuge);
+  }
+  p.epilog(kNotes);
+  return p;
 }
 
-Args parse(int argc, const char* const* argv) {
-  Args a;
-  if (argc < 2) throw UsageError("missing subcommand (imu, dynamics, excitation, imu-model or thresholds)");
-  a.cmd = argv[1];
-  const std::map<std::string, std::set<std::string>> allowed = {
-      {"imu",
-       {"--log", "--robot", "--out", "--bias", "--time-offset", "--robust", "--start",
-        "--duration", "--cutoff", "--quiet", "--allow-truncated"}},
-      {"dynamics",
-       {"--log", "--robot", "--out", "--start", "--duration", "--cutoff", "--holdout",
-        "--torque-hold", "--free-platform-mass", "--signals", "--quiet", "--allow-truncated"}},
-      {"excitation",
-       {"--robot", "--out", "--seed", "--starts", "--iterations", "--harmonics",
-        "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
-        "--max-rate", "--max-angacc", "--quiet"}},
-      {"imu-model", {"--log", "--robot", "--out", "--quiet", "--allow-truncated"}},
-      {"thresholds", {"--log", "--out", "--factor", "--quiet", "--allow-truncated"}}};
-  auto integer = [](const std::string& flag, const std::string& v, long lo, long hi) {
-    const double d = to_number(flag, v);
-    if (d != std::floor(d) || d < lo || d > hi)
-      throw UsageError(flag + ": expected an integer in [" + std::to_string(lo) + ", " +
-                       std::to_string(hi) + "], got '" + v + "'");
-    return static_cast<long>(d);
-  };
-  const auto it = allowed.find(a.cmd);
-  if (it == allowed.end()) throw UsageError("unknown subcommand '" + a.cmd + "'");
-  for (int i = 2; i < argc; ++i) {
-    const std::string f = argv[i];
-    if (!it->second.count(f)) throw UsageError(a.cmd + ": unknown flag '" + f + "'");
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(f + ": missing value");
-      return argv[++i];
-    };
-    if (f == "--log") a.log = value();
-    else if (f == "--robot") a.robot = value();
-    else if (f == "--out") a.out = value();
-    else if (f == "--bias") a.bias = true;
-    else if (f == "--time-offset") a.time_offset = true;
-    else if (f == "--robust") a.robust = true;
-    else if (f == "--quiet") a.quiet = true;
-    else if (f == "--allow-truncated") a.allow_truncated = true;
-    else if (f == "--free-platform-mass") a.free_platform_mass = true;
-    else if (f == "--torque-hold") {
-      const std::string v = value();
-      a.torque_hold = v == "auto" ? -1.0 : to_number(f, v);
-    }
-    else if (f == "--signals") {
-      const std::string v = value();
-      if (v != "encoders" && v != "truth")
-        throw UsageError(f + ": expected 'encoders' or 'truth', got '" + v + "'");
-      a.truth = v == "truth";
-    }
-    else if (f == "--start") a.start_s = to_number(f, value());
-    else if (f == "--duration" && a.cmd == "excitation") a.exc_duration_s = to_number(f, value());
-    else if (f == "--duration") a.duration_s = to_number(f, value());
-    else if (f == "--cutoff") a.cutoff_hz = to_number(f, value());
-    else if (f == "--holdout") a.holdout = to_number(f, value());
-    else if (f == "--factor") a.factor = to_number(f, value());
-    else if (f == "--seed") a.seed = integer(f, value(), 0, 1L << 40);
-    else if (f == "--starts") a.starts = static_cast<int>(integer(f, value(), 1, 100));
-    else if (f == "--iterations") a.iterations = static_cast<int>(integer(f, value(), 1, 10000));
-    else if (f == "--harmonics") a.harmonics = static_cast<int>(integer(f, value(), 1, 20));
-    else if (f == "--base-frequency") a.base_frequency_hz = to_number(f, value());
-    else if (f == "--ramp") a.ramp_s = to_number(f, value());
-    else if (f == "--max-speed") a.max_speed = to_number(f, value());
-    else if (f == "--max-accel") a.max_accel = to_number(f, value());
-    else if (f == "--max-rate") a.max_rate_dps = to_number(f, value());
-    else if (f == "--max-angacc") a.max_angacc_dps2 = to_number(f, value());
-    else if (f == "--amplitude") {
-      const std::string v = value();
-      std::vector<double> xs;
-      std::stringstream ss(v);
-      for (std::string item; std::getline(ss, item, ',');) xs.push_back(to_number(f, item));
-      if (xs.size() != 3 || *std::min_element(xs.begin(), xs.end()) <= 0.0)
-        throw UsageError(f + ": expected three positive numbers X_M,Y_M,PHI_DEG, got '" + v + "'");
-      a.amplitude = core::Vec3(xs[0], xs[1], xs[2]);
-    }
-  }
+// The checks across flags (ranges the messages name together).
+void check(const Args& a) {
   if (a.cmd == "excitation") {
     if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
     if (a.robot.empty()) throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
@@ -194,18 +195,16 @@ Args parse(int argc, const char* const* argv) {
       throw UsageError("--ramp must be > 0 and --duration > 2 ramps");
     if (!(a.max_speed > 0 && a.max_accel > 0 && a.max_rate_dps > 0 && a.max_angacc_dps2 > 0))
       throw UsageError("--max-speed/--max-accel/--max-rate/--max-angacc must be > 0");
-    return a;
+    return;
   }
   if (a.log.empty()) throw UsageError(a.cmd + ": --log LOG is required");
   if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
   if (a.cmd != "thresholds" && a.robot.empty())
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
-  if (a.start_s < 0 || a.duration_s < 0) throw UsageError("--start/--duration must be >= 0");
   if (!(a.holdout > 0.0 && a.holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
   if (!(a.torque_hold == -1.0 || (a.torque_hold >= 0.0 && a.torque_hold <= 1.0)))
     throw UsageError("--torque-hold must be 'auto' or lie in [0, 1] samples");
   if (!(a.factor > 0.0)) throw UsageError("--factor must be > 0");
-  return a;
 }
 
 // Fail before the (long) computation if the output cannot be written: the folder must exist and
@@ -289,7 +288,7 @@ int run_excitation(const Args& a, std::ostream& out) {
   opt.fourier.amplitude =
       core::Vec3(a.amplitude[0], a.amplitude[1], a.amplitude[2] * core::kDegToRad);
   opt.fourier.base_frequency_hz = a.base_frequency_hz;
-  opt.fourier.harmonics = a.harmonics;
+  opt.fourier.harmonics = static_cast<int>(a.harmonics);
   opt.fourier.duration_s = a.exc_duration_s;
   opt.fourier.ramp_s = a.ramp_s;
   opt.fourier.seed = static_cast<std::uint64_t>(a.seed);
@@ -297,8 +296,8 @@ int run_excitation(const Args& a, std::ostream& out) {
   opt.limits.max_accel_mps2 = a.max_accel;
   opt.limits.max_rate_radps = a.max_rate_dps * core::kDegToRad;
   opt.limits.max_angacc_radps2 = a.max_angacc_dps2 * core::kDegToRad;
-  opt.starts = a.starts;
-  opt.max_iterations = a.iterations;
+  opt.starts = static_cast<int>(a.starts);
+  opt.max_iterations = static_cast<int>(a.iterations);
   if (!a.quiet)
     out << "reflex-calib excitation: " << a.harmonics << " harmonics of " << a.base_frequency_hz
         << " Hz, " << a.exc_duration_s << " s, " << a.starts << " start(s) from seed " << a.seed
@@ -381,20 +380,29 @@ int run_thresholds(const Args& a, std::ostream& out) {
 }  // namespace
 
 int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
-  for (int i = 1; i < argc; ++i)
-    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-      out << kUsage;
-      return 0;
-    } else if (std::string(argv[i]) == "--version") {
-      out << "reflex-calib " << reflex::service::version_string() << "\n";
-      return 0;
-    }
+  const std::string first = argc > 1 ? argv[1] : "";
+  if (first == "--help" || first == "-h") {
+    out << overview();
+    return cli::kOk;
+  }
+  if (first == "--version") {
+    out << "reflex-calib " << cli::version_string() << "\n";
+    return cli::kOk;
+  }
   Args a;
+  a.cmd = first;
   try {
-    a = parse(argc, argv);
+    if (a.cmd.empty()) throw UsageError("missing subcommand (imu, dynamics, excitation, imu-model or thresholds)");
+    const Command* c = nullptr;
+    for (const Command& k : kCommands)
+      if (a.cmd == k.name) c = &k;
+    if (!c) throw UsageError("unknown subcommand '" + a.cmd + "'");
+    if (command_parser(*c, a).parse(argc, argv, out, 2) == cli::Parser::Outcome::kDone) return cli::kOk;
+    check(a);
   } catch (const UsageError& e) {
-    err << "reflex-calib: " << e.what() << "\n\n" << kUsage;
-    return 2;
+    err << "reflex-calib" << (a.cmd.empty() ? "" : " " + a.cmd) << ": " << e.what()
+        << " (see reflex-calib " << (a.cmd.empty() ? "" : a.cmd + " ") << "--help)\n";
+    return cli::kUsage;
   }
   try {
     check_writable(a.out);
@@ -405,12 +413,13 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
     return run_thresholds(a, out);
   } catch (const CalibError& e) {
     err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";
-  } catch (const config::ConfigError& e) {
-    err << "reflex-calib " << a.cmd << ": " << e.what() << "; no output written\n";
+  } catch (const config::ConfigError& e) {  // the robot file: refused before any work
+    err << "reflex-calib " << a.cmd << ": config error: " << e.what() << "; no output written\n";
+    return cli::kUsage;
   } catch (const std::exception& e) {
     err << "reflex-calib " << a.cmd << ": error: " << e.what() << "; no output written\n";
   }
-  return 1;
+  return cli::kFailure;
 }
 
 }  // namespace reflex::calib

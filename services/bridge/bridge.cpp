@@ -1,8 +1,20 @@
 #include "bridge.h"
 
+#include "reflex/config/robot_yaml.h"
+#include "reflex/service/runtime.h"
+
 namespace reflex::bridge {
 
-namespace {
+BridgeOptions options_from_flags(const std::string& scenario_flag, const std::vector<std::string>& sets,
+                                 const std::string& robot_flag, const std::string& source_dir) {
+  BridgeOptions o;
+  o.scenario = load_scenario(service::resolve_path(scenario_flag, source_dir), sets);
+  const std::string robot = !robot_flag.empty()        ? robot_flag
+                            : !o.scenario.robot.empty() ? o.scenario.robot
+                                                        : "config/robots/imes_bench_sim.yaml";
+  o.robot = config::load_robot(service::resolve_path(robot, source_dir));
+  return o;
+}
 
 robot::LoopOptions loop_options(const BridgeOptions& opt) {
   robot::LoopOptions lo;
@@ -14,8 +26,6 @@ robot::LoopOptions loop_options(const BridgeOptions& opt) {
   lo.program = opt.program;
   return lo;
 }
-
-}  // namespace
 
 Bridge::Bridge(const BridgeOptions& opt, lcm::LCM& lcm)
     : backend_(std::make_unique<SimBackend>(opt.scenario, opt.robot)),

@@ -27,6 +27,14 @@ struct BridgeOptions {
   std::string program = "reflex-bridge";
 };
 
+// As reflex-bridge takes them (and reflex-inproc): the scenario file with the --set overrides, and
+// the true robot from --robot, else the scenario's `robot`, else config/robots/imes_bench_sim.yaml
+// (relative paths as service::resolve_path finds them). Throws config::ConfigError.
+BridgeOptions options_from_flags(const std::string& scenario_flag, const std::vector<std::string>& sets,
+                                 const std::string& robot_flag, const std::string& source_dir);
+// The robot loop's options for `opt` (what Bridge runs; the EtherCAT backend's loop too).
+robot::LoopOptions loop_options(const BridgeOptions& opt);
+
 // (make_trajectory: robot_loop.h; simulated_model_config, contact_wrench_x: sim_backend.h; all
 // reachable as reflex::bridge::...)
 

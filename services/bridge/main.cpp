@@ -15,15 +15,6 @@
 #include "reflex/ethercat/hardware_config.h"
 #endif
 
-namespace {
-
-// Paths relative to the repository root are allowed (scenario files name robot files so).
-std::string resolve(const std::string& p) {
-  return reflex::service::resolve_path(p, REFLEX_SOURCE_DIR);
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace reflex;
   const std::string prog = "reflex-bridge";
@@ -89,43 +80,20 @@ int main(int argc, char** argv) {
     }
   }
   const std::string hardware = service::flag_value(f, "hardware", "config/hardware/imes_bench.yaml");
-  for (const auto& e : f.extra)
-    if (e.first.empty()) {
-      std::cerr << prog << ": unexpected argument '" << e.second << "' (see --help)\n";
-      return 2;
-    }
-  bridge::BridgeOptions opt;
+  bridge::BridgeOptions opt = service::load_or_exit(
+      prog, [&] { return bridge::options_from_flags(scen, scen_sets, f.robot_path, REFLEX_SOURCE_DIR); });
   opt.lockstep = mode == "lockstep";
   opt.max_runtime_s = f.max_runtime_s;
-  try {
-    opt.scenario = bridge::load_scenario(resolve(scen), scen_sets);
-    std::string robot = !f.robot_path.empty() ? f.robot_path
-                        : !opt.scenario.robot.empty() ? opt.scenario.robot
-                                                      : "config/robots/imes_bench_sim.yaml";
-    opt.robot = config::load_robot(resolve(robot));
-  } catch (const config::ConfigError& e) {
-    std::cerr << prog << ": config error: " << e.what() << "\n";
-    return 2;
-  }
 #ifdef REFLEX_HAVE_ETHERCAT
   if (backend == "ethercat") {
-    ethercat::HardwareConfig hw;
-    try {
-      hw = ethercat::load_hardware(resolve(hardware), hw_sets);
-    } catch (const config::ConfigError& e) {
-      std::cerr << prog << ": config error: " << e.what() << "\n";
-      return 2;
-    }
+    const ethercat::HardwareConfig hw = service::load_or_exit(prog, [&] {
+      return ethercat::load_hardware(service::resolve_path(hardware, REFLEX_SOURCE_DIR), hw_sets);
+    });
     service::install_signal_handlers();
     auto lcm = service::make_lcm(f, prog, service::Source::kBridge);
     try {
-      robot::LoopOptions lo;
-      lo.scenario = opt.scenario;
       // The controller's model as the sim backend's: the robot file's physical masses.
-      lo.robot = bridge::simulated_model_config(opt.robot);
-      lo.lockstep = false;
-      lo.max_runtime_s = opt.max_runtime_s;
-      lo.program = prog;
+      const robot::LoopOptions lo = bridge::loop_options(opt);  // opt.lockstep is false: realtime
       ethercat::EthercatBackend be(hw, lo.robot);
       robot::RobotLoop loop(lo, be, *lcm);
       std::cerr << prog << ": EtherCAT on " << hw.interface << ": " << be.master().found().size()

@@ -1,6 +1,7 @@
 #include "detector_yaml.h"
 
 #include "reflex/config/field_reader.h"
+#include "reflex/service/runtime.h"
 
 #include <set>
 #include <stdexcept>
@@ -37,6 +38,12 @@ core::DetectorConfig load_detector_config(const std::string& path,
                                           const std::vector<std::string>& sets) {
   config::Reader r = config::load_service_config(path, sets);
   return read_detector_config(r);
+}
+
+core::DetectorConfig detector_config_from_flags(const std::string& config_flag,
+                                                const std::vector<std::string>& sets,
+                                                const std::string& source_dir) {
+  return load_detector_config(service::resolve_or(config_flag, "config/detector.yaml", source_dir), sets);
 }
 
 }  // namespace reflex::detector

@@ -13,6 +13,11 @@ namespace reflex::detector {
 // path: YAML file (may be empty: defaults only). sets: --set dotted.key=value overrides.
 core::DetectorConfig load_detector_config(const std::string& path,
                                           const std::vector<std::string>& sets = {});
+// As reflex-detector takes it (and reflex-inproc's --detector-config / --detector-set): --config
+// FILE (default config/detector.yaml, found as service::resolve_or finds it) and --set.
+core::DetectorConfig detector_config_from_flags(const std::string& config_flag,
+                                                const std::vector<std::string>& sets,
+                                                const std::string& source_dir);
 // From an already-loaded mapping (e.g. a launch file's section).
 core::DetectorConfig read_detector_config(config::Reader& r);
 

@@ -17,18 +17,13 @@
 #include "detector_yaml.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/thresholds.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/log_reader.h"
 #include "reflex/service/run_loop.h"
 
 namespace {
 
 const char* kProg = "reflex-detector";
-
-// Paths relative to the repository root are allowed.
-// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
-std::string resolve(const std::string& p, const char* fallback) {
-  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
-}
 
 double parse_double(const std::string& flag, const std::string& v) {
   char* end = nullptr;
@@ -196,28 +191,21 @@ int main(int argc, char** argv) {
        {"out", "FILE", "derive-thresholds: detector config to write"},
        {"factor", "F", "derive-thresholds: safety factor (default 2)"},
        {"skip-s", "S", "derive-thresholds: ignore the first S s of sample time (default 0.2)"},
-       service::kConfigReferenceFlag});
+       service::kConfigReferenceFlag},
+      /*sub_commands=*/true);
   service::maybe_print_config_reference(f, core::fields::reference(core::DetectorConfig{}));
   const std::string sub = service::flag_value(f, "");
-  const std::string config_path =
-      resolve(f.config_path, "config/detector.yaml");
+  const std::string config_path = service::resolve_or(f.config_path, "config/detector.yaml", REFLEX_SOURCE_DIR);
   if (sub == "derive-thresholds") return derive_thresholds(f, config_path);
   if (!sub.empty()) {
     std::cerr << kProg << ": unknown sub-command '" << sub << "' (see --help)\n";
     return 2;
   }
 
-  core::RobotConfig robot;
-  core::DetectorConfig cfg;
-  try {
-    robot = config::load_robot(
-        resolve(f.robot_path, "config/robots/imes_bench.yaml"));
-    cfg = detector::load_detector_config(config_path, f.sets);
-  } catch (const config::ConfigError& e) {
-    std::cerr << kProg << ": config error: " << e.what() << "\n";
-    return 2;
-  }
-  const core::Model model(robot);
+  const core::Model model(
+      service::load_or_exit(kProg, [&] { return service::model_robot_from_flag(f.robot_path, REFLEX_SOURCE_DIR); }));
+  const core::DetectorConfig cfg = service::load_or_exit(
+      kProg, [&] { return detector::detector_config_from_flags(f.config_path, f.sets, REFLEX_SOURCE_DIR); });
   auto lcm = service::make_lcm(f, kProg, service::Source::kDetector);
   detector::DetectorNode node(*lcm, model, cfg);
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
@@ -229,7 +217,7 @@ int main(int argc, char** argv) {
       service::LoopEnd::kLcmError) {
     node.status().set_state(reflex::status_t::FAULT, "LCM error");
     node.status().publish();
-    return 1;
+    return cli::kUnavailable;
   }
   node.status().set_state(reflex::status_t::STOPPED, "stopped");
   node.status().publish();

@@ -1,6 +1,7 @@
 #include "estimator_yaml.h"
 
 #include "reflex/config/field_reader.h"
+#include "reflex/service/runtime.h"
 
 namespace reflex::estimator {
 
@@ -32,6 +33,11 @@ ServiceConfig read_estimator_config(config::Reader& r) {
 ServiceConfig load_estimator_config(const std::string& path, const std::vector<std::string>& sets) {
   config::Reader r = config::load_service_config(path, sets);
   return read_estimator_config(r);
+}
+
+ServiceConfig estimator_config_from_flags(const std::string& config_flag, const std::vector<std::string>& sets,
+                                          const std::string& source_dir) {
+  return load_estimator_config(service::resolve_or(config_flag, "config/estimator.yaml", source_dir), sets);
 }
 
 }  // namespace reflex::estimator

@@ -46,5 +46,10 @@ void validate_estimator_config(const ServiceConfig& c);
 ServiceConfig read_estimator_config(config::Reader& r);
 // Loads path (empty: defaults only) and applies --set overrides.
 ServiceConfig load_estimator_config(const std::string& path, const std::vector<std::string>& sets);
+// As reflex-estimator takes it (and reflex-inproc's --estimator-config / --estimator-set):
+// --config FILE (default config/estimator.yaml; a relative path as service::resolve_or finds it)
+// and the --set overrides.
+ServiceConfig estimator_config_from_flags(const std::string& config_flag, const std::vector<std::string>& sets,
+                                          const std::string& source_dir);
 
 }  // namespace reflex::estimator

@@ -6,18 +6,11 @@
 
 #include "estimator_node.h"
 #include "reflex/config/robot_yaml.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/run_loop.h"
 
 namespace {
-
 const char* kProg = "reflex-estimator";
-
-// Paths relative to the repository root are allowed.
-// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
-std::string resolve(const std::string& p, const char* fallback) {
-  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -33,21 +26,11 @@ int main(int argc, char** argv) {
       "paper's filter). Example: --set pairing.imu_delay_ms=3",
       {service::kConfigReferenceFlag});
   service::maybe_print_config_reference(f, core::fields::reference(estimator::ServiceConfig{}));
-  for (const auto& e : f.extra) {
-    std::cerr << kProg << ": unexpected argument '" << e.second << "' (see --help)\n";
-    return 2;
-  }
-  core::RobotConfig robot;
-  estimator::ServiceConfig cfg;
-  try {
-    robot = config::load_robot(
-        resolve(f.robot_path, "config/robots/imes_bench.yaml"));
-    cfg = estimator::load_estimator_config(
-        resolve(f.config_path, "config/estimator.yaml"), f.sets);
-  } catch (const config::ConfigError& e) {
-    std::cerr << kProg << ": config error: " << e.what() << "\n";
-    return 2;  // as the other services: a config error exits 2
-  }
+  const core::RobotConfig robot =
+      service::load_or_exit(kProg, [&] { return service::model_robot_from_flag(f.robot_path, REFLEX_SOURCE_DIR); });
+  const estimator::ServiceConfig cfg = service::load_or_exit(kProg, [&] {
+    return estimator::estimator_config_from_flags(f.config_path, f.sets, REFLEX_SOURCE_DIR);
+  });
   auto lcm = service::make_lcm(f, kProg, service::Source::kEstimator);
   service::install_signal_handlers();
   estimator::EstimatorNode node(*lcm, robot, cfg);
@@ -56,7 +39,7 @@ int main(int argc, char** argv) {
   if (service::run_loop(*lcm, node.status(), loop, [](std::int64_t) { return std::int64_t{5000}; },
                         [&](std::int64_t now, std::int64_t) { node.tick(now); }) ==
       service::LoopEnd::kLcmError)
-    return 3;
+    return cli::kUnavailable;
   node.status().set_state(status_t::STOPPED, "stopped");
   node.status().publish();
   return 0;

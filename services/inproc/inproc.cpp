@@ -22,10 +22,6 @@ namespace reflex::inproc {
 
 namespace {
 
-std::string resolve(const std::string& p, const char* fallback, const std::string& source_dir) {
-  return service::resolve_path(p.empty() ? std::string(fallback) : p, source_dir);
-}
-
 std::int64_t clock_us(clockid_t id) {
   timespec ts{};
   clock_gettime(id, &ts);
@@ -120,20 +116,14 @@ void drain(lcm::LCM& lcm) {
 Options load_options(const Files& f, const std::string& src) {
   if (f.scenario.empty()) throw std::runtime_error("no scenario file given (--scenario FILE)");
   Options o;
+  o.bridge = bridge::options_from_flags(f.scenario, f.scenario_sets, f.sim_robot, src);
   o.bridge.lockstep = true;
   o.bridge.max_runtime_s = f.max_runtime_s;
   o.bridge.program = "reflex-inproc";
-  o.bridge.scenario = bridge::load_scenario(service::resolve_path(f.scenario, src), f.scenario_sets);
-  const std::string sim_robot = !f.sim_robot.empty() ? f.sim_robot
-                                : !o.bridge.scenario.robot.empty() ? o.bridge.scenario.robot
-                                                                   : "config/robots/imes_bench_sim.yaml";
-  o.bridge.robot = config::load_robot(service::resolve_path(sim_robot, src));
-  o.model_robot = config::load_robot(resolve(f.model_robot, "config/robots/imes_bench.yaml", src));
-  o.estimator = estimator::load_estimator_config(resolve(f.estimator_config, "config/estimator.yaml", src),
-                                                 f.estimator_sets);
-  o.detector = detector::load_detector_config(resolve(f.detector_config, "config/detector.yaml", src),
-                                              f.detector_sets);
-  o.safety = safety::load_safety_config(resolve(f.safety_config, "config/safety.yaml", src), f.safety_sets);
+  o.model_robot = service::model_robot_from_flag(f.model_robot, src);
+  o.estimator = estimator::estimator_config_from_flags(f.estimator_config, f.estimator_sets, src);
+  o.detector = detector::detector_config_from_flags(f.detector_config, f.detector_sets, src);
+  o.safety = safety::safety_config_from_flags(f.safety_config, f.safety_sets, src);
   o.log_path = f.log_path;
   return o;
 }

@@ -5,12 +5,16 @@
 
 #include "inproc.h"
 #include "reflex/config/yaml_reader.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/runtime.h"
 
 int main(int argc, char** argv) {
   using namespace reflex;
   const std::string prog = "reflex-inproc";
-  service::CommonFlags f = service::parse_flags(
+  inproc::Files files;
+  bool profile = false;
+  std::string stats;
+  const service::CommonFlags f = service::parse_flags(
       argc, argv, prog,
       "The pipeline in one process, one thread: the services' own node classes (reflex-bridge,\n"
       "-estimator, -detector, -safety) on one LCM memq:// instance in lockstep (the bridge steps\n"
@@ -21,40 +25,29 @@ int main(int argc, char** argv) {
       "detector assume (as their --robot), --sim-robot the one the bridge simulates (default: the\n"
       "scenario's). --lcm-url and --keys are refused (nothing leaves the process). Exit 0 done,\n"
       "1 lockstep answer timeout or the log not written, 2 config or start-up error.",
-      {{"scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)"},
-       {"sim-robot", "FILE", "the bridge's true robot (default: the scenario's robot)"},
-       {"estimator-config", "FILE", "estimator config (default config/estimator.yaml)"},
-       {"detector-config", "FILE", "detector config (default config/detector.yaml)"},
-       {"safety-config", "FILE", "safety config (default config/safety.yaml)"},
-       {"estimator-set", "KEY=VALUE", "estimator config override (as reflex-estimator --set), repeatable"},
-       {"detector-set", "KEY=VALUE", "detector config override, repeatable"},
-       {"safety-set", "KEY=VALUE", "safety config override, repeatable"},
-       {"log", "FILE", "record every message into this LCM log (written as FILE.partial, renamed at the end)"},
-       {"stats", "FILE", "write the run's counters as JSON (events, channels, wall time, handler time)"},
-       {"profile", "", "print the real-time factor and the per-sample cost per channel on stderr", false}});
-  inproc::Files files;
-  files.scenario = service::flag_value(f, "scenario", f.config_path);
+      [&](cli::Parser& p) {
+        p.text("scenario", "FILE", "scenario YAML (config/scenarios/*.yaml), required (--config: same)",
+               &files.scenario)
+            .text("sim-robot", "FILE", "the bridge's true robot (default: the scenario's robot)", &files.sim_robot)
+            .text("estimator-config", "FILE", "estimator config (default config/estimator.yaml)",
+                  &files.estimator_config)
+            .text("detector-config", "FILE", "detector config (default config/detector.yaml)", &files.detector_config)
+            .text("safety-config", "FILE", "safety config (default config/safety.yaml)", &files.safety_config)
+            .list("estimator-set", "KEY=VALUE", "estimator config override (as reflex-estimator --set), repeatable",
+                  &files.estimator_sets)
+            .list("detector-set", "KEY=VALUE", "detector config override, repeatable", &files.detector_sets)
+            .list("safety-set", "KEY=VALUE", "safety config override, repeatable", &files.safety_sets)
+            .text("log", "FILE", "record every message into this LCM log (written as FILE.partial, renamed at the end)",
+                  &files.log_path)
+            .text("stats", "FILE", "write the run's counters as JSON (events, channels, wall time, handler time)",
+                  &stats)
+            .option("profile", "print the real-time factor and the per-sample cost per channel on stderr", &profile);
+      });
+  // --config is the generic service-config flag; for the pipeline its config is the scenario.
+  if (files.scenario.empty()) files.scenario = f.config_path;
   files.scenario_sets = f.sets;
   files.model_robot = f.robot_path;
   files.max_runtime_s = f.max_runtime_s;
-  bool profile = false;
-  std::string stats;
-  for (const auto& e : f.extra) {
-    if (e.first.empty()) {
-      std::cerr << prog << ": unexpected argument '" << e.second << "' (see --help)\n";
-      return 2;
-    }
-    if (e.first == "sim-robot") files.sim_robot = e.second;
-    if (e.first == "estimator-config") files.estimator_config = e.second;
-    if (e.first == "detector-config") files.detector_config = e.second;
-    if (e.first == "safety-config") files.safety_config = e.second;
-    if (e.first == "estimator-set") files.estimator_sets.push_back(e.second);
-    if (e.first == "detector-set") files.detector_sets.push_back(e.second);
-    if (e.first == "safety-set") files.safety_sets.push_back(e.second);
-    if (e.first == "log") files.log_path = e.second;
-    if (e.first == "stats") stats = e.second;
-    if (e.first == "profile") profile = true;
-  }
   if (files.scenario.empty()) {
     std::cerr << prog << ": --scenario FILE is required (see --help)\n";
     return 2;
@@ -65,10 +58,7 @@ int main(int argc, char** argv) {
   }
   inproc::Options opt;
   try {
-    opt = inproc::load_options(files, REFLEX_SOURCE_DIR);
-  } catch (const config::ConfigError& e) {
-    std::cerr << prog << ": config error: " << e.what() << "\n";
-    return 2;
+    opt = service::load_or_exit(prog, [&] { return inproc::load_options(files, REFLEX_SOURCE_DIR); });
   } catch (const std::exception& e) {
     std::cerr << prog << ": " << e.what() << "\n";
     return 2;

@@ -9,6 +9,7 @@
 
 #include "reflex/config/robot_yaml.h"
 #include "reflex/core/model.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/runtime.h"
 
 using namespace reflex::core;
@@ -18,33 +19,22 @@ const char* kDefaultRobot = "config/robots/imes_bench.yaml";
 }  // namespace
 
 int main(int argc, char** argv) {
+  namespace cli = reflex::cli;
   std::string path = kDefaultRobot;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::cout << "Usage: reflex-model-check [--robot FILE]\n\nSelf-check of the 3-RRR model over "
-                   "the task space: IK/FK round trip, Jacobians vs finite differences, M_x.\n"
-                   "A relative FILE (default " << kDefaultRobot << ") is also tried below $REFLEX_DATA_DIR,\n"
-                   "the install prefix's share/reflex and the source tree, as by the services.\n"
-                   "Exit 0: PASS, 1: FAIL or an unreadable robot file, 2: bad arguments.\n";
-      return 0;
-    } else if (a == "--version") {
-      std::cout << "reflex-model-check " << reflex::service::version_string() << "\n";
-      return 0;
-    } else if (a == "--robot" && i + 1 < argc) {
-      path = argv[++i];
-    } else {
-      std::cerr << "reflex-model-check: unknown argument '" << a << "' (see --help)\n";
-      return 2;
-    }
-  }
+  cli::Parser p("reflex-model-check",
+                "Self-check of the 3-RRR model over the task space: IK/FK round trip, Jacobians vs finite\n"
+                "differences, M_x. A relative FILE (default " + std::string(kDefaultRobot) + ") is also tried\n"
+                "below $REFLEX_DATA_DIR, the install prefix's share/reflex and the source tree, as by the\n"
+                "services. Exit 0: PASS, 1: FAIL, 2: bad arguments or an unreadable robot file.");
+  p.text("robot", "FILE", "robot description (YAML)", &path);
+  p.parse_or_exit(argc, argv);
   path = reflex::service::resolve_path(path, REFLEX_SOURCE_DIR);
   RobotConfig cfg;
   try {
     cfg = reflex::config::load_robot(path);
   } catch (const std::exception& e) {
     std::cerr << "reflex-model-check: " << e.what() << "\n";
-    return 1;
+    return cli::kUsage;
   }
   const Model m(cfg);
   Workspace ws, wp, wm;

@@ -5,6 +5,5 @@ target_include_directories(reflex_record PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(reflex_record PRIVATE -O2)
 
 add_executable(reflex-record main.cpp)
-target_link_libraries(reflex-record PRIVATE reflex_record)
+target_link_libraries(reflex-record PRIVATE reflex_record reflex_cli)
 target_compile_options(reflex-record PRIVATE -O2)
-target_compile_definitions(reflex-record PRIVATE REFLEX_VERSION="${PROJECT_VERSION}" REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")

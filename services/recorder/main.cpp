@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "record.h"
+#include "reflex/service/cli.h"
 
 namespace {
 
@@ -44,39 +45,6 @@ std::int64_t now_us(clockid_t c) {
   timespec t{};
   clock_gettime(c, &t);
   return static_cast<std::int64_t>(t.tv_sec) * 1000000 + t.tv_nsec / 1000;
-}
-
-void usage(std::ostream& o) {
-  o << "usage: " << kProg << " --out FILE [options]\n\n"
-    << "Records every channel of an LCM udpm group into the LCM log FILE (the format of lcm-logger,\n"
-    << "read by lcm-logplayer, lcm.EventLog and the reflex tools), each message's bytes exactly as\n"
-    << "published, with the kernel's receive time. The file is written as FILE.partial and renamed\n"
-    << "to FILE when the recording ends (SIGINT, SIGTERM or --duration); counts and losses are\n"
-    << "printed at the end (and written to --stats).\n\n"
-    << "  --out FILE          the log to write (required)\n"
-    << "  --force             overwrite FILE if it exists\n"
-    << "  --lcm-url URL       udpm://ADDR:PORT[?ttl=N&recv_buf_size=BYTES]; default LCM_DEFAULT_URL,\n"
-    << "                      then " << kLcmDefaultUrl << "\n"
-    << "  --rcvbuf BYTES      kernel receive buffer (default: the URL's recv_buf_size, else 64 MiB;\n"
-    << "                      beyond net.core.rmem_max needs CAP_NET_ADMIN)\n"
-    << "  --flush-ms MS       write buffered events at least every MS ms (default 500; 0: only when\n"
-    << "                      the 1 MiB buffer fills and at the end)\n"
-    << "  --drain-ms MS       read the socket every MS ms (default 5): a publisher's datagram then\n"
-    << "                      wakes nobody, the receive buffer holds it until the next read; 0: wake\n"
-    << "                      on each datagram\n"
-    << "  --linger-ms MS      after SIGINT/SIGTERM, record MS ms more (default 250): the last\n"
-    << "                      messages of publishers stopped at the same moment; a second signal\n"
-    << "                      ends at once\n"
-    << "  --duration S        stop after S seconds (default: until SIGINT/SIGTERM)\n"
-    << "  --stats FILE        write the counters as JSON at the end\n"
-    << "  --help              this text\n";
-}
-
-bool parse_int(const std::string& s, long long lo, long long hi, long long& v) {
-  char* end = nullptr;
-  errno = 0;
-  v = std::strtoll(s.c_str(), &end, 0);
-  return !s.empty() && *end == '\0' && errno == 0 && v >= lo && v <= hi;
 }
 
 // The socket's own drop counter (/proc/net/udp "drops" of the inode): datagrams the kernel
@@ -123,75 +91,30 @@ int main(int argc, char** argv) {
   bool force = false;
   long long rcvbuf = 0, flush_ms = 500, drain_ms = 5, linger_ms = 250;
   double duration_s = 0;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    std::string inline_value;  // --flag=value
-    bool has_inline = false;
-    const std::size_t eq = a.find('=');
-    if (a.rfind("--", 0) == 0 && eq != std::string::npos) {
-      inline_value = a.substr(eq + 1);
-      a = a.substr(0, eq);
-      has_inline = true;
-    }
-    auto value = [&](const char* name) -> std::string {
-      if (has_inline) return inline_value;
-      if (i + 1 >= argc) {
-        std::cerr << kProg << ": " << name << " needs a value (see --help)\n";
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      usage(std::cout);
-      return 0;
-    } else if (a == "--version") {
-      std::cout << "reflex-record " REFLEX_VERSION " (git " REFLEX_GIT ")\n";
-      return 0;
-    } else if (a == "--out") {
-      out = value("--out");
-    } else if (a == "--force") {
-      force = true;
-    } else if (a == "--lcm-url") {
-      url = value("--lcm-url");
-    } else if (a == "--stats") {
-      stats_path = value("--stats");
-    } else if (a == "--rcvbuf") {
-      const std::string v = value("--rcvbuf");
-      if (!parse_int(v, 4096, (1LL << 31) - 1, rcvbuf)) {
-        std::cerr << kProg << ": --rcvbuf '" << v << "': expected bytes in 4096..2147483647\n";
-        return 2;
-      }
-    } else if (a == "--flush-ms") {
-      const std::string v = value("--flush-ms");
-      if (!parse_int(v, 0, 3600000, flush_ms)) {
-        std::cerr << kProg << ": --flush-ms '" << v << "': expected milliseconds in 0..3600000\n";
-        return 2;
-      }
-    } else if (a == "--drain-ms") {
-      const std::string v = value("--drain-ms");
-      if (!parse_int(v, 0, 1000, drain_ms)) {
-        std::cerr << kProg << ": --drain-ms '" << v << "': expected milliseconds in 0..1000\n";
-        return 2;
-      }
-    } else if (a == "--linger-ms") {
-      const std::string v = value("--linger-ms");
-      if (!parse_int(v, 0, 60000, linger_ms)) {
-        std::cerr << kProg << ": --linger-ms '" << v << "': expected milliseconds in 0..60000\n";
-        return 2;
-      }
-    } else if (a == "--duration") {
-      const std::string v = value("--duration");
-      char* end = nullptr;
-      duration_s = std::strtod(v.c_str(), &end);
-      if (v.empty() || *end != '\0' || !(duration_s > 0) || duration_s > 1e7) {
-        std::cerr << kProg << ": --duration '" << v << "': expected seconds > 0\n";
-        return 2;
-      }
-    } else {
-      std::cerr << kProg << ": unknown argument '" << a << "' (see --help)\n";
-      return 2;
-    }
-  }
+  namespace cli = reflex::cli;
+  cli::Parser p(kProg,
+                "Records every channel of an LCM udpm group into the LCM log FILE (the format of lcm-logger,\n"
+                "read by lcm-logplayer, lcm.EventLog and the reflex tools), each message's bytes exactly as\n"
+                "published, with the kernel's receive time. The file is written as FILE.partial and renamed\n"
+                "to FILE when the recording ends (SIGINT, SIGTERM or --duration); counts and losses are\n"
+                "printed at the end (and written to --stats).");
+  p.text("out", "FILE", "the log to write (required)", &out)
+      .option("force", "overwrite FILE if it exists", &force)
+      .text("lcm-url", "URL", std::string("udpm://ADDR:PORT[?ttl=N&recv_buf_size=BYTES]; default LCM_DEFAULT_URL, then ") +
+                                  kLcmDefaultUrl, &url)
+      .integer("rcvbuf", "BYTES", "kernel receive buffer (default: the URL's recv_buf_size, else 64 MiB; "
+                                  "beyond net.core.rmem_max needs CAP_NET_ADMIN)", &rcvbuf, 4096, (1LL << 31) - 1)
+      .integer("flush-ms", "MS", "write buffered events at least every MS ms (default 500; 0: only when "
+                                 "the 1 MiB buffer fills and at the end)", &flush_ms, 0, 3600000)
+      .integer("drain-ms", "MS", "read the socket every MS ms (default 5): a publisher's datagram then wakes "
+                                 "nobody, the receive buffer holds it until the next read; 0: wake on each datagram",
+               &drain_ms, 0, 1000)
+      .integer("linger-ms", "MS", "after SIGINT/SIGTERM, record MS ms more (default 250): the last messages "
+                                  "of publishers stopped at the same moment; a second signal ends at once",
+               &linger_ms, 0, 60000)
+      .number("duration", "S", "stop after S seconds (default: until SIGINT/SIGTERM)", &duration_s, 1e-6, 1e7)
+      .text("stats", "FILE", "write the counters as JSON at the end", &stats_path);
+  p.parse_or_exit(argc, argv);
   if (out.empty()) {
     std::cerr << kProg << ": --out FILE is required (see --help)\n";
     return 2;

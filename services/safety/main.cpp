@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <iostream>
 
+#include "reflex/service/cli.h"
 #include "reflex/service/run_loop.h"
 #include "reflex/status_t.hpp"
 #include "safety_node.h"
@@ -12,10 +13,6 @@
 
 namespace {
 const char* kProg = "reflex-safety";
-// `p`, or `fallback` when no path was given; relative paths may be below the repository root.
-std::string resolve(const std::string& p, const char* fallback) {
-  return reflex::service::resolve_path(p.empty() ? std::string(fallback) : p, REFLEX_SOURCE_DIR);
-}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -38,18 +35,8 @@ int main(int argc, char** argv) {
     std::cerr << kProg << ": flag --mode: expected lockstep or realtime, got '" << mode << "'\n";
     return 2;
   }
-  if (!service::flag_value(f, "").empty()) {
-    std::cerr << kProg << ": unexpected argument '" << service::flag_value(f, "") << "'\n";
-    return 2;
-  }
-  core::SafetyConfig cfg;
-  try {
-    cfg = safety::load_safety_config(resolve(f.config_path, "config/safety.yaml"),
-                                     f.sets);
-  } catch (const config::ConfigError& e) {
-    std::cerr << kProg << ": config error: " << e.what() << "\n";
-    return 2;
-  }
+  const core::SafetyConfig cfg = service::load_or_exit(
+      kProg, [&] { return safety::safety_config_from_flags(f.config_path, f.sets, REFLEX_SOURCE_DIR); });
   auto lcm = service::make_lcm(f, kProg, service::Source::kSafety);
   safety::SafetyNode node(*lcm, cfg, mode == "lockstep");
   std::cerr << kProg << ": " << service::channel_filter_note(*lcm) << "\n";
@@ -68,7 +55,7 @@ int main(int argc, char** argv) {
     node.tick(now, woke_late_us);
   };
   if (service::run_loop(*lcm, node.status(), loop, wait_us, tick) == service::LoopEnd::kLcmError)
-    return 1;
+    return cli::kUnavailable;
   // The last status keeps the safety's own state (update_status: STOPPED / FAULT there mean a
   // latched reaction), unlike the other services' STOPPED on exit.
   node.status().publish();

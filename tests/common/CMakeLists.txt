@@ -1,4 +1,4 @@
-add_executable(test_common test_runtime.cpp test_latency_histogram.cpp test_auth.cpp test_log_reader.cpp
+add_executable(test_common test_runtime.cpp test_cli.cpp test_latency_histogram.cpp test_auth.cpp test_log_reader.cpp
                test_run_loop.cpp)
 target_link_libraries(test_common PRIVATE reflex_service reflex_catch_main)
 catch_discover_tests(test_common)

@@ -17,9 +17,8 @@ endif()
 if(REFLEX_ETHERCAT_MASTER)
   # The 1 kHz cycle over veth: cycle time and jitter (a benchmark, not a test).
   add_executable(bench-ethercat bench_ethercat.cpp)
-  target_link_libraries(bench-ethercat PRIVATE reflex_ethercat_master)
+  target_link_libraries(bench-ethercat PRIVATE reflex_ethercat_master reflex_cli)
   target_compile_definitions(bench-ethercat PRIVATE REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    REFLEX_BIN_DIR="$<TARGET_FILE_DIR:reflex-ethercat-emu>" REFLEX_VERSION="${PROJECT_VERSION}"
-    REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")
+    REFLEX_BIN_DIR="$<TARGET_FILE_DIR:reflex-ethercat-emu>")
   add_dependencies(bench-ethercat reflex-ethercat-emu)
 endif()

@@ -15,6 +15,7 @@
 
 #include "bus_fixture.h"
 #include "master.h"
+#include "reflex/service/cli.h"
 
 using namespace reflex::ethercat;
 
@@ -29,16 +30,14 @@ void report(const char* what, std::vector<double> v) {
 
 int main(int argc, char** argv) {
   double seconds = 10;
-  int fifo = 0, cpu = -1;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--seconds" && i + 1 < argc) seconds = std::stod(argv[++i]);
-    else if (a == "--fifo" && i + 1 < argc) fifo = std::stoi(argv[++i]);
-    else if (a == "--cpu" && i + 1 < argc) cpu = std::stoi(argv[++i]);
-    else if (a == "--help") { std::printf("usage: bench-ethercat [--seconds S] [--fifo PRIO] [--cpu N]\n"); return 0; }
-    else if (a == "--version") { std::printf("bench-ethercat " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
-    else { std::fprintf(stderr, "bench-ethercat: unknown argument '%s'\n", a.c_str()); return 2; }
-  }
+  long long fifo = 0, cpu = -1;
+  reflex::cli::Parser p("bench-ethercat",
+                        "The master's 1 kHz cycle over veth against reflex-ethercat-emu in a private network\n"
+                        "namespace: p50/p99/max of the exchange time, the wake-up lateness and the period.");
+  p.number("seconds", "S", "how long to cycle (default 10)", &seconds, 0.01, 86400)
+      .integer("fifo", "PRIO", "SCHED_FIFO priority (default 0: the normal scheduler)", &fifo, 0, 99)
+      .integer("cpu", "N", "pin to CPU N (default: none)", &cpu, -1, 4095);
+  p.parse_or_exit(argc, argv);
   const std::string why = testing::make_bus_namespace();
   if (!why.empty()) { std::fprintf(stderr, "bench-ethercat: cannot make the namespace: %s\n", why.c_str()); return 3; }
   const std::string cfg_path = std::string(REFLEX_SOURCE_DIR) + "/config/hardware/imes_bench.yaml";
@@ -46,12 +45,12 @@ int main(int argc, char** argv) {
   if (cpu >= 0) {
     cpu_set_t one;
     CPU_ZERO(&one);
-    CPU_SET(cpu, &one);
+    CPU_SET(static_cast<int>(cpu), &one);
     sched_setaffinity(0, sizeof one, &one);
   }
   if (fifo > 0) {
     sched_param sp{};
-    sp.sched_priority = fifo;
+    sp.sched_priority = static_cast<int>(fifo);
     if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) std::perror("bench-ethercat: SCHED_FIFO (continuing without)");
   }
   testing::EmulatorProcess emu(std::string(REFLEX_BIN_DIR) + "/reflex-ethercat-emu", cfg_path, {});

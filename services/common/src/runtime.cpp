@@ -1,5 +1,8 @@
 #include "reflex/service/runtime.h"
 
+#include "reflex/config/robot_yaml.h"
+#include "reflex/service/cli.h"
+
 #include <poll.h>
 #include <signal.h>
 #include <time.h>
@@ -21,100 +24,45 @@ std::int64_t mono_us() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
 }
 
-const char* version_string() { return REFLEX_VERSION " (git " REFLEX_GIT ")"; }
+const char* version_string() { return cli::version_string(); }
 
 namespace {
 
-void usage(const std::string& program, const std::string& description,
-           const std::vector<FlagSpec>& extra) {
-  std::cout << "Usage: " << program << " [options]\n\n" << description << "\n\nOptions:\n"
-            << "  --help                 this text\n"
-            << "  --version              the version and the commit it was built from\n"
-            << "  --lcm-url URL          LCM URL (default: $LCM_DEFAULT_URL, then LCM's default udpm)\n"
-            << "  --config FILE          service configuration (YAML)\n"
-            << "  --robot FILE           robot description (YAML)\n"
-            << "  --keys FILE            deployment key file (default: $REFLEX_KEYS; `reflex keys` makes one)\n"
-            << "  --set KEY=VALUE        override a config value (dotted key, YAML value); repeatable\n"
-            << "  --max-runtime S        exit after S seconds of wall time (0: run until signalled)\n";
-  for (const auto& f : extra) {
-    std::string left = "--" + f.name + (f.has_value ? " " + f.meta : "");
-    if (left.size() < 22) left.resize(22, ' ');
-    std::cout << "  " << left << " " << f.help << "\n";
-  }
-}
-
-[[noreturn]] void bad_flag(const std::string& program, const std::string& msg) {
-  std::cerr << program << ": " << msg << " (see --help)\n";
-  std::exit(2);
+void add_common_flags(cli::Parser& p, CommonFlags& f) {
+  p.text("lcm-url", "URL", "LCM URL (default: $LCM_DEFAULT_URL, then LCM's default udpm)", &f.lcm_url)
+      .text("config", "FILE", "service configuration (YAML)", &f.config_path)
+      .text("robot", "FILE", "robot description (YAML)", &f.robot_path)
+      .text("keys", "FILE", "deployment key file (default: $REFLEX_KEYS; `reflex keys` makes one)", &f.keys_path)
+      .list("set", "KEY=VALUE", "override a config value (dotted key, YAML value); repeatable", &f.sets)
+      .number("max-runtime", "S", "exit after S seconds of wall time (0: run until signalled)",
+              &f.max_runtime_s, 0.0, 1e9);
 }
 
 }  // namespace
 
-CommonFlags parse_flags(int argc, char** argv, const std::string& program,
-                        const std::string& description, const std::vector<FlagSpec>& extra) {
+CommonFlags parse_flags(int argc, char** argv, const std::string& program, const std::string& description,
+                        const std::function<void(cli::Parser&)>& add_flags) {
   CommonFlags f;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    std::string inline_val;
-    bool has_inline = false;
-    if (a.rfind("--", 0) == 0) {
-      const auto eq = a.find('=');
-      if (eq != std::string::npos && a.rfind("--set", 0) != 0) {
-        inline_val = a.substr(eq + 1);
-        a = a.substr(0, eq);
-        has_inline = true;
-      } else if (a.rfind("--set=", 0) == 0) {
-        inline_val = a.substr(6);
-        a = "--set";
-        has_inline = true;
-      }
-    }
-    auto value = [&](const std::string& name) -> std::string {
-      if (has_inline) return inline_val;
-      if (i + 1 >= argc) bad_flag(program, "flag " + name + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      usage(program, description, extra);
-      std::exit(0);
-    } else if (a == "--version") {
-      std::cout << program << " " << version_string() << "\n";
-      std::exit(0);
-    } else if (a == "--lcm-url") {
-      f.lcm_url = value(a);
-    } else if (a == "--config") {
-      f.config_path = value(a);
-    } else if (a == "--robot") {
-      f.robot_path = value(a);
-    } else if (a == "--keys") {
-      f.keys_path = value(a);
-    } else if (a == "--set") {
-      f.sets.push_back(value(a));
-    } else if (a == "--max-runtime") {
-      const std::string v = value(a);
-      char* end = nullptr;
-      f.max_runtime_s = std::strtod(v.c_str(), &end);
-      if (end == v.c_str() || *end != '\0' || f.max_runtime_s < 0)
-        bad_flag(program, "flag --max-runtime: expected seconds >= 0, got '" + v + "'");
-    } else {
-      bool known = false;
-      for (const auto& spec : extra) {
-        if (a == "--" + spec.name) {
-          f.extra.emplace_back(spec.name, spec.has_value ? value(a) : "1");
-          known = true;
-          break;
-        }
-      }
-      if (!known) {
-        // A leading positional word (sub-command) is passed on as extra "" entry.
-        if (a.rfind("--", 0) != 0) {
-          f.extra.emplace_back("", a);
-        } else {
-          bad_flag(program, "unknown flag '" + a + "'");
-        }
-      }
-    }
-  }
+  cli::Parser p(program, description);
+  add_common_flags(p, f);
+  add_flags(p);
+  p.parse_or_exit(argc, argv);
+  return f;
+}
+
+CommonFlags parse_flags(int argc, char** argv, const std::string& program,
+                        const std::string& description, const std::vector<FlagSpec>& extra,
+                        bool sub_commands) {
+  CommonFlags f;
+  cli::Parser p(program, description);
+  add_common_flags(p, f);
+  for (const auto& spec : extra)
+    p.custom(spec.name, spec.meta, spec.help,
+             [&f, spec](const std::string& v) { f.extra.emplace_back(spec.name, spec.has_value ? v : "1"); },
+             spec.has_value);
+  // A word that is not a flag (a sub-command) is passed on as an extra "" entry.
+  if (sub_commands) p.positional("COMMAND", [&f](const std::string& w) { f.extra.emplace_back("", w); });
+  p.parse_or_exit(argc, argv);
   return f;
 }
 
@@ -122,6 +70,14 @@ std::string flag_value(const CommonFlags& f, const std::string& name, const std:
   for (auto it = f.extra.rbegin(); it != f.extra.rend(); ++it)
     if (it->first == name) return it->second;
   return def;
+}
+
+std::string resolve_or(const std::string& p, const std::string& fallback, const std::string& source_dir) {
+  return resolve_path(p.empty() ? fallback : p, source_dir);
+}
+
+core::RobotConfig model_robot_from_flag(const std::string& robot_flag, const std::string& source_dir) {
+  return config::load_robot(resolve_or(robot_flag, "config/robots/imes_bench.yaml", source_dir));
 }
 
 std::string installed_data_dir() {
@@ -207,7 +163,7 @@ LcmPtr make_lcm(const std::string& url_in, const std::string& program) {
     std::cerr << program << ": cannot open LCM at '"
               << (url.empty() ? (env ? env : "(LCM default)") : url)
               << "' (for udpm, is there a multicast route? e.g. ip route add 224.0.0.0/4 dev lo)\n";
-    std::exit(3);
+    std::exit(cli::kUnavailable);
   }
   enable_channel_filter(*lcm, url);
   return lcm;
@@ -229,14 +185,14 @@ LcmPtr make_lcm(const CommonFlags& flags, const std::string& program, Source sel
     if (url.rfind("memq://", 0) != 0) {
       std::cerr << program << ": no key file: pass --keys FILE or set REFLEX_KEYS (make one with "
                    "`reflex keys --out FILE`); the pipeline's messages are authenticated\n";
-      std::exit(2);
+      std::exit(cli::kUsage);
     }
   } else {
     try {
       auth = std::make_unique<Authenticator>(load_key_file(keys), self);
     } catch (const std::exception& e) {
       std::cerr << program << ": " << e.what() << "\n";
-      std::exit(2);
+      std::exit(cli::kUsage);
     }
   }
   LcmPtr lcm = make_lcm(flags.lcm_url, program);

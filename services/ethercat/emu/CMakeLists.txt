@@ -3,8 +3,7 @@ add_library(reflex_ethercat_emu STATIC slaves.cpp plant.cpp)
 target_include_directories(reflex_ethercat_emu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(reflex_ethercat_emu PUBLIC reflex_ethercat)
 add_executable(reflex-ethercat-emu main.cpp)
-target_link_libraries(reflex-ethercat-emu PRIVATE reflex_ethercat_emu)
-target_compile_definitions(reflex-ethercat-emu PRIVATE REFLEX_VERSION="${PROJECT_VERSION}" REFLEX_GIT="${REFLEX_GIT_DESCRIBE}")
+target_link_libraries(reflex-ethercat-emu PRIVATE reflex_ethercat_emu reflex_cli)
 # The simulated world behind the bus (--scenario): the sim backend's MuJoCo bench and sensor
 # models, and REFLEX_TRUTH over LCM. Only where the sim bridge is built (REFLEX_BUILD_SIM).
 if(TARGET reflex_bridge)

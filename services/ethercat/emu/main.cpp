@@ -27,6 +27,7 @@
 
 #include "plant.h"
 #include "reflex/config/yaml_reader.h"
+#include "reflex/service/cli.h"
 #ifdef REFLEX_EMU_MUJOCO
 #include "mujoco_plant.h"
 #include "reflex/config/robot_yaml.h"
@@ -39,30 +40,6 @@ using namespace reflex::ethercat;
 using namespace reflex::ethercat::emu;
 
 namespace {
-
-void usage() {
-  std::printf(
-      "usage: reflex-ethercat-emu --config config/hardware/imes_bench.yaml --interface IF\n"
-      "         [--control PATH] [--wrong-identity POS] [--at CYCLE:COMMAND]... [--verbose]\n"
-      "Emulates the bench's EtherCAT slaves behind IF (raw socket, needs CAP_NET_RAW; run it in a\n"
-      "private network namespace on one end of a veth pair). Commands (--at or the control socket):\n"
-      "  link-down MS   interface down for MS milliseconds (the master loses the link)\n"
-      "  drop N         answer none of the next N frames\n"
-      "  fault POS      the drive at bus position POS faults (a fault reset clears it)\n"
-      "  fault-hold POS the same, and it persists until 'clear POS'\n"
-      "  stall | unstall  the IMU counter stops / runs again\n"
-      "  quit\n"
-      "Prints 'ready' on stdout once it listens.\n"
-      "The simulated world (a build with MuJoCo):\n"
-      "  --scenario FILE [--set KEY=VALUE]... [--robot FILE] [--keys FILE] [--lcm-url URL]\n"
-      "      the MuJoCo bench of the scenario behind the bus (its robot, obstacle, profile, seed),\n"
-      "      one world sample per process-data frame, starting with the first frame after all\n"
-      "      drives are enabled; publishes REFLEX_TRUTH signed as the bridge (ground truth for the\n"
-      "      analysis: simulation only) and ends duration_s + 2 s of sample time after sample 0.\n"
-      "      --at CYCLE then counts world samples. Without --scenario: a first-order joint model.\n"
-      "Every controlword change is logged to stderr with the world sample, e.g.\n"
-      "  [emu] drive 2: controlword 0x0002 (quick stop) at sample 412 (frame 530, rx 531): operation enabled -> quick stop active\n");
-}
 
 volatile std::sig_atomic_t g_stop = 0;
 void on_signal(int) { g_stop = 1; }
@@ -132,39 +109,53 @@ int main(int argc, char** argv) {
   bool verbose = false;
   std::string scenario_path, robot_path, keys_path, lcm_url;
   std::vector<std::string> sets;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) { std::fprintf(stderr, "reflex-ethercat-emu: %s needs a value\n", a.c_str()); std::exit(2); }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") { usage(); return 0; }
-    else if (a == "--version") { std::printf("reflex-ethercat-emu " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
-    else if (a == "--config") config_path = next();
-    else if (a == "--interface") ifname = next();
-    else if (a == "--control") control = next();
-    else if (a == "--wrong-identity") wrong_identity = std::atoi(next().c_str());
-    else if (a == "--verbose") verbose = true;
-    else if (a == "--scenario") scenario_path = next();
-    else if (a == "--set") sets.push_back(next());
-    else if (a == "--robot") robot_path = next();
-    else if (a == "--keys") keys_path = next();
-    else if (a == "--lcm-url") lcm_url = next();
-    else if (a == "--at") {
-      const std::string v = next();
-      const auto colon = v.find(':');
-      if (colon == std::string::npos) { std::fprintf(stderr, "reflex-ethercat-emu: --at expects CYCLE:COMMAND, got '%s'\n", v.c_str()); return 2; }
-      schedule.emplace(std::stoull(v.substr(0, colon)), v.substr(colon + 1));
-    } else { std::fprintf(stderr, "reflex-ethercat-emu: unknown argument '%s' (--help)\n", a.c_str()); return 2; }
-  }
-  if (config_path.empty() || ifname.empty()) { usage(); return 2; }
-  HardwareConfig cfg;
-  try {
-    cfg = load_hardware(config_path);
-  } catch (const reflex::config::ConfigError& e) {
-    std::fprintf(stderr, "reflex-ethercat-emu: %s\n", e.what());
+  long long wrong_identity_pos = 0;
+  reflex::cli::Parser p(
+      "reflex-ethercat-emu",
+      "Emulates the bench's EtherCAT slaves behind IF (raw socket, needs CAP_NET_RAW; run it in a\n"
+      "private network namespace on one end of a veth pair). Prints 'ready' on stdout once it listens.");
+  p.text("config", "FILE", "hardware config (config/hardware/imes_bench.yaml), required", &config_path)
+      .text("interface", "IF", "the interface to answer on, required", &ifname)
+      .text("control", "PATH", "control socket: one command per line (below)", &control)
+      .integer("wrong-identity", "POS", "the slave at bus position POS reports a wrong product code",
+               &wrong_identity_pos, 0, 1000)
+      .custom("at", "CYCLE:COMMAND", "run COMMAND at cycle CYCLE (world samples with --scenario); repeatable",
+              [&schedule](const std::string& v) {
+                const auto colon = v.find(':');
+                if (colon == std::string::npos)
+                  throw reflex::cli::UsageError("--at expects CYCLE:COMMAND, got '" + v + "'");
+                const long long at = reflex::cli::to_integer("at", v.substr(0, colon), 0, 1LL << 62);
+                schedule.emplace(static_cast<unsigned long long>(at), v.substr(colon + 1));
+              })
+      .option("verbose", "report failed sends on stderr", &verbose)
+      .text("scenario", "FILE", "the MuJoCo bench of the scenario behind the bus (a build with MuJoCo)", &scenario_path)
+      .list("set", "KEY=VALUE", "--scenario: override a scenario key; repeatable", &sets)
+      .text("robot", "FILE", "--scenario: the robot file (default: the scenario's)", &robot_path)
+      .text("keys", "FILE", "--scenario: key file for signing REFLEX_TRUTH (default: $REFLEX_KEYS)", &keys_path)
+      .text("lcm-url", "URL", "--scenario: where REFLEX_TRUTH goes", &lcm_url)
+      .epilog(
+          "Commands (--at or the control socket):\n"
+          "  link-down MS   interface down for MS milliseconds (the master loses the link)\n"
+          "  drop N         answer none of the next N frames\n"
+          "  fault POS      the drive at bus position POS faults (a fault reset clears it)\n"
+          "  fault-hold POS the same, and it persists until 'clear POS'\n"
+          "  stall | unstall  the IMU counter stops / runs again\n"
+          "  quit\n"
+          "With --scenario (a build with MuJoCo): one world sample per process-data frame, starting with\n"
+          "the first frame after all drives are enabled; publishes REFLEX_TRUTH signed as the bridge\n"
+          "(ground truth for the analysis: simulation only) and ends duration_s + 2 s of sample time\n"
+          "after sample 0. Without --scenario: a first-order joint model.\n"
+          "Every controlword change is logged to stderr with the world sample, e.g.\n"
+          "  [emu] drive 2: controlword 0x0002 (quick stop) at sample 412 (frame 530, rx 531): operation\n"
+          "  enabled -> quick stop active");
+  p.parse_or_exit(argc, argv);
+  wrong_identity = static_cast<int>(wrong_identity_pos);
+  if (config_path.empty() || ifname.empty()) {
+    std::fprintf(stderr, "reflex-ethercat-emu: --config FILE and --interface IF are required (see --help)\n");
     return 2;
   }
+  const HardwareConfig cfg = reflex::cli::load_or_exit<reflex::config::ConfigError>(
+      "reflex-ethercat-emu", [&] { return load_hardware(config_path); });
 
   Emulator emu;
   emu.ifname = ifname;

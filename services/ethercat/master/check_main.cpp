@@ -11,6 +11,7 @@
 
 #include "master.h"
 #include "reflex/config/yaml_reader.h"
+#include "reflex/service/cli.h"
 
 using namespace reflex::ethercat;
 
@@ -19,33 +20,23 @@ int main(int argc, char** argv) {
   long cycles = 1000;
   double torque = 0.0;
   bool paced = true;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) { std::fprintf(stderr, "reflex-ethercat-check: %s needs a value\n", a.c_str()); std::exit(2); }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::printf("usage: reflex-ethercat-check --config FILE [--interface IF] [--cycles N] [--torque NM] [--unpaced]\n"
-                  "Brings the EtherCAT bus up to OP (identities checked), enables the drives, runs N cycles at\n"
-                  "the config's cycle time (--unpaced: back to back) with NM on every joint, prints the result.\n");
-      return 0;
-    }
-    if (a == "--version") { std::printf("reflex-ethercat-check " REFLEX_VERSION " (git " REFLEX_GIT ")\n"); return 0; }
-    if (a == "--config") config = next();
-    else if (a == "--interface") interface = next();
-    else if (a == "--cycles") cycles = std::stol(next());
-    else if (a == "--torque") torque = std::stod(next());
-    else if (a == "--unpaced") paced = false;
-    else { std::fprintf(stderr, "reflex-ethercat-check: unknown argument '%s' (--help)\n", a.c_str()); return 2; }
-  }
-  HardwareConfig cfg;
-  try {
-    cfg = load_hardware(config);
-  } catch (const reflex::config::ConfigError& e) {
-    std::fprintf(stderr, "reflex-ethercat-check: %s\n", e.what());
-    return 2;
-  }
+  reflex::cli::Parser p("reflex-ethercat-check",
+                        "Brings the EtherCAT bus up to OP (identities checked), enables the drives, runs N cycles at\n"
+                        "the config's cycle time (--unpaced: back to back) with NM on every joint, prints the result\n"
+                        "(one `key value` per line). Exit 0 when every cycle came back with the expected working\n"
+                        "counter, 1 when some did not, 2 on a config error, 3 when the bus does not come up.");
+  bool unpaced = false;
+  long long n_cycles = cycles;
+  p.text("config", "FILE", "hardware config (config/hardware/*.yaml), required", &config)
+      .text("interface", "IF", "network interface (default: the config's bus.interface)", &interface)
+      .integer("cycles", "N", "cycles to run (default 1000)", &n_cycles, 1, 1000000000)
+      .number("torque", "NM", "constant torque on every joint (default 0)", &torque, -1e3, 1e3)
+      .option("unpaced", "cycles back to back instead of at the config's cycle time", &unpaced);
+  p.parse_or_exit(argc, argv);
+  cycles = static_cast<long>(n_cycles);
+  paced = !unpaced;
+  const HardwareConfig cfg = reflex::cli::load_or_exit<reflex::config::ConfigError>(
+      "reflex-ethercat-check", [&] { return load_hardware(config); });
   Master m(cfg);
   try {
     m.start(interface);

@@ -6,11 +6,15 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "reflex/config/yaml_reader.h"
+#include "reflex/core/robot_config.h"
 #include "reflex/service/auth.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/channel_filter.h"
 #include "reflex/status_t.hpp"
 
@@ -45,8 +49,8 @@ inline constexpr int kReceiveBufferBytes = 4 * 1024 * 1024;
 // LCM_DEFAULT_URL, else LCM's default udpm URL). Other providers pass unchanged.
 std::string with_receive_buffer(const std::string& url);
 
-// Flags every service takes. parse() handles --help (prints usage, exits 0) and rejects unknown
-// flags / missing values with a message and exit status 2.
+// Flags every service takes, in the grammar of every program (cli.h: --flag VALUE or
+// --flag=VALUE; --help with the exit codes, --version; a bad flag exits 2).
 struct CommonFlags {
   std::string lcm_url;       // --lcm-url; empty: LCM_DEFAULT_URL, then LCM's default
   std::string config_path;   // --config FILE (service config YAML)
@@ -64,12 +68,20 @@ struct FlagSpec {
   bool has_value = true;
 };
 
-// "0.4.0 (git <describe>)": the project version and the commit the build was configured at.
+// "0.4.0 (git <describe>)": the project version and the commit the build was configured at
+// (cli::version_string).
 const char* version_string();
 
-// Parses argv (--help and --version print and exit 0). `extra_flags` lists the service-specific flags (stored in CommonFlags::extra).
+// Parses argv (--help and --version print and exit 0). `extra_flags` lists the service-specific
+// flags (stored in CommonFlags::extra). A word that is not a flag is a usage error unless
+// `sub_commands` (then it is stored as an extra entry named "").
 CommonFlags parse_flags(int argc, char** argv, const std::string& program,
-                        const std::string& description, const std::vector<FlagSpec>& extra_flags);
+                        const std::string& description, const std::vector<FlagSpec>& extra_flags,
+                        bool sub_commands = false);
+// The same with the program's own flags bound by `add_flags` (cli::Parser::text etc. into the
+// program's variables) instead of CommonFlags::extra.
+CommonFlags parse_flags(int argc, char** argv, const std::string& program, const std::string& description,
+                        const std::function<void(cli::Parser&)>& add_flags);
 // --config-reference: the service prints its config file's keys (core/fields.h ReferenceWriter
 // rows under a table header) and exits 0. Services list it among their extra flags.
 extern const FlagSpec kConfigReferenceFlag;
@@ -85,6 +97,19 @@ std::string flag_value(const CommonFlags& f, const std::string& name, const std:
 std::string resolve_path(const std::string& p, const std::string& source_dir);
 // <prefix>/share/reflex for the running program in <prefix>/bin ("" if it cannot be read).
 std::string installed_data_dir();
+// resolve_path(p), or resolve_path(fallback) when no path was given: a service's --config and
+// --robot with their defaults.
+std::string resolve_or(const std::string& p, const std::string& fallback, const std::string& source_dir);
+// The robot the estimator and the detector assume: --robot FILE, default
+// config/robots/imes_bench.yaml (resolve_or). Throws config::ConfigError.
+core::RobotConfig model_robot_from_flag(const std::string& robot_flag, const std::string& source_dir);
+
+// Runs `load` (the start-up reading of config files); a config::ConfigError it throws is printed
+// as "PROGRAM: config error: ..." and exits 2 (cli::load_or_exit).
+template <class F>
+auto load_or_exit(const std::string& program, F&& load) -> decltype(load()) {
+  return cli::load_or_exit<config::ConfigError>(program, std::forward<F>(load));
+}
 
 // Creates the LCM instance for the URL (or LCM_DEFAULT_URL); exits with a clear message if bad.
 // The instance is marked for the kernel-side channel filter (channel_filter.h): subscribe through
