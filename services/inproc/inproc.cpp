@@ -202,31 +202,12 @@ Result run(const Options& opt) {
   return res;
 }
 
-namespace {
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') {
-      o += '\\';
-      o += ch;
-    } else if (static_cast<unsigned char>(ch) < 0x20) {
-      char b[8];
-      std::snprintf(b, sizeof b, "\\u%04x", ch);
-      o += b;
-    } else {
-      o += ch;
-    }
-  }
-  return o + "\"";
-}
-}  // namespace
-
 std::string stats_json(const Result& r, const std::string& log_path) {
   std::ostringstream js;
   js.precision(12);
-  js << "{\n  \"transport\": \"inproc\",\n  \"file\": " << json_str(log_path)
+  js << "{\n  \"transport\": \"inproc\",\n  \"file\": " << record::json_str(log_path)
      << ",\n  \"complete_file\": " << (r.log_complete ? "true" : "false");
-  if (!r.log_error.empty()) js << ",\n  \"error\": " << json_str(r.log_error);
+  if (!r.log_error.empty()) js << ",\n  \"error\": " << record::json_str(r.log_error);
   js << ",\n  \"events\": " << r.events << ",\n  \"bytes\": " << r.log_bytes
      << ",\n  \"samples\": " << r.samples << ",\n  \"sample_s\": " << r.sample_s
      << ",\n  \"wall_s\": " << r.wall_s << ",\n  \"cpu_s\": " << r.cpu_s
@@ -234,13 +215,13 @@ std::string stats_json(const Result& r, const std::string& log_path) {
      << ",\n  \"bridge_own_us_per_sample\": " << r.bridge_own_us() << ",\n  \"channels\": {";
   bool first = true;
   for (const auto& c : r.channels) {
-    js << (first ? "\n    " : ",\n    ") << json_str(c.channel) << ": " << c.messages;
+    js << (first ? "\n    " : ",\n    ") << record::json_str(c.channel) << ": " << c.messages;
     first = false;
   }
   js << (first ? "}" : "\n  }") << ",\n  \"handlers_us_per_sample\": {";
   first = true;
   for (const auto& c : r.channels) {
-    js << (first ? "\n    " : ",\n    ") << json_str(c.channel) << ": " << r.per_sample_us(c);
+    js << (first ? "\n    " : ",\n    ") << record::json_str(c.channel) << ": " << r.per_sample_us(c);
     first = false;
   }
   js << (first ? "}" : "\n  }") << "\n}\n";

@@ -130,4 +130,8 @@ class ChannelCounts {
   std::vector<std::pair<std::string, std::int64_t>> v_;
 };
 
+// `s` as a JSON string literal (quotes, backslashes and control characters escaped): the stats
+// files of reflex-record and reflex-inproc.
+std::string json_str(const std::string& s);
+
 }  // namespace reflex::record
