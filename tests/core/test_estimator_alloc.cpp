@@ -11,10 +11,7 @@
 using namespace reflex::core;
 
 TEST_CASE("counting operator new works (the check can fail)") {
-  const long before = reflex::test::allocations();
-  auto* v = new std::vector<double>(100);
-  delete v;
-  CHECK(reflex::test::allocations() - before >= 2);
+  CHECK(reflex::test::allocations_of_a_new_vector() >= 2);
 }
 
 TEST_CASE("no heap allocation per sample in the estimator") {

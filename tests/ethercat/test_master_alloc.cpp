@@ -11,10 +11,7 @@
 using namespace reflex::ethercat;
 
 TEST_CASE("counting operator new works (the allocation check can fail)") {
-  const long before = reflex::test::allocations();
-  auto* v = new std::vector<double>(100);
-  delete v;
-  CHECK(reflex::test::allocations() - before >= 1);
+  CHECK(reflex::test::allocations_of_a_new_vector() >= 1);
 }
 
 TEST_CASE("Master::cycle allocates nothing: enabling, enabled, saturated, frames dropped") {

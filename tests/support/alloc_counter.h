@@ -8,11 +8,20 @@
 #include <cstddef>
 #include <cstdlib>
 #include <new>
+#include <vector>
 
 namespace reflex::test {
 inline std::atomic<long> g_allocations{0};
 // Calls of any operator new so far in this process.
 inline long allocations() { return g_allocations.load(); }
+// The calls counted for `new std::vector<double>(100)` (the object and its buffer, 2): each test's
+// first case checks it, so that an allocation check that cannot fail is noticed.
+inline long allocations_of_a_new_vector() {
+  const long before = allocations();
+  auto* v = new std::vector<double>(100);
+  delete v;
+  return allocations() - before;
+}
 }  // namespace reflex::test
 
 void* operator new(std::size_t n) {
