@@ -226,12 +226,27 @@ std::string header(const Args& a) {
   return "# reflex-calib " + a.cmd + " from log " + a.log + "\n";
 }
 
-int run_imu(const Args& a, std::ostream& out) {
-  const core::RobotConfig cfg = config::load_robot(a.robot);
-  const core::Model model(cfg);
+// What `imu` and `dynamics` start from: the robot file, its model, and the log cropped to
+// --start / --duration.
+struct Input {
+  core::RobotConfig cfg;
+  core::Model model;
+  LogData log;
+};
+
+Input load_input(const Args& a, std::ostream& out) {
+  core::RobotConfig cfg = config::load_robot(a.robot);
+  core::Model model(cfg);
   LogData log = read_log(a.log, a.allow_truncated);
   warn_truncated(log.truncated, out);
   crop_log(log, a.start_s, a.duration_s);
+  return Input{std::move(cfg), std::move(model), std::move(log)};
+}
+
+int run_imu(const Args& a, std::ostream& out) {
+  const Input in = load_input(a, out);
+  const core::RobotConfig& cfg = in.cfg;
+  const LogData& log = in.log;
   ImuCalibOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
   opt.estimate_bias = a.bias;
@@ -242,7 +257,7 @@ int run_imu(const Args& a, std::ostream& out) {
         << " IMU samples (" << log.n_malformed << " malformed skipped); start from p = ["
         << cfg.imu.position_m.transpose() << "] m, euler = [" << cfg.imu.euler_xyz_deg.transpose()
         << "] deg\n";
-  const ImuCalibResult r = calibrate_imu(model, log, cfg.imu, opt, a.quiet ? nullptr : &out);
+  const ImuCalibResult r = calibrate_imu(in.model, log, cfg.imu, opt, a.quiet ? nullptr : &out);
   print_report(r, opt, out);
   std::ostringstream extra;
   extra << header(a);
@@ -257,11 +272,9 @@ int run_imu(const Args& a, std::ostream& out) {
 }
 
 int run_dynamics(const Args& a, std::ostream& out) {
-  const core::RobotConfig cfg = config::load_robot(a.robot);
-  const core::Model model(cfg);
-  LogData log = read_log(a.log, a.allow_truncated);
-  warn_truncated(log.truncated, out);
-  crop_log(log, a.start_s, a.duration_s);
+  const Input in = load_input(a, out);
+  const core::Model& model = in.model;
+  const LogData& log = in.log;
   DynIdentOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
   opt.holdout_fraction = a.holdout;

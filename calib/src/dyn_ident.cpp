@@ -293,15 +293,8 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
     if (!fixed[j]) problem.SetParameterLowerBound(th.data(), j, lb[j]);
   if (!fixed_idx.empty())
     problem.SetManifold(th.data(), new ceres::SubsetManifold(kP, fixed_idx));
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = opt.max_iterations;
-  so.function_tolerance = 1e-16;
-  so.gradient_tolerance = 1e-16;
-  so.parameter_tolerance = 1e-14;
-  so.num_threads = 2;
   SolverProgress cb(progress, /*show_step=*/false);
-  so.callbacks.push_back(&cb);
+  const ceres::Solver::Options so = least_squares_options(opt.max_iterations, &cb);
   ceres::Solver::Summary summary;
   const auto t_solve = Clock::now();
   ceres::Solve(so, &problem, &summary);

@@ -337,15 +337,8 @@ ImuCalibResult calibrate_imu(const core::Model& model, const LogData& log,
     problem.SetParameterUpperBound(q.dt, 0, opt.max_time_offset_s);
   }
 
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = opt.max_iterations;
-  so.function_tolerance = 1e-16;
-  so.gradient_tolerance = 1e-16;
-  so.parameter_tolerance = 1e-14;
-  so.num_threads = 2;
   SolverProgress cb(progress, /*show_step=*/true);
-  so.callbacks.push_back(&cb);
+  ceres::Solver::Options so = least_squares_options(opt.max_iterations, &cb);
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   const auto t_solve = Clock::now();
