@@ -1,13 +1,7 @@
 # reflex-detector: thin process around reflex::core::Detector (direct method, MO bank, thresholds,
 # isolation, classification). The node library is what the service tests drive over memq://.
-add_library(reflex_detector_node STATIC detector_node.cpp detector_yaml.cpp)
-target_include_directories(reflex_detector_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(reflex_detector_node PUBLIC reflex_core reflex_config reflex_service reflex_lcmtypes)
-target_compile_options(reflex_detector_node PRIVATE -O2)
-
-add_executable(reflex-detector main.cpp)
-target_link_libraries(reflex-detector PRIVATE reflex_detector_node)
-target_compile_definitions(reflex-detector PRIVATE REFLEX_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+reflex_add_service(reflex-detector reflex_detector_node SOURCES detector_node.cpp detector_yaml.cpp
+                   LINK reflex_core reflex_config reflex_service reflex_lcmtypes OPTIONS -O2)
 
 # Benchmark (not a test): per-sample detector step, median us.
 add_executable(bench-detector bench_detector.cpp)
