@@ -293,15 +293,11 @@ DynIdentResult identify_dynamics(const core::Model& model, const LogData& log,
     if (!fixed[j]) problem.SetParameterLowerBound(th.data(), j, lb[j]);
   if (!fixed_idx.empty())
     problem.SetManifold(th.data(), new ceres::SubsetManifold(kP, fixed_idx));
-  SolverProgress cb(progress, /*show_step=*/false);
-  const ceres::Solver::Options so = least_squares_options(opt.max_iterations, &cb);
-  ceres::Solver::Summary summary;
-  const auto t_solve = Clock::now();
-  ceres::Solve(so, &problem, &summary);
-  out.solve_time_s = std::chrono::duration<double>(Clock::now() - t_solve).count();
-  out.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  if (!summary.IsSolutionUsable())
-    throw CalibError("dynamics identification did not converge: " + summary.message);
+  SolveStats st;
+  const ceres::Solver::Summary summary = solve_least_squares(problem, opt.max_iterations, progress,
+                                                             /*show_step=*/false, "dynamics identification", st);
+  out.solve_time_s = st.solve_time_s;
+  out.iterations = st.iterations;
   out.theta = th;
 
   // Covariance sigma^2 (Y^T Y)^-1 with the residual variance; G is well conditioned here.

@@ -337,16 +337,11 @@ ImuCalibResult calibrate_imu(const core::Model& model, const LogData& log,
     problem.SetParameterUpperBound(q.dt, 0, opt.max_time_offset_s);
   }
 
-  SolverProgress cb(progress, /*show_step=*/true);
-  ceres::Solver::Options so = least_squares_options(opt.max_iterations, &cb);
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  const auto t_solve = Clock::now();
-  ceres::Solve(so, &problem, &summary);
-  out.solve_time_s = std::chrono::duration<double>(Clock::now() - t_solve).count();
-  out.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  if (!summary.IsSolutionUsable())
-    throw CalibError("IMU calibration did not converge: " + summary.message);
+  SolveStats st;
+  const ceres::Solver::Summary summary = solve_least_squares(problem, opt.max_iterations, progress,
+                                                             /*show_step=*/true, "IMU calibration", st);
+  out.solve_time_s = st.solve_time_s;
+  out.iterations = st.iterations;
   out.cost_final = summary.final_cost;
 
   // Standard deviations: Ceres gives (J^T J)^-1 for unit residual variance; scale it by the

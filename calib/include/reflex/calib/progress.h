@@ -1,11 +1,15 @@
 // Per-iteration progress of a Ceres solve (the calibration tool's long work shows progress), and
-// the solver settings the least-squares calibrations share.
+// the solve the least-squares calibrations share.
 #pragma once
 
+#include <chrono>
 #include <iomanip>
 #include <ostream>
+#include <string>
 
 #include <ceres/ceres.h>
+
+#include "reflex/calib/log_data.h"
 
 namespace reflex::calib {
 
@@ -28,10 +32,18 @@ class SolverProgress : public ceres::IterationCallback {
   bool show_step_;
 };
 
-// The IMU calibration's and the dynamics identification's solver: dense normal equations (a few
-// to a few tens of parameters), converged to the tolerances the known-answer tests need, 2
-// threads, with per-iteration progress on `progress` (its lifetime: the solve's).
-inline ceres::Solver::Options least_squares_options(int max_iterations, SolverProgress* progress) {
+// The IMU calibration's and the dynamics identification's solve: dense normal equations (a few to
+// a few tens of parameters), converged to the tolerances the known-answer tests need, 2 threads,
+// per-iteration progress on `progress` (null: quiet). Stores the solve's wall time and iteration
+// count; throws CalibError("<what> did not converge: ...") when the solution is not usable.
+struct SolveStats {
+  double solve_time_s = 0.0;
+  int iterations = 0;
+};
+inline ceres::Solver::Summary solve_least_squares(ceres::Problem& problem, int max_iterations,
+                                                  std::ostream* progress, bool show_step,
+                                                  const std::string& what, SolveStats& stats) {
+  SolverProgress cb(progress, show_step);
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.max_num_iterations = max_iterations;
@@ -39,8 +51,15 @@ inline ceres::Solver::Options least_squares_options(int max_iterations, SolverPr
   so.gradient_tolerance = 1e-16;
   so.parameter_tolerance = 1e-14;
   so.num_threads = 2;
-  so.callbacks.push_back(progress);
-  return so;
+  so.callbacks.push_back(&cb);
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  const auto t0 = std::chrono::steady_clock::now();
+  ceres::Solve(so, &problem, &summary);
+  stats.solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  stats.iterations = static_cast<int>(summary.iterations.size()) - 1;
+  if (!summary.IsSolutionUsable()) throw CalibError(what + " did not converge: " + summary.message);
+  return summary;
 }
 
 }  // namespace reflex::calib
