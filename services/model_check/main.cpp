@@ -29,13 +29,8 @@ int main(int argc, char** argv) {
   p.text("robot", "FILE", "robot description (YAML)", &path);
   p.parse_or_exit(argc, argv);
   path = reflex::service::resolve_path(path, REFLEX_SOURCE_DIR);
-  RobotConfig cfg;
-  try {
-    cfg = reflex::config::load_robot(path);
-  } catch (const std::exception& e) {
-    std::cerr << "reflex-model-check: " << e.what() << "\n";
-    return cli::kUsage;
-  }
+  const RobotConfig cfg =
+      cli::load_or_exit<std::exception>("reflex-model-check", [&] { return reflex::config::load_robot(path); });
   const Model m(cfg);
   Workspace ws, wp, wm;
   const double R = cfg.limits.max_radius_m, P = cfg.limits.max_phi_rad;

@@ -16,7 +16,7 @@ std::string exit_code_help() {
          "  1  the work ran and failed (a check failed, an answer timed out, the input could not be\n"
          "     used, the output could not be written)\n"
          "  2  refused before any work: a bad flag or value, a missing or invalid config file\n"
-         "  3  the transport could not be opened (LCM URL, EtherCAT bus or interface)\n";
+         "  3  the transport could not be opened or failed (LCM, EtherCAT bus or interface)\n";
 }
 
 namespace {

@@ -19,7 +19,8 @@ enum Exit : int {
                      // input could not be calibrated, the output could not be written
   kUsage = 2,        // refused before any work: a bad flag or value, a missing or invalid config,
                      // robot, scenario, hardware or key file
-  kUnavailable = 3,  // the transport could not be opened: LCM URL, EtherCAT bus, network interface
+  kUnavailable = 3,  // the transport could not be opened or failed while running: LCM, the
+                     // EtherCAT bus, a network interface
 };
 // The table above as --help prints it ("Exit codes:\n  0  ...").
 std::string exit_code_help();
