@@ -232,6 +232,44 @@ TEST_CASE("pairing by utime, not arrival: an IMU sample after its joint sample i
   CHECK(est.add_imu(f.imu(10)) == Estimator::ImuResult::kTooLate);
 }
 
+namespace {
+
+// The delay tests' feed: n samples from `f`; `in_time` (and `also`, if given) gets each IMU sample
+// with its joint sample, `late` gets it d samples late and the last d + 1 together before the final
+// joint sample. Checks the late estimator's imu_seq per sample; returns how many of its estimates
+// (k in (10, n - 1)) were IMU-fresh.
+int feed_late_imu(Feed& f, int n, int d, Estimator& in_time, StateEstimate& o_in_time, Estimator& late,
+                  StateEstimate& o_late, Estimator* also = nullptr, StateEstimate* o_also = nullptr) {
+  std::vector<JointSample> js;
+  std::vector<ImuSample> im;
+  for (int k = 0; k < n; ++k) {
+    js.push_back(f.joints(in_time, k));
+    im.push_back(f.imu(k));
+  }
+  int fresh = 0;
+  for (int k = 0; k < n; ++k) {
+    in_time.add_imu(im[k]);
+    in_time.process_joints(js[k], o_in_time);
+    if (also) {
+      also->add_imu(im[k]);
+      also->process_joints(js[k], *o_also);
+    }
+    if (k == n - 1) {
+      for (int j = k - d; j <= k; ++j) late.add_imu(im[j]);
+    } else if (k >= d) {
+      late.add_imu(im[k - d]);
+    }
+    late.process_joints(js[k], o_late);
+    if (k > 10 && k < n - 1) {
+      CHECK(o_late.imu_seq == k - d);
+      fresh += o_late.imu_fresh;
+    }
+  }
+  return fresh;
+}
+
+}  // namespace
+
 TEST_CASE("IMU delay: re-filtering gives the in-order posterior once the IMU has arrived") {
   // Run A: IMU in time. Run B: IMU 3 samples late, then the last three delivered at once before
   // the final joint sample. The final estimates must agree to rounding.
@@ -241,27 +279,7 @@ TEST_CASE("IMU delay: re-filtering gives the in-order posterior once the IMU has
   Estimator a(fa.robot, {}), b(fb.robot, cfg);
   StateEstimate oa, ob;
   const int n = 700, d = 3;
-  std::vector<JointSample> js;
-  std::vector<ImuSample> im;
-  for (int k = 0; k < n; ++k) {
-    js.push_back(fa.joints(a, k));
-    im.push_back(fa.imu(k));
-  }
-  int fresh = 0;
-  for (int k = 0; k < n; ++k) {
-    a.add_imu(im[k]);
-    a.process_joints(js[k], oa);
-    if (k == n - 1) {
-      for (int j = k - d; j <= k; ++j) b.add_imu(im[j]);
-    } else if (k >= d) {
-      b.add_imu(im[k - d]);
-    }
-    b.process_joints(js[k], ob);
-    if (k > 10 && k < n - 1) {
-      CHECK(ob.imu_seq == k - d);
-      fresh += ob.imu_fresh;
-    }
-  }
+  const int fresh = feed_late_imu(fa, n, d, a, oa, b, ob);
   CHECK(fresh == n - 12);  // within the configured delay: fresh
   CHECK((oa.xdd_ekf - ob.xdd_ekf).norm() < 1e-9);
   CHECK(oa.p_diag == ob.p_diag);
@@ -282,29 +300,7 @@ TEST_CASE("UKF: IMU delay of 3-4 samples, re-filtering gives the in-order poster
       Estimator a(fa.robot, ca), b(fb.robot, cb), e(fa.robot, ce);
       StateEstimate oa, ob, oe;
       const int n = 700;
-      std::vector<JointSample> js;
-      std::vector<ImuSample> im;
-      for (int k = 0; k < n; ++k) {
-        js.push_back(fa.joints(a, k));
-        im.push_back(fa.imu(k));
-      }
-      int fresh = 0;
-      for (int k = 0; k < n; ++k) {
-        a.add_imu(im[k]);
-        a.process_joints(js[k], oa);
-        e.add_imu(im[k]);
-        e.process_joints(js[k], oe);
-        if (k == n - 1) {
-          for (int j = k - d; j <= k; ++j) b.add_imu(im[j]);
-        } else if (k >= d) {
-          b.add_imu(im[k - d]);
-        }
-        b.process_joints(js[k], ob);
-        if (k > 10 && k < n - 1) {
-          CHECK(ob.imu_seq == k - d);
-          fresh += ob.imu_fresh;
-        }
-      }
+      const int fresh = feed_late_imu(fa, n, d, a, oa, b, ob, &e, &oe);
       INFO("bias states " << bias << " delay " << d);
       // It is the UKF that runs: the EKF on the same data ends elsewhere (paper Q, see e2e).
       CHECK((oe.xdd_ekf - oa.xdd_ekf).norm() > 1e-3);

@@ -40,6 +40,22 @@ std::int64_t counter(const status_t& s, const std::string& name) {
   return -1;
 }
 
+// The IMU message of sample k on `traj` (the robot file's mounting and gravity, no noise).
+imu_t imu_message(const core::RobotConfig& robot, const synth::Rectangle& traj, int k) {
+  const auto ts = traj.at(k * 1e-3);
+  imu_t m{};
+  m.utime = 1000000 + k * 1000;
+  m.seq = k;
+  core::Vec3 w, f;
+  core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                           robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2, w, f);
+  for (int i = 0; i < 3; ++i) {
+    m.f_S_mps2[i] = f[i];
+    m.omega_S_radps[i] = w[i];
+  }
+  return m;
+}
+
 struct Rig {
   lcm::LCM lcm{"memq://"};
   core::RobotConfig robot = config::load_robot(kSrc + "/config/robots/imes_bench.yaml");
@@ -67,20 +83,7 @@ struct Rig {
     }
     return j;
   }
-  imu_t imu(int k) {
-    const auto ts = traj.at(k * 1e-3);
-    imu_t m{};
-    m.utime = 1000000 + k * 1000;
-    m.seq = k;
-    core::Vec3 w, f;
-    core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
-                             robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2, w, f);
-    for (int i = 0; i < 3; ++i) {
-      m.f_S_mps2[i] = f[i];
-      m.omega_S_radps[i] = w[i];
-    }
-    return m;
-  }
+  imu_t imu(int k) { return imu_message(robot, traj, k); }
   void step(int k, bool with_imu = true) {
     if (with_imu) {
       const imu_t m = imu(k);
@@ -235,16 +238,7 @@ TEST_CASE("service: ekf.kind = ukf, the state says which filter (state_t.filter_
   synth::Rectangle traj;
   for (int k = 0; k < 300; ++k) {
     const auto ts = traj.at(k * 1e-3);
-    imu_t m{};
-    m.utime = 1000000 + k * 1000;
-    m.seq = k;
-    core::Vec3 w, f;
-    core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
-                             robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2, w, f);
-    for (int i = 0; i < 3; ++i) {
-      m.f_S_mps2[i] = f[i];
-      m.omega_S_radps[i] = w[i];
-    }
+    const imu_t m = imu_message(robot, traj, k);
     lcm.publish(service::channel::kImu, &m);
     core::Vec9 q;
     node.estimator().model().inverse_kinematics(ts.x, q);

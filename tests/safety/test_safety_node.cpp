@@ -59,29 +59,42 @@ reflex::wrench_t wrench(std::int64_t k, double fx) {
   w.n_methods = static_cast<std::int16_t>(w.methods.size());
   return w;
 }
-}  // namespace
 
-TEST_CASE("safety node over memq: one answer per sample, contact reaction, refused reset, timeout",
-          "[safety][service]") {
-  lcm::LCM l("memq://");
-  REQUIRE(l.good());
-  core::SafetyConfig cfg;
-  cfg.reaction_duration_s = 0.01;
-  cfg.stale_wall_lockstep_us = 20000;  // short, so the test need not wait long
-  safety::SafetyNode node(l, cfg, /*lockstep=*/true);
+// A safety node on its own memq instance with a sink for its commands and statuses; step()
+// publishes sample k (joints, then the wrench fx) and dispatches.
+struct Node {
+  lcm::LCM l{"memq://"};
+  std::unique_ptr<safety::SafetyNode> node;
   Sink sink;
-  l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
-  l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
-
   std::int64_t k = 0;
-  auto step = [&](double fx) {
+  explicit Node(const core::SafetyConfig& cfg = {}, bool lockstep = true) {
+    node = std::make_unique<safety::SafetyNode>(l, cfg, lockstep);
+    l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
+    l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
+  }
+  void step(double fx = 1.0) {
     const auto j = joints(k);
     l.publish(service::channel::kJoints, &j);
     const auto w = wrench(k, fx);
     l.publish(service::channel::kWrench, &w);
     drain(l);
     ++k;
-  };
+  }
+};
+}  // namespace
+
+TEST_CASE("safety node over memq: one answer per sample, contact reaction, refused reset, timeout",
+          "[safety][service]") {
+  core::SafetyConfig cfg;
+  cfg.reaction_duration_s = 0.01;
+  cfg.stale_wall_lockstep_us = 20000;  // short, so the test need not wait long
+  Node n(cfg, /*lockstep=*/true);
+  lcm::LCM& l = n.l;
+  REQUIRE(l.good());
+  safety::SafetyNode& node = *n.node;
+  Sink& sink = n.sink;
+  std::int64_t& k = n.k;
+  auto step = [&](double fx) { n.step(fx); };
   for (int i = 0; i < 20; ++i) step(1.0);
   REQUIRE(sink.cmds.size() == 20);
   for (int i = 0; i < 20; ++i) {
@@ -197,25 +210,6 @@ std::int64_t counter(const reflex::status_t& s, const std::string& name) {
     if (s.counter_names[i] == name) return s.counter_values[i];
   return -1;
 }
-struct Node {
-  lcm::LCM l{"memq://"};
-  std::unique_ptr<safety::SafetyNode> node;
-  Sink sink;
-  std::int64_t k = 0;
-  explicit Node(const core::SafetyConfig& cfg = {}, bool lockstep = true) {
-    node = std::make_unique<safety::SafetyNode>(l, cfg, lockstep);
-    l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
-    l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
-  }
-  void step(double fx = 1.0) {
-    const auto j = joints(k);
-    l.publish(service::channel::kJoints, &j);
-    const auto w = wrench(k, fx);
-    l.publish(service::channel::kWrench, &w);
-    drain(l);
-    ++k;
-  }
-};
 }  // namespace
 
 TEST_CASE("safety node: status counters keep their names and order, each the machine's count",
