@@ -1,6 +1,7 @@
-// The constant-acceleration convergence case shared by the EKF and UKF tests: noise-free outputs
-// of the filter's own model along x0 + v0 t + a t^2 / 2 (and constant biases with 15 states),
-// the filter started at rest from a wrong pose, 2 s at 1 kHz.
+// What the filter tests share: the bias profile's filter config, an IMU mounting, and the
+// constant-acceleration convergence case of the EKF and UKF tests: noise-free outputs of the
+// filter's own model along x0 + v0 t + a t^2 / 2 (and constant biases with 15 states), the filter
+// started at rest from a wrong pose, 2 s at 1 kHz.
 #pragma once
 
 #include <Eigen/Eigenvalues>
@@ -9,6 +10,24 @@
 #include "reflex/core/ekf.h"
 
 namespace reflex::core::test {
+
+// The bias profile's Q and r_pose (config/estimator.yaml before its IMU R came from the specs;
+// the paper's values are EkfConfig's defaults): the bias states need the kinematic chain trusted.
+inline EkfConfig bias_profile() {
+  EkfConfig c;
+  c.q_pose = Vec3::Constant(1e-12);
+  c.q_vel = Vec3::Constant(1e-6);
+  c.q_acc = Vec3::Constant(1.0);
+  c.r_pose = Vec3(1e-8, 1e-8, 1e-6);
+  return c;
+}
+
+inline ImuMountingConfig mounting(const Vec3& p, const Vec3& euler_deg) {
+  ImuMountingConfig m;
+  m.position_m = p;
+  m.euler_xyz_deg = euler_deg;
+  return m;
+}
 
 // acc_tol: [m/s^2] allowed error of the acceleration estimate at the end.
 template <class Filter>

@@ -19,12 +19,7 @@ namespace {
 const Vec3 kG(0.0, 0.0, -9.81);
 constexpr double kPi = 3.14159265358979323846;
 
-ImuMountingConfig mounting(const Vec3& p, const Vec3& euler_deg) {
-  ImuMountingConfig m;
-  m.position_m = p;
-  m.euler_xyz_deg = euler_deg;
-  return m;
-}
+using test::mounting;
 
 // Independent rotation of S relative to E: intrinsic x-y-z = Rx * Ry * Rz (Eigen AngleAxis).
 Mat3 R_E_S_of(const Vec3& euler_deg) {
@@ -167,16 +162,10 @@ template <int NX>
 void converge(bool joseph) {
   // True motion with constant acceleration and a fixed lever arm; noise-free outputs of the same
   // model; the filter starts at rest from a wrong pose and must lock on.
-  EkfConfig cfg;
+  // The paper's Q lets the velocity random-walk by ~3 m/s per sample, which hides a constant
+  // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator.yaml).
+  EkfConfig cfg = NX == 15 ? test::bias_profile() : EkfConfig{};
   cfg.joseph_form = joseph;
-  if (NX == 15) {
-    // The paper's Q lets the velocity random-walk by ~3 m/s per sample, which hides a constant
-    // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator.yaml).
-    cfg.q_pose = Vec3::Constant(1e-12);
-    cfg.q_vel = Vec3::Constant(1e-6);
-    cfg.q_acc = Vec3::Constant(1.0);
-    cfg.r_pose = Vec3(1e-8, 1e-8, 1e-6);
-  }
   const ImuMountingConfig m = mounting(Vec3(0.05, -0.03, -0.1), Vec3(2.8, -5.2, 2.3));
   const Ekf<NX> ekf(cfg, m, kG);
   test::check_constant_acceleration_convergence(ekf, NX == 9 ? 1e-6 : 1e-2);

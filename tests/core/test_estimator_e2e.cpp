@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "estimator_synth.h"
+#include "filter_convergence.h"
 
 using namespace reflex::core;
 
@@ -84,10 +85,7 @@ TEST_CASE("synthetic rectangle: EKF meets the paper's figures, numeric baseline 
 TEST_CASE("synthetic rectangle: bias-state profile removes the spec bias") {
   // config/estimator.yaml, the default
   EstimatorConfig cfg;
-  cfg.ekf.q_pose = Vec3::Constant(1e-12);
-  cfg.ekf.q_vel = Vec3::Constant(1e-6);
-  cfg.ekf.q_acc = Vec3::Constant(1.0);
-  cfg.ekf.r_pose = Vec3(1e-8, 1e-8, 1e-6);
+  cfg.ekf = test::bias_profile();
   const Case on{"bias profile, spec bias, delay 0", true, true, 0};
   const Case on3{"bias profile, spec bias, delay 3", true, true, 3};
   const Case off{"bias profile without bias states, spec bias", false, true, 0};
@@ -115,10 +113,7 @@ TEST_CASE("synthetic rectangle: UKF beside the EKF, paper filter and bias profil
   // errors), so the predicted accelerometer mean carries E[cos phi] and (var w) p terms the
   // data do not have; the EKF drops them.
   EstimatorConfig bias_cfg;
-  bias_cfg.ekf.q_pose = Vec3::Constant(1e-12);
-  bias_cfg.ekf.q_vel = Vec3::Constant(1e-6);
-  bias_cfg.ekf.q_acc = Vec3::Constant(1.0);
-  bias_cfg.ekf.r_pose = Vec3(1e-8, 1e-8, 1e-6);
+  bias_cfg.ekf = test::bias_profile();
   const RobotConfig robot = RobotConfig::imes_bench();
   auto figs = [&](EstimatorConfig cfg, bool bias_states, FilterKind kind, bool spec_bias, unsigned seed) {
     cfg.ekf.bias_states = bias_states;

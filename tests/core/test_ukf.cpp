@@ -17,23 +17,9 @@ using namespace reflex::core;
 namespace {
 const Vec3 kG(0.0, 0.0, -9.81);
 
-ImuMountingConfig mounting(const Vec3& p, const Vec3& euler_deg) {
-  ImuMountingConfig m;
-  m.position_m = p;
-  m.euler_xyz_deg = euler_deg;
-  return m;
-}
+using test::mounting;
 
-// The bias profile's Q and r_pose (config/estimator.yaml before its IMU R came from the specs;
-// the paper's values are EkfConfig's defaults).
-EkfConfig bias_profile() {
-  EkfConfig c;
-  c.q_pose = Vec3::Constant(1e-12);
-  c.q_vel = Vec3::Constant(1e-6);
-  c.q_acc = Vec3::Constant(1.0);
-  c.r_pose = Vec3(1e-8, 1e-8, 1e-6);
-  return c;
-}
+using test::bias_profile;
 
 // A random symmetric positive definite P (eigenvalues spread over `decades`) and state x.
 template <int NX>
