@@ -72,9 +72,14 @@ struct Node {
     l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
     l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
   }
-  void step(double fx = 1.0) {
+  // Publishes the joints of sample k (not dispatched).
+  reflex::joints_t send_joints() {
     const auto j = joints(k);
     l.publish(service::channel::kJoints, &j);
+    return j;
+  }
+  void step(double fx = 1.0) {
+    send_joints();
     const auto w = wrench(k, fx);
     l.publish(service::channel::kWrench, &w);
     drain(l);
@@ -118,8 +123,7 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
   c.contact_class = "clamping";
   {
     // In the pipeline's order: joints k, the contact event describing k, its wrench.
-    const auto j = joints(k);
-    l.publish(service::channel::kJoints, &j);
+    n.send_joints();
     l.publish(service::channel::kContact, &c);
     const auto w = wrench(k, 12.0);
     l.publish(service::channel::kWrench, &w);
@@ -151,8 +155,7 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
 
   // Joints sample without a wrench: answered with STOP after the wall timeout.
   const std::size_t n_before = sink.cmds.size();
-  const auto j = joints(k);
-  l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   drain(l);
   node.tick(service::mono_us());
   drain(l);
@@ -244,8 +247,7 @@ TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no
           "[safety][service][faults]") {
   Node n;
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  const auto j = n.send_joints();
   reflex::state_t st{};
   st.utime = j.utime;
   st.answers_seq = n.k;
@@ -278,8 +280,7 @@ TEST_CASE("safety node: answers ahead of the joints are rejected and named in th
           "[safety][service][plausibility]") {
   Node n;
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   // Three samples ahead, before the real answer: beyond what transport reordering explains (up
   // to SafetyNode::kEarlyAhead = 2 ahead is held for its sample; forged answers are stopped by
   // authentication before they get here).
@@ -304,8 +305,7 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
           "[safety][service][deadline]") {
   Node n({}, /*lockstep=*/false);
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   drain(n.l);
   n.node->tick(service::mono_us());
   REQUIRE(n.sink.cmds.size() == 20);
