@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "bridge.h"
+#include "closed_loop.h"
 #include "cpu_affinity.h"
 #include "echo_peer.h"
 #include "reflex/config/robot_yaml.h"
@@ -27,22 +28,10 @@ double sample_cost_us(const std::string& scen, int substeps, const std::string& 
       bridge::load_scenario(scen, {"sim.profile=" + profile, "sim.substeps=" + std::to_string(substeps),
                                    "sim.eq_timeconst_s=" + std::to_string(2e-3 / substeps),
                                    "sim.friction_timeconst_s=" + std::to_string(2e-3 / substeps)});
-  const core::Model model(bridge::simulated_model_config(robot));
-  auto traj = bridge::make_trajectory(sc, model);
-  core::Controller ctrl(model, sc.controller);
-  bridge::Sim sim(robot, sc.sim, sc.obstacle, traj->start());
-  core::Workspace ws;
-  core::TrajectorySample ref;
-  bridge::SampleTruth tr;
+  bridge::test::ClosedLoop loop(robot, sc);
   const int n = 3000;
   const auto t0 = reflex::service::mono_us();
-  for (int k = 0; k < n; ++k) {
-    core::Vec3 x, xd, tau;
-    sim.platform_state(x, xd);
-    traj->eval(k * 1e-3, ref);
-    ctrl.compute(x, xd, ref, ws, tau);
-    sim.step(tau, tr);
-  }
+  loop.run(n, [](long, const core::TrajectorySample&, const bridge::SampleTruth&) {});
   return static_cast<double>(reflex::service::mono_us() - t0) / n;
 }
 }  // namespace

@@ -49,23 +49,18 @@ std::int64_t counter(const RunResult& r, const std::string& name) {
   return -1;
 }
 
-// Decoded measurement content without the publish stamp.
-std::string strip_imu(const std::string& raw) {
-  reflex::imu_t m{};
+// Decoded measurement content without the publish stamp (M: imu_t or joints_t).
+template <class M>
+std::string strip_stamp(const std::string& raw) {
+  M m{};
   m.decode(raw.data(), 0, static_cast<int>(raw.size()));
   m.publish_mono_us = 0;
   std::string out(m.getEncodedSize(), '\0');
   m.encode(&out[0], 0, static_cast<int>(out.size()));
   return out;
 }
-std::string strip_joints(const std::string& raw) {
-  reflex::joints_t m{};
-  m.decode(raw.data(), 0, static_cast<int>(raw.size()));
-  m.publish_mono_us = 0;
-  std::string out(m.getEncodedSize(), '\0');
-  m.encode(&out[0], 0, static_cast<int>(out.size()));
-  return out;
-}
+const auto strip_imu = strip_stamp<reflex::imu_t>;
+const auto strip_joints = strip_stamp<reflex::joints_t>;
 
 }  // namespace
 

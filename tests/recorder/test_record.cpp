@@ -8,6 +8,7 @@
 #include <cstring>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "record.h"
@@ -244,18 +245,27 @@ TEST_CASE("udpm URLs: the recorder's options, and clear errors") {
   CHECK(u.recv_buf_size == 16777216);
   REQUIRE(parse_udpm_url("udpm://239.1.2.3:1", u, err));
   CHECK(u.recv_buf_size == 0);
-  CHECK_FALSE(parse_udpm_url("memq://", u, err));
-  CHECK(err.find("not a udpm URL") != std::string::npos);
-  CHECK_FALSE(parse_udpm_url("udpm://10.0.0.1:7667", u, err));
-  CHECK(err.find("not multicast") != std::string::npos);
-  CHECK_FALSE(parse_udpm_url("udpm://239.255.76.67:0", u, err));
-  CHECK(err.find("port '0'") != std::string::npos);
-  CHECK_FALSE(parse_udpm_url("udpm://239.255.76.67:7667?ttl=300", u, err));
-  CHECK(err.find("ttl") != std::string::npos);
-  CHECK_FALSE(parse_udpm_url("udpm://239.255.76.67:7667?recv_buf_size=big", u, err));
-  CHECK(err.find("recv_buf_size 'big'") != std::string::npos);
-  CHECK_FALSE(parse_udpm_url("udpm://239.255.76.67:7667?bogus=1", u, err));
-  CHECK(err.find("unknown option 'bogus'") != std::string::npos);
+  // each refused URL and what its message names
+  const std::pair<const char*, const char*> bad[] = {
+      {"memq://", "not a udpm URL"},
+      {"udpm://10.0.0.1:7667", "not multicast"},
+      {"udpm://239.255.76.67:0", "port '0'"},
+      {"udpm://239.255.76.67:7667?ttl=300", "ttl"},
+      {"udpm://239.255.76.67:7667?recv_buf_size=big", "recv_buf_size 'big'"},
+      {"udpm://239.255.76.67:7667?bogus=1", "unknown option 'bogus'"},
+  };
+  for (const auto& [url, named] : bad) {
+    INFO(url);
+    CHECK_FALSE(parse_udpm_url(url, u, err));
+    CHECK(err.find(named) != std::string::npos);
+  }
+}
+
+TEST_CASE("json_str: quotes, backslashes and control characters escaped (the stats files)") {
+  CHECK(json_str("REFLEX_JOINTS") == "\"REFLEX_JOINTS\"");
+  CHECK(json_str("a\"b\\c") == "\"a\\\"b\\\\c\"");
+  CHECK(json_str(std::string("x\ny\t") + '\x01') == "\"x\\u000ay\\u0009\\u0001\"");
+  CHECK(json_str("") == "\"\"");
 }
 
 TEST_CASE("mutated datagrams: every message given out lies inside what was fed, sizes agree") {

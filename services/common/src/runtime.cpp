@@ -61,7 +61,7 @@ CommonFlags parse_flags(int argc, char** argv, const std::string& program,
              [&f, spec](const std::string& v) { f.extra.emplace_back(spec.name, spec.has_value ? v : "1"); },
              spec.has_value);
   // A word that is not a flag (a sub-command) is passed on as an extra "" entry.
-  if (sub_commands) p.positional("COMMAND", [&f](const std::string& w) { f.extra.emplace_back("", w); });
+  if (sub_commands) p.positional("[COMMAND]", [&f](const std::string& w) { f.extra.emplace_back("", w); });
   p.parse_or_exit(argc, argv);
   return f;
 }
