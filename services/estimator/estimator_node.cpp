@@ -57,24 +57,32 @@ void EstimatorNode::set_state(std::int8_t state, const char* detail) {
   status_.set_state(state, detail);
 }
 
+core::StreamVerdict EstimatorNode::check_stream(core::StreamGuard& guard, std::int64_t seq,
+                                                std::int64_t utime, std::int64_t now_us) {
+  const core::StreamVerdict v = guard.check(seq, utime);
+  const std::int64_t second = joints_guard_.counters().second_stream + imu_guard_.counters().second_stream;
+  if (second > second_seen_) {
+    second_seen_ = second;
+    last_second_mono_us_ = now_us >= 0 ? now_us : service::mono_us();
+  }
+  return v;
+}
+
+bool EstimatorNode::to_core(core::StreamVerdict v, bool finite) {
+  const bool in_window = v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder;
+  return core::StreamGuard::passes(v) || (!finite && in_window);
+}
+
 void EstimatorNode::on_imu(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   if (!service::decode(rbuf, imu_)) {
     ++malformed_;
     return;
   }
-  const core::StreamVerdict v = imu_guard_.check(imu_.seq, imu_.utime);
-  const std::int64_t second = joints_guard_.counters().second_stream + imu_guard_.counters().second_stream;
-  if (second > second_seen_) {
-    second_seen_ = second;
-    last_second_mono_us_ = service::mono_us();
-  }
+  const core::StreamVerdict v = check_stream(imu_guard_, imu_.seq, imu_.utime, -1);
   bool finite = true;
   for (int i = 0; i < 3; ++i)
     finite = finite && std::isfinite(imu_.f_S_mps2[i]) && std::isfinite(imu_.omega_S_radps[i]);
-  const bool in_window = v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder;
-  // Counted by the guard; a non-finite sample within the window still goes to the core, which
-  // rejects and counts it (a faulty sensor, see on_joints).
-  if (!core::StreamGuard::passes(v) && (finite || !in_window)) return;
+  if (!to_core(v, finite)) return;  // counted by the guard
   core::ImuSample s;
   s.utime_us = imu_.utime;
   s.seq = imu_.seq;
@@ -91,21 +99,13 @@ void EstimatorNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&
     ++malformed_;
     return;
   }
-  const core::StreamVerdict v = joints_guard_.check(joints_.seq, joints_.utime);
-  const std::int64_t second = joints_guard_.counters().second_stream + imu_guard_.counters().second_stream;
-  if (second > second_seen_) {
-    second_seen_ = second;
-    last_second_mono_us_ = t0;
-  }
+  const core::StreamVerdict v = check_stream(joints_guard_, joints_.seq, joints_.utime, t0);
   bool finite = true;
   for (int i = 0; i < 3; ++i)
     finite = finite && std::isfinite(joints_.q_a_rad[i]) && std::isfinite(joints_.qd_a_radps[i]) &&
              std::isfinite(joints_.tau_m_Nm[i]);
-  const bool in_window = v == core::StreamVerdict::kDuplicate || v == core::StreamVerdict::kOutOfOrder;
-  if (!core::StreamGuard::passes(v) && (finite || !in_window)) {
-    // Duplicate, old or implausible: no state for it, the filter never sees it. (A non-finite
-    // sample within the window goes on: a sensor delivering NaN is faulty wherever its sample
-    // sits in the stream; the core rejects it, counts it and flags the state.)
+  if (!to_core(v, finite)) {
+    // Duplicate, old or implausible: no state for it, the filter never sees it.
     tick(t0);
     return;
   }

@@ -44,6 +44,14 @@ class EstimatorNode {
   void on_joints(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_imu(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void update_counters();
+  // The guard's verdict on a sample of its stream; a second stream newly seen by either guard is
+  // noted at now_us (< 0: the clock is read then).
+  core::StreamVerdict check_stream(core::StreamGuard& guard, std::int64_t seq, std::int64_t utime,
+                                   std::int64_t now_us);
+  // Whether a sample with verdict v goes on to the core: it passed the guard, or it is non-finite
+  // within the window (a sensor delivering NaN is faulty wherever its sample sits in the stream;
+  // the core rejects it, counts it and flags the state).
+  static bool to_core(core::StreamVerdict v, bool finite);
   void set_state(std::int8_t state, const char* detail);
   // State with a detail naming the rejected input (refreshed at most every status period).
   void set_state_rejections(std::int8_t state, const char* prefix, std::int64_t now);

@@ -2,7 +2,6 @@
 // instructions it uses) and, inside tools/netns-run, the real kernel dropping unsubscribed
 // channels on a udpm socket while the subscribed ones all arrive.
 #include <catch2/catch.hpp>
-
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <csignal>
@@ -17,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "counting_handler.h"
 #include "reflex/service/channel_filter.h"
 #include "reflex/service/runtime.h"
 
@@ -111,10 +111,8 @@ TEST_CASE("udpm: the kernel drops unsubscribed channels, subscribed ones all arr
   constexpr int kN = 200;
   auto rx = make_lcm("", "test");
   int got = 0, other = 0;
-  struct H {
-    int* n;
-    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
-  } h{&got}, ho{&other};
+  using H = reflex::test::CountingHandler;
+  H h{&got}, ho{&other};
   lcm::Subscription* s1 = subscribe(*rx, "CF_WANTED", &H::on, &h);
   REQUIRE(s1 != nullptr);
   s1->setQueueCapacity(kN);  // all are published before the first is handled
@@ -164,10 +162,8 @@ TEST_CASE("udpm: a burst while the receiver is stopped stays in its receive buff
   if (pid == 0) {
     auto rx = make_lcm("", "test");
     int got = 0;
-    struct H {
-      int* n;
-      void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
-    } h{&got};
+    using H = reflex::test::CountingHandler;
+    H h{&got};
     lcm::Subscription* s = subscribe(*rx, "CF_BURST", &H::on, &h);
     int rcvbuf = 0;
     socklen_t len = sizeof rcvbuf;
@@ -207,10 +203,7 @@ TEST_CASE("udpm: a group socket open before the instance (inherited, unregistere
           "[channel_filter][lcm]") {
   REQUIRE(std::getenv("REFLEX_IN_NETNS") != nullptr);
   lcm::LCM other("");  // not marked for filtering: its receive socket must stay unfiltered
-  struct H {
-    int* n;
-    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
-  };
+  using H = reflex::test::CountingHandler;
   int got_other = 0, got_rx = 0;
   H ho{&got_other}, hr{&got_rx};
   REQUIRE(other.subscribe("CF_PRE", &H::on, &ho) != nullptr);

@@ -1,6 +1,7 @@
 // Service runtime: flag parsing, safe decode over memq, status counters.
 #include <catch2/catch.hpp>
 
+#include "counting_handler.h"
 #include "reflex/joints_t.hpp"
 #include "reflex/service/runtime.h"
 
@@ -78,10 +79,8 @@ TEST_CASE("status publisher: periodic status waits for an idle moment, state cha
           "[runtime]") {
   auto lcm = make_lcm("memq://", "test");
   int seen = 0;
-  struct H {
-    int* n;
-    void on(const lcm::ReceiveBuffer*, const std::string&) { ++*n; }
-  } h{&seen};
+  using H = reflex::test::CountingHandler;
+  H h{&seen};
   lcm->subscribe("REFLEX_STATUS", &H::on, &h);
   auto drain = [&] {
     while (lcm->handleTimeout(0) > 0) {
