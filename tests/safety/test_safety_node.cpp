@@ -78,6 +78,18 @@ struct Node {
     l.publish(service::channel::kJoints, &j);
     return j;
   }
+  // The node's own deadline check now, then what it published.
+  void tick_now() {
+    node->tick(service::mono_us());
+    drain(l);
+  }
+  // `count` commands so far, the last a STOP answering sample `seq` whose reason names `why`.
+  void require_last_stop(std::size_t count, std::int64_t seq, const char* why) const {
+    REQUIRE(sink.cmds.size() == count);
+    REQUIRE(sink.cmds.back().answers_seq == seq);
+    REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+    REQUIRE(sink.cmds.back().reason.find(why) != std::string::npos);
+  }
   void step(double fx = 1.0) {
     send_joints();
     const auto w = wrench(k, fx);
@@ -314,12 +326,8 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
   REQUIRE(deadline - service::mono_us() > 7000);
   while (service::mono_us() < deadline) {
   }
-  n.node->tick(service::mono_us());
-  drain(n.l);
-  REQUIRE(n.sink.cmds.size() == 21);
-  REQUIRE(n.sink.cmds.back().answers_seq == 20);
-  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
-  REQUIRE(n.sink.cmds.back().reason.find("wall time") != std::string::npos);
+  n.tick_now();
+  n.require_last_stop(21, 20, "wall time");
 
   // A silent joints stream (everything answered): the STOP answers the overdue sample.
   Node m({}, false);
@@ -327,12 +335,8 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
   const std::int64_t t0 = service::mono_us();
   while (service::mono_us() - t0 < 12000) {
   }
-  m.node->tick(service::mono_us());
-  drain(m.l);
-  REQUIRE(m.sink.cmds.size() == 21);
-  REQUIRE(m.sink.cmds.back().answers_seq == 20);
-  REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
-  REQUIRE(m.sink.cmds.back().reason.find("no joints sample for") != std::string::npos);
+  m.tick_now();
+  m.require_last_stop(21, 20, "no joints sample for");
 }
 
 TEST_CASE("safety node: a wrench that overtakes its joints sample is held, not rejected",
