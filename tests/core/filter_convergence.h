@@ -22,6 +22,16 @@ inline EkfConfig bias_profile() {
   return c;
 }
 
+// A measurement with a pose and an IMU sample.
+inline EkfMeasurement pose_and_imu(const Vec3& x_E, const Vec3& omega_S_radps, const Vec3& f_S_mps2) {
+  EkfMeasurement m;
+  m.has_pose = m.has_imu = true;
+  m.x_E = x_E;
+  m.omega_S_radps = omega_S_radps;
+  m.f_S_mps2 = f_S_mps2;
+  return m;
+}
+
 inline ImuMountingConfig mounting(const Vec3& p, const Vec3& euler_deg) {
   ImuMountingConfig m;
   m.position_m = p;

@@ -185,11 +185,7 @@ TEST_CASE("Joseph and short covariance updates agree for the optimal gain") {
   Ekf<9>::State a, b;
   ekf_j.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), a);
   ekf_s.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), b);
-  EkfMeasurement m;
-  m.has_pose = m.has_imu = true;
-  m.x_E = Vec3(0.11, 0.0, 0.1);
-  m.omega_S_radps = Vec3(0, 0, 0.3);
-  m.f_S_mps2 = Vec3(0.5, 0.2, 9.8);
+  const EkfMeasurement m = test::pose_and_imu(Vec3(0.11, 0.0, 0.1), Vec3(0, 0, 0.3), Vec3(0.5, 0.2, 9.8));
   for (int k = 0; k < 5; ++k) {
     ekf_j.predict(a);
     ekf_s.predict(b);

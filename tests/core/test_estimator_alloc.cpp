@@ -7,6 +7,7 @@
 #include "alloc_counter.h"
 #include "reflex/core/ukf.h"
 #include "estimator_synth.h"
+#include "filter_convergence.h"
 
 using namespace reflex::core;
 
@@ -61,11 +62,7 @@ long ukf_allocs() {
   Ukf<NX> ukf({}, RobotConfig::imes_bench().imu, Vec3(0, 0, -9.81));
   FilterState<NX> st;
   ukf.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), st);
-  EkfMeasurement m;
-  m.has_pose = m.has_imu = true;
-  m.x_E = Vec3(0.1, 0.0, 0.1);
-  m.omega_S_radps = Vec3(0, 0, 0.3);
-  m.f_S_mps2 = Vec3(0.5, 0.2, 9.8);
+  const EkfMeasurement m = test::pose_and_imu(Vec3(0.1, 0.0, 0.1), Vec3(0, 0, 0.3), Vec3(0.5, 0.2, 9.8));
   EkfMeasurement pose = m, imu = m;
   pose.has_imu = false;
   imu.has_pose = false;
