@@ -12,37 +12,7 @@ using namespace reflex::core;
 
 namespace {
 
-struct Inputs {
-  std::vector<JointSample> js;
-  std::vector<ImuSample> im;
-};
-
-Inputs make_inputs(const RobotConfig& robot, int n) {
-  Inputs in;
-  const Model model(robot);
-  Vec9 q;
-  Vec3 q_prev = Vec3::Zero();
-  const synth::Rectangle traj;
-  for (int k = 0; k < n; ++k) {
-    const auto ts = traj.at(k * 1e-3);
-    model.inverse_kinematics(ts.x, q);
-    JointSample j;
-    j.utime_us = k * 1000;
-    j.seq = k;
-    j.q_a_rad = Vec3(q[0], q[3], q[6]);
-    j.qd_a_radps = k ? ((j.q_a_rad - q_prev) / 1e-3).eval() : Vec3::Zero().eval();
-    q_prev = j.q_a_rad;
-    ImuSample i;
-    i.utime_us = k * 1000;
-    i.seq = k;
-    imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
-                       robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2,
-                       i.omega_S_radps, i.f_S_mps2);
-    in.js.push_back(j);
-    in.im.push_back(i);
-  }
-  return in;
-}
+using Inputs = synth::Inputs;
 
 // The machine is shared: each configuration runs `kRepeats` times; reported are the lowest of
 // the per-run medians (least disturbed run) and the median/p99 over all samples.
@@ -121,7 +91,7 @@ void bench_filter(const char* name, const RobotConfig& robot, const Inputs& in, 
 
 int main() {
   const RobotConfig robot = RobotConfig::imes_bench();
-  const Inputs in = make_inputs(robot, 6000);
+  const Inputs in = synth::noise_free_inputs(robot, 6000);
   {
     // Kinematics alone: FK (Newton, seeded) + kinematics + solve for xd.
     const Model model(robot);

@@ -30,19 +30,9 @@ TEST_CASE("no heap allocation per sample in the estimator") {
     Estimator gen(robot, cfg);
     const synth::Run warm = synth::simulate(gen, robot, spec, 0.05);
     (void)warm;
-    std::vector<JointSample> js(600);
-    std::vector<ImuSample> im(600);
-    Vec9 q;
-    for (int k = 0; k < 600; ++k) {
-      const auto ts = synth::Rectangle{}.at(k * 1e-3);
-      est.model().inverse_kinematics(ts.x, q);
-      js[k].utime_us = im[k].utime_us = k * 1000;
-      js[k].seq = im[k].seq = k;
-      js[k].q_a_rad = Vec3(q[0], q[3], q[6]);
-      imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
-                         robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2,
-                         im[k].omega_S_radps, im[k].f_S_mps2);
-    }
+    const synth::Inputs in = synth::noise_free_inputs(robot, 600);
+    const std::vector<JointSample>& js = in.js;
+    const std::vector<ImuSample>& im = in.im;
     StateEstimate out;
     long allocs = 0;
     for (int k = 0; k < 600; ++k) {

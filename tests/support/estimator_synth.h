@@ -83,6 +83,40 @@ struct SensorSpec {
 
 inline double quant(double v, double res) { return res * std::round(v / res); }
 
+// Noise-free joint and IMU samples 0..n-1 along the rectangle (joint rates from encoder
+// differences), pre-generated for the benchmark and the allocation test.
+struct Inputs {
+  std::vector<reflex::core::JointSample> js;
+  std::vector<reflex::core::ImuSample> im;
+};
+inline Inputs noise_free_inputs(const reflex::core::RobotConfig& robot, int n) {
+  using reflex::core::Vec3;
+  Inputs in;
+  const reflex::core::Model model(robot);
+  reflex::core::Vec9 q;
+  Vec3 q_prev = Vec3::Zero();
+  const Rectangle traj;
+  for (int k = 0; k < n; ++k) {
+    const auto ts = traj.at(k * 1e-3);
+    model.inverse_kinematics(ts.x, q);
+    reflex::core::JointSample j;
+    j.utime_us = k * 1000;
+    j.seq = k;
+    j.q_a_rad = Vec3(q[0], q[3], q[6]);
+    j.qd_a_radps = k ? ((j.q_a_rad - q_prev) / 1e-3).eval() : Vec3::Zero().eval();
+    q_prev = j.q_a_rad;
+    reflex::core::ImuSample i;
+    i.utime_us = k * 1000;
+    i.seq = k;
+    reflex::core::imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
+                                     robot.imu.euler_xyz_deg * kDeg, robot.dynamics.gravity_mps2,
+                                     i.omega_S_radps, i.f_S_mps2);
+    in.js.push_back(j);
+    in.im.push_back(i);
+  }
+  return in;
+}
+
 struct Run {
   std::vector<TrueSample> truth;
   std::vector<reflex::core::StateEstimate> est;
