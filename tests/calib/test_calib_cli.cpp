@@ -53,6 +53,13 @@ std::string log_file(const std::string& name, const test::SynthOptions& so) {
   return p;
 }
 
+// Refused on the input: exit 1, the message naming `named`, no output file.
+void check_refused(const Run& r, const char* named, const std::string& out) {
+  CHECK(r.rc == 1);
+  CHECK(r.err.find(named) != std::string::npos);
+  CHECK_FALSE(exists(out));
+}
+
 }  // namespace
 
 TEST_CASE("cli: --help and usage errors", "[cli]") {
@@ -94,32 +101,24 @@ TEST_CASE("cli bad input: missing channel", "[cli][bad]") {
   const std::string log = log_file("noimu.lcm", so), robot = robot_file();
   const std::string out = test::tmp_path("missing.yaml");
   Run r = cli({"imu", "--log", log, "--robot", robot, "--out", out});
-  CHECK(r.rc == 1);
-  CHECK(r.err.find("REFLEX_IMU") != std::string::npos);
-  CHECK_FALSE(exists(out));
+  check_refused(r, "REFLEX_IMU", out);
   so.write_imu = true;
   so.write_joints = false;
   const std::string log2 = log_file("nojoints.lcm", so);
   for (const char* cmd : {"imu", "dynamics"}) {
     r = cli({cmd, "--log", log2, "--robot", robot, "--out", out});
-    CHECK(r.rc == 1);
-    CHECK(r.err.find("REFLEX_JOINTS") != std::string::npos);
-    CHECK_FALSE(exists(out));
+    check_refused(r, "REFLEX_JOINTS", out);
   }
   // Ground truth exists in sim logs only.
   so.write_joints = true;
   so.write_truth = false;
   const std::string log3 = log_file("notruth.lcm", so);
   r = cli({"dynamics", "--log", log3, "--robot", robot, "--out", out, "--signals", "truth"});
-  CHECK(r.rc == 1);
-  CHECK(r.err.find("REFLEX_TRUTH") != std::string::npos);
-  CHECK_FALSE(exists(out));
+  check_refused(r, "REFLEX_TRUTH", out);
   CHECK(cli({"dynamics", "--log", log3, "--robot", robot, "--out", out, "--signals", "imu"}).rc == 2);
   std::remove(log3.c_str());
   r = cli({"thresholds", "--log", log2, "--out", out});
-  CHECK(r.rc == 1);
-  CHECK(r.err.find("REFLEX_WRENCH") != std::string::npos);
-  CHECK_FALSE(exists(out));
+  check_refused(r, "REFLEX_WRENCH", out);
   r = cli({"imu", "--log", test::tmp_path("does_not_exist.lcm"), "--robot", robot, "--out", out});
   CHECK(r.rc == 1);
   CHECK(r.err.find("cannot open") != std::string::npos);
@@ -134,9 +133,7 @@ TEST_CASE("cli bad input: short log", "[cli][bad]") {
   for (const char* cmd : {"imu", "dynamics"}) {
     const Run r = cli({cmd, "--log", log, "--robot", robot, "--out", out});
     INFO(r.err);
-    CHECK(r.rc == 1);
-    CHECK(r.err.find("too short") != std::string::npos);
-    CHECK_FALSE(exists(out));
+    check_refused(r, "too short", out);
   }
   for (const auto& p : {log, robot}) std::remove(p.c_str());
 }
@@ -158,9 +155,7 @@ TEST_CASE("cli bad input: motion not exciting enough", "[cli][bad]") {
   const std::string log2 = log_file("rest.lcm", so);
   r = cli({"dynamics", "--log", log2, "--robot", robot, "--out", out});
   INFO(r.err);
-  CHECK(r.rc == 1);
-  CHECK(r.err.find("not exciting enough") != std::string::npos);
-  CHECK_FALSE(exists(out));
+  check_refused(r, "not exciting enough", out);
   for (const auto& p : {log, log2, robot}) std::remove(p.c_str());
 }
 
@@ -171,9 +166,7 @@ TEST_CASE("cli bad input: unwritable output", "[cli][bad]") {
   const std::string out = test::tmp_path("no_such_dir") + "/imu.yaml";
   for (const char* cmd : {"imu", "dynamics"}) {
     const Run r = cli({cmd, "--log", log, "--robot", robot, "--out", out});
-    CHECK(r.rc == 1);
-    CHECK(r.err.find("cannot be written") != std::string::npos);
-    CHECK_FALSE(exists(out));
+    check_refused(r, "cannot be written", out);
   }
   for (const auto& p : {log, robot}) std::remove(p.c_str());
 }

@@ -72,6 +72,12 @@ struct Rig {
     for (const auto& c : sent) n += c.mode == m;
     return n;
   }
+  // Still running, and every one of the `n_sent` commands so far was RUN.
+  void require_all_run(std::size_t n_sent) const {
+    REQUIRE(sm.state() == SafetyState::kRun);
+    REQUIRE(count_mode(SafetyMode::kRun) == static_cast<int>(sent.size()));
+    REQUIRE(sent.size() == n_sent);
+  }
 };
 }  // namespace
 
@@ -151,9 +157,7 @@ TEST_CASE("deadline: producer pauses shorter than the watchdog do not stop; sile
       r.now += 50;
     }
     r.run(20);
-    REQUIRE(r.sm.state() == SafetyState::kRun);
-    REQUIRE(r.count_mode(SafetyMode::kRun) == static_cast<int>(r.sent.size()));
-    REQUIRE(r.sent.size() == 128);
+    r.require_all_run(128);
   }
   SECTION("a 7 ms late answer (the estimator paused) while the joints keep coming") {
     Rig r;
@@ -167,9 +171,7 @@ TEST_CASE("deadline: producer pauses shorter than the watchdog do not stop; sile
     for (std::int64_t s = first; s < r.k; ++s) REQUIRE(r.wrench(s));  // the burst of answers
     r.now += 900;
     r.run(20);
-    REQUIRE(r.sm.state() == SafetyState::kRun);
-    REQUIRE(r.count_mode(SafetyMode::kRun) == static_cast<int>(r.sent.size()));
-    REQUIRE(r.sent.size() == 128);
+    r.require_all_run(128);
   }
   SECTION("a 12 ms silence of the joints stream stops, answering the overdue sample") {
     Rig r;
