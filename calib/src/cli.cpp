@@ -245,19 +245,17 @@ Input load_input(const Args& a, std::ostream& out) {
 
 int run_imu(const Args& a, std::ostream& out) {
   const Input in = load_input(a, out);
-  const core::RobotConfig& cfg = in.cfg;
-  const LogData& log = in.log;
   ImuCalibOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
   opt.estimate_bias = a.bias;
   opt.estimate_time_offset = a.time_offset;
   opt.robust = a.robust;
   if (!a.quiet)
-    out << "reflex-calib imu: " << log.joints.size() << " joint and " << log.imu.size()
-        << " IMU samples (" << log.n_malformed << " malformed skipped); start from p = ["
-        << cfg.imu.position_m.transpose() << "] m, euler = [" << cfg.imu.euler_xyz_deg.transpose()
+    out << "reflex-calib imu: " << in.log.joints.size() << " joint and " << in.log.imu.size()
+        << " IMU samples (" << in.log.n_malformed << " malformed skipped); start from p = ["
+        << in.cfg.imu.position_m.transpose() << "] m, euler = [" << in.cfg.imu.euler_xyz_deg.transpose()
         << "] deg\n";
-  const ImuCalibResult r = calibrate_imu(in.model, log, cfg.imu, opt, a.quiet ? nullptr : &out);
+  const ImuCalibResult r = calibrate_imu(in.model, in.log, in.cfg.imu, opt, a.quiet ? nullptr : &out);
   print_report(r, opt, out);
   std::ostringstream extra;
   extra << header(a);
@@ -273,8 +271,6 @@ int run_imu(const Args& a, std::ostream& out) {
 
 int run_dynamics(const Args& a, std::ostream& out) {
   const Input in = load_input(a, out);
-  const core::Model& model = in.model;
-  const LogData& log = in.log;
   DynIdentOptions opt;
   opt.trajectory.cutoff_hz = a.cutoff_hz;
   opt.holdout_fraction = a.holdout;
@@ -282,11 +278,11 @@ int run_dynamics(const Args& a, std::ostream& out) {
   opt.fix_platform_mass = !a.free_platform_mass;
   opt.from_truth = a.truth;
   if (!a.quiet)
-    out << "reflex-calib dynamics: " << log.joints.size() << " joint samples ("
-        << log.n_malformed << " malformed skipped)\n";
+    out << "reflex-calib dynamics: " << in.log.joints.size() << " joint samples ("
+        << in.log.n_malformed << " malformed skipped)\n";
   const DynIdentResult r =
-      a.torque_hold < 0.0 ? identify_dynamics_estimating_hold(model, log, opt, a.quiet ? nullptr : &out)
-                          : identify_dynamics(model, log, opt, a.quiet ? nullptr : &out);
+      a.torque_hold < 0.0 ? identify_dynamics_estimating_hold(in.model, in.log, opt, a.quiet ? nullptr : &out)
+                          : identify_dynamics(in.model, in.log, opt, a.quiet ? nullptr : &out);
   print_report(r, out);
   config::write_file_atomic(a.out, header(a) + config::dynamics_yaml(r.dynamics));
   out << "wrote " << a.out << "\n";

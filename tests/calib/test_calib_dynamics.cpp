@@ -22,6 +22,14 @@ core::RobotConfig true_robot() {
   return r;
 }
 
+// A log of `duration_s` for the identification: joints and truth, no IMU samples.
+test::SynthOptions without_imu(double duration_s) {
+  test::SynthOptions so;
+  so.duration_s = duration_s;
+  so.write_imu = false;
+  return so;
+}
+
 LogData synth_log(const test::SynthOptions& so, const core::RobotConfig& truth) {
   const std::string path = test::tmp_path("dyn.lcm");
   test::write_synthetic_log(path, truth, so);
@@ -63,9 +71,7 @@ TEST_CASE("noise-free excitation: exact parameter recovery", "[dynamics]") {
 
 TEST_CASE("from ground truth (REFLEX_TRUTH): exact parameter recovery, unfiltered", "[dynamics]") {
   const core::RobotConfig truth = true_robot();
-  test::SynthOptions so;
-  so.duration_s = 12.0;
-  so.write_imu = false;
+  test::SynthOptions so = without_imu(12.0);
   so.noise = true;  // the encoders and tau_m are noisy; the truth channel is not and is used
   LogData log = synth_log(so, truth);
   const DynIdentResult r = identify(log, false, true);
@@ -86,9 +92,7 @@ TEST_CASE("from ground truth (REFLEX_TRUTH): exact parameter recovery, unfiltere
 TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples before it acts",
           "[dynamics][hold]") {
   const core::RobotConfig truth = true_robot();
-  test::SynthOptions so;
-  so.duration_s = 12.0;
-  so.write_imu = false;
+  test::SynthOptions so = without_imu(12.0);
   so.torque_lead_s = 0.375e-3;
   const DynIdentResult r = run(so, truth, true);
   CHECK(r.torque_hold_estimated);
@@ -105,10 +109,8 @@ TEST_CASE("torque timing estimated from the log: a command logged 0.375 samples 
 TEST_CASE("bench noise, 20 s: errors within 3 sigma, well-excited parameters within 2 % / 10 %, validation NRMSE <= 0.03",
           "[dynamics][noise]") {
   const core::RobotConfig truth = true_robot();
-  test::SynthOptions so;
-  so.duration_s = 20.0;
+  test::SynthOptions so = without_imu(20.0);
   so.noise = true;
-  so.write_imu = false;
   so.freq_scale = 3.5;  // an excitation trajectory
   const DynIdentResult r = run(so, truth);
   print_report(r, std::cout);
