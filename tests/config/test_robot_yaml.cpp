@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <fstream>
 #include <regex>
+#include <string>
+#include <vector>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -54,47 +56,30 @@ TEST_CASE("shipped robot files load and agree with the bench", "[config]") {
   CHECK(s.dynamics.friction[1].coulomb_passive_Nm == 0.0381);
 }
 
-TEST_CASE("unknown key is rejected", "[config]") {
-  const std::string m = error_of("com: {s1_m: 0.29", "com: {s1_mm: 0.29");
-  CHECK(m.find("com.s1_mm") != std::string::npos);
-  CHECK(m.find("unknown key") != std::string::npos);
-}
-
-TEST_CASE("wrong type is rejected", "[config]") {
-  const std::string m = error_of("joint_radius_m: 0.107", "joint_radius_m: big");
-  CHECK(m.find("platform.joint_radius_m") != std::string::npos);
-  CHECK(m.find("expected a number") != std::string::npos);
-  CHECK(m.find("'big'") != std::string::npos);
-}
-
-TEST_CASE("missing required value is rejected", "[config]") {
-  const std::string m = error_of("l1_m: 0.58121, ", "");
-  CHECK(m.find("chains[1].l1_m") != std::string::npos);
-  CHECK(m.find("missing") != std::string::npos);
-}
-
-TEST_CASE("non-physical mass is rejected", "[config]") {
-  const std::string m = error_of("m2_kg: 0.75", "m2_kg: -0.75");
-  CHECK(m.find("mass.m2_kg") != std::string::npos);
-  CHECK(m.find("> 0") != std::string::npos);
-  CHECK(m.find("-0.75") != std::string::npos);
-}
-
-TEST_CASE("non-physical link length is rejected", "[config]") {
-  const std::string m = error_of("l2_m: 0.61975", "l2_m: 0");
-  CHECK(m.find("chains[2].l2_m") != std::string::npos);
-}
-
-TEST_CASE("unreachable home pose is rejected", "[config]") {
-  const std::string m = error_of("position_m: [0.0, 0.0], phi_deg", "position_m: [2.0, 0.0], phi_deg");
-  CHECK(m.find("'home'") != std::string::npos);
-  CHECK(m.find("unreachable") != std::string::npos);
-}
-
-TEST_CASE("singular home pose is rejected", "[config]") {
-  // phi = 49 deg at the centre is a direct-kinematics singularity of the bench (see test_core)
-  const std::string m = error_of("phi_deg: 0.0}", "phi_deg: 49.05}");
-  CHECK(m.find("'home'") != std::string::npos);
+TEST_CASE("bad robot files are rejected, naming the key and what is wrong", "[config]") {
+  struct Case {
+    const char* what;
+    const char* from;  // a piece of the shipped file ...
+    const char* to;    // ... replaced by this
+    std::vector<const char*> named;  // all in the message
+  };
+  const Case cases[] = {
+      {"unknown key", "com: {s1_m: 0.29", "com: {s1_mm: 0.29", {"com.s1_mm", "unknown key"}},
+      {"wrong type", "joint_radius_m: 0.107", "joint_radius_m: big",
+       {"platform.joint_radius_m", "expected a number", "'big'"}},
+      {"missing required value", "l1_m: 0.58121, ", "", {"chains[1].l1_m", "missing"}},
+      {"non-physical mass", "m2_kg: 0.75", "m2_kg: -0.75", {"mass.m2_kg", "> 0", "-0.75"}},
+      {"non-physical link length", "l2_m: 0.61975", "l2_m: 0", {"chains[2].l2_m"}},
+      {"unreachable home pose", "position_m: [0.0, 0.0], phi_deg", "position_m: [2.0, 0.0], phi_deg",
+       {"'home'", "unreachable"}},
+      // phi = 49 deg at the centre is a direct-kinematics singularity of the bench (see test_core)
+      {"singular home pose", "phi_deg: 0.0}", "phi_deg: 49.05}", {"'home'"}},
+  };
+  for (const Case& c : cases) {
+    INFO(c.what);
+    const std::string m = error_of(c.from, c.to);
+    for (const char* n : c.named) CHECK(m.find(n) != std::string::npos);
+  }
 }
 
 TEST_CASE("dotted overrides apply and bad ones are named", "[config]") {
