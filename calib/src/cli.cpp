@@ -99,12 +99,12 @@ std::string overview() {
 
 struct Args {
   std::string cmd, log, robot, out;
-  bool bias = false, time_offset = false, robust = false, quiet = false;
+  bool quiet = false;
   bool allow_truncated = false;  // a log cut in its last event is read up to it
-  bool free_platform_mass = false;
-  bool truth = false;  // dynamics --signals truth
-  double torque_hold = 0.0;
-  double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
+  double start_s = 0.0, duration_s = 0.0, factor = 2.0;
+  // imu and dynamics: their flags set these directly (the options' defaults are the CLI's)
+  ImuCalibOptions imu;
+  DynIdentOptions dyn;
   // excitation
   long long seed = 7, starts = 4, iterations = 150, harmonics = 6;
   double base_frequency_hz = 0.5, exc_duration_s = 20.0, ramp_s = 1.0;
@@ -132,26 +132,28 @@ cli::Parser command_parser(const Command& c, Args& a) {
   if (cmd == "imu" || cmd == "dynamics") {
     p.number("start", "S", "skip the first S s of the log (default 0)", &a.start_s, 0, kHuge)
         .number("duration", "S", "use S s from --start (default 0: all)", &a.duration_s, 0, kHuge)
-        .number("cutoff", "HZ", "low-pass of the trajectory (default 30)", &a.cutoff_hz, -kHuge, kHuge);
+        .number("cutoff", "HZ", "low-pass of the trajectory (default 30)",
+                cmd == "imu" ? &a.imu.trajectory.cutoff_hz : &a.dyn.trajectory.cutoff_hz, -kHuge, kHuge);
   }
   if (cmd == "imu") {
-    p.option("bias", "also fit gyro/accel bias", &a.bias)
-        .option("time-offset", "also fit the IMU delay", &a.time_offset)
-        .option("robust", "Huber loss", &a.robust);
+    p.option("bias", "also fit gyro/accel bias", &a.imu.estimate_bias)
+        .option("time-offset", "also fit the IMU delay", &a.imu.estimate_time_offset)
+        .option("robust", "Huber loss", &a.imu.robust);
   }
   if (cmd == "dynamics") {
     p.number("holdout", "F", "last fraction of the log that validates, in (0, 0.9) (default 0.25)",
-             &a.holdout, -kHuge, kHuge)
+             &a.dyn.holdout_fraction, -kHuge, kHuge)
         .custom("torque-hold", "S|auto", "torque held S samples in [0, 1] (default 0), auto: estimated",
                 [&a](const std::string& v) {
-                  a.torque_hold = v == "auto" ? -1.0 : cli::to_number("torque-hold", v, -kHuge, kHuge);
+                  a.dyn.torque_hold_shift = v == "auto" ? -1.0 : cli::to_number("torque-hold", v, -kHuge, kHuge);
                 })
-        .option("free-platform-mass", "identify theta4 too (else kept from ROBOT.yaml)", &a.free_platform_mass)
+        .custom("free-platform-mass", "", "identify theta4 too (else kept from ROBOT.yaml)",
+                [&a](const std::string&) { a.dyn.fix_platform_mass = false; }, /*has_value=*/false)
         .custom("signals", "encoders|truth", "encoders (default) or REFLEX_TRUTH (sim logs)",
                 [&a](const std::string& v) {
                   if (v != "encoders" && v != "truth")
                     throw UsageError("--signals: expected 'encoders' or 'truth', got '" + v + "'");
-                  a.truth = v == "truth";
+                  a.dyn.from_truth = v == "truth";
                 });
   }
   if (cmd == "thresholds")
@@ -201,8 +203,9 @@ void check(const Args& a) {
   if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
   if (a.cmd != "thresholds" && a.robot.empty())
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
-  if (!(a.holdout > 0.0 && a.holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
-  if (!(a.torque_hold == -1.0 || (a.torque_hold >= 0.0 && a.torque_hold <= 1.0)))
+  const double holdout = a.dyn.holdout_fraction, hold = a.dyn.torque_hold_shift;
+  if (!(holdout > 0.0 && holdout < 0.9)) throw UsageError("--holdout must lie in (0, 0.9)");
+  if (!(hold == -1.0 || (hold >= 0.0 && hold <= 1.0)))
     throw UsageError("--torque-hold must be 'auto' or lie in [0, 1] samples");
   if (!(a.factor > 0.0)) throw UsageError("--factor must be > 0");
 }
@@ -245,11 +248,7 @@ Input load_input(const Args& a, std::ostream& out) {
 
 int run_imu(const Args& a, std::ostream& out) {
   const Input in = load_input(a, out);
-  ImuCalibOptions opt;
-  opt.trajectory.cutoff_hz = a.cutoff_hz;
-  opt.estimate_bias = a.bias;
-  opt.estimate_time_offset = a.time_offset;
-  opt.robust = a.robust;
+  const ImuCalibOptions& opt = a.imu;
   if (!a.quiet)
     out << "reflex-calib imu: " << in.log.joints.size() << " joint and " << in.log.imu.size()
         << " IMU samples (" << in.log.n_malformed << " malformed skipped); start from p = ["
@@ -259,10 +258,10 @@ int run_imu(const Args& a, std::ostream& out) {
   print_report(r, opt, out);
   std::ostringstream extra;
   extra << header(a);
-  if (a.bias)
+  if (opt.estimate_bias)
     extra << "# gyro bias [rad/s] " << r.gyro_bias_radps.transpose() << "; accel bias [m/s^2] "
           << r.accel_bias_mps2.transpose() << " (not part of the robot file)\n";
-  if (a.time_offset)
+  if (opt.estimate_time_offset)
     extra << "# IMU time offset " << r.time_offset_s * 1e3 << " ms (not part of the robot file)\n";
   config::write_file_atomic(a.out, extra.str() + config::imu_yaml(r.mounting));
   out << "wrote " << a.out << "\n";
@@ -271,17 +270,12 @@ int run_imu(const Args& a, std::ostream& out) {
 
 int run_dynamics(const Args& a, std::ostream& out) {
   const Input in = load_input(a, out);
-  DynIdentOptions opt;
-  opt.trajectory.cutoff_hz = a.cutoff_hz;
-  opt.holdout_fraction = a.holdout;
-  opt.torque_hold_shift = a.torque_hold;
-  opt.fix_platform_mass = !a.free_platform_mass;
-  opt.from_truth = a.truth;
+  const DynIdentOptions& opt = a.dyn;
   if (!a.quiet)
     out << "reflex-calib dynamics: " << in.log.joints.size() << " joint samples ("
         << in.log.n_malformed << " malformed skipped)\n";
   const DynIdentResult r =
-      a.torque_hold < 0.0 ? identify_dynamics_estimating_hold(in.model, in.log, opt, a.quiet ? nullptr : &out)
+      opt.torque_hold_shift < 0.0 ? identify_dynamics_estimating_hold(in.model, in.log, opt, a.quiet ? nullptr : &out)
                           : identify_dynamics(in.model, in.log, opt, a.quiet ? nullptr : &out);
   print_report(r, out);
   config::write_file_atomic(a.out, header(a) + config::dynamics_yaml(r.dynamics));
