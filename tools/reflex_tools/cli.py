@@ -137,6 +137,17 @@ def parser() -> argparse.ArgumentParser:
                          "crash): its complete events are used, with a warning; without it such a "
                          "log is refused like an empty or corrupt one")
 
+    ex = sub.add_parser("export", help="a log as MCAP (Foxglove), CSV per channel or a ROS 2 bag "
+                        "(docs/export.md)")
+    ex.add_argument("log")
+    ex.add_argument("--format", required=True, choices=["mcap", "csv", "rosbag2"],
+                    help="mcap: one file, JSON messages with JSON-Schema channels; csv: a folder with "
+                         "CHANNEL.csv per channel and export.json; rosbag2: a bag folder (sqlite3) of "
+                         "the ROS 2 counterparts (JointState, Imu, WrenchStamped, DiagnosticArray)")
+    ex.add_argument("--out", required=True, help="output file (mcap) or folder (csv, rosbag2)")
+    ex.add_argument("--allow-truncated", action="store_true",
+                    help="export the complete events of a log whose last event is cut (with a warning)")
+
     rl = sub.add_parser("replay", help="replay a log's measurement channels into fresh services")
     rl.add_argument("log")
     rl.add_argument("--out", help="output directory (default: LOG_DIR/replay)")
@@ -286,6 +297,11 @@ def _main(args) -> int:
         from .report import main_report
 
         return main_report(args)
+
+    if args.cmd == "export":
+        from .export import main_export
+
+        return main_export(args)
 
     if args.cmd == "replay":
         from .replay import check_inputs, main_replay
