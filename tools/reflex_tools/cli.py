@@ -132,6 +132,11 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--calib-yaml", help="calibrated robot YAML (the 'after' model)")
     rp.add_argument("--scenario", default="")
     rp.add_argument("--thresholds", help="YAML with thresholds: {method: [fx, fy, mz]} to apply offline")
+    rp.add_argument("--robot", metavar="FILE",
+                    help="robot file of the IMU model (mounting, gravity) for the IMU residuals and the "
+                         "calibration figure's 'before' (default config/robots/imes_bench.yaml); a log "
+                         "without REFLEX_TRUTH (a robot's) always gets estimates vs thresholds, the "
+                         "safety-mode timeline and the IMU residuals, any log with --robot")
     rp.add_argument("--allow-truncated", action="store_true",
                     help="report on a log whose last event is incomplete (a recording cut short by a "
                          "crash): its complete events are used, with a warning; without it such a "

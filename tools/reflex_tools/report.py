@@ -237,9 +237,10 @@ def fig_calib(calib_log, before_yaml: str, after_yaml: str | None, out: Path) ->
 
 
 def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_yaml=None,
-            title_prefix: str = "") -> list[Path]:
+            title_prefix: str = "", robot=ASSUMED_ROBOT) -> list[Path]:
     """The figures of a log (a read Log, or the path of a run's own recording: a cut last event is
-    dropped, as scenario run does) into out; each is written whole or not at all."""
+    dropped, as scenario run does) into out; each is written whole or not at all. robot: the
+    robot file of the 'before' IMU model of the calibration figure."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     log = log_path if isinstance(log_path, Log) else read_log(log_path, allow_truncated=True)
@@ -249,11 +250,12 @@ def figures(log_path, out, summary: dict | None = None, calib_log=None, calib_ya
     scen = summary.get("scenario", "")
     for p in (fig_accel(log, out, f"{title_prefix}{scen}: platform acceleration, EKF vs numeric vs truth "
                                   f"(paper {FIGURES['accel']})"),
-              fig_forces(log, summary, out)):
+              fig_forces(log, summary, out, title="" if len(log.truth["seq"]) else
+                         "External wrench estimates (no ground truth in the log: a robot log)")):
         if p:
             made.append(p)
     if calib_log:
-        p = fig_calib(calib_log, str(ASSUMED_ROBOT), calib_yaml, out)
+        p = fig_calib(calib_log, str(robot), calib_yaml, out)
         if p:
             made.append(p)
     return made
@@ -297,16 +299,44 @@ def main_report(args) -> int:
                          "from the simulator's truth; real logs are not supported yet)")
         if args.calib_yaml:
             load_imu_mounting(args.calib_yaml)
+    robot = getattr(args, "robot", None) or str(ASSUMED_ROBOT)
+    load_imu_mounting(robot)     # the IMU model's mounting (and the calibration figure's 'before')
     out = Path(args.out) if args.out else Path(args.log).resolve().parent
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a directory")
     summ = analysis.analyse(log, scenario=args.scenario or Path(args.log).resolve().parent.name,
                             thresholds=thr)
     out.mkdir(parents=True, exist_ok=True)
-    made = figures(log, out, summ, calib_log=calib, calib_yaml=args.calib_yaml)
+    made = figures(log, out, summ, calib_log=calib, calib_yaml=args.calib_yaml, robot=robot)
+    if not len(log.truth["seq"]) or getattr(args, "robot", None):
+        made += robot_log_section(log, summ, out, robot)
     atomic.write_text(out / "report_summary.json", json.dumps(summ, indent=2) + "\n")
     print(analysis.one_screen(summ))
+    if "robot_log" in summ:
+        from .report_robot import one_screen
+
+        print(one_screen(summ["robot_log"]))
     for p in made:
         print("figure:", p)
     print("summary:", out / "report_summary.json")
     return 0
+
+
+def robot_log_section(log: Log, summ: dict, out: Path, robot) -> list[Path]:
+    """summary["robot_log"] and its figures: what a log says without ground truth
+    (report_robot.py: estimates against thresholds, the safety-mode timeline, IMU residuals
+    against the model driven by the encoder states with robot's mounting)."""
+    from . import report_robot as rr
+
+    sec = {"truth": bool(len(log.truth["seq"])), "estimates": rr.estimates_vs_thresholds(log),
+           "safety_timeline": rr.safety_timeline(log)}
+    made = [rr.fig_estimates(log, out, sec["estimates"]), rr.fig_timeline(sec["safety_timeline"], out)]
+    try:
+        imu, arrays = rr.imu_residuals(log, robot)
+        sec["imu_residuals"] = imu
+        made.append(rr.fig_imu_residuals(arrays, imu, out) if imu else None)
+    except (InputError, SystemExit) as e:   # no model to compare with is a finding, not a failure
+        sec["imu_residuals"] = {"error": str(e)}
+        print(f"reflex report: warning: IMU residuals: {e}", file=sys.stderr)
+    summ["robot_log"] = sec
+    return [p for p in made if p]
