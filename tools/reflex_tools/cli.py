@@ -33,6 +33,9 @@ def parser() -> argparse.ArgumentParser:
     up.add_argument("--var", action="append", default=[], metavar="K=V", help="launch-file variable ${K}")
     up.add_argument("--log-dir", help="also write each process's output to DIR/NAME.log")
     up.add_argument("--keys", help="deployment key file (default $REFLEX_KEYS; --isolated: ephemeral keys)")
+    up.add_argument("--record", metavar="DIR",
+                    help="record every channel with the pipeline (the recorder of scenario runs, "
+                         "reflex-record) into DIR/up_<UTC>.lcmlog, its completeness in <log>.record.json")
 
     ky = sub.add_parser("keys", help="create a deployment key file (mode 0600) for authenticated messages")
     ky.add_argument("--out", required=True, help="key file to write")

@@ -40,6 +40,11 @@ def main_up(args) -> int:
     realtime = variables.get("MODE", "realtime") == "realtime"
     prio = rtprio.pipeline_priority(realtime, "reflex up", out=sys.stdout)
     rtprio.apply(specs, prio, cpu=rtprio.pipeline_cpu("reflex up") if prio else None)
+    record_log = None
+    if getattr(args, "record", None):   # the pipeline's recording, as scenario runs make it
+        from .up_record import recorder
+
+        record_log = recorder(specs, args.record, url)
     launcher = Launcher(specs, lcm_url=url, ready_timeout_s=float(opts.get("ready_timeout_s", 15)),
                         stop_timeout_s=float(opts.get("stop_timeout_s", 3)), log_dir=args.log_dir,
                         keys_path=getattr(args, "keys", None))
@@ -47,4 +52,8 @@ def main_up(args) -> int:
         rc = launcher.run()
     if launcher.failed:
         print(f"reflex up: {launcher.failed}", file=sys.stderr)
+    if record_log is not None:
+        from .up_record import finish
+
+        finish(record_log)
     return rc
