@@ -81,10 +81,11 @@ BIAS_F = np.array([0.5, -0.2, 0.0])      # [m/s²] what the measured IMU has bey
 BIAS_W = np.array([0.0, 0.0, 0.01])      # [rad/s]
 
 
-def write_imu_log(path, n=400):
+def write_imu_log(path, n=400, lag_k=0):
     """A robot log: the estimator's encoder states of a known planar motion, the IMU the model
     predicts for those states (the default robot file's mounting) plus BIAS_F / BIAS_W, one
-    wrench sample per sample (reflex report needs the detector's channel); no truth."""
+    wrench sample per sample (reflex report needs the detector's channel); no truth. lag_k: the
+    states run that many samples behind the motion the IMU measured."""
     import lcm
 
     t = ensure_types()
@@ -103,7 +104,8 @@ def write_imu_log(path, n=400):
         m.f_S_mps2 = list(f[i] + BIAS_F); m.omega_S_radps = list(om[i] + BIAS_W)
         ev.write_event(u, CH_IMU, m.encode())
         s = t.state_t(); s.utime = u; s.seq = i; s.answers_seq = i; s.imu_seq = i
-        s.x_E, s.xd_E, s.xdd_numeric = list(x[i]), list(xd[i]), list(xdd[i])
+        j = max(i - lag_k, 0)
+        s.x_E, s.xd_E, s.xdd_numeric = list(x[j]), list(xd[j]), list(xdd[j])
         s.xdd_ekf = [0.0, 0.0, 0.0]   # the filter's (which fused the IMU) is not what the residuals use
         s.n_states = 0; s.p_diag = []
         ev.write_event(u, CH_STATE, s.encode())
@@ -128,6 +130,7 @@ def test_imu_residuals_known_bias(need_calib, tmp_path):
         assert a[name]["mean"] == pytest.approx(BIAS_F[j], abs=1e-9), name
         assert a[name]["rms"] == pytest.approx(abs(BIAS_F[j]), abs=1e-9), name
     assert a["omega_z"]["mean"] == pytest.approx(BIAS_W[2], abs=1e-12)
+    assert imu["model_lag_ms"] == 0.0
     assert (tmp_path / "rep" / "imu_residuals.png").stat().st_size > 1000
     # --robot: another mounting (the sensor 5 cm further out on x) -> the model moves, the
     # residuals are no longer the bias alone: the file given is the one used
@@ -141,6 +144,16 @@ def test_imu_residuals_known_bias(need_calib, tmp_path):
     assert imu2["robot"] == str(other)
     assert abs(imu2["axes"]["f_x"]["rms"] - abs(BIAS_F[0])) > 1e-3
     assert imu2["axes"]["omega_z"]["mean"] == pytest.approx(BIAS_W[2], abs=1e-12)  # rate: mounting-free in plane
+
+
+def test_imu_model_lag_known(need_calib, tmp_path):
+    """States 7 samples behind the IMU (as xdd_numeric's low-pass makes them): lag 7 ms."""
+    log = tmp_path / "robot.lcmlog"
+    write_imu_log(log, lag_k=7)
+    r = run_report(log, tmp_path / "rep")
+    assert r.returncode == 0, r.stderr
+    imu = json.loads((tmp_path / "rep" / "report_summary.json").read_text())["robot_log"]["imu_residuals"]
+    assert imu["model_lag_ms"] == 7.0 and "the model runs 7 ms behind" in r.stdout
 
 
 def test_bad_robot_file_refused(tmp_path):

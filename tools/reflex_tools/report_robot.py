@@ -136,8 +136,25 @@ def imu_residuals(log: Log, robot_yaml, skip_s: float = 0.2):
                       "nrmse": n[0], "snr_db": s[0], "unit": IMU_UNITS[j]}
     section = {"model_states": "estimator state_t: x_E, xd_E, xdd_numeric (encoders only; not xdd_ekf, "
                                "which fused this IMU)",
-               "robot": str(robot_yaml), "samples": int(len(common)), "skip_s": skip_s, "axes": axes}
+               "robot": str(robot_yaml), "samples": int(len(common)), "skip_s": skip_s, "axes": axes,
+               "model_lag_ms": model_lag_ms(common, meas[:, :2], mod[:, :2])}
     return section, {"t": common / 1e6, "meas": meas, "mod": mod}
+
+
+def model_lag_ms(utime, meas, mod, max_ms: float = 60.0):
+    """[ms] how late the modelled signals run behind the measured ones (the numeric acceleration's
+    differentiation and low-pass lag): the shift of mod against meas with the least variance of
+    their difference (columns summed), over whole samples up to max_ms; None on fewer than 3 x max_ms of
+    contiguous samples."""
+    if len(utime) < 2:
+        return None
+    dt_us = float(np.median(np.diff(utime)))
+    n_max = int(round(max_ms * 1e3 / dt_us)) if dt_us > 0 else 0
+    if n_max < 1 or len(utime) < 3 * n_max or np.any(np.diff(utime) != dt_us):
+        return None
+    # the variance of the difference: a constant offset (an IMU bias) does not move the shift
+    cost = [float(np.sum(np.var(meas[:len(meas) - k] - mod[k:], axis=0))) for k in range(n_max + 1)]
+    return finite(int(np.argmin(cost)) * dt_us / 1e3)
 
 
 def fig_estimates(log: Log, out: Path, ratios: dict) -> Path | None:
@@ -249,7 +266,9 @@ def one_screen(sec: dict) -> str:
         lines.append(f"IMU residuals (measured - modelled from {imu['model_states'].split(':')[0]}, "
                      f"{imu['samples']} samples): " + ", ".join(
                          f"{k} {v['mean']:+.3g}/{v['rms']:.3g} {v['unit']}" for k, v in imu["axes"].items()
-                         if k in ("f_x", "f_y", "f_z", "omega_z")) + " (mean/rms)")
+                         if k in ("f_x", "f_y", "f_z", "omega_z")) + " (mean/rms)"
+                     + (f"; the model runs {imu['model_lag_ms']:.0f} ms behind (xdd_numeric's lag)"
+                        if imu.get("model_lag_ms") else ""))
     elif imu:
         lines.append(f"IMU residuals: {imu['error']}")
     return "\n".join(lines)
