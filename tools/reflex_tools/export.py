@@ -245,39 +245,46 @@ def _check_out_dir(out: Path, marker: str):
 
 def export_csv(log_path, out, allow_truncated: bool = False) -> dict:
     """A folder: CHANNEL.csv per channel (first column log_time_us, the recording's event time;
-    then the message's fields flattened), export.json (source, version, counts, columns)."""
+    then the message's fields flattened), export.json (source, version, counts, columns). Two
+    passes over the log: the columns first (variable arrays expand to the longest message), then
+    the rows, streamed (a long log is never held in memory)."""
     out = Path(out)
     _check_out_dir(out, "export.json")
     stats: dict = {}
-    rows: dict = defaultdict(list)
-    cols: dict = defaultdict(dict)     # channel -> {(sort key, name): None}, insertion = first seen
-    for ts, ch, m in decoded_events(log_path, allow_truncated, stats):
+    cols: dict = defaultdict(dict)     # channel -> {(sort key, name): None}
+    for _, ch, m in decoded_events(log_path, allow_truncated, stats):
         cells: dict = {}
         _flatten(type(m), m, (), "", cells)
         c = cols[ch]
-        for k in cells:
-            if k not in c:
-                c[k] = None
-        rows[ch].append((ts, {name: v for (_, name), v in cells.items()}))
+        if len(c) < len(cells) or any(k not in c for k in cells):
+            c.update(dict.fromkeys(cells))
     _check_any(log_path, stats)
     rep = _report(stats, allow_truncated)
+    names = {ch: [name for _, name in sorted(c)] for ch, c in cols.items()}
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
+    files: dict = {}
     try:
-        columns = {}
-        for ch, lst in rows.items():
-            names = [name for _, name in sorted(cols[ch])]
-            columns[ch] = ["log_time_us"] + names
-            with open(tmp / f"{ch}.csv", "w", newline="") as f:
-                wr = csv.writer(f)
-                wr.writerow(columns[ch])
-                for ts, cells in lst:
-                    wr.writerow([ts] + [cells.get(n, "") for n in names])
+        writers = {}
+        for ch, nm in names.items():
+            files[ch] = open(tmp / f"{ch}.csv", "w", newline="")
+            writers[ch] = csv.writer(files[ch])
+            writers[ch].writerow(["log_time_us"] + nm)
+        for ts, ch, m in decoded_events(log_path, allow_truncated, {}):
+            cells = {}
+            _flatten(type(m), m, (), "", cells)
+            by_name = {name: v for (_, name), v in cells.items()}
+            writers[ch].writerow([ts] + [by_name.get(n, "") for n in names[ch]])
+        for f in files.values():
+            f.close()
+        columns = {ch: ["log_time_us"] + nm for ch, nm in names.items()}
         (tmp / "export.json").write_text(json.dumps({**_meta(log_path, "csv"), **rep,
                                                      "columns": columns}, indent=2) + "\n")
         _replace_dir(tmp, out, "export.json")
     finally:
+        for f in files.values():
+            f.close()
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return rep
