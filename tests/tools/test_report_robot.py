@@ -166,3 +166,42 @@ def test_bad_robot_file_refused(tmp_path):
     assert not (tmp_path / "rep").exists()
     r = run_report(log, tmp_path / "rep", "--robot", str(tmp_path / "none.yaml"))
     assert r.returncode == 2 and "no such file" in r.stderr
+
+
+def test_real_run_with_truth_stripped(need_services, tmp_path):
+    """A real run (platform_collision through reflex-inproc: the services' nodes, MuJoCo) with its
+    truth channel stripped: the robot-log view agrees with the analysis that had the truth: the
+    first crossing of direct_ekf is its detection, the safety timeline leaves RUN at the
+    reaction's trigger with its mode and reason, and the IMU residuals are the sim's (small
+    against the signals)."""
+    inproc = paths.bin_dir() / "reflex-inproc"
+    if not os.access(inproc, os.X_OK):
+        pytest.skip(f"reflex-inproc not built (missing in {paths.bin_dir()})")
+    run = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "reflex_tools.cli", "scenario", "run", "platform_collision",
+                        "--out", str(run), "--transport", "inproc"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    full = json.loads((run / "summary.json").read_text())
+    assert full["reaction"]["triggered"] and full["methods"]["direct_ekf"]["detected"]
+    log = tmp_path / "robot.lcmlog"
+    strip_channel(run / "run.lcmlog", log)
+    r = run_report(log, tmp_path / "rep")
+    assert r.returncode == 0, r.stderr
+    rl = json.loads((tmp_path / "rep" / "report_summary.json").read_text())["robot_log"]
+    e = rl["estimates"]["direct_ekf"]
+    assert e["crossings_s"][0] == pytest.approx(full["methods"]["direct_ekf"]["detect_s"])
+    seg = rl["safety_timeline"]["segments"]
+    assert seg[0]["mode"] == "RUN" and seg[0]["from_s"] == 0.0
+    assert seg[1]["from_s"] == pytest.approx(full["reaction"]["trigger_s"])
+    assert (seg[1]["mode"], seg[1]["reason"]) == (full["reaction"]["mode"], full["reaction"]["reason"])
+    imu = rl["imu_residuals"]
+    assert imu["samples"] > 500
+    # the model runs behind by xdd_numeric's lag: the 2nd-order Butterworth at 20 Hz
+    # (config/estimator.yaml numeric.cutoff_hz) delays slow signals by sqrt(2) / (2 pi 20 Hz) =
+    # 11.3 ms, the two backward differences by 0.5 ms each: 12.3 ms
+    assert 11.0 <= imu["model_lag_ms"] <= 14.0, imu["model_lag_ms"]
+    # and follows the measurement otherwise: residual rms a tenth of the range (the impact's
+    # sharp spike, smoothed by the low-pass, is most of it); the rate needs no differentiation
+    for ax in ("f_x", "f_y"):
+        assert imu["axes"][ax]["nrmse"] < 0.2, imu["axes"][ax]
+    assert imu["axes"]["omega_z"]["snr_db"] > 6.0
