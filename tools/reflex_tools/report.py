@@ -332,7 +332,7 @@ def robot_log_section(log: Log, summ: dict, out: Path, robot) -> list[Path]:
            "safety_timeline": rr.safety_timeline(log)}
     made = [rr.fig_estimates(log, out, sec["estimates"]), rr.fig_timeline(sec["safety_timeline"], out)]
     try:
-        imu, arrays = rr.imu_residuals(log, robot)
+        imu, arrays = rr.imu_residuals(log, robot, modelled_imu)
         sec["imu_residuals"] = imu
         made.append(rr.fig_imu_residuals(arrays, imu, out) if imu else None)
     except (InputError, SystemExit) as e:   # no model to compare with is a finding, not a failure

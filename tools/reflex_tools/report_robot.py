@@ -10,7 +10,8 @@
   differentiation + low-pass). Not xdd_ekf: the filter has fused this IMU already, so its
   residuals would be small by construction. Mounting and gravity come from the robot file
   (--robot, default the one the services assume).
-Figures: estimates.png, safety_timeline.png, imu_residuals.png."""
+Figures: estimates.png, safety_timeline.png, imu_residuals.png. report.py calls this module (and
+hands it the IMU model, report.modelled_imu), never the other way round."""
 from __future__ import annotations
 
 import math
@@ -23,6 +24,7 @@ from .logread import InputError, Log, mode_names
 from .metrics import crossings, finite, nrmse_snr
 from .paths import CH_IMU, CH_STATE, CH_TRUTH
 
+F_LABELS = ["f_ext,x", "f_ext,y", "m_ext,z"]
 IMU_AXES = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
 IMU_UNITS = ("m/s²",) * 3 + ("rad/s",) * 3
 
@@ -88,15 +90,24 @@ def encoder_states(log_path, allow_truncated: bool = True) -> dict:
     return {"utime": a[:, 0].astype(np.int64), "x": a[:, 1:4], "xd": a[:, 4:7], "xdd": a[:, 7:10]}
 
 
-def modelled_from_states(utime, x, xd, xdd, robot_yaml):
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def modelled_from_states(utime, x, xd, xdd, robot_yaml, modelled_imu):
     """(utime, f_S, omega_S) the IMU model predicts for the given platform states with robot_yaml's
-    mounting and gravity (reflex-calib imu-model on a log of those states as REFLEX_TRUTH)."""
+    mounting and gravity: modelled_imu(log, robot_yaml) (report.modelled_imu: reflex-calib
+    imu-model) on a log of those states as REFLEX_TRUTH."""
     import tempfile
 
     import lcm
 
     from .paths import ensure_types
-    from .report import modelled_imu
 
     t = ensure_types()
     with tempfile.TemporaryDirectory(prefix="reflex_imu_states_") as d:
@@ -111,10 +122,11 @@ def modelled_from_states(utime, x, xd, xdd, robot_yaml):
         return modelled_imu(p, robot_yaml)
 
 
-def imu_residuals(log: Log, robot_yaml, skip_s: float = 0.2):
+def imu_residuals(log: Log, robot_yaml, modelled_imu, skip_s: float = 0.2):
     """(section, arrays for the figure): measured minus modelled IMU per axis (mean, rms, NRMSE,
     SNR) on the samples where an IMU sample has the utime of an encoder state; the first skip_s
-    (filters settling) left out. None when the log lacks IMU or state samples."""
+    (filters settling) left out. None when the log lacks IMU or state samples. modelled_imu: see
+    modelled_from_states."""
     if not len(log.imu["seq"]) or not len(log.state["seq"]):
         return None, None
     st = encoder_states(log.path)
@@ -125,7 +137,8 @@ def imu_residuals(log: Log, robot_yaml, skip_s: float = 0.2):
         raise InputError(f"{log.path}: no IMU sample shares a sample time with the estimator's states "
                          f"({len(log.imu['seq'])} IMU, {len(st['utime'])} states): no IMU residuals")
     sel = np.flatnonzero(ok)[i_s]
-    ut, f, w = modelled_from_states(st["utime"][sel], st["x"][sel], st["xd"][sel], st["xdd"][sel], robot_yaml)
+    ut, f, w = modelled_from_states(st["utime"][sel], st["x"][sel], st["xd"][sel], st["xdd"][sel], robot_yaml,
+                                    modelled_imu)
     meas = np.hstack([log.imu["f"].reshape(-1, 3)[i_i], log.imu["omega"].reshape(-1, 3)[i_i]])
     mod = np.hstack([f, w])
     res = meas - mod
@@ -159,14 +172,14 @@ def model_lag_ms(utime, meas, mod, max_ms: float = 60.0):
 
 def fig_estimates(log: Log, out: Path, ratios: dict) -> Path | None:
     """Each method's |estimate| over its threshold per axis: above 1 is a crossing."""
-    from .report import F_LABELS, METHOD_STYLE, _plt
+    from .methods import plot_style
 
     if not log.methods:
         return None
     plt = _plt()
     fig, axs = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for name, ser in log.methods.items():
-        style = dict(METHOD_STYLE.get(name, {"label": name, "lw": 0.8}))
+        style = plot_style(name)
         style["label"] = f"{style.get('label', name)} (peak {_fmt(ratios.get(name))})"
         with np.errstate(invalid="ignore", divide="ignore"):
             r = np.abs(ser.wrench) / ser.threshold
@@ -177,7 +190,7 @@ def fig_estimates(log: Log, out: Path, ratios: dict) -> Path | None:
             ax.axvline(c["utime"] / 1e6, color="k" if c["primary"] else "0.6", ls="-.", lw=0.8)
     for i, ax in enumerate(axs):
         ax.axhline(1.0, color="k", ls=":", lw=1)
-        ax.set_ylabel(f"|{F_LABELS[i].split(' ')[0]}| / threshold")
+        ax.set_ylabel(f"|{F_LABELS[i]}| / threshold")
         ax.grid(alpha=0.3)
     axs[0].legend(loc="upper left", fontsize=7, ncol=2)
     axs[-1].set_xlabel("sample time [s]  (dotted: the threshold; dash-dot: contact events, black: primary)")
@@ -193,8 +206,6 @@ def _fmt(r):
 
 
 def fig_timeline(timeline: dict, out: Path) -> Path | None:
-    from .report import _plt
-
     segs = timeline["segments"]
     states = timeline["status_states"]
     if not segs and not states:
@@ -230,8 +241,6 @@ def fig_timeline(timeline: dict, out: Path) -> Path | None:
 
 
 def fig_imu_residuals(arrays: dict, section: dict, out: Path) -> Path | None:
-    from .report import _plt
-
     if arrays is None:
         return None
     plt = _plt()
