@@ -98,6 +98,8 @@ def test_report_summary_validates(tmp_path):
                         str(tmp_path / "rep")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert schema.check_file(tmp_path / "rep" / "report_summary.json") == []
+    rs = json.loads((tmp_path / "rep" / "report_summary.json").read_text())
+    assert rs["report"]["version"] == paths.version() and rs["report"]["log"] == str(log.resolve())
     r = subprocess.run([sys.executable, "-m", "reflex_tools.schema", str(tmp_path / "rep" / "report_summary.json")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "valid" in r.stdout

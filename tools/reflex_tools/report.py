@@ -310,6 +310,9 @@ def main_report(args) -> int:
     made = figures(log, out, summ, calib_log=calib, calib_yaml=args.calib_yaml, robot=robot)
     if not len(log.truth["seq"]) or getattr(args, "robot", None):
         made += robot_log_section(log, summ, out, robot)
+    from .paths import version
+
+    summ["report"] = {"log": str(Path(args.log).resolve()), "robot": str(robot), "version": version()}
     atomic.write_text(out / "report_summary.json", json.dumps(summ, indent=2) + "\n")
     print(analysis.one_screen(summ))
     if "robot_log" in summ:
