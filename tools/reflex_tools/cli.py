@@ -33,6 +33,9 @@ def parser() -> argparse.ArgumentParser:
     up.add_argument("--var", action="append", default=[], metavar="K=V", help="launch-file variable ${K}")
     up.add_argument("--log-dir", help="also write each process's output to DIR/NAME.log")
     up.add_argument("--keys", help="deployment key file (default $REFLEX_KEYS; --isolated: ephemeral keys)")
+    up.add_argument("--record", metavar="DIR",
+                    help="record every channel with the pipeline (the recorder of scenario runs, "
+                         "reflex-record) into DIR/up_<UTC>.lcmlog, its completeness in <log>.record.json")
 
     ky = sub.add_parser("keys", help="create a deployment key file (mode 0600) for authenticated messages")
     ky.add_argument("--out", required=True, help="key file to write")
@@ -132,10 +135,26 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--calib-yaml", help="calibrated robot YAML (the 'after' model)")
     rp.add_argument("--scenario", default="")
     rp.add_argument("--thresholds", help="YAML with thresholds: {method: [fx, fy, mz]} to apply offline")
+    rp.add_argument("--robot", metavar="FILE",
+                    help="robot file of the IMU model (mounting, gravity) for the IMU residuals and the "
+                         "calibration figure's 'before' (default config/robots/imes_bench.yaml); a log "
+                         "without REFLEX_TRUTH (a robot's) always gets estimates vs thresholds, the "
+                         "safety-mode timeline and the IMU residuals, any log with --robot")
     rp.add_argument("--allow-truncated", action="store_true",
                     help="report on a log whose last event is incomplete (a recording cut short by a "
                          "crash): its complete events are used, with a warning; without it such a "
                          "log is refused like an empty or corrupt one")
+
+    ex = sub.add_parser("export", help="a log as MCAP (Foxglove), CSV per channel or a ROS 2 bag "
+                        "(docs/export.md)")
+    ex.add_argument("log")
+    ex.add_argument("--format", required=True, choices=["mcap", "csv", "rosbag2"],
+                    help="mcap: one file, JSON messages with JSON-Schema channels; csv: a folder with "
+                         "CHANNEL.csv per channel and export.json; rosbag2: a bag folder (sqlite3) of "
+                         "the ROS 2 counterparts (JointState, Imu, WrenchStamped, DiagnosticArray)")
+    ex.add_argument("--out", required=True, help="output file (mcap) or folder (csv, rosbag2)")
+    ex.add_argument("--allow-truncated", action="store_true",
+                    help="export the complete events of a log whose last event is cut (with a warning)")
 
     rl = sub.add_parser("replay", help="replay a log's measurement channels into fresh services")
     rl.add_argument("log")
@@ -286,6 +305,11 @@ def _main(args) -> int:
         from .report import main_report
 
         return main_report(args)
+
+    if args.cmd == "export":
+        from .export import main_export
+
+        return main_export(args)
 
     if args.cmd == "replay":
         from .replay import check_inputs, main_replay
