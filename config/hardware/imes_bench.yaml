@@ -111,9 +111,12 @@ imu:
       - {index: 0x0006, subindex: 5, bits: 32, type: float32}
       - {index: 0x0006, subindex: 6, bits: 32, type: float32}
       - {index: 0x0006, subindex: 7, bits: 32, type: uint32}
-  entry_roles: [acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z, counter]   # BENCH
+  # entries 1-3 accelerations, 4-6 angular rates (float32), 7 the sample counter (uint32): the
+  # authors' EtherLab port types; the axis order within each triple is BENCH
+  entry_roles: [acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z, counter]
   acc_unit: m/s2           # m/s2 | g (BENCH)
   gyro_unit: rad/s         # rad/s | deg/s (BENCH)
   acc_axis: [1, 2, 3]      # sensor frame S: platform-side axis i = sign * sensor axis (BENCH)
   gyro_axis: [1, 2, 3]
-  counter_stall_cycles: 10 # counter unchanged this many cycles -> IMU fault (the paper: 3-4 ms delay)
+  counter_stall_cycles: 10 # counter unchanged this many cycles -> IMU fault
+  delay_ms: 3              # the board's transport delay, whole cycles (the paper: 3-4 ms; BENCH: measure it)

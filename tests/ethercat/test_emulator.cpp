@@ -152,8 +152,12 @@ TEST_CASE("emulator: FMMU process data and the working counter by state") {
   CHECK(l.u16(l.run(4, 0x1004, 0x0130, {0, 0})) == 0x0004);
   auto r1 = lrd();
   auto r2 = lrd();
+  l.plant.step(1e-3, l.in);  // the sensor delivers one sample
+  auto r3 = lrd();
   CHECK(r1.wkc == 1);
   CHECK(get_f32(&r1.data[8]) == Approx(9.81f));          // acc z at rest
-  CHECK(get_u32(&r2.data[24]) == get_u32(&r1.data[24]) + 1);  // one sample per frame
+  // The counter counts the sensor's samples, not the frames: unchanged without a new one.
+  CHECK(get_u32(&r2.data[24]) == get_u32(&r1.data[24]));
+  CHECK(get_u32(&r3.data[24]) == get_u32(&r1.data[24]) + 1);
   CHECK(l.run(10, 0x0200, 0x0000, std::vector<std::uint8_t>(4, 0)).wkc == 0);  // outside its range
 }

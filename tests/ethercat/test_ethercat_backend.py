@@ -141,10 +141,9 @@ def _fault_end(out, reason_re, state="FAULT"):
     return s
 
 
-# Quarantined (seen once in a full `make test`, passes alone): the emulator logged "link up" and no
-# frame after it, so the quick stop never reached the drives it lists; the bridge had latched the
-# right fault. Open: why the bridge sent no frame after the link returned (docs/ethercat.md).
-@pytest.mark.xfail(strict=False, reason="flaky: no frame after link up in one full-suite run (open)")
+# Once seen failing in a busy full suite (no frame after the link returned): the emulator's poll
+# loop spun on the socket's pending ENETDOWN at SCHED_FIFO above the bridge, which starved the
+# bridge when both were on the pipeline's CPU (docs/ethercat.md, "Findings"); fixed in the emulator.
 def test_link_down(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:link-down 100")
     _fault_end(out, r"backend ethercat fault .*(frames lost in a row|EtherCAT watchdog)")
@@ -153,6 +152,23 @@ def test_link_down(bus, tmp_path):
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
     # no frame reaches the world while the link is down; the first ones after it carry the stop
     assert all(k0 <= k <= k0 + 2 for _, k, _, _ in qs), (k0, qs)
+
+
+@pytest.mark.parametrize("state", ["safeop", "preop"])
+def test_slave_leaves_op(bus, tmp_path, state):
+    # drive 2 falls back on its own (AL error flag, code 0x001B sync manager watchdog). In SAFE-OP
+    # its ESC still takes the outputs: the working counter stays full and only the AL status read
+    # in every frame shows it; in PRE-OP the counter is short as well, the AL status names it first
+    out, _ = _drill(tmp_path, "--bus-fault", f"300:leave-op 2 {state}")
+    name = {"safeop": "SAFE-OP", "preop": "PRE-OP"}[state]
+    _fault_end(out, rf"backend ethercat fault .*drive2 \(position 2\) left OP: AL state {name} with the error flag, "
+                    r"AL status code 0x001b \(.*watchdog.*\)")
+    (cmd, k0, _), = [c for c in commands(out) if c[0].startswith("leave-op")]
+    qs = quick_stops(out)
+    # drive 2 takes no outputs out of OP (it holds them safe, no torque); the others get the quick
+    # stop with the frame after the one that showed the fall-back
+    assert {p for p, *_ in qs} == {1, 3}, qs
+    assert all(k <= k0 + 1 for _, k, _, _ in qs), (k0, qs)
 
 
 def test_five_frames_dropped(bus, tmp_path):
@@ -211,3 +227,76 @@ def test_safety_silent(bus, tmp_path):
     assert s["run"]["exits"]["safety"] == "killed by SIGKILL"
     # watchdog_ms of sample time after the last answer, the stop in the next frame
     assert all(last < k <= last + WATCHDOG_SAMPLES + 2 for _, k, _, _ in qs), (last, qs)
+
+
+# --- The bench profile over the bus: the board's 3 ms IMU transport delay ---------------------
+
+def test_bench_profile_platform_collision_same_as_sim(bus, tmp_path):
+    # sim.profile=bench gives the world the board's 3 ms IMU delay (and the drives' effects); the
+    # bridge is told the same delay (hardware imu.delay_ms, as on the bench) and stamps each board
+    # sample with the sample it was measured at, as the sim backend does: the same detection
+    sim, ec = tmp_path / "sim", tmp_path / "ethercat"
+    run("platform_collision", sim, "--mode", "realtime", "--set", "sim.profile=bench")
+    run("platform_collision", ec, "--backend", "ethercat", "--set", "sim.profile=bench")
+    a, b = summary(sim), summary(ec)
+    da, db = detection(a), detection(b)
+    print("bench profile: sim", da, "ethercat", db)
+    cmd = b["run"]["commands"]
+    assert "hardware.imu.delay_ms=3" in cmd["bridge"] and "--imu-delay-ms" in cmd["emu"], cmd
+    assert da["trigger_ms"] is not None and db["trigger_ms"] is not None, (da, db)
+    assert abs(da["trigger_ms"] - db["trigger_ms"]) <= 1, (da, db)
+    assert da["mode"] == db["mode"] and da["class"] == db["class"], (da, db)
+    assert "backend ethercat fault" not in bridge_status(b)["detail"]
+    # the IMU went out stamped 3 samples back: the first 3 samples had none due, none was dropped
+    assert bridge_status(b)["counters"]["imu_dropped"] == 0, bridge_status(b)["counters"]
+    assert quick_stops(ec) == []
+
+
+# --- The sim's sensor drills through the bus ---------------------------------------------------
+
+def test_imu_burst_drop_over_the_bus(bus, tmp_path):
+    # the board gets no sample for 5 ms: its counter holds, the bridge counts exactly those 5 as
+    # dropped and goes on (as the sim backend: below the estimator's stale limit, no stop)
+    out, _ = _drill(tmp_path, "--fault", "drop:imu@0.3:5")
+    s = summary(out)
+    st = bridge_status(s)
+    assert "fault" not in st["detail"], st
+    assert st["counters"]["imu_dropped"] == 5, st["counters"]
+    assert quick_stops(out) == []
+
+
+def test_imu_stall_over_the_bus(bus, tmp_path):
+    # a 50 ms burst: the board's counter stands still; the backend names it after
+    # imu.counter_stall_cycles (10) and quick-stops the drives (the sim backend's run stops on the
+    # estimator's 20 ms stale limit: here the bus's own check comes first)
+    out, _ = _drill(tmp_path, "--fault", "drop:imu@0.3:50")
+    _fault_end(out, rf"backend ethercat fault .*IMU sample counter unchanged for {STALL_CYCLES} cycles")
+    qs = quick_stops(out)
+    assert {p for p, *_ in qs} == {1, 2, 3}, qs
+    assert all(300 < k <= 300 + STALL_CYCLES + 2 for _, k, _, _ in qs), qs
+
+
+def test_nan_encoder_over_the_bus_is_a_sensor_fault(bus, tmp_path):
+    # the world's NaN encoder (sim.faults.nan_encoders_s) reaches the master as a position glitch
+    # of half a motor turn (an integer cannot be NaN); the backend names it, publishes the sample
+    # as NaN (never as a pose) and quick-stops: a stop, no contact, no RETRACT (as on the sim)
+    out, _ = _drill(tmp_path, "--fault", "nan:encoders@0.3")
+    s = _fault_end(out, r"backend ethercat fault .*drive1 \(position 1\): position step of -?[0-9.]+ rad in one "
+                        r"cycle, .*implausible encoder value")
+    qs = quick_stops(out)
+    assert {p for p, *_ in qs} == {1, 2, 3}, qs
+    assert all(300 <= k <= 302 for _, k, _, _ in qs), qs
+    assert s["isolation"]["predicted"] is None, s["isolation"]
+    from reflex_tools.logread import read_log
+
+    log = read_log(str(out / "run.lcmlog"))
+    assert not log.contacts, log.contacts[:2]
+    assert not any(int(m) in (2, 3) for m in log.safety["mode"]), "a RETRACT / RELEASE was commanded"
+
+
+def test_nan_imu_over_the_bus(bus, tmp_path):
+    # a NaN on the board goes out as a float NaN: the estimator rejects and counts it, as on the sim
+    out, _ = _drill(tmp_path, "--fault", "nan:imu@0.3")
+    s = summary(out)
+    assert s["log"]["status"]["estimator"]["counters"].get("nonfinite_rejected", 0) >= 1
+    assert "fault" not in bridge_status(s)["detail"]

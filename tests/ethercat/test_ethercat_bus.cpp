@@ -6,6 +6,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -180,14 +181,54 @@ TEST_CASE("dropped frames: no working counter for exactly those cycles, then nor
   Master m(load_hardware(kBench));
   m.start("ecm0");
   // The start-up's own process data frames count as cycles for the emulator: find the 3 lost.
-  int lost = 0, after = 0;
+  int lost = 0, after = 0, max_lost_us = 0;
   for (int k = 0; k < 200; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
     const JointSample s = m.cycle(all(0.0));
-    if (!s.ok) { ++lost; CHECK(s.wkc == -1); }
+    const int us = static_cast<int>(
+        std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count());
+    if (!s.ok) { ++lost; CHECK(s.wkc == -1); max_lost_us = std::max(max_lost_us, us); }
     else if (lost) ++after;
   }
   CHECK(lost == 3);
   CHECK(after > 100);
+  // What a lost frame costs (the receive waits kReceiveTimeout_us; SOEM's own read took 10-12
+  // ms): printed, not asserted (the machine's load decides the tail).
+  WARN("a lost frame took up to " << max_lost_us << " us (receive timeout " << kReceiveTimeout_us << " us)");
+}
+
+TEST_CASE("a slave that falls back to SAFE-OP keeps the working counter full; its AL status names it") {
+  REQUIRE_BUS_NAMESPACE();
+  Emulator emu({"--at", "100:leave-op 2", "--at", "200:leave-op 4 preop"});
+  Master m(load_hardware(kBench));
+  m.start("ecm0");
+  m.request(DriveRequest::Enable);
+  int first_safeop = -1, first_preop = -1, full_wkc_safeop = 0;
+  JointSample s;
+  for (int k = 0; k < 300; ++k) {
+    s = m.cycle(all(0.0));
+    REQUIRE(s.wkc >= 0);
+    if (s.al_position == 2 && first_safeop < 0) first_safeop = k;
+    if (s.al_position == 2 && s.wkc == m.expected_wkc()) ++full_wkc_safeop;
+    if (s.wkc != m.expected_wkc() && first_preop < 0) first_preop = k;
+  }
+  // Drive 2 in SAFE-OP: the ESC still takes its outputs (read 1 + write 2), the working counter
+  // stays 10; only the AL status read of the same frame shows it (SAFE-OP 0x04 + error 0x10, sync
+  // manager watchdog 0x001B).
+  REQUIRE(first_safeop >= 0);
+  CHECK(full_wkc_safeop > 50);
+  // The IMU (position 4) in PRE-OP: its inputs are no longer exchanged, the counter is 10 - 1;
+  // drive 2 is still the first slave out of OP.
+  CHECK(first_preop > first_safeop);
+  CHECK(s.wkc == 9);
+  CHECK(s.al_position == 2);
+  CHECK(s.al.status == 0x14);
+  CHECK(s.al.code == 0x001B);
+  CHECK(std::string(al_state_text(s.al.status)) == "SAFE-OP");
+  CHECK_THAT(al_code_text(s.al.code), Contains("watchdog"));
+  // The drive out of OP holds its outputs safe: it left operation enabled by itself.
+  CHECK(s.state[1] != DriveState::OperationEnabled);
+  CHECK(s.state[0] == DriveState::OperationEnabled);
 }
 
 TEST_CASE("an IMU counter stall is flagged after the configured cycles") {

@@ -146,6 +146,12 @@ TEST_CASE("bad values: each names key, expected and actual") {
              Contains("key 'imu.tx_pdo.entries[6]': expected a 32-bit uint32 for role counter, got 32-bit float32"));
   CHECK_THAT(error_of(variant("gyro_z, counter]", "gyro_z, gyro_z]")),
              Contains("key 'imu.entry_roles[6]': expected each role once, got 'gyro_z' again"));
+  CHECK_THAT(error_of(variant("delay_ms: 3 ", "delay_ms: 51 ")), Contains("key 'imu.delay_ms'"));
+}
+
+TEST_CASE("the IMU board's transport delay: the paper's 3 ms by default, a --set overrides it") {
+  CHECK(load_hardware(kBench).imu.delay_ms == 3);
+  CHECK(load_hardware(kBench, {"imu.delay_ms=0"}).imu.delay_ms == 0);
 }
 
 TEST_CASE("missing or doubled slaves are refused") {

@@ -23,7 +23,7 @@ DEFAULT_HARDWARE = "config/hardware/imes_bench.yaml"
 # the emulator's SCHED_FIFO priority above the pipeline's top (the bridge): the bridge's receive
 # polls while the frame is out, the world must get the CPU then
 EMU_PRIORITY_ABOVE = 1
-BUS_COMMANDS = ("link-down", "drop", "fault", "fault-hold", "clear", "stall", "unstall", "quit")
+BUS_COMMANDS = ("link-down", "drop", "fault", "fault-hold", "clear", "stall", "unstall", "leave-op", "quit")
 
 
 class EthercatRunError(SystemExit):
@@ -35,7 +35,8 @@ def refuse(why: str):
 
 
 def parse_bus_faults(specs) -> list[str]:
-    """'SAMPLE:COMMAND' (e.g. '400:drop 5', '400:fault 2', '400:link-down 100', '400:stall') or
+    """'SAMPLE:COMMAND' (e.g. '400:drop 5', '400:fault 2', '400:link-down 100', '400:stall',
+    '400:leave-op 2' / '400:leave-op 2 preop') or
     'wrong-identity:POS' -> the emulator's arguments."""
     args: list[str] = []
     for s in specs or ():
@@ -89,15 +90,49 @@ def check_run(mode: str, transport: str, hosts) -> None:
         refuse("not inside a private network namespace (the run makes a veth pair there)")
 
 
-def emulator_spec(exe: str, scen: Path, hardware: str, sets, bus_args) -> ProcSpec:
-    args = ["--config", hardware, "--interface", BUS_IF, "--scenario", str(scen)]
+def emulator_spec(exe: str, scen: Path, hardware: str, sets, bus_args, imu_delay_ms: int = 0) -> ProcSpec:
+    args = ["--config", hardware, "--interface", BUS_IF, "--scenario", str(scen), "--imu-delay-ms", str(imu_delay_ms)]
     for s in sets:
         args += ["--set", s]
     return ProcSpec("emu", exe, args + list(bus_args), ready="delay:0.3")
 
 
-def bridge_args(hardware: str) -> list[str]:
-    return ["--backend", "ethercat", "--hardware", hardware, "--set", f"hardware.bus.interface={MASTER_IF}"]
+# sim.profile=bench's IMU transport delay (services/robot/scenario.cpp, apply_bench_profile); the
+# emulator refuses a run where this differs from what it resolved (--imu-delay-ms)
+BENCH_PROFILE_IMU_DELAY_MS = 3
+
+
+def world_imu_delay_ms(scen: Path, sets=()) -> int:
+    """The world's IMU transport delay [ms] (sim.imu.delay_ms, the bench profile's by default): the
+    emulated board has it, and the bridge must be told the same (hardware imu.delay_ms), as it is
+    told the measured delay of the real board."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(scen).read_text()) or {}
+    except Exception:  # noqa: BLE001 - the bridge and the emulator report a bad file themselves
+        doc = {}
+    sim = doc.get("sim") if isinstance(doc.get("sim"), dict) else {}
+    profile = sim.get("profile", "ideal")
+    imu = sim.get("imu") if isinstance(sim.get("imu"), dict) else {}
+    delay = imu.get("delay_ms")
+    for s in sets:
+        k, _, v = str(s).partition("=")
+        if k == "sim.profile":
+            profile = v.strip()
+        elif k == "sim.imu.delay_ms":
+            delay = v.strip()
+    if delay is None:
+        delay = BENCH_PROFILE_IMU_DELAY_MS if profile == "bench" else 0
+    try:
+        return int(float(delay))
+    except ValueError:
+        return 0
+
+
+def bridge_args(hardware: str, imu_delay_ms: int = 0) -> list[str]:
+    return ["--backend", "ethercat", "--hardware", hardware, "--set", f"hardware.bus.interface={MASTER_IF}",
+            "--set", f"hardware.imu.delay_ms={imu_delay_ms}"]
 
 
 def prioritise(specs, prio: int | None, ladder) -> None:

@@ -332,9 +332,10 @@ def build_specs(scen: Path, out: Path, mode: str, seed, sets, detector_config, s
         from . import ethercat_run
 
         world_sets = ([f"seed={seed}"] if seed is not None else []) + list(sets)
+        delay = ethercat_run.world_imu_delay_ms(scen, world_sets)
         specs.append(ethercat_run.emulator_spec(str(service_exe("ethercat-emu")), scen, hardware, world_sets,
-                                                bus_args))
-        bridge_args += ethercat_run.bridge_args(hardware)
+                                                bus_args, delay))
+        bridge_args += ethercat_run.bridge_args(hardware, delay)
     specs.append(ProcSpec("bridge", str(service_exe("bridge")), bridge_args + extra("bridge"),
                           ready="none", ends_run=True))
     # real-time scheduling of the pipeline, as on a robot PC: default in realtime mode where

@@ -75,6 +75,10 @@ void EthercatBackend::start(const robot::BackendStart& s) {
     throw std::runtime_error("EtherCAT backend: the scenario's sample_period_s (" + std::to_string(T_) +
                              " s) differs from bus.cycle_time_ms in " + hw_.file + " (" +
                              std::to_string(hw_.cycle_time_s) + " s): the bus cycle is the sample clock");
+  imu_delay_ = std::llround(hw_.imu.delay_ms * 1e-3 / T_);
+  if (std::abs(imu_delay_ * T_ - hw_.imu.delay_ms * 1e-3) > 1e-9)
+    throw std::runtime_error("EtherCAT backend: imu.delay_ms = " + std::to_string(hw_.imu.delay_ms) + " in " + hw_.file +
+                             " is not a whole number of " + std::to_string(T_ * 1e3) + " ms cycles");
   // The slaves may not answer yet (emulator starting, bus powering up): retry only that.
   const double t_end = now_s() + kAnswerWait_s;
   for (;;) {
@@ -162,6 +166,20 @@ void EthercatBackend::platform_state(std::int64_t k, Vec3& x, Vec3& xd) {
 
 void EthercatBackend::check(const JointSample& s, std::int64_t k) {
   const long long kk = static_cast<long long>(k);
+  // A slave out of OP first: it names the slave, and a slave in SAFE-OP leaves the working
+  // counter full (a slave in PRE-OP or one that dropped off also shortens it, below).
+  if (s.al_position > 0) {
+    const char* name = s.al_position == hw_.imu.position ? hw_.imu.name.c_str() : "slave";
+    for (const auto& d : hw_.drives)
+      if (d.position == s.al_position) name = d.name.c_str();
+    if (s.al.answered)
+      fault("%s (position %d) left OP: AL state %s%s, AL status code 0x%04x (%s) at sample %lld", name,
+            s.al_position, al_state_text(s.al.status), (s.al.status & 0x10) ? " with the error flag" : "", s.al.code,
+            al_code_text(s.al.code), kk);
+    else
+      fault("%s (position %d) does not answer (AL status read without working counter) at sample %lld", name,
+            s.al_position, kk);
+  }
   if (s.wkc < 0) {
     ++lost_in_row_;
     if (lost_in_row_ >= hw_.max_lost_frames)
@@ -177,8 +195,9 @@ void EthercatBackend::check(const JointSample& s, std::int64_t k) {
     fault("EtherCAT watchdog: no valid exchange for %.0f ms (bus.watchdog_ms) at sample %lld", hw_.watchdog_s * 1e3, kk);
   for (const auto& d : hw_.drives)
     if (s.overspeed[d.joint])
-      fault("%s (position %d): overspeed, |dq/dt| above %.1f rad/s at sample %lld", d.name.c_str(), d.position,
-            d.speed_limit_radps, kk);
+      fault("%s (position %d): position step of %.3f rad in one cycle, above limits.speed_radps %.1f rad/s "
+            "(overspeed or an implausible encoder value) at sample %lld", d.name.c_str(), d.position,
+            s.step_rad[d.joint], d.speed_limit_radps, kk);
   if (s.ok && !stopping_) {
     for (const auto& d : hw_.drives) {
       const DriveState st = s.state[d.joint];
@@ -221,10 +240,24 @@ void EthercatBackend::apply_torques(std::int64_t k, const Vec3& tau) {
     qd_ = (k == 0 || !have_q_) ? Vec3::Zero() : Vec3((q - q_) / T_);
     q_ = q;
     have_q_ = true;
+    // A position step no joint can make in one cycle is no measurement (an encoder glitch, or an
+    // overspeed that has latched the fault above): it goes out as NaN (the estimator rejects it as
+    // a sensor fault, as the sim's NaN encoder drill), never as a pose, and does not correct the
+    // observer.
+    bool plausible = true;
+    for (const auto& d : hw_.drives)
+      if (s.step_exceeded[d.joint]) {
+        plausible = false;
+        q_[d.joint] = qd_[d.joint] = std::nan("");
+      }
     // Observer correction with this frame's pose (sample k).
     Vec3 z;
     x_seed_ = xp_;
-    if (fk(q_, z)) {
+    if (!plausible) {
+      xh_ = xp_;
+      vh_ = vp_;
+      have_q_ = false;  // the next rate is not a difference to the glitch
+    } else if (fk(q_, z)) {
       const Vec3 r = z - xp_;
       xh_ = xp_ + alpha_ * r;
       vh_ = vp_ + (beta_ / T_) * r;
@@ -249,10 +282,14 @@ void EthercatBackend::measure(std::int64_t k, robot::Measurements& m) {
   m.qd_a_radps = qd_;
   m.tau_m_Nm = tau_meas_;
   m.in_contact = false;  // no ground truth on a real robot
-  m.imu = last_.ok && last_.imu_fresh;
-  m.imu_lost = !m.imu;   // one IMU sample per cycle is due
+  // The board's sample of frame k was measured imu.delay_ms earlier (its counter says it is new,
+  // not when it was taken): stamped k - delay, as the sim backend stamps its delayed samples.
+  // Before the first one can have arrived none is due.
+  const std::int64_t kd = k - imu_delay_;
+  m.imu = last_.ok && last_.imu_fresh && kd >= 0;
+  m.imu_lost = kd >= 0 && !m.imu;   // one IMU sample per cycle is due
   if (m.imu) {
-    m.imu_k = k;
+    m.imu_k = kd;
     for (int i = 0; i < 3; ++i) {
       m.f_S_mps2[i] = last_.imu.acc_mps2[i];
       m.omega_S_radps[i] = last_.imu.gyro_radps[i];

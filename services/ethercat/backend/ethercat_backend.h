@@ -72,6 +72,7 @@ class EthercatBackend final : public robot::Backend {
   core::Model model_;
   core::Workspace ws_;
   double T_ = 1e-3;
+  std::int64_t imu_delay_ = 0;  // [samples] imu.delay_ms
   bool started_ = false;
   // Sample k's measurement (the frame of apply_torques(k)), and the newest one for the next
   // sample's controller.

@@ -2,7 +2,8 @@
 // far end of a network interface (a veth pair in a private namespace), answering the master's
 // frames through a raw AF_PACKET socket (EtherType 0x88A4). Faults are injected from the command
 // line (--at CYCLE:COMMAND) or a control socket (--control PATH, one command per datagram):
-//   link-down MS | drop N | fault POS | fault-hold POS | clear POS | stall | unstall | quit
+//   link-down MS | drop N | fault POS | fault-hold POS | clear POS | stall | unstall |
+//   leave-op POS [safeop|preop] | quit
 // --scenario FILE puts the MuJoCo bench behind the bus (mujoco_plant.h): the scenario's robot,
 // obstacle, profile and seed, and REFLEX_TRUTH on LCM (evaluation in simulation only).
 #include <arpa/inet.h>
@@ -14,6 +15,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -51,15 +53,20 @@ void usage() {
       "  fault POS      the drive at bus position POS faults (a fault reset clears it)\n"
       "  fault-hold POS the same, and it persists until 'clear POS'\n"
       "  stall | unstall  the IMU counter stops / runs again\n"
+      "  leave-op POS [safeop|preop]  the slave at POS falls back (default SAFE-OP) with the AL error\n"
+      "                 flag and status code 0x001B (sync manager watchdog); in SAFE-OP the working\n"
+      "                 counter stays full, in PRE-OP its process data is no longer exchanged\n"
       "  quit\n"
       "Prints 'ready' on stdout once it listens.\n"
       "The simulated world (a build with MuJoCo):\n"
-      "  --scenario FILE [--set KEY=VALUE]... [--robot FILE] [--keys FILE] [--lcm-url URL]\n"
+      "  --scenario FILE [--set KEY=VALUE]... [--robot FILE] [--keys FILE] [--lcm-url URL] [--imu-delay-ms MS]\n"
       "      the MuJoCo bench of the scenario behind the bus (its robot, obstacle, profile, seed),\n"
       "      one world sample per process-data frame, starting with the first frame after all\n"
       "      drives are enabled; publishes REFLEX_TRUTH signed as the bridge (ground truth for the\n"
       "      analysis: simulation only) and ends duration_s + 2 s of sample time after sample 0.\n"
       "      --at CYCLE then counts world samples. Without --scenario: a first-order joint model.\n"
+      "      --imu-delay-ms: the bridge's hardware imu.delay_ms; refused unless it is the world's\n"
+      "      sim.imu.delay_ms (the board's transport delay; the sim's sensor drills act over the bus).\n"
       "Every controlword change is logged to stderr with the world sample, e.g.\n"
       "  [emu] drive 2: controlword 0x0002 (quick stop) at sample 412 (frame 530, rx 531): operation enabled -> quick stop active\n");
 }
@@ -111,6 +118,10 @@ struct Emulator {
     } else if ((c == "fault" || c == "fault-hold" || c == "clear") && arg > 0 && arg < 8 && drives_by_pos[arg]) {
       if (c == "clear") drives_by_pos[arg]->clear_fault();
       else drives_by_pos[arg]->inject_fault(c == "fault-hold");
+    } else if (c == "leave-op" && arg > 0 && arg <= static_cast<long>(bus.slaves.size())) {
+      std::string to;
+      is >> to;
+      bus.slaves[arg - 1]->fall_back(to == "preop" ? kPreOp : kSafeOp, 0x001B);
     } else if (c == "stall" && imu) {
       imu->set_stalled(true);
     } else if (c == "unstall" && imu) {
@@ -132,6 +143,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   std::string scenario_path, robot_path, keys_path, lcm_url;
   std::vector<std::string> sets;
+  int expect_delay_ms = -1;  // --imu-delay-ms: what the bridge is told (must be the world's)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -150,6 +162,7 @@ int main(int argc, char** argv) {
     else if (a == "--robot") robot_path = next();
     else if (a == "--keys") keys_path = next();
     else if (a == "--lcm-url") lcm_url = next();
+    else if (a == "--imu-delay-ms") expect_delay_ms = std::atoi(next().c_str());
     else if (a == "--at") {
       const std::string v = next();
       const auto colon = v.find(':');
@@ -182,6 +195,12 @@ int main(int argc, char** argv) {
                              : !sc.robot.empty() ? sc.robot
                                                  : "config/robots/imes_bench_sim.yaml";
       const auto robot = reflex::config::load_robot(resolve(rp));
+      if (expect_delay_ms >= 0 && expect_delay_ms != sc.sim.imu.delay_ms) {
+        std::fprintf(stderr, "reflex-ethercat-emu: --imu-delay-ms %d (the bridge's imu.delay_ms) differs from the "
+                     "world's sim.imu.delay_ms %d of %s: the bridge would stamp the board's samples wrong\n",
+                     expect_delay_ms, sc.sim.imu.delay_ms, scenario_path.c_str());
+        return 2;
+      }
       reflex::service::CommonFlags f;
       f.lcm_url = lcm_url;
       f.keys_path = keys_path;
@@ -292,12 +311,31 @@ int main(int argc, char** argv) {
       emu.link_down = false;
       std::fprintf(stderr, "[emu] link up\n");
     }
+    // While the link is down, wake up when it is due back (not up to 20 ms later).
+    int wait_ms = 20;
+    if (emu.link_down) {
+      const auto left = std::chrono::duration_cast<std::chrono::microseconds>(emu.link_up_at -
+                                                                              std::chrono::steady_clock::now());
+      wait_ms = static_cast<int>(std::clamp<long long>((left.count() + 999) / 1000, 0, 20));
+    }
     pollfd fds[2] = {{sock, POLLIN, 0}, {ctl, POLLIN, 0}};
-    if (poll(fds, ctl >= 0 ? 2 : 1, 20) <= 0) continue;
+    if (poll(fds, ctl >= 0 ? 2 : 1, wait_ms) <= 0) continue;
     if (ctl >= 0 && (fds[1].revents & POLLIN)) {
       char line[256];
       const ssize_t k = recv(ctl, line, sizeof line - 1, 0);
       if (k > 0) { line[k] = 0; emu.command(line); }
+    }
+    if (fds[0].revents & POLLERR) {
+      // Taking the interface down (link-down) leaves ENETDOWN pending on the packet socket,
+      // and poll() reports POLLERR at once until it is read. Left pending (it used to be: only
+      // POLLIN was looked at), the loop spun without sleeping until the next frame came in,
+      // at SCHED_FIFO above the bridge: on the bridge's CPU no frame ever came (the bridge was
+      // starved), on the other it starved the kernel worker that re-enables the master's
+      // interface after the carrier returns. Read the error and go on sleeping in poll().
+      int err = 0;
+      socklen_t len = sizeof err;
+      getsockopt(sock, SOL_SOCKET, SO_ERROR, &err, &len);
+      if (err) std::fprintf(stderr, "[emu] socket: %s (cleared)\n", std::strerror(err));
     }
     if (!(fds[0].revents & POLLIN)) continue;
     const ssize_t k = recv(sock, buf.data(), buf.size(), 0);

@@ -11,15 +11,15 @@ namespace reflex::ethercat::emu {
 MujocoPlant::MujocoPlant(const robot::ScenarioConfig& sc, const core::RobotConfig& robot, const HardwareConfig& hw,
                          lcm::LCM* lcm)
     : sc_(sc), hw_(hw), lcm_(lcm), T_(sc.sample_period_s), clock_(sc.sample_period_s) {
-  // The backend tags the IMU sample of frame k as sample k; a transport delay would need the
-  // board's counter mapped to samples (docs/hardware.md, "what is left").
-  if (sc.sim.imu.delay_ms != 0)
-    throw std::runtime_error(sc.file + ": sim.imu.delay_ms = " + std::to_string(sc.sim.imu.delay_ms) +
-                             ": the EtherCAT emulator models no IMU transport delay (expected 0)");
-  if (!sc.sim.faults.imu_drop_start_s.empty() || !sc.sim.faults.nan_imu_s.empty() ||
-      !sc.sim.faults.nan_joints_s.empty() || !sc.sim.faults.nan_encoders_s.empty())
-    throw std::runtime_error(sc.file + ": sim.faults: the sim backend's sensor drills are not carried over the "
-                             "bus; inject bus faults with --at / --control instead");
+  // The sim backend's sensor models and drills act as on the sim backend, in the board's and the
+  // drives' terms: the IMU transport delay (sim.imu.delay_ms) is the board's (the sample in frame k
+  // was measured delay earlier; the bridge must be told the same, imu.delay_ms of the hardware
+  // config), an IMU burst drop leaves the board's counter and values as they were, a NaN IMU goes
+  // out as float NaN, a NaN encoder as a position glitch (slaves.cpp). A NaN joint torque has no
+  // meaning on the bus (the drive's current is an integer): refused.
+  if (!sc.sim.faults.nan_joints_s.empty())
+    throw std::runtime_error(sc.file + ": sim.faults.nan_joints_s: a NaN current cannot come over the bus (an "
+                             "int16 per mille); use sim.faults.nan_encoders_s (a position glitch) instead");
   if (std::abs(T_ - hw.cycle_time_s) > 1e-9)
     throw std::runtime_error(sc.file + ": sample_period_s " + std::to_string(T_) + " s differs from bus.cycle_time_ms of " +
                              hw.file);
@@ -54,6 +54,7 @@ void MujocoPlant::step(double, const PlantInput& in) {
   if (!started_) {
     // Sample 0 is the first frame after the one that found every drive enabled.
     if (!armed_) {
+      ++out_.imu_samples;  // at rest before the world starts, one sample per frame
       armed_ = in.enabled[0] && in.enabled[1] && in.enabled[2];
       return;
     }
@@ -69,7 +70,10 @@ void MujocoPlant::step(double, const PlantInput& in) {
     out_.q_rad[i] = meas_.q_a_rad[i];
     out_.tau_Nm[i] = meas_.tau_m_Nm[i];
   }
-  if (meas_.imu) set_imu(meas_.f_S_mps2, meas_.omega_S_radps);
+  if (meas_.imu) {
+    set_imu(meas_.f_S_mps2, meas_.omega_S_radps);
+    ++out_.imu_samples;
+  }
   if (lcm_) {
     sim_->truth(k, truth_);
     truth_.utime = clock_.utime(k);

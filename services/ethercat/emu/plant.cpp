@@ -15,6 +15,7 @@ void FirstOrderPlant::step(double dt_s, const PlantInput& in) {
     qd_[i] += dt_s * qdd_[i];  // semi-implicit Euler
     q_[i] += dt_s * qd_[i];
   }
+  ++imu_samples_;  // one IMU sample per step
 }
 
 PlantOutput FirstOrderPlant::output() const {
@@ -23,6 +24,7 @@ PlantOutput FirstOrderPlant::output() const {
   o.tau_Nm = tau_;
   o.acc_mps2 = {0.0, 0.0, p_.g_mps2};
   o.gyro_radps = {0.0, 0.0, (qd_[0] + qd_[1] + qd_[2]) / 3.0};
+  o.imu_samples = imu_samples_;
   return o;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 
 namespace reflex::ethercat::emu {
 
@@ -17,6 +18,9 @@ struct PlantOutput {
   std::array<double, 3> tau_Nm{};          // torque the drives actually produce (measured current)
   std::array<double, 3> acc_mps2{};        // IMU, sensor frame, gravity included
   std::array<double, 3> gyro_radps{};
+  // IMU samples the sensor has handed to the board so far (the board's counter): it does not
+  // move for a sample that never reached the board (sim.faults.imu_drop_*).
+  std::uint32_t imu_samples = 0;
 };
 
 class Plant {
@@ -47,6 +51,7 @@ class FirstOrderPlant : public Plant {
  private:
   Params p_;
   std::array<double, 3> q_{}, qd_{}, qdd_{}, tau_{};
+  std::uint32_t imu_samples_ = 0;
 };
 
 }  // namespace reflex::ethercat::emu

@@ -180,6 +180,14 @@ std::uint16_t Slave::check_transition(std::uint8_t from, std::uint8_t to) {
   return 0;
 }
 
+void Slave::fall_back(std::uint8_t state, std::uint16_t code) {
+  // What a slave does on a local error (e.g. its sync manager watchdog, code 0x001B): it goes
+  // down on its own and sets the error flag; the master must acknowledge before it goes up.
+  if (state >= al_state()) return;
+  mem_[kRegAlStatus] = static_cast<std::uint8_t>(state | 0x10);
+  put_u16(&mem_[kRegAlCode], code);
+}
+
 void Slave::al_control(std::uint16_t v) {
   const std::uint8_t req = v & 0x0F;
   const bool ack = (v & 0x10) != 0;
@@ -220,10 +228,13 @@ int Slave::logical(std::uint8_t cmd, std::uint32_t laddr, std::uint8_t* data, in
       const int p = phys + static_cast<int>(a - lstart);
       if (p >= kMemBytes) break;
       std::uint8_t& d = data[a - laddr];
-      // Inputs are valid from SAFE-OP, outputs are taken in OP only (the working counter
-      // tells the master which).
+      // The slave enables its process-data sync managers from SAFE-OP on: the ESC then
+      // reads inputs and takes the outputs into SM2 and counts both in the working counter;
+      // the application acts on the outputs in OP only (SAFE-OP keeps them safe; the master
+      // sends valid outputs before it requests OP, ETG.1000.6). So a slave that falls back
+      // from OP to SAFE-OP leaves the working counter full: only its AL status tells.
       if ((type & 0x01) && can_read && al_state() >= kSafeOp) { d = mem_[p]; did_read = true; }
-      if ((type & 0x02) && can_write && al_state() == kOp) { mem_[p] = d; did_write = true; }
+      if ((type & 0x02) && can_write && al_state() >= kSafeOp) { mem_[p] = d; did_write = true; }
     }
   }
   return (did_read ? 1 : 0) + (did_write ? 2 : 0);
@@ -357,7 +368,16 @@ void EmuDrive::update_inputs() {
   const PlantOutput o = plant_->output();
   std::uint8_t* tx = &mem_[sm_start(3)];
   if (sm_start(3) == 0 || sm_start(3) + l.tx_bytes > kMemBytes) return;
-  if (l.off_pos >= 0) put_i32(tx + l.off_pos, rad_to_increments(scaling_, o.q_rad[joint_]));
+  if (l.off_pos >= 0) {
+    // A non-finite angle from the world is its encoder drill (sim.faults.nan_encoders_s): an
+    // integer position cannot be NaN, so the drive reports what a glitching encoder does, a jump
+    // of half a motor turn, for that sample.
+    std::int32_t pos = rad_to_increments(scaling_, std::isfinite(o.q_rad[joint_]) ? o.q_rad[joint_] : 0.0);
+    if (std::isfinite(o.q_rad[joint_])) last_pos_ = pos;
+    else pos = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_pos_) +
+                                         static_cast<std::uint32_t>(scaling_.increments_per_rev / 2));
+    put_i32(tx + l.off_pos, pos);
+  }
   if (l.off_cur >= 0) {
     const double pm = std::round(scaling_.sign * o.tau_Nm[joint_] / scaling_.nm_per_permille());
     put_i16(tx + l.off_cur, static_cast<std::int16_t>(std::clamp(pm, -32767.0, 32767.0)));
@@ -509,13 +529,14 @@ void EmuImu::update_inputs() {
     in.acc[i] = static_cast<float>(o.acc_mps2[i]);
     in.gyro[i] = static_cast<float>(o.gyro_radps[i]);
   }
+  // The board's counter counts the samples its sensor delivered (a sample that never reached
+  // the board leaves it, and the values, as they were); a stall freezes it.
+  if (!stalled_) counter_ = kCounterBase + o.imu_samples;
   in.counter = counter_;
   pack(ImuLayout{}, in, &mem_[sm_start(1)]);
 }
 
-void EmuImu::take_outputs(double) {
-  if (!stalled_ && al_state() >= kSafeOp) ++counter_;
-}
+void EmuImu::take_outputs(double) {}
 
 // ---------------------------------------------------------------------------------------------
 
@@ -524,12 +545,14 @@ bool Bus::process(std::uint8_t* frame, int len, double dt_s) {
   const std::uint16_t hdr = get_u16(frame + 14);
   if ((hdr >> 12) != 1) return false;  // EtherCAT commands
   const int end = std::min(len, 16 + (hdr & 0x07FF));
-  // First pass: is there process data in this frame (and nothing but)?
+  // First pass: is there process data in this frame (and nothing but it and register reads
+  // without side effects: the master's AL status reads travel with the process data)?
   bool pd = false, only_logical = true;
   for (int p = 16; p + 12 <= end;) {
     const std::uint8_t cmd = frame[p];
     const int dlen = get_u16(frame + p + 6) & 0x07FF;
-    if (cmd >= 10 && cmd <= 12) pd = true; else only_logical = false;
+    const bool reg_read = (cmd == 1 || cmd == 4 || cmd == 7) && get_u16(frame + p + 4) + dlen <= 0x0400;
+    if (cmd >= 10 && cmd <= 12) pd = true; else if (!reg_read) only_logical = false;
     if (!(get_u16(frame + p + 6) & 0x8000)) break;
     p += 10 + dlen + 2;
   }

@@ -55,6 +55,10 @@ class Slave {
   // Logical (FMMU) access; returns the working counter increment (1 read, 2 write, 3 both).
   int logical(std::uint8_t cmd, std::uint32_t laddr, std::uint8_t* data, int len);
 
+  // Fault injection: the slave leaves its state for `state` (lower) on its own, with the AL
+  // error flag and `code` (the master reads both from 0x0130 / 0x0134).
+  void fall_back(std::uint8_t state, std::uint16_t code);
+
   // Process data hooks around one frame with logical datagrams.
   virtual void update_inputs() {}
   virtual void take_outputs(double dt_s) {}
@@ -121,6 +125,7 @@ class EmuDrive : public Slave {
   std::uint16_t prev_cw_ = 0;
   bool fault_ = false, fault_persists_ = false;
   int quick_stop_cycles_ = 0;
+  std::int32_t last_pos_ = 0;  // the last plausible position sent [increments]
 };
 
 // The EasyCAT IMU: no mailbox, TxPDO 0x1A00 on SM1 described in its SII.
@@ -132,8 +137,10 @@ class EmuImu : public Slave {
   void set_stalled(bool s) { stalled_ = s; }
 
  private:
+  // The board counts from power-up, not from the master's start: no sample number in it.
+  static constexpr std::uint32_t kCounterBase = 7000;
   const Plant* plant_;
-  std::uint32_t counter_ = 0;
+  std::uint32_t counter_ = kCounterBase;
   bool stalled_ = false;
 };
 

@@ -2,14 +2,19 @@
 
 #include <fcntl.h>
 #include <net/if.h>
+#include <poll.h>
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <sstream>
 
 extern "C" {
 #include "ethercat.h"
+// Defined (not static) in SOEM's Linux nicdrv.c, not declared in its header: one read of the
+// socket, the frame stored by its index.
+int ecx_inframe(ecx_portt* port, uint8 idx, int stacknumber);
 }
 
 namespace reflex::ethercat {
@@ -108,6 +113,19 @@ int assign_pdos(ecx_contextt* ctx, uint16 slave) {
 }
 
 }  // namespace
+
+const char* al_state_text(std::uint16_t s) {
+  switch (s & 0x0F) {
+    case EC_STATE_INIT: return "INIT";
+    case EC_STATE_PRE_OP: return "PRE-OP";
+    case EC_STATE_BOOT: return "BOOT";
+    case EC_STATE_SAFE_OP: return "SAFE-OP";
+    case EC_STATE_OPERATIONAL: return "OP";
+    default: return "unknown";
+  }
+}
+
+const char* al_code_text(std::uint16_t code) { return ec_ALstatuscode2string(code); }
 
 Master::Master(HardwareConfig cfg) : impl_(std::make_unique<Impl>()), cfg_(std::move(cfg)) {
   impl_->cfg = &cfg_;
@@ -223,13 +241,73 @@ void Master::start(const std::string& interface) {
   last_good_s_ = monotonic_s();
 }
 
+namespace {
+
+std::int64_t mono_ns() {
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
+}
+
+// Waits up to timeout_us for the frame of `idx` without SOEM's blocking read: SOEM's socket has
+// SO_RCVTIMEO = 1 us, which the kernel rounds up to a timer tick (4 ms at HZ=250), and its
+// receive loop reads more than once, so a lost frame cost 10-12 ms (docs/ethercat.md,
+// "Findings"). Here the socket is only read when ppoll() says a frame (or an error) is there,
+// so the read never blocks and a lost frame costs the timeout. The socket itself stays as SOEM
+// set it up (its own start-up exchanges keep their timing).
+int wait_frame(ecx_portt& port, uint8 idx, int timeout_us) {
+  const std::int64_t deadline = mono_ns() + static_cast<std::int64_t>(timeout_us) * 1000;
+  pollfd p{port.sockhandle, POLLIN, 0};
+  for (;;) {
+    const std::int64_t left = std::max<std::int64_t>(0, deadline - mono_ns());
+    timespec ts{static_cast<time_t>(left / 1000000000LL), static_cast<long>(left % 1000000000LL)};
+    const int r = ppoll(&p, 1, &ts, nullptr);
+    if (r > 0) {
+      const int w = ecx_inframe(&port, idx, 0);  // readable: does not wait
+      if (w > EC_NOFRAME) return w;
+      continue;  // another frame (a late one), or a socket error now cleared
+    }
+    if (r == 0 || left == 0) return EC_NOFRAME;
+  }
+}
+
+}  // namespace
+
 BusInputs Master::exchange(const std::array<DriveOutputs, kNumDrives>& out) {
   BusInputs in;
-  auto& ctx = impl_->ctx;
+  auto& port = impl_->port;
+  const ec_groupt& g = impl_->groups[0];
   for (const auto& d : cfg_.drives) pack(d.layout, out[d.joint], impl_->slaves[d.position].outputs);
-  ecx_send_processdata(&ctx);
-  in.wkc = ecx_receive_processdata(&ctx, EC_TIMEOUTRET);
-  if (in.wkc == EC_NOFRAME) in.wkc = -1;
+  // One frame: the process image (LRW over the group's logical window, as SOEM's own
+  // send_processdata builds it) and, behind it, each slave's AL status and code (FPRD 0x0130,
+  // 6 bytes), so a slave out of OP is seen in the cycle it happens.
+  const uint16 len = static_cast<uint16>(g.Obytes + g.Ibytes);
+  const uint8 idx = ecx_getindex(&port);
+  ecx_setupdatagram(&port, &port.txbuf[idx], EC_CMD_LRW, idx, LO_WORD(g.logstartaddr), HI_WORD(g.logstartaddr), len,
+                    impl_->iomap);
+  const int n = impl_->slavecount;
+  std::array<uint16, kMaxSlaves> al_off{};
+  std::uint8_t zero[6] = {};
+  for (int i = 1; i <= n && i <= kMaxSlaves; ++i)
+    al_off[i - 1] = ecx_adddatagram(&port, &port.txbuf[idx], EC_CMD_FPRD, idx, i < n && i < kMaxSlaves,
+                                    impl_->slaves[i].configadr, ECT_REG_ALSTAT, sizeof zero, zero);
+  const std::int64_t t0 = mono_ns();
+  int w = EC_NOFRAME;
+  if (ecx_outframe_red(&port, idx) >= 0) w = wait_frame(port, idx, kReceiveTimeout_us);
+  in.rx_us = static_cast<int>((mono_ns() - t0) / 1000);
+  if (w > EC_NOFRAME) {
+    const std::uint8_t* rx = port.rxbuf[idx];
+    std::memcpy(impl_->iomap, rx + EC_HEADERSIZE, len);
+    in.wkc = rx[EC_HEADERSIZE + len] | (rx[EC_HEADERSIZE + len + 1] << 8);
+    for (int i = 1; i <= n && i <= kMaxSlaves; ++i) {
+      const std::uint8_t* a = rx + al_off[i - 1];
+      AlStatus& st = in.al[i - 1];
+      st.status = static_cast<std::uint16_t>(a[0] | (a[1] << 8));
+      st.code = static_cast<std::uint16_t>(a[4] | (a[5] << 8));
+      st.answered = (a[6] | (a[7] << 8)) == 1;
+    }
+  }
+  ecx_setbufstat(&port, idx, EC_BUF_EMPTY);
   for (const auto& d : cfg_.drives) in.drives[d.joint] = unpack_drive(d.layout, impl_->slaves[d.position].inputs);
   in.imu = unpack_imu(cfg_.imu.layout, impl_->slaves[cfg_.imu.position].inputs);
   return in;
@@ -261,6 +339,13 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
   const BusInputs in = exchange(out);
   s.wkc = in.wkc;
   s.ok = in.wkc == expected_wkc_;
+  if (in.wkc >= 0)
+    for (int i = 1; i <= impl_->slavecount && i <= kMaxSlaves; ++i)
+      if (!in.al[i - 1].op()) {
+        s.al_position = i;
+        s.al = in.al[i - 1];
+        break;
+      }
   s.torque_enabled = true;
   for (int j = 0; j < kNumDrives; ++j) {
     const auto& d = cfg_.drives[j];
@@ -291,8 +376,9 @@ JointSample Master::cycle(const std::array<double, kNumDrives>& tau_Nm) {
   }
   if (s.ok) {
     for (int j = 0; j < kNumDrives; ++j) {
-      if (have_q_ && !overspeed_[j] &&
-          std::abs(s.q_rad[j] - q_prev_[j]) > cfg_.drives[j].speed_limit_radps * cfg_.cycle_time_s) {
+      s.step_rad[j] = have_q_ ? s.q_rad[j] - q_prev_[j] : 0.0;
+      s.step_exceeded[j] = have_q_ && std::abs(s.step_rad[j]) > cfg_.drives[j].speed_limit_radps * cfg_.cycle_time_s;
+      if (s.step_exceeded[j] && !overspeed_[j]) {
         overspeed_[j] = true;
         for (auto& q : seq_) q.request(DriveRequest::QuickStop);
         cw_.fill(cw::kQuickStop);

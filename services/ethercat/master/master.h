@@ -24,11 +24,28 @@ class MasterError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// [us] how long one exchange waits for its frame (SOEM's EC_TIMEOUTRET): the emulator's answer
+// on the loaded 2-core machine takes up to ~2 ms at worst (docs/ethercat.md, "Benchmark").
+inline constexpr int kReceiveTimeout_us = 2000;
+
+// AL state of one slave as its ESC reports it (0x0130 AL status, 0x0134 AL status code).
+struct AlStatus {
+  std::uint16_t status = 0;  // state in bits 0-3, error flag bit 4
+  std::uint16_t code = 0;
+  bool answered = false;     // the register read came back with working counter 1
+  bool op() const { return answered && (status & 0x1F) == 0x08; }
+};
+
 // One cycle's raw exchange.
 struct BusInputs {
-  int wkc = -1;  // working counter of the process data frame (-1: no frame came back)
+  int wkc = -1;  // working counter of the process data (LRW) datagram (-1: no frame came back)
   std::array<DriveInputs, kNumDrives> drives{};
   ImuInputs imu{};
+  // Every slave's AL status, read in the same frame (FPRD 0x0130, 6 bytes, one per slave): a
+  // slave that falls back to SAFE-OP keeps the working counter full (it still takes outputs
+  // into its sync manager), so only this tells. Index: bus position - 1.
+  std::array<AlStatus, kMaxSlaves> al{};
+  int rx_us = 0;  // [us] from the frame's send to its return (or to giving up)
 };
 
 // One cycle at the joints, in SI units.
@@ -41,12 +58,25 @@ struct JointSample {
   std::array<bool, kNumDrives> saturated{};
   bool torque_enabled = false;           // every drive in operation enabled
   ImuSample imu{};
+  // The first slave (in bus order) not in OP or with the AL error flag (0: all in OP), with its
+  // AL status and code as read in this frame. Not set for a lost frame.
+  int al_position = 0;
+  AlStatus al{};
   bool imu_fresh = false;                // the counter moved since the last cycle
   bool imu_stalled = false;              // unchanged for imu.counter_stall_cycles cycles
   // Latched until the next request(Enable); each one has requested a quick stop of all drives.
   bool watchdog_expired = false;         // no valid exchange for bus.watchdog_ms
   std::array<bool, kNumDrives> overspeed{};  // |dq/dt| over the drive's limits.speed_radps
+  // This cycle's position step beyond limits.speed_radps x cycle (not latched): an overspeed or
+  // an implausible encoder value (a glitch); step_rad is the step [rad].
+  std::array<bool, kNumDrives> step_exceeded{};
+  std::array<double, kNumDrives> step_rad{};
 };
+
+// "INIT", "PRE-OP", "BOOT", "SAFE-OP", "OP" or "unknown" for AL status bits 0-3 (static text).
+const char* al_state_text(std::uint16_t status);
+// The AL status code's meaning (ETG.1000.6; static text, from SOEM's table).
+const char* al_code_text(std::uint16_t code);
 
 class Master {
  public:

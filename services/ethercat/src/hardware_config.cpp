@@ -184,6 +184,7 @@ ImuSlave read_imu(Reader& r) {
   m.acc_axis = read_axes(r, "acc_axis");
   m.gyro_axis = read_axes(r, "gyro_axis");
   r.get_range("counter_stall_cycles", m.counter_stall_cycles, 1, 10000);
+  r.get_range("delay_ms", m.delay_ms, 0, 50);
   r.finish();
   return m;
 }

@@ -15,6 +15,7 @@
 namespace reflex::ethercat {
 
 constexpr int kNumDrives = 3;  // one per active joint of the 3-RRR bench
+constexpr int kMaxSlaves = kNumDrives + 1;  // the three drives and the IMU
 
 struct Identity {
   std::uint32_t vendor = 0;
@@ -56,6 +57,9 @@ struct ImuSlave {
   std::array<int, 3> acc_axis{1, 2, 3};
   std::array<int, 3> gyro_axis{1, 2, 3};
   int counter_stall_cycles = 10; // counter unchanged this many cycles -> IMU fault
+  // [ms] the board's transport delay: the sample that comes with frame k was measured this long
+  // before it (a whole number of cycles; the paper: 3-4 ms). The backend stamps it k - delay.
+  int delay_ms = 0;
   ImuLayout layout;              // derived from tx
 };
 
