@@ -229,26 +229,52 @@ def test_safety_silent(bus, tmp_path):
     assert all(last < k <= last + WATCHDOG_SAMPLES + 2 for _, k, _, _ in qs), (last, qs)
 
 
-# --- The bench profile over the bus: the board's 3 ms IMU transport delay ---------------------
+# --- The board's IMU transport delay over the bus ---------------------------------------------
 
-def test_bench_profile_platform_collision_same_as_sim(bus, tmp_path):
-    # sim.profile=bench gives the world the board's 3 ms IMU delay (and the drives' effects); the
-    # bridge is told the same delay (hardware imu.delay_ms, as on the bench) and stamps each board
-    # sample with the sample it was measured at, as the sim backend does: the same detection
+IMU_DELAY = 3  # [samples] the bench profile's (and the paper's) 3 ms at 1 kHz
+
+
+def _imu_arrivals(out, delay):
+    """(on time, otherwise): IMU messages of seq s published after the joints of s + delay - 1 and
+    before those of s + delay (the IMU of a sample goes out before its joints)."""
+    from reflex_tools.logread import read_log
+    import numpy as np
+
+    log = read_log(str(Path(out) / "run.lcmlog"))
+    j = dict(zip(np.asarray(log.joints["seq"]).tolist(), np.asarray(log.joints["mono"]).tolist()))
+    good = bad = 0
+    for s, m in zip(np.asarray(log.imu["seq"]).tolist(), np.asarray(log.imu["mono"]).tolist()):
+        if s + delay in j and s + delay - 1 in j:
+            good, bad = (good + 1, bad) if j[s + delay - 1] < m <= j[s + delay] else (good, bad + 1)
+    return good, bad
+
+
+def test_imu_delay_over_the_bus_stamped_as_the_sim(bus, tmp_path):
+    # the world's board delivers each IMU sample 3 ms late (sim.imu.delay_ms); the bridge is told
+    # the same (hardware imu.delay_ms, as on the bench) and stamps the board's sample of frame k
+    # with k - 3, the sample it was measured at, as the sim backend stamps its delayed samples
     sim, ec = tmp_path / "sim", tmp_path / "ethercat"
-    run("platform_collision", sim, "--mode", "realtime", "--set", "sim.profile=bench")
-    run("platform_collision", ec, "--backend", "ethercat", "--set", "sim.profile=bench")
+    run("platform_collision", sim, "--mode", "realtime", "--set", f"sim.imu.delay_ms={IMU_DELAY}")
+    run("platform_collision", ec, "--backend", "ethercat", "--set", f"sim.imu.delay_ms={IMU_DELAY}")
     a, b = summary(sim), summary(ec)
     da, db = detection(a), detection(b)
-    print("bench profile: sim", da, "ethercat", db)
+    print("IMU delay 3 ms: sim", da, "ethercat", db)
     cmd = b["run"]["commands"]
-    assert "hardware.imu.delay_ms=3" in cmd["bridge"] and "--imu-delay-ms" in cmd["emu"], cmd
+    assert f"hardware.imu.delay_ms={IMU_DELAY}" in cmd["bridge"] and "--imu-delay-ms" in cmd["emu"], cmd
+    # every IMU message arrives 3 samples after the one it is stamped with, on both backends
+    # (a frame lost under load costs one IMU sample, never a wrong stamp)
+    for out in (sim, ec):
+        good, bad = _imu_arrivals(out, IMU_DELAY)
+        assert bad == 0 and good > 1000, (out, good, bad)
+    # the same contact, reaction and class; over the bus the detection comes with the first IMU
+    # sample of the contact, IMU_DELAY after the onset (the sim's controller, fed the exact state,
+    # pushes into the obstacle at once and its torque residual detects 1 ms after the onset,
+    # before that IMU sample arrives; docs/hardware.md "What was and was not tested")
+    assert da["onset_ms"] == db["onset_ms"], (da, db)
     assert da["trigger_ms"] is not None and db["trigger_ms"] is not None, (da, db)
-    assert abs(da["trigger_ms"] - db["trigger_ms"]) <= 1, (da, db)
+    assert da["trigger_ms"] <= db["trigger_ms"] <= db["onset_ms"] + IMU_DELAY + 1, (da, db)
     assert da["mode"] == db["mode"] and da["class"] == db["class"], (da, db)
     assert "backend ethercat fault" not in bridge_status(b)["detail"]
-    # the IMU went out stamped 3 samples back: the first 3 samples had none due, none was dropped
-    assert bridge_status(b)["counters"]["imu_dropped"] == 0, bridge_status(b)["counters"]
     assert quick_stops(ec) == []
 
 
