@@ -1,8 +1,9 @@
 # The IMES bench's EtherCAT bus as the master expects to find it (docs/ethercat.md).
 # Identities and PDO layouts: the authors' EtherLab slave configurations (Kollmorgen S300/S700 in
-# current control, the EasyCAT IMU). Bus positions, drive scaling and the IMU's units and axes are
-# not published: the values marked BENCH are placeholders to be confirmed on the bench (drive
-# parameters; a static gravity check for the IMU) before the first enable.
+# current control, the EasyCAT IMU: entry types and order). Bus positions, drive scaling, the IMU's
+# axis order, units and signs and its delay are not published: the values marked BENCH are
+# placeholders to be confirmed on the bench (reflex-ethercat-check for the positions; drive
+# parameters; a static gravity check and a delay measurement for the IMU) before the first enable.
 bus:
   interface: eth1          # the EtherCAT port of the real-time PC (BENCH)
   cycle_time_ms: 1.0       # the paper's 1 kHz

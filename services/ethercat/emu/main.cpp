@@ -201,6 +201,10 @@ int main(int argc, char** argv) {
                      expect_delay_ms, sc.sim.imu.delay_ms, scenario_path.c_str());
         return 2;
       }
+      if (const std::string why = bus_drill_problem(sc); !why.empty()) {
+        std::fprintf(stderr, "reflex-ethercat-emu: config error: %s\n", why.c_str());
+        return 2;
+      }
       reflex::service::CommonFlags f;
       f.lcm_url = lcm_url;
       f.keys_path = keys_path;

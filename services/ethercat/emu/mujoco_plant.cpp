@@ -8,6 +8,13 @@
 
 namespace reflex::ethercat::emu {
 
+std::string bus_drill_problem(const robot::ScenarioConfig& sc) {
+  if (!sc.sim.faults.nan_joints_s.empty())
+    return sc.file + ": sim.faults.nan_joints_s: a NaN current cannot come over the bus (an int16 per mille); use "
+                     "sim.faults.nan_encoders_s (a position glitch) instead";
+  return "";
+}
+
 MujocoPlant::MujocoPlant(const robot::ScenarioConfig& sc, const core::RobotConfig& robot, const HardwareConfig& hw,
                          lcm::LCM* lcm)
     : sc_(sc), hw_(hw), lcm_(lcm), T_(sc.sample_period_s), clock_(sc.sample_period_s) {
@@ -17,9 +24,7 @@ MujocoPlant::MujocoPlant(const robot::ScenarioConfig& sc, const core::RobotConfi
   // config), an IMU burst drop leaves the board's counter and values as they were, a NaN IMU goes
   // out as float NaN, a NaN encoder as a position glitch (slaves.cpp). A NaN joint torque has no
   // meaning on the bus (the drive's current is an integer): refused.
-  if (!sc.sim.faults.nan_joints_s.empty())
-    throw std::runtime_error(sc.file + ": sim.faults.nan_joints_s: a NaN current cannot come over the bus (an "
-                             "int16 per mille); use sim.faults.nan_encoders_s (a position glitch) instead");
+  if (const std::string why = bus_drill_problem(sc); !why.empty()) throw std::runtime_error(why);
   if (std::abs(T_ - hw.cycle_time_s) > 1e-9)
     throw std::runtime_error(sc.file + ": sample_period_s " + std::to_string(T_) + " s differs from bus.cycle_time_ms of " +
                              hw.file);

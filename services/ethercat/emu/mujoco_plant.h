@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "plant.h"
@@ -32,6 +33,9 @@
 namespace reflex::ethercat::emu {
 
 using core::Vec3;
+
+// "" if the scenario's sensor drills can run over the bus, else why not (file, key, what instead).
+std::string bus_drill_problem(const robot::ScenarioConfig& sc);
 
 class MujocoPlant : public Plant {
  public:
