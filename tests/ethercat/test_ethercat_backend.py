@@ -6,9 +6,11 @@ veth pair in the run's private namespace, realtime.
   backend in realtime mode (both summaries from their own recordings).
 - Fault drills through the emulator, each ending with the drives' quick-stop controlword seen by
   the emulator within the configured time in its own sample time, and a latched STOP / FAULT with
-  the reason on the bridge's status: link down, 5 frames dropped in a row, a drive fault, a wrong
-  identity at start-up (clear start-up error, the drives never enabled), an IMU counter stall,
-  the safety service killed.
+  the reason on the bridge's status: link down, 5 frames dropped in a row, a drive fault, a slave
+  falling back to SAFE-OP (full working counter) or PRE-OP, a wrong identity at start-up (clear
+  start-up error, the drives never enabled), an IMU counter stall, the safety service killed.
+- The board's IMU transport delay over the bus (stamped as the sim backend stamps it) and the sim's
+  sensor drills through the emulator (IMU burst and stall, NaN encoder, NaN IMU).
 Skipped, with the reason, only where namespaces / veth pairs / raw sockets are not permitted.
 """
 import json

@@ -9,11 +9,14 @@
 // (a real controller sees its bus one cycle late; the sim backend gives it the exact state).
 //
 // Fail-safe on the robot side, each latched as FAULT with the reason (the loop then brakes and
-// calls quick_stop): a frame back with the wrong working counter (a slave left OP or dropped
+// calls quick_stop): a slave not in OP (its AL status, read in every frame: a slave in SAFE-OP
+// leaves the working counter full), a frame back with the wrong working counter (a slave dropped
 // off), bus.max_lost_frames frames lost in a row, the master's wall-time watchdog, a drive in
-// fault or out of operation enabled, overspeed, the IMU counter unchanged for
+// fault or out of operation enabled, a position step beyond the speed limit (overspeed or an
+// implausible encoder value: published as NaN), the IMU counter unchanged for
 // imu.counter_stall_cycles, forward kinematics that cannot follow the encoders. quick_stop
 // sends the drives' quick stop with the next frame and disables them once they are at rest.
+// The IMU sample of frame k is stamped k - imu.delay_ms (the board's transport delay).
 #pragma once
 
 #include <array>
