@@ -291,10 +291,8 @@ BusInputs Master::exchange(const std::array<DriveOutputs, kNumDrives>& out) {
   for (int i = 1; i <= n && i <= kMaxSlaves; ++i)
     al_off[i - 1] = ecx_adddatagram(&port, &port.txbuf[idx], EC_CMD_FPRD, idx, i < n && i < kMaxSlaves,
                                     impl_->slaves[i].configadr, ECT_REG_ALSTAT, sizeof zero, zero);
-  const std::int64_t t0 = mono_ns();
   int w = EC_NOFRAME;
   if (ecx_outframe_red(&port, idx) >= 0) w = wait_frame(port, idx, kReceiveTimeout_us);
-  in.rx_us = static_cast<int>((mono_ns() - t0) / 1000);
   if (w > EC_NOFRAME) {
     const std::uint8_t* rx = port.rxbuf[idx];
     std::memcpy(impl_->iomap, rx + EC_HEADERSIZE, len);

@@ -45,7 +45,6 @@ struct BusInputs {
   // slave that falls back to SAFE-OP keeps the working counter full (it still takes outputs
   // into its sync manager), so only this tells. Index: bus position - 1.
   std::array<AlStatus, kMaxSlaves> al{};
-  int rx_us = 0;  // [us] from the frame's send to its return (or to giving up)
 };
 
 // One cycle at the joints, in SI units.
