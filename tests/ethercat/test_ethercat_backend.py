@@ -6,9 +6,11 @@ veth pair in the run's private namespace, realtime.
   backend in realtime mode (both summaries from their own recordings).
 - Fault drills through the emulator, each ending with the drives' quick-stop controlword seen by
   the emulator within the configured time in its own sample time, and a latched STOP / FAULT with
-  the reason on the bridge's status: link down, 5 frames dropped in a row, a drive fault, a wrong
-  identity at start-up (clear start-up error, the drives never enabled), an IMU counter stall,
-  the safety service killed.
+  the reason on the bridge's status: link down, 5 frames dropped in a row, a drive fault, a slave
+  falling back to SAFE-OP (full working counter) or PRE-OP, a wrong identity at start-up (clear
+  start-up error, the drives never enabled), an IMU counter stall, the safety service killed.
+- The board's IMU transport delay over the bus (stamped as the sim backend stamps it) and the sim's
+  sensor drills through the emulator (IMU burst and stall, NaN encoder, NaN IMU).
 Skipped, with the reason, only where namespaces / veth pairs / raw sockets are not permitted.
 """
 import json
@@ -141,10 +143,9 @@ def _fault_end(out, reason_re, state="FAULT"):
     return s
 
 
-# Quarantined (seen once in a full `make test`, passes alone): the emulator logged "link up" and no
-# frame after it, so the quick stop never reached the drives it lists; the bridge had latched the
-# right fault. Open: why the bridge sent no frame after the link returned (docs/ethercat.md).
-@pytest.mark.xfail(strict=False, reason="flaky: no frame after link up in one full-suite run (open)")
+# Once seen failing in a busy full suite (no frame after the link returned): the emulator's poll
+# loop spun on the socket's pending ENETDOWN at SCHED_FIFO above the bridge, which starved the
+# bridge when both were on the pipeline's CPU (docs/ethercat.md, "Findings"); fixed in the emulator.
 def test_link_down(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:link-down 100")
     _fault_end(out, r"backend ethercat fault .*(frames lost in a row|EtherCAT watchdog)")
@@ -153,6 +154,23 @@ def test_link_down(bus, tmp_path):
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
     # no frame reaches the world while the link is down; the first ones after it carry the stop
     assert all(k0 <= k <= k0 + 2 for _, k, _, _ in qs), (k0, qs)
+
+
+@pytest.mark.parametrize("state", ["safeop", "preop"])
+def test_slave_leaves_op(bus, tmp_path, state):
+    # drive 2 falls back on its own (AL error flag, code 0x001B sync manager watchdog). In SAFE-OP
+    # its ESC still takes the outputs: the working counter stays full and only the AL status read
+    # in every frame shows it; in PRE-OP the counter is short as well, the AL status names it first
+    out, _ = _drill(tmp_path, "--bus-fault", f"300:leave-op 2 {state}")
+    name = {"safeop": "SAFE-OP", "preop": "PRE-OP"}[state]
+    _fault_end(out, rf"backend ethercat fault .*drive2 \(position 2\) left OP: AL state {name} with the error flag, "
+                    r"AL status code 0x001b \(.*watchdog.*\)")
+    (cmd, k0, _), = [c for c in commands(out) if c[0].startswith("leave-op")]
+    qs = quick_stops(out)
+    # drive 2 takes no outputs out of OP (it holds them safe, no torque); the others get the quick
+    # stop with the frame after the one that showed the fall-back
+    assert {p for p, *_ in qs} == {1, 3}, qs
+    assert all(k <= k0 + 1 for _, k, _, _ in qs), (k0, qs)
 
 
 def test_five_frames_dropped(bus, tmp_path):
@@ -211,3 +229,102 @@ def test_safety_silent(bus, tmp_path):
     assert s["run"]["exits"]["safety"] == "killed by SIGKILL"
     # watchdog_ms of sample time after the last answer, the stop in the next frame
     assert all(last < k <= last + WATCHDOG_SAMPLES + 2 for _, k, _, _ in qs), (last, qs)
+
+
+# --- The board's IMU transport delay over the bus ---------------------------------------------
+
+IMU_DELAY = 3  # [samples] the bench profile's (and the paper's) 3 ms at 1 kHz
+
+
+def _imu_arrivals(out, delay):
+    """(on time, otherwise): IMU messages of seq s published after the joints of s + delay - 1 and
+    before those of s + delay (the IMU of a sample goes out before its joints)."""
+    from reflex_tools.logread import read_log
+    import numpy as np
+
+    log = read_log(str(Path(out) / "run.lcmlog"))
+    j = dict(zip(np.asarray(log.joints["seq"]).tolist(), np.asarray(log.joints["mono"]).tolist()))
+    good = bad = 0
+    for s, m in zip(np.asarray(log.imu["seq"]).tolist(), np.asarray(log.imu["mono"]).tolist()):
+        if s + delay in j and s + delay - 1 in j:
+            good, bad = (good + 1, bad) if j[s + delay - 1] < m <= j[s + delay] else (good, bad + 1)
+    return good, bad
+
+
+def test_imu_delay_over_the_bus_stamped_as_the_sim(bus, tmp_path):
+    # the world's board delivers each IMU sample 3 ms late (sim.imu.delay_ms); the bridge is told
+    # the same (hardware imu.delay_ms, as on the bench) and stamps the board's sample of frame k
+    # with k - 3, the sample it was measured at, as the sim backend stamps its delayed samples
+    sim, ec = tmp_path / "sim", tmp_path / "ethercat"
+    run("platform_collision", sim, "--mode", "realtime", "--set", f"sim.imu.delay_ms={IMU_DELAY}")
+    run("platform_collision", ec, "--backend", "ethercat", "--set", f"sim.imu.delay_ms={IMU_DELAY}")
+    a, b = summary(sim), summary(ec)
+    da, db = detection(a), detection(b)
+    print("IMU delay 3 ms: sim", da, "ethercat", db)
+    cmd = b["run"]["commands"]
+    assert f"hardware.imu.delay_ms={IMU_DELAY}" in cmd["bridge"] and "--imu-delay-ms" in cmd["emu"], cmd
+    # every IMU message arrives 3 samples after the one it is stamped with, on both backends
+    # (a frame lost under load costs one IMU sample, never a wrong stamp)
+    for out in (sim, ec):
+        good, bad = _imu_arrivals(out, IMU_DELAY)
+        assert bad == 0 and good > 1000, (out, good, bad)
+    # the same contact, reaction and class; over the bus the detection comes with the first IMU
+    # sample of the contact, IMU_DELAY after the onset (the sim's controller, fed the exact state,
+    # pushes into the obstacle at once and its torque residual detects 1 ms after the onset,
+    # before that IMU sample arrives; docs/hardware.md "What was and was not tested")
+    assert da["onset_ms"] == db["onset_ms"], (da, db)
+    assert da["trigger_ms"] is not None and db["trigger_ms"] is not None, (da, db)
+    assert da["trigger_ms"] <= db["trigger_ms"] <= db["onset_ms"] + IMU_DELAY + 1, (da, db)
+    assert da["mode"] == db["mode"] and da["class"] == db["class"], (da, db)
+    assert "backend ethercat fault" not in bridge_status(b)["detail"]
+    assert quick_stops(ec) == []
+
+
+# --- The sim's sensor drills through the bus ---------------------------------------------------
+
+def test_imu_burst_drop_over_the_bus(bus, tmp_path):
+    # the board gets no sample for 5 ms: its counter holds, the bridge counts exactly those 5 as
+    # dropped and goes on (as the sim backend: below the estimator's stale limit, no stop)
+    out, _ = _drill(tmp_path, "--fault", "drop:imu@0.3:5")
+    s = summary(out)
+    st = bridge_status(s)
+    assert "fault" not in st["detail"], st
+    assert st["counters"]["imu_dropped"] == 5, st["counters"]
+    assert quick_stops(out) == []
+
+
+def test_imu_stall_over_the_bus(bus, tmp_path):
+    # a 50 ms burst: the board's counter stands still; the backend names it after
+    # imu.counter_stall_cycles (10) and quick-stops the drives (the sim backend's run stops on the
+    # estimator's 20 ms stale limit: here the bus's own check comes first)
+    out, _ = _drill(tmp_path, "--fault", "drop:imu@0.3:50")
+    _fault_end(out, rf"backend ethercat fault .*IMU sample counter unchanged for {STALL_CYCLES} cycles")
+    qs = quick_stops(out)
+    assert {p for p, *_ in qs} == {1, 2, 3}, qs
+    assert all(300 < k <= 300 + STALL_CYCLES + 2 for _, k, _, _ in qs), qs
+
+
+def test_nan_encoder_over_the_bus_is_a_sensor_fault(bus, tmp_path):
+    # the world's NaN encoder (sim.faults.nan_encoders_s) reaches the master as a position glitch
+    # of half a motor turn (an integer cannot be NaN); the backend names it, publishes the sample
+    # as NaN (never as a pose) and quick-stops: a stop, no contact, no RETRACT (as on the sim)
+    out, _ = _drill(tmp_path, "--fault", "nan:encoders@0.3")
+    s = _fault_end(out, r"backend ethercat fault .*drive1 \(position 1\): position step of -?[0-9.]+ rad in one "
+                        r"cycle, .*implausible encoder value")
+    qs = quick_stops(out)
+    assert {p for p, *_ in qs} == {1, 2, 3}, qs
+    assert all(300 <= k <= 302 for _, k, _, _ in qs), qs
+    assert s["isolation"]["predicted"] is None, s["isolation"]
+    from reflex_tools.logread import read_log
+
+    log = read_log(str(out / "run.lcmlog"))
+    assert not log.contacts, log.contacts[:2]
+    assert not any(int(m) in (2, 3) for m in log.safety["mode"]), "a RETRACT / RELEASE was commanded"
+
+
+def test_nan_imu_over_the_bus(bus, tmp_path):
+    # a NaN on the board goes out as a float NaN: the estimator rejects and counts it, as on the sim
+    out, _ = _drill(tmp_path, "--fault", "nan:imu@0.3")
+    s = summary(out)
+    assert s["log"]["status"]["estimator"]["counters"].get("nonfinite_rejected", 0) >= 1
+    assert "fault" not in bridge_status(s)["detail"]
