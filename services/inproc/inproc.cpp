@@ -22,10 +22,6 @@ namespace reflex::inproc {
 
 namespace {
 
-std::string resolve(const std::string& p, const char* fallback, const std::string& source_dir) {
-  return service::resolve_path(p.empty() ? std::string(fallback) : p, source_dir);
-}
-
 std::int64_t clock_us(clockid_t id) {
   timespec ts{};
   clock_gettime(id, &ts);
@@ -120,20 +116,14 @@ void drain(lcm::LCM& lcm) {
 Options load_options(const Files& f, const std::string& src) {
   if (f.scenario.empty()) throw std::runtime_error("no scenario file given (--scenario FILE)");
   Options o;
+  o.bridge = bridge::options_from_flags(f.scenario, f.scenario_sets, f.sim_robot, src);
   o.bridge.lockstep = true;
   o.bridge.max_runtime_s = f.max_runtime_s;
   o.bridge.program = "reflex-inproc";
-  o.bridge.scenario = bridge::load_scenario(service::resolve_path(f.scenario, src), f.scenario_sets);
-  const std::string sim_robot = !f.sim_robot.empty() ? f.sim_robot
-                                : !o.bridge.scenario.robot.empty() ? o.bridge.scenario.robot
-                                                                   : "config/robots/imes_bench_sim.yaml";
-  o.bridge.robot = config::load_robot(service::resolve_path(sim_robot, src));
-  o.model_robot = config::load_robot(resolve(f.model_robot, "config/robots/imes_bench.yaml", src));
-  o.estimator = estimator::load_estimator_config(resolve(f.estimator_config, "config/estimator.yaml", src),
-                                                 f.estimator_sets);
-  o.detector = detector::load_detector_config(resolve(f.detector_config, "config/detector.yaml", src),
-                                              f.detector_sets);
-  o.safety = safety::load_safety_config(resolve(f.safety_config, "config/safety.yaml", src), f.safety_sets);
+  o.model_robot = service::model_robot_from_flag(f.model_robot, src);
+  o.estimator = estimator::estimator_config_from_flags(f.estimator_config, f.estimator_sets, src);
+  o.detector = detector::detector_config_from_flags(f.detector_config, f.detector_sets, src);
+  o.safety = safety::safety_config_from_flags(f.safety_config, f.safety_sets, src);
   o.log_path = f.log_path;
   return o;
 }
@@ -212,31 +202,12 @@ Result run(const Options& opt) {
   return res;
 }
 
-namespace {
-std::string json_str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') {
-      o += '\\';
-      o += ch;
-    } else if (static_cast<unsigned char>(ch) < 0x20) {
-      char b[8];
-      std::snprintf(b, sizeof b, "\\u%04x", ch);
-      o += b;
-    } else {
-      o += ch;
-    }
-  }
-  return o + "\"";
-}
-}  // namespace
-
 std::string stats_json(const Result& r, const std::string& log_path) {
   std::ostringstream js;
   js.precision(12);
-  js << "{\n  \"transport\": \"inproc\",\n  \"file\": " << json_str(log_path)
+  js << "{\n  \"transport\": \"inproc\",\n  \"file\": " << record::json_str(log_path)
      << ",\n  \"complete_file\": " << (r.log_complete ? "true" : "false");
-  if (!r.log_error.empty()) js << ",\n  \"error\": " << json_str(r.log_error);
+  if (!r.log_error.empty()) js << ",\n  \"error\": " << record::json_str(r.log_error);
   js << ",\n  \"events\": " << r.events << ",\n  \"bytes\": " << r.log_bytes
      << ",\n  \"samples\": " << r.samples << ",\n  \"sample_s\": " << r.sample_s
      << ",\n  \"wall_s\": " << r.wall_s << ",\n  \"cpu_s\": " << r.cpu_s
@@ -244,13 +215,13 @@ std::string stats_json(const Result& r, const std::string& log_path) {
      << ",\n  \"bridge_own_us_per_sample\": " << r.bridge_own_us() << ",\n  \"channels\": {";
   bool first = true;
   for (const auto& c : r.channels) {
-    js << (first ? "\n    " : ",\n    ") << json_str(c.channel) << ": " << c.messages;
+    js << (first ? "\n    " : ",\n    ") << record::json_str(c.channel) << ": " << c.messages;
     first = false;
   }
   js << (first ? "}" : "\n  }") << ",\n  \"handlers_us_per_sample\": {";
   first = true;
   for (const auto& c : r.channels) {
-    js << (first ? "\n    " : ",\n    ") << json_str(c.channel) << ": " << r.per_sample_us(c);
+    js << (first ? "\n    " : ",\n    ") << record::json_str(c.channel) << ": " << r.per_sample_us(c);
     first = false;
   }
   js << (first ? "}" : "\n  }") << "\n}\n";

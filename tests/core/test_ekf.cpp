@@ -19,12 +19,7 @@ namespace {
 const Vec3 kG(0.0, 0.0, -9.81);
 constexpr double kPi = 3.14159265358979323846;
 
-ImuMountingConfig mounting(const Vec3& p, const Vec3& euler_deg) {
-  ImuMountingConfig m;
-  m.position_m = p;
-  m.euler_xyz_deg = euler_deg;
-  return m;
-}
+using test::mounting;
 
 // Independent rotation of S relative to E: intrinsic x-y-z = Rx * Ry * Rz (Eigen AngleAxis).
 Mat3 R_E_S_of(const Vec3& euler_deg) {
@@ -167,16 +162,10 @@ template <int NX>
 void converge(bool joseph) {
   // True motion with constant acceleration and a fixed lever arm; noise-free outputs of the same
   // model; the filter starts at rest from a wrong pose and must lock on.
-  EkfConfig cfg;
+  // The paper's Q lets the velocity random-walk by ~3 m/s per sample, which hides a constant
+  // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator.yaml).
+  EkfConfig cfg = NX == 15 ? test::bias_profile() : EkfConfig{};
   cfg.joseph_form = joseph;
-  if (NX == 15) {
-    // The paper's Q lets the velocity random-walk by ~3 m/s per sample, which hides a constant
-    // accelerometer bias; the bias states need the kinematic chain trusted (config/estimator.yaml).
-    cfg.q_pose = Vec3::Constant(1e-12);
-    cfg.q_vel = Vec3::Constant(1e-6);
-    cfg.q_acc = Vec3::Constant(1.0);
-    cfg.r_pose = Vec3(1e-8, 1e-8, 1e-6);
-  }
   const ImuMountingConfig m = mounting(Vec3(0.05, -0.03, -0.1), Vec3(2.8, -5.2, 2.3));
   const Ekf<NX> ekf(cfg, m, kG);
   test::check_constant_acceleration_convergence(ekf, NX == 9 ? 1e-6 : 1e-2);
@@ -196,11 +185,7 @@ TEST_CASE("Joseph and short covariance updates agree for the optimal gain") {
   Ekf<9>::State a, b;
   ekf_j.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), a);
   ekf_s.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), b);
-  EkfMeasurement m;
-  m.has_pose = m.has_imu = true;
-  m.x_E = Vec3(0.11, 0.0, 0.1);
-  m.omega_S_radps = Vec3(0, 0, 0.3);
-  m.f_S_mps2 = Vec3(0.5, 0.2, 9.8);
+  const EkfMeasurement m = test::pose_and_imu(Vec3(0.11, 0.0, 0.1), Vec3(0, 0, 0.3), Vec3(0.5, 0.2, 9.8));
   for (int k = 0; k < 5; ++k) {
     ekf_j.predict(a);
     ekf_s.predict(b);

@@ -2,43 +2,17 @@
 // and the counter is read around add_imu + process_joints after warm-up, for the paper's filter
 // and the 15-state one, EKF and UKF, with a 3-sample IMU delay (re-filtering) and observability
 // every sample; and around the UKF's own predict / update.
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include <catch2/catch.hpp>
 
+#include "alloc_counter.h"
 #include "reflex/core/ukf.h"
 #include "estimator_synth.h"
-
-namespace {
-std::atomic<long> g_allocs{0};
-}
-
-void* operator new(std::size_t n) {
-  ++g_allocs;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, std::align_val_t a) {
-  ++g_allocs;
-  if (void* p = std::aligned_alloc(static_cast<std::size_t>(a), (n + static_cast<std::size_t>(a) - 1) / static_cast<std::size_t>(a) * static_cast<std::size_t>(a))) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+#include "filter_convergence.h"
 
 using namespace reflex::core;
 
 TEST_CASE("counting operator new works (the check can fail)") {
-  const long before = g_allocs.load();
-  auto* v = new std::vector<double>(100);
-  delete v;
-  CHECK(g_allocs.load() - before >= 2);
+  CHECK(reflex::test::allocations_of_a_new_vector() >= 2);
 }
 
 TEST_CASE("no heap allocation per sample in the estimator") {
@@ -56,26 +30,16 @@ TEST_CASE("no heap allocation per sample in the estimator") {
     Estimator gen(robot, cfg);
     const synth::Run warm = synth::simulate(gen, robot, spec, 0.05);
     (void)warm;
-    std::vector<JointSample> js(600);
-    std::vector<ImuSample> im(600);
-    Vec9 q;
-    for (int k = 0; k < 600; ++k) {
-      const auto ts = synth::Rectangle{}.at(k * 1e-3);
-      est.model().inverse_kinematics(ts.x, q);
-      js[k].utime_us = im[k].utime_us = k * 1000;
-      js[k].seq = im[k].seq = k;
-      js[k].q_a_rad = Vec3(q[0], q[3], q[6]);
-      imu_output<double>(ts.x, ts.xd, ts.xdd, robot.imu.position_m,
-                         robot.imu.euler_xyz_deg * synth::kDeg, robot.dynamics.gravity_mps2,
-                         im[k].omega_S_radps, im[k].f_S_mps2);
-    }
+    const synth::Inputs in = synth::noise_free_inputs(robot, 600);
+    const std::vector<JointSample>& js = in.js;
+    const std::vector<ImuSample>& im = in.im;
     StateEstimate out;
     long allocs = 0;
     for (int k = 0; k < 600; ++k) {
-      const long before = g_allocs.load();
+      const long before = reflex::test::allocations();
       if (k >= 3) est.add_imu(im[k - 3]);
       est.process_joints(js[k], out);
-      allocs += g_allocs.load() - before;
+      allocs += reflex::test::allocations() - before;
     }
     INFO("bias states " << bias << " kind " << filter_kind_name(cfg.ekf.kind));
     CHECK(allocs == 0);
@@ -88,20 +52,16 @@ long ukf_allocs() {
   Ukf<NX> ukf({}, RobotConfig::imes_bench().imu, Vec3(0, 0, -9.81));
   FilterState<NX> st;
   ukf.init(Vec3(0.1, 0.0, 0.1), Vec3(0.2, 0.1, 0.3), st);
-  EkfMeasurement m;
-  m.has_pose = m.has_imu = true;
-  m.x_E = Vec3(0.1, 0.0, 0.1);
-  m.omega_S_radps = Vec3(0, 0, 0.3);
-  m.f_S_mps2 = Vec3(0.5, 0.2, 9.8);
+  const EkfMeasurement m = test::pose_and_imu(Vec3(0.1, 0.0, 0.1), Vec3(0, 0, 0.3), Vec3(0.5, 0.2, 9.8));
   EkfMeasurement pose = m, imu = m;
   pose.has_imu = false;
   imu.has_pose = false;
-  const long before = g_allocs.load();
+  const long before = reflex::test::allocations();
   for (int k = 0; k < 100; ++k) {
     ukf.predict(st, 1 + k % 3);
     ukf.update(st, k % 3 == 0 ? m : k % 3 == 1 ? pose : imu);
   }
-  return g_allocs.load() - before;
+  return reflex::test::allocations() - before;
 }
 
 TEST_CASE("no heap allocation in the UKF's predict and update (9 and 15 states, every row subset)") {

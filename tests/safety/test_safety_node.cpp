@@ -59,29 +59,59 @@ reflex::wrench_t wrench(std::int64_t k, double fx) {
   w.n_methods = static_cast<std::int16_t>(w.methods.size());
   return w;
 }
-}  // namespace
 
-TEST_CASE("safety node over memq: one answer per sample, contact reaction, refused reset, timeout",
-          "[safety][service]") {
-  lcm::LCM l("memq://");
-  REQUIRE(l.good());
-  core::SafetyConfig cfg;
-  cfg.reaction_duration_s = 0.01;
-  cfg.stale_wall_lockstep_us = 20000;  // short, so the test need not wait long
-  safety::SafetyNode node(l, cfg, /*lockstep=*/true);
+// A safety node on its own memq instance with a sink for its commands and statuses; step()
+// publishes sample k (joints, then the wrench fx) and dispatches.
+struct Node {
+  lcm::LCM l{"memq://"};
+  std::unique_ptr<safety::SafetyNode> node;
   Sink sink;
-  l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
-  l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
-
   std::int64_t k = 0;
-  auto step = [&](double fx) {
+  explicit Node(const core::SafetyConfig& cfg = {}, bool lockstep = true) {
+    node = std::make_unique<safety::SafetyNode>(l, cfg, lockstep);
+    l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
+    l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
+  }
+  // Publishes the joints of sample k (not dispatched).
+  reflex::joints_t send_joints() {
     const auto j = joints(k);
     l.publish(service::channel::kJoints, &j);
+    return j;
+  }
+  // The node's own deadline check now, then what it published.
+  void tick_now() {
+    node->tick(service::mono_us());
+    drain(l);
+  }
+  // `count` commands so far, the last a STOP answering sample `seq` whose reason names `why`.
+  void require_last_stop(std::size_t count, std::int64_t seq, const char* why) const {
+    REQUIRE(sink.cmds.size() == count);
+    REQUIRE(sink.cmds.back().answers_seq == seq);
+    REQUIRE(sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
+    REQUIRE(sink.cmds.back().reason.find(why) != std::string::npos);
+  }
+  void step(double fx = 1.0) {
+    send_joints();
     const auto w = wrench(k, fx);
     l.publish(service::channel::kWrench, &w);
     drain(l);
     ++k;
-  };
+  }
+};
+}  // namespace
+
+TEST_CASE("safety node over memq: one answer per sample, contact reaction, refused reset, timeout",
+          "[safety][service]") {
+  core::SafetyConfig cfg;
+  cfg.reaction_duration_s = 0.01;
+  cfg.stale_wall_lockstep_us = 20000;  // short, so the test need not wait long
+  Node n(cfg, /*lockstep=*/true);
+  lcm::LCM& l = n.l;
+  REQUIRE(l.good());
+  safety::SafetyNode& node = *n.node;
+  Sink& sink = n.sink;
+  std::int64_t& k = n.k;
+  auto step = [&](double fx) { n.step(fx); };
   for (int i = 0; i < 20; ++i) step(1.0);
   REQUIRE(sink.cmds.size() == 20);
   for (int i = 0; i < 20; ++i) {
@@ -105,8 +135,7 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
   c.contact_class = "clamping";
   {
     // In the pipeline's order: joints k, the contact event describing k, its wrench.
-    const auto j = joints(k);
-    l.publish(service::channel::kJoints, &j);
+    n.send_joints();
     l.publish(service::channel::kContact, &c);
     const auto w = wrench(k, 12.0);
     l.publish(service::channel::kWrench, &w);
@@ -138,8 +167,7 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
 
   // Joints sample without a wrench: answered with STOP after the wall timeout.
   const std::size_t n_before = sink.cmds.size();
-  const auto j = joints(k);
-  l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   drain(l);
   node.tick(service::mono_us());
   drain(l);
@@ -197,25 +225,6 @@ std::int64_t counter(const reflex::status_t& s, const std::string& name) {
     if (s.counter_names[i] == name) return s.counter_values[i];
   return -1;
 }
-struct Node {
-  lcm::LCM l{"memq://"};
-  std::unique_ptr<safety::SafetyNode> node;
-  Sink sink;
-  std::int64_t k = 0;
-  explicit Node(const core::SafetyConfig& cfg = {}, bool lockstep = true) {
-    node = std::make_unique<safety::SafetyNode>(l, cfg, lockstep);
-    l.subscribe(service::channel::kSafety, &Sink::on_cmd, &sink);
-    l.subscribe(service::channel::kStatus, &Sink::on_status, &sink);
-  }
-  void step(double fx = 1.0) {
-    const auto j = joints(k);
-    l.publish(service::channel::kJoints, &j);
-    const auto w = wrench(k, fx);
-    l.publish(service::channel::kWrench, &w);
-    drain(l);
-    ++k;
-  }
-};
 }  // namespace
 
 TEST_CASE("safety node: status counters keep their names and order, each the machine's count",
@@ -250,8 +259,7 @@ TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no
           "[safety][service][faults]") {
   Node n;
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  const auto j = n.send_joints();
   reflex::state_t st{};
   st.utime = j.utime;
   st.answers_seq = n.k;
@@ -284,8 +292,7 @@ TEST_CASE("safety node: answers ahead of the joints are rejected and named in th
           "[safety][service][plausibility]") {
   Node n;
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   // Three samples ahead, before the real answer: beyond what transport reordering explains (up
   // to SafetyNode::kEarlyAhead = 2 ahead is held for its sample; forged answers are stopped by
   // authentication before they get here).
@@ -310,8 +317,7 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
           "[safety][service][deadline]") {
   Node n({}, /*lockstep=*/false);
   for (int i = 0; i < 20; ++i) n.step();
-  const auto j = joints(n.k);
-  n.l.publish(service::channel::kJoints, &j);
+  n.send_joints();
   drain(n.l);
   n.node->tick(service::mono_us());
   REQUIRE(n.sink.cmds.size() == 20);
@@ -320,12 +326,8 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
   REQUIRE(deadline - service::mono_us() > 7000);
   while (service::mono_us() < deadline) {
   }
-  n.node->tick(service::mono_us());
-  drain(n.l);
-  REQUIRE(n.sink.cmds.size() == 21);
-  REQUIRE(n.sink.cmds.back().answers_seq == 20);
-  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
-  REQUIRE(n.sink.cmds.back().reason.find("wall time") != std::string::npos);
+  n.tick_now();
+  n.require_last_stop(21, 20, "wall time");
 
   // A silent joints stream (everything answered): the STOP answers the overdue sample.
   Node m({}, false);
@@ -333,12 +335,8 @@ TEST_CASE("safety node (realtime): its own deadline answers a dead pipeline and 
   const std::int64_t t0 = service::mono_us();
   while (service::mono_us() - t0 < 12000) {
   }
-  m.node->tick(service::mono_us());
-  drain(m.l);
-  REQUIRE(m.sink.cmds.size() == 21);
-  REQUIRE(m.sink.cmds.back().answers_seq == 20);
-  REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
-  REQUIRE(m.sink.cmds.back().reason.find("no joints sample for") != std::string::npos);
+  m.tick_now();
+  m.require_last_stop(21, 20, "no joints sample for");
 }
 
 TEST_CASE("safety node: a wrench that overtakes its joints sample is held, not rejected",
