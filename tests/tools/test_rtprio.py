@@ -4,7 +4,6 @@ wrapped."""
 from __future__ import annotations
 
 import os
-import shutil
 
 import pytest
 
@@ -17,24 +16,50 @@ def specs():
            [ProcSpec("logger", "/bin/lcm-logger", [])]
 
 
-@pytest.mark.skipif(not shutil.which("chrt") or not shutil.which("taskset"), reason="util-linux missing")
 def test_ladder_and_pinning():
+    """The placement is kept beside the command (set in the child by the launcher), so the
+    recorded command stays the service's own argv."""
     s = specs()
     rtprio.apply(s, 20, cpu=1)
     by = {p.name: p for p in s}
-    prio = {}
     for n in rtprio.PIPELINE:
-        p = by[n]
-        assert os.path.basename(p.command) == "taskset"
-        assert p.args[:2] == ["-c", "1"]
-        assert os.path.basename(p.args[2]) == "chrt" and p.args[3] == "-f"
-        assert p.args[5:] == [f"/bin/{n}", "--x"]
-        prio[n] = int(p.args[4])
+        assert by[n].command == f"/bin/{n}" and by[n].args == ["--x"]
+        assert by[n].cpu == 1
     # estimator < detector < safety along the flow; the bridge (the driver) above them all
-    assert [prio[n] for n in ("estimator", "detector", "safety", "bridge")] == [20, 21, 22, 23]
-    assert by["logger"].command == "/bin/lcm-logger"                 # not part of the pipeline
+    assert [by[n].rt_priority for n in ("estimator", "detector", "safety", "bridge")] == [20, 21, 22, 23]
+    assert by["logger"].rt_priority is None and by["logger"].cpu is None   # not part of the pipeline
     rtprio.apply(s, 20, cpu=1)                                       # idempotent
-    assert os.path.basename(by["bridge"].command) == "taskset" and by["bridge"].args[2:4] != ["-c", "1"]
+    assert by["bridge"].rt_priority == 23 and by["bridge"].command == "/bin/bridge"
+    assert rtprio.placement(s) == {n: {"priority": by[n].rt_priority, "cpu": 1} for n in rtprio.PIPELINE}
+
+
+def test_own_argv_strips_legacy_wrappers():
+    """Runs recorded before the placement was kept apart: taskset/chrt in front of the command."""
+    argv = ["/usr/bin/taskset", "-c", "1", "/usr/bin/chrt", "-f", "21", "/b/reflex-detector", "--config", "d.yaml"]
+    assert rtprio.own_argv(argv) == (["/b/reflex-detector", "--config", "d.yaml"], {"priority": 21, "cpu": 1})
+    assert rtprio.own_argv(["/usr/bin/chrt", "-f", "10", "/b/reflex-record", "--out", "x"]) == \
+        (["/b/reflex-record", "--out", "x"], {"priority": 10, "cpu": None})
+    assert rtprio.own_argv(["/b/reflex-safety", "--mode", "realtime"]) == \
+        (["/b/reflex-safety", "--mode", "realtime"], {"priority": None, "cpu": None})
+
+
+def test_placement_is_set_in_the_child():
+    """The launcher's child-side set-up (launch.placement_fn) with the standard library: the CPU
+    always, SCHED_FIFO where permitted (else the child runs at normal priority, no failure)."""
+    import subprocess
+    import sys
+
+    from reflex_tools.launch import placement_fn
+
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    ok, _ = rtprio.sched_fifo_allowed(5)
+    code = "import os; print(os.sched_getscheduler(0) == os.SCHED_FIFO, os.sched_getparam(0).sched_priority, " \
+           "sorted(os.sched_getaffinity(0)))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30,
+                       preexec_fn=placement_fn(5, cpu))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ([str(ok), "5" if ok else "0", f"[{cpu}]"])
+    assert placement_fn(None, None) is None
 
 
 def test_no_priority_changes_nothing():

@@ -1,4 +1,10 @@
-"""The `reflex` command: up, scenario run|suite, report, replay, spy, bench-latency."""
+"""The `reflex` command: up, scenario run|suite|list|compare, report, replay, spy, campaign, config
+merge, bench-latency.
+
+Conventions of every subcommand: `--isolate/--no-isolate` (a private network namespace or the
+current one; the default is per subcommand and named in its --help), `-q/--quiet` and
+`-v/--verbose`, colour only on a terminal and never with NO_COLOR set, exit 0 only when the
+command did what it was asked and every check it makes passed."""
 from __future__ import annotations
 
 import argparse
@@ -10,29 +16,73 @@ from pathlib import Path
 from .paths import REPO
 
 
+# ---- conventions shared by the subcommands (isolation, verbosity, deprecated spellings) ----
+
+class _Deprecated(argparse.Action):
+    """An old spelling kept working but hidden from --help: it warns and sets the new option."""
+
+    def __init__(self, option_strings, dest, new="", value=True, **kw):
+        kw.pop("nargs", None)
+        super().__init__(option_strings, dest, nargs=0, help=argparse.SUPPRESS, **kw)
+        self.new, self.value = new, value
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if os.environ.get("REFLEX_IN_NETNS") != "1":   # once, not again after the re-exec in a namespace
+            print(f"{parser.prog}: warning: {option_string} is deprecated; use {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, self.value)
+
+
+def _add_isolation(p, default: bool, why: str):
+    p.add_argument("--isolate", action=argparse.BooleanOptionalAction, default=default,
+                   help=("run inside a private network namespace (tools/netns-run), or with --no-isolate in "
+                         "the current one and its LCM_DEFAULT_URL; default: "
+                         f"{'--isolate' if default else '--no-isolate'} ({why})"))
+
+
+def _add_verbosity(p):
+    if any("--quiet" in a.option_strings for a in p._actions):
+        return
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress and no report on stdout (warnings and errors still on stderr; "
+                        "the exit status and the output files say how it went)")
+    g.add_argument("-v", "--verbose", action="store_true",
+                   help="more: the services' own output (prefixed), full tracebacks on errors")
+
+
+def _all_parsers(ap):
+    """ap and every subcommand's parser below it (also those added after this module was written)."""
+    yield ap
+    for a in ap._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sp in dict.fromkeys(a.choices.values()):
+                yield from _all_parsers(sp)
+
+
 def _add_run_args(p, with_out=True):
     if with_out:
         p.add_argument("--out", required=True, help="output directory (run.lcmlog, summary.json, logs)")
     p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
-    p.add_argument("--no-isolate", action="store_true",
-                   help="use the current namespace and LCM_DEFAULT_URL instead of a private namespace")
-    p.add_argument("--echo", action="store_true", help="show the services' output (prefixed)")
+    _add_isolation(p, True, "a simulated robot never shares a network with a real one")
+    p.add_argument("--echo", action="store_true", help="show the services' output (prefixed; as --verbose)")
 
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="reflex", description="reflex tooling: launch, scenarios, analysis, "
-                                 "replay, lcm-spy (issue 6). Service executables come from $REFLEX_BIN "
-                                 "(default <repo>/build/bin).")
+                                 "replay, lcm-spy, campaigns, config merge. Service executables come from "
+                                 "$REFLEX_BIN (default <repo>/build/bin). Colour only on a terminal, never "
+                                 "with NO_COLOR set.")
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     up = sub.add_parser("up", help="start the services, each as its own process")
     up.add_argument("launch", nargs="?", default=str(REPO / "config" / "launch" / "sim.yaml"),
                     help="launch file (config/launch/*.yaml; default sim.yaml)")
-    up.add_argument("--isolated", action="store_true", help="run inside a private network namespace")
+    _add_isolation(up, False, "reflex up starts the services on this host's network, e.g. a robot cell")
+    up.add_argument("--isolated", dest="isolate", action=_Deprecated, new="--isolate")
     up.add_argument("--lcm-url", help="LCM URL (default: launch file, then LCM_DEFAULT_URL)")
     up.add_argument("--var", action="append", default=[], metavar="K=V", help="launch-file variable ${K}")
     up.add_argument("--log-dir", help="also write each process's output to DIR/NAME.log")
-    up.add_argument("--keys", help="deployment key file (default $REFLEX_KEYS; --isolated: ephemeral keys)")
+    up.add_argument("--keys", help="deployment key file (default $REFLEX_KEYS; --isolate: ephemeral keys)")
 
     ky = sub.add_parser("keys", help="create a deployment key file (mode 0600) for authenticated messages")
     ky.add_argument("--out", required=True, help="key file to write")
@@ -113,12 +163,23 @@ def parser() -> argparse.ArgumentParser:
                     help="thresholds and false-positive figures from a campaign of contact-free runs "
                          "(e.g. config/campaigns/contact_free_thresholds.yaml: 60 seeds x 12 s) instead "
                          "of one contact_free_rectangle run (docs/campaigns.md)")
-    su.add_argument("--workers", type=int, help="--free-campaign: local pool size (default: the CPU count); "
-                    "on a cluster run it first with `reflex campaign run SPEC --out OUT/free_campaign "
-                    "--scheduler ADDRESS` (the suite then finds its runs done)")
+    su.add_argument("--workers", type=int,
+                    help="the suite's runs on a local pool of N processes (the campaign runner's executor; "
+                         "default: one after the other) and --free-campaign's pool (default there: the CPU "
+                         "count)")
     su.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                     help="identify the robot file the services assume from an excitation run in the same "
                          "profile (reflex-calib dynamics + imu) first (default: on with --profile bench)")
+
+    su.add_argument("--scheduler", metavar="ADDRESS",
+                    help="the suite's runs (contact-free, contact scenarios x seeds) on a Dask distributed "
+                         "scheduler (e.g. tcp://host:8786) through the campaign runner's executor; the run "
+                         "folders must be on a file system the workers share (docs/campaigns.md)")
+    su.add_argument("--transport", choices=["udpm", "inproc"], default="udpm",
+                    help="as for `scenario run`: udpm (default) or inproc (memq://, lockstep, no namespace)")
+
+    ls = ssub.add_parser("list", help="the scenarios: name, contact class, duration (one line each)")
+    ls.add_argument("--dir", help="scenario folder (default $REFLEX_SCENARIO_DIR or config/scenarios)")
 
     cp = ssub.add_parser("compare", help="paper bench, bench profile and ideal profile side by side (two suites)")
     cp.add_argument("--bench", required=True, help="suite directory of `suite --profile bench`")
@@ -143,7 +204,7 @@ def parser() -> argparse.ArgumentParser:
     rl.add_argument("--speed", type=float, action="append",
                     help="lcm-logplayer speed (repeatable; default 1 and 5)")
     rl.add_argument("--detector-config", help="detector config (e.g. new thresholds to tune offline)")
-    rl.add_argument("--no-isolate", action="store_true")
+    _add_isolation(rl, True, "the replayed services must not meet a live pipeline")
     rl.add_argument("--strict-timing", action="store_true",
                     help="keep the safety's joints-vs-wrench sample-lag check (5 ms) as configured")
 
@@ -168,21 +229,47 @@ def parser() -> argparse.ArgumentParser:
     crp.add_argument("dir", help="campaign directory (of campaign run --out)")
     crp.add_argument("--out", help="where to write (default DIR/report)")
 
+    cf = sub.add_parser("config", help="config files: merge calibration results into a robot file")
+    cfsub = cf.add_subparsers(dest="ccmd", required=True)
+    cm = cfsub.add_parser("merge", help="BASE with the keys of RESULT(s) put in (every other key kept, in order), "
+                                        "written atomically to --out; a RESULT key BASE lacks is refused")
+    cm.add_argument("base", help="the complete file (e.g. config/robots/imes_bench.yaml)")
+    cm.add_argument("results", nargs="+", help="result fragments (e.g. reflex-calib dynamics / imu --out files)")
+    cm.add_argument("--out", required=True, help="the merged file to write")
+
     bl = sub.add_parser("bench-latency", help="pipeline latency benchmark (realtime, udpm, isolated)")
     bl.add_argument("--seconds", type=float, default=60.0)
     bl.add_argument("--out", help="results directory (default build/bench-latency, build/bench-twohost)")
     bl.add_argument("--hosts", choices=["one", "two", "both"], default="one",
                     help="the pipeline on one host, on two hosts joined by a link (?ttl=1), or both")
+    for p in _all_parsers(ap):
+        if p is not ap:
+            _add_verbosity(p)
     return ap
+
+
+def _conventions(args):
+    """The shared options turned into what the subcommands read: the old attribute names of the
+    isolation flag, --verbose as --echo, --quiet as no stdout."""
+    if hasattr(args, "isolate"):
+        args.no_isolate = not args.isolate
+        args.isolated = args.isolate
+    if getattr(args, "verbose", False) and hasattr(args, "echo"):
+        args.echo = True
+    if getattr(args, "quiet", False):
+        sys.stdout = open(os.devnull, "w")
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    _conventions(args)
     from .logread import InputError, LogError
 
     try:
         return _main(args)
     except InputError as e:
+        if getattr(args, "verbose", False):
+            raise
         # a missing, empty, truncated, corrupt or foreign input: one line, no traceback, exit 2
         msg = str(e)
         if isinstance(e, LogError) and e.kind == "truncated" and args.cmd == "report":
@@ -209,7 +296,14 @@ def _main(args) -> int:
             from .compare import main_compare
 
             return main_compare(args)
-        inproc = args.scmd == "run" and args.transport == "inproc"   # memq://: no network at all
+        if args.scmd == "list":
+            from .scenario import main_list
+
+            return main_list(args)
+        # memq:// needs no network at all; a suite on a pool or a cluster isolates each run itself
+        inproc = args.scmd in ("run", "suite") and args.transport == "inproc"
+        if args.scmd == "suite" and (args.workers or args.scheduler):
+            inproc = True
         if not args.no_isolate and not netns.in_netns() and not inproc:
             netns.reexec_isolated()
         from . import scenario
@@ -239,6 +333,7 @@ def _main(args) -> int:
                     mode = ("realtime" if args.backend == "ethercat" and
                             not any(a == "--mode" or a.startswith("--mode=") for a in sys.argv) else args.mode)
                     summ = scenario.run_scenario(args.name, args.out, seed=args.seed, sets=args.set,
+                                                 progress=not args.quiet,
                                                  mode=mode, faults=args.fault, spy=args.spy,
                                                  detector_config=args.detector_config, svc_sets=svc,
                                                  estimator_config=args.estimator_config,
@@ -274,13 +369,19 @@ def _main(args) -> int:
                         holdout_seeds=args.holdout_seeds,
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
                         estimator_config=args.estimator_config, free_campaign=args.free_campaign,
-                        workers=args.workers)
-        return 0 if res["ok"] else 1
+                        workers=args.workers, scheduler=args.scheduler, transport=args.transport,
+                        log=(lambda *a: None) if args.quiet else print)
+        return suite_exit_status(res)
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)
         from .campaign_cli import main_campaign
 
         return main_campaign(args)
+
+    if args.cmd == "config":
+        from .config_merge import main_config
+
+        return main_config(args)
 
     if args.cmd == "report":
         from .report import main_report
@@ -318,6 +419,19 @@ def _main(args) -> int:
         return bench(["--seconds", str(args.seconds), "--hosts", args.hosts] +
                      (["--out", args.out] if args.out else []))
     return 2
+
+
+def suite_exit_status(res: dict, err=None) -> int:
+    """0 when every run of the suite ended normally and every check of its report passed; 1
+    otherwise, naming the failed checks on stderr."""
+    err = err or sys.stderr
+    failed = [k for k, v in (res.get("checks") or {}).items() if not v]
+    if failed:
+        print(f"reflex scenario suite: {len(failed)} check(s) failed: {', '.join(failed)} "
+              f"(see {res.get('report')})", file=err)
+    if not res.get("ok"):
+        print("reflex scenario suite: a run failed or a scenario is missing (see the report)", file=err)
+    return 0 if res.get("ok") and not failed else 1
 
 
 if __name__ == "__main__":

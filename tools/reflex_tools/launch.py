@@ -19,6 +19,7 @@ import yaml
 from .auth import EphemeralKeys
 from .netns import in_netns
 from .paths import CH_STATUS, REPO, bin_dir, ensure_types, lcm_tool
+from .term import use_color
 
 COLORS = ["36", "33", "35", "32", "34", "31", "96", "93"]
 
@@ -33,6 +34,10 @@ class ProcSpec:
     service: str = ""            # status_t.service name; default = name
     ends_run: bool = False       # exit 0 of this process ends the launch normally (the bridge in a scenario)
     quiet: bool = False          # do not echo output (still kept in the per-process log file)
+    # real-time placement (rtprio.apply): SCHED_FIFO priority and CPU, set in the child before it
+    # runs the command, so `command` + `args` stay the service's own argv (what a replay restarts)
+    rt_priority: int | None = None
+    cpu: int | None = None
 
     def __post_init__(self):
         self.service = self.service or self.name
@@ -40,6 +45,25 @@ class ProcSpec:
 
 class LaunchError(RuntimeError):
     pass
+
+
+def placement_fn(priority: int | None, cpu: int | None):
+    """The child-side set-up of a real-time placement (None when there is none): the CPU first,
+    then SCHED_FIFO at `priority`, both inherited by whatever the command execs. Only plain
+    system calls run between fork and exec. Permission was checked before (rtprio): a refusal
+    here leaves the process at normal scheduling rather than failing the start."""
+    if priority is None and cpu is None:
+        return None
+
+    def setup():
+        try:
+            if cpu is not None:
+                os.sched_setaffinity(0, {cpu})
+            if priority is not None:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:
+            pass
+    return setup
 
 
 def _expand(s: str, extra: dict) -> str:
@@ -149,7 +173,7 @@ class Launcher:
         self.stop_timeout_s = float(stop_timeout_s)
         self.log_dir = Path(log_dir) if log_dir else None
         self.out = out or sys.stdout
-        self.color = self.out.isatty() if prefix_color is None else prefix_color
+        self.color = use_color(self.out) if prefix_color is None else prefix_color
         self.procs: dict[str, subprocess.Popen] = {}
         self.started_at: dict[str, float] = {}
         self.ready_at: dict[str, float] = {}
@@ -201,7 +225,8 @@ class Launcher:
             cmd[0] = lcm_tool(spec.command)
         try:
             p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 env=self.env_for(spec), start_new_session=True)
+                                 env=self.env_for(spec), start_new_session=True,
+                                 preexec_fn=placement_fn(spec.rt_priority, spec.cpu))
         except OSError as e:
             raise LaunchError(f"{spec.name}: cannot start {cmd[0]}: {e}") from e
         self.procs[spec.name] = p

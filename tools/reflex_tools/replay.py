@@ -11,13 +11,14 @@ event-driven services that pair inputs by utime; the speeds at which it holds ar
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from . import analysis, atomic
+from . import analysis, atomic, rtprio
 from .launch import Launcher, ProcSpec
 from .logread import InputError, check_input_file, read_log, require_channels, scan_log
 from .netns import in_netns, isolated_url, write_pidfile
@@ -29,14 +30,58 @@ INPUTS = "^(" + "|".join((CH_JOINTS, CH_IMU, CH_TRUTH)) + ")$"
 TOL = 1e-9
 
 
-def recorded_commands(log_path: Path) -> dict:
+def recorded_run(log_path: Path) -> dict:
+    """summary.json's "run" section beside the log ({} without one)."""
     s = log_path.parent / "summary.json"
     if s.exists():
         try:
-            return json.loads(s.read_text()).get("run", {}).get("commands", {})
+            return json.loads(s.read_text()).get("run", {}) or {}
         except Exception:
             return {}
     return {}
+
+
+def recorded_commands(log_path: Path) -> dict:
+    """Each recorded service's own argv and its real-time placement: (commands, placement). A run
+    recorded before the placement was kept apart has `taskset`/`chrt` in front of its commands:
+    they are taken off here and their priority and CPU become the placement."""
+    run = recorded_run(log_path)
+    cmds, place = {}, dict(run.get("placement") or {})
+    for name, argv in (run.get("commands") or {}).items():
+        own, legacy = rtprio.own_argv(argv)
+        cmds[name] = own
+        if name not in place and (legacy["priority"] is not None or legacy["cpu"] is not None):
+            place[name] = legacy
+    return cmds, place
+
+
+def replay_placement(specs, place: dict, who: str = "reflex replay", out=sys.stderr) -> dict:
+    """The recorded real-time placement on the replay's services where SCHED_FIFO is permitted
+    here; otherwise (or with REFLEX_RT_PRIORITY=0) normal scheduling and a note. Returns what was
+    applied per service."""
+    wanted = {sp.name: place[sp.name] for sp in specs if sp.name in place}
+    prios = [v.get("priority") for v in wanted.values() if v.get("priority")]
+    if not wanted:
+        return {}
+    env = os.environ.get("REFLEX_RT_PRIORITY", "").strip()
+    ok, why = (False, "REFLEX_RT_PRIORITY=0") if env == "0" else (
+        rtprio.sched_fifo_allowed(max(prios)) if prios else (True, ""))
+    if not ok:
+        listed = ", ".join(f"{n} {v.get('priority')}" for n, v in wanted.items())
+        print(f"{who}: note: the recorded run's real-time priorities ({listed}) not applied ({why}); "
+              "replaying at normal priority", file=out, flush=True)
+        return {}
+    allowed = os.sched_getaffinity(0)
+    applied = {}
+    for sp in specs:
+        v = wanted.get(sp.name)
+        if not v:
+            continue
+        cpu = v.get("cpu")
+        sp.rt_priority = v.get("priority")
+        sp.cpu = cpu if cpu in allowed else None   # another machine may not have that CPU
+        applied[sp.name] = {"priority": sp.rt_priority, "cpu": sp.cpu}
+    return applied
 
 
 def compare(orig, rep) -> dict:
@@ -102,7 +147,7 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
     if url is None:
         raise SystemExit("reflex replay: must run isolated (default) or inside tools/netns-run")
     write_pidfile(out / "netns.pid")
-    cmds = recorded_commands(log_path)
+    cmds, place = recorded_commands(log_path)
 
     def args_of(svc, drop=()):
         c = cmds.get(svc)
@@ -138,12 +183,14 @@ def replay_once(log_path: Path, out: Path, speed: float, detector_config=None, e
                                             INPUTS.strip("^$"), f"--lcm-url={url}", str(log_path)],
                  ready="none", ends_run=True, quiet=not echo),
     ]
+    applied = replay_placement(specs, place)
     launcher = Launcher(specs, lcm_url=url, log_dir=out, ready_timeout_s=20, stop_timeout_s=3, out=sys.stderr)
     launcher.linger_s = 0.5
     t0 = time.monotonic()
     rc = launcher.run()
     wall = time.monotonic() - t0
-    return {"speed": speed, "exit_status": rc, "failure": launcher.failed, "wall_s": wall, "log": str(rec)}
+    return {"speed": speed, "exit_status": rc, "failure": launcher.failed, "wall_s": wall, "log": str(rec),
+            "commands": {sp.name: [sp.command] + list(sp.args) for sp in specs}, "placement": applied}
 
 
 def check_inputs(args):

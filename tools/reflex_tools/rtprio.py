@@ -39,7 +39,6 @@ when the file is closed, also when the launcher dies. REFLEX_IDLE_POLL=0 turns i
 from __future__ import annotations
 
 import os
-import shutil
 import struct
 import subprocess
 import sys
@@ -52,15 +51,23 @@ PRIORITY_LADDER = ("estimator", "detector", "safety", "bridge")
 _allowed_cache: dict = {}
 
 
-def _allowed(chrt: str, prio: int) -> tuple[bool, str]:
-    if (chrt, prio) not in _allowed_cache:
+def sched_fifo_allowed(prio: int) -> tuple[bool, str]:
+    """Whether a process started from here may run at SCHED_FIFO `prio` (root, CAP_SYS_NICE in the
+    initial user namespace, or an rtprio limit), tried in a short-lived child with the standard
+    library, and the reason when not."""
+    if prio not in _allowed_cache:
+        code = ("import os, sys\n"
+                "try:\n"
+                f"    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({int(prio)}))\n"
+                "except OSError as e:\n"
+                "    sys.exit(e.strerror or str(e))\n")
         try:
-            r = subprocess.run([chrt, "-f", str(prio), "true"], capture_output=True, text=True, timeout=5)
+            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=10)
             lines = r.stderr.strip().splitlines()
-            _allowed_cache[(chrt, prio)] = (r.returncode == 0, lines[-1] if lines else f"exit {r.returncode}")
+            _allowed_cache[prio] = (r.returncode == 0, lines[-1] if lines else f"exit {r.returncode}")
         except Exception as e:  # noqa: BLE001 - any failure means: not permitted here
-            _allowed_cache[(chrt, prio)] = (False, str(e))
-    return _allowed_cache[(chrt, prio)]
+            _allowed_cache[prio] = (False, str(e))
+    return _allowed_cache[prio]
 
 
 def pipeline_priority(realtime: bool, who: str = "reflex", out=sys.stderr) -> int | None:
@@ -77,11 +84,7 @@ def pipeline_priority(realtime: bool, who: str = "reflex", out=sys.stderr) -> in
         prio = DEFAULT_PRIORITY if realtime else 0
     if prio == 0:
         return None
-    chrt = shutil.which("chrt")
-    if not chrt:
-        print(f"{who}: note: chrt not found; running the pipeline at normal priority", file=out, flush=True)
-        return None
-    ok, why = _allowed(chrt, prio)
+    ok, why = sched_fifo_allowed(prio)
     if not ok:
         print(f"{who}: note: real-time priority {prio} not permitted here ({why}); running the pipeline at "
               "normal priority (realtime timing may suffer on a busy machine; REFLEX_RT_PRIORITY=0 "
@@ -109,21 +112,46 @@ def pipeline_cpu(who: str = "reflex") -> int | None:
 
 
 def apply(specs, prio: int | None, names=PRIORITY_LADDER, cpu: int | None = None) -> None:
-    """Wraps the named ProcSpecs in `chrt -f PRIO+i` (i: position along the flow in `names`) and,
-    with `cpu`, `taskset -c CPU`. Without a priority nothing changes (no pinning either: at
+    """Gives the named ProcSpecs SCHED_FIFO PRIO+i (i: position along the flow in `names`) and,
+    with `cpu`, that CPU; the launcher sets both in the child (launch.placement_fn), so the
+    commands stay the services' own. Without a priority nothing changes (no pinning either: at
     normal priority a pinned pipeline would queue behind whatever else runs on that CPU)."""
     if not prio:
         return
-    chrt = shutil.which("chrt")
-    taskset = shutil.which("taskset") if cpu is not None else None
     for sp in specs:
-        if sp.name in names and os.path.basename(sp.command) not in ("chrt", "taskset"):
-            p = min(99, prio + names.index(sp.name))
-            sp.args = ["-f", str(p), sp.command] + list(sp.args)
-            sp.command = chrt
-            if taskset:
-                sp.args = ["-c", str(cpu), sp.command] + sp.args
-                sp.command = taskset
+        if sp.name in names:
+            sp.rt_priority = min(99, prio + names.index(sp.name))
+            sp.cpu = cpu
+
+
+def placement(specs) -> dict:
+    """{process: {"priority": P or None, "cpu": C or None}} of the specs placed by apply (recorded
+    beside the commands in summary.json, run.placement)."""
+    return {sp.name: {"priority": sp.rt_priority, "cpu": sp.cpu} for sp in specs
+            if getattr(sp, "rt_priority", None) is not None or getattr(sp, "cpu", None) is not None}
+
+
+WRAPPERS = {"taskset": 2, "chrt": 2}   # wrapper -> its arguments before the command (-c CPU, -f PRIO)
+
+
+def own_argv(argv: list) -> tuple[list, dict]:
+    """A recorded command without the real-time wrappers runs recorded before the placement was
+    kept apart (`taskset -c C chrt -f P CMD ARGS`): (CMD ARGS, {"priority", "cpu"} they set)."""
+    argv = list(argv)
+    place = {"priority": None, "cpu": None}
+    while argv and os.path.basename(argv[0]) in WRAPPERS and len(argv) > WRAPPERS[os.path.basename(argv[0])] + 1:
+        w, opt, val = os.path.basename(argv[0]), argv[1], argv[2]
+        try:
+            if w == "taskset" and opt == "-c":
+                place["cpu"] = int(val)
+            elif w == "chrt" and opt == "-f":
+                place["priority"] = int(val)
+            else:
+                break
+        except ValueError:
+            break
+        argv = argv[3:]
+    return argv, place
 
 
 PM_QOS_DEVICE = "/dev/cpu_dma_latency"

@@ -173,10 +173,10 @@ def logger_spec(path: Path, url: str) -> ProcSpec:
         cmd, args = str(recorder_exe()), ["--out", str(path), "--force", f"--lcm-url={url}",
                                           "--rcvbuf", str(RECORDER_RCVBUF), "--stats", str(stats_path(path)),
                                           "--drain-ms", os.environ.get("REFLEX_RECORD_DRAIN_MS", str(RECORDER_DRAIN_MS))]
-    chrt = shutil.which("chrt")
-    if chrt and os.environ.get("REFLEX_LOGGER_RT", "1") == "1" and _rt_allowed(chrt):
-        return ProcSpec("logger", chrt, ["-f", "10", cmd] + args, ready="delay:0.3")
-    return ProcSpec("logger", cmd, args, ready="delay:0.3")
+    spec = ProcSpec("logger", cmd, args, ready="delay:0.3")
+    if os.environ.get("REFLEX_LOGGER_RT", "1") == "1" and rtprio.sched_fifo_allowed(10)[0]:
+        spec.rt_priority = 10
+    return spec
 
 
 def stats_path(log_path: Path) -> Path:
@@ -198,15 +198,6 @@ def record_summary(log_path: Path, recorder: str | None = None) -> dict:
         except (OSError, ValueError) as e:
             rec["recorder"]["error"] = f"{st}: {e}"
     return rec
-
-
-def _rt_allowed(chrt) -> bool:
-    import subprocess
-
-    try:
-        return subprocess.run([chrt, "-f", "10", "true"], capture_output=True, timeout=5).returncode == 0
-    except Exception:
-        return False
 
 
 def _set_value(sets, key: str):
@@ -409,8 +400,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     for s in specs:
         s.quiet = not echo and s.name != "spy"
     # idle CPUs poll while a realtime pipeline runs at real-time priority (rtprio.IdlePolling)
-    realtime_rt = mode == "realtime" and any(os.path.basename(s.command) in ("chrt", "taskset")
-                                             for s in specs)
+    realtime_rt = mode == "realtime" and any(s.name in rtprio.PIPELINE and s.rt_priority for s in specs)
+    own_argv = {s.name: [s.command] + list(s.args) for s in specs}   # before any host prefix
     if hosts:
         place_on_hosts(specs, hosts)
     plan = FaultPlan(parse_faults(faults), url)
@@ -467,7 +458,9 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     from .paths import version
 
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
-                      "commands": {s.name: [s.command] + s.args for s in specs},
+                      # each process's own argv (what a replay restarts), the real-time placement apart
+                      "commands": own_argv,
+                      "placement": rtprio.placement(specs),
                       "sets": list(sets), "transport": "udpm", "backend": backend}
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
                                    if k in udp1}
@@ -602,3 +595,36 @@ def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lock
         summary["faults"] = plan.evaluate(summary, str(log_path))
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def scenario_rows(sdir: Path | None = None) -> list[dict]:
+    """Every scenario file of the folder: name, contact class, duration [s] (None when the file
+    does not say), the file's first comment line."""
+    sdir = Path(sdir or os.environ.get("REFLEX_SCENARIO_DIR", REPO / "config" / "scenarios"))
+    rows = []
+    for f in sorted(sdir.glob("*.yaml")):
+        try:
+            doc = yaml.safe_load(f.read_text()) or {}
+            cls = doc.get("contact_class", "?") if isinstance(doc, dict) else "?"
+        except (OSError, yaml.YAMLError) as e:
+            rows.append({"name": f.stem, "contact_class": "unreadable", "duration_s": None, "about": str(e)[:60]})
+            continue
+        first = next((l.lstrip("# ").strip() for l in f.read_text().splitlines() if l.startswith("#")), "")
+        head, sep, rest = first.partition(":")
+        about = rest.strip() if sep and " " not in head else first
+        rows.append({"name": f.stem, "contact_class": cls, "duration_s": scenario_duration(f), "about": about})
+    return rows
+
+
+def main_list(args) -> int:
+    """`reflex scenario list`: one line per scenario."""
+    sdir = Path(args.dir) if getattr(args, "dir", None) else None
+    rows = scenario_rows(sdir)
+    if not rows:
+        print(f"reflex scenario list: no scenario files in {sdir or 'config/scenarios'}", file=sys.stderr)
+        return 1
+    w = max(len(r["name"]) for r in rows)
+    for r in rows:
+        dur = f"{r['duration_s']:g} s" if r["duration_s"] is not None else "? s"
+        print(f"{r['name']:<{w}}  {r['contact_class']:<10} {dur:>7}  {r['about']}")
+    return 0

@@ -44,7 +44,7 @@ ASSUMED_ROBOT = REPO / "config" / "robots" / "imes_bench.yaml"
 EXCITATION = "excitation_ident"
 
 
-def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple[Path, dict]:
+def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print, runner=None) -> tuple[Path, dict]:
     """What a user of the bench would do: record the identification excitation, identify the
     dynamics and the IMU mounting with reflex-calib, and merge both into the robot file the
     estimator and the detector assume. Returns the file and what the identification reported."""
@@ -53,8 +53,12 @@ def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple
     from .paths import service_exe
 
     d = out / EXCITATION
-    log(f"== {EXCITATION} (excitation for the calibration) -> {d}")
-    s = run_scenario(EXCITATION, d, sets=sets, mode=mode, echo=echo)
+    msg = f"== {EXCITATION} (excitation for the calibration) -> {d}"
+    if runner is None:
+        log(msg)
+        s = run_scenario(EXCITATION, d, sets=sets, mode=mode, echo=echo)
+    else:
+        s = runner.run([(dict(name=EXCITATION, out=d, sets=sets, mode=mode, echo=echo), msg)])[0]
     if s["run"]["exit_status"] != 0:
         raise SystemExit(f"reflex suite: the excitation run {d} failed (exit {s['run']['exit_status']})")
     logf = str(d / "run.lcmlog")
@@ -69,14 +73,13 @@ def calibrated_robot(out: Path, sets, mode: str, echo: bool, log=print) -> tuple
                              f"{(r.stderr or r.stdout).strip()[-400:]}")
         frag[what] = yaml.safe_load(dst.read_text())
         log(f"   reflex-calib {what}: {dst}")
-    doc = yaml.safe_load(ASSUMED_ROBOT.read_text())
-    doc["name"] = doc.get("name", "robot") + "_calibrated"
-    doc["dynamics"]["inertial"] = frag["dynamics"]["dynamics"]["inertial"]
-    doc["dynamics"]["friction"] = frag["dynamics"]["dynamics"]["friction"]
-    doc["imu"] = frag["imu"]["imu"]
+    from .config_merge import merge_files   # the same merge as `reflex config merge`
+
     robot = out / "robot_calibrated.yaml"
-    atomic.write_text(robot, f"# {ASSUMED_ROBOT.name} with the dynamics and IMU mounting identified by reflex-calib "
-                             f"from {logf} (reflex scenario suite)\n" + yaml.safe_dump(doc, sort_keys=False))
+    name = (yaml.safe_load(ASSUMED_ROBOT.read_text()) or {}).get("name", "robot") + "_calibrated"
+    merge_files(ASSUMED_ROBOT, [d / "calib_dynamics.yaml", d / "calib_imu.yaml"], robot,
+                header=f"# {ASSUMED_ROBOT.name} with the dynamics and IMU mounting identified by reflex-calib "
+                       f"from {logf} (reflex scenario suite)\n", sets={"name": name})
     return robot, {"dynamics": frag["dynamics"]["dynamics"], "imu": frag["imu"]["imu"]}
 
 
@@ -84,7 +87,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
               figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
               protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0,
               calibrate: bool = False, estimator_config=None, free_campaign=None, workers=None,
-              scheduler=None) -> dict:
+              scheduler=None, transport: str = "udpm") -> dict:
     """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
     gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
     the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
@@ -103,8 +106,14 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         contact_svc = {"detector": [f"primary_method={p}"], "safety": [f"primary_method={p}"]}
     runs = {"free": [], "contact": {}, "holdout": [], "profile": profile, "protocol": protocol}
     robot = None  # the services' default robot file
+    # The runs of each phase do not depend on one another: one batch each (contact-free and UKF
+    # runs; then held-out and contact runs with the derived thresholds), one after the other or on
+    # the campaign runner's executor (suite_parallel.py), the summaries in the order given.
+    from .suite_parallel import SuiteRunner
+
+    runner = SuiteRunner(workers=workers, scheduler=scheduler, transport=transport, log=log)
     if calibrate:
-        robot, runs["calibration"] = calibrated_robot(out, sets, mode, echo, log)
+        robot, runs["calibration"] = calibrated_robot(out, sets, mode, echo, log, runner=runner)
     # 1. contact-free run(s) -> thresholds. They run with thresholds no estimate reaches: the
     # detector's estimates do not depend on them, and a reaction on the shipped thresholds (set for
     # another profile or estimator) would cut the contact-free motion short (seen: the paper's
@@ -118,26 +127,29 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     if free_campaign:
         thr_all = _thresholds_from_campaign(free_campaign, out, runs, sets, factor, robot, estimator_config,
                                             workers, scheduler, log)
+    batch = []
     for seed in ([] if free_campaign else seed_list):
         d = out / (CONTACT_FREE + ("" if seed is None else f"_s{seed}"))
-        log(f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         robot=robot, estimator_config=estimator_config, detector_config=no_reaction)
-        runs["free"].append((d, s))
+        batch.append(("free", dict(name=CONTACT_FREE, out=d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode,
+                                   echo=echo, robot=robot, estimator_config=estimator_config,
+                                   detector_config=no_reaction),
+                      f"== {CONTACT_FREE} seed {seed if seed is not None else 'default'} -> {d}"))
+    # the same contact-free motion with the unscented filter (ekf.kind = ukf), for the accuracy
+    # table only (thresholds and contact runs use the services' default filter)
+    for seed in seed_list:
+        d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
+        batch.append(("free_ukf", dict(name=CONTACT_FREE, out=d, seed=seed, sets=sets + free_sets(free_seconds),
+                                       mode=mode, echo=echo, svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot,
+                                       estimator_config=estimator_config, detector_config=no_reaction),
+                      f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}"))
+    for (kind, kw, _), s in zip(batch, runner.run([(kw, msg) for _, kw, msg in batch])):
+        runs.setdefault(kind, []).append((Path(kw["out"]), s))
+    for d, s in ([] if free_campaign else runs["free"]):
         th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
         for m, v in th.items():
             thr_all[m] = list(np.maximum(thr_all.get(m, [0.0, 0.0, 0.0]), v))
     if not thr_all:
         raise SystemExit("reflex suite: the contact-free run recorded no wrench estimates (REFLEX_WRENCH)")
-    # the same contact-free motion with the unscented filter (ekf.kind = ukf), for the accuracy
-    # table only (thresholds and contact runs use the services' default filter)
-    for seed in seed_list:
-        d = out / (CONTACT_FREE + "_ukf" + ("" if seed is None else f"_s{seed}"))
-        log(f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
-                         svc_sets={"estimator": ["ekf.kind=ukf"]}, robot=robot, estimator_config=estimator_config,
-                         detector_config=no_reaction)
-        runs.setdefault("free_ukf", []).append((d, s))
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
     # The derivation runs' false positives against the derived thresholds (their own were unreachable).
     from .logread import read_log
@@ -152,12 +164,13 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     log("thresholds (factor %.1f): " % factor + ", ".join(f"{m} {v[0]:.1f}/{v[1]:.1f} N {v[2]:.2f} Nm"
                                                           for m, v in thr_all.items()))
     # held-out contact-free runs: seeds the thresholds did not see
+    batch = []
     for seed in range(HOLDOUT_SEED0, HOLDOUT_SEED0 + holdout_seeds):
         d = out / f"{CONTACT_FREE}_holdout_s{seed}"
-        log(f"== {CONTACT_FREE} held out, seed {seed} -> {d}")
-        s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode,
-                         detector_config=det_cfg, echo=echo, robot=robot, estimator_config=estimator_config)
-        runs["holdout"].append((d, s))
+        batch.append(("holdout", dict(name=CONTACT_FREE, out=d, seed=seed, sets=sets + free_sets(free_seconds),
+                                      mode=mode, detector_config=det_cfg, echo=echo, robot=robot,
+                                      estimator_config=estimator_config),
+                      f"== {CONTACT_FREE} held out, seed {seed} -> {d}"))
     # 2. contact scenarios with those thresholds
     import os
 
@@ -168,11 +181,16 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     for name in [n for n in scenarios if n not in missing]:
         for seed in seed_list:
             d = out / (name + ("" if seed is None else f"_s{seed}"))
-            log(f"== {name} seed {seed if seed is not None else 'default'} -> {d}")
-            s = run_scenario(name, d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg, echo=echo,
-                             svc_sets=contact_svc, robot=robot, estimator_config=estimator_config)
-            runs["contact"].setdefault(name, []).append((d, s))
-            log(analysis.one_screen(s))
+            batch.append((name, dict(name=name, out=d, seed=seed, sets=sets, mode=mode, detector_config=det_cfg,
+                                     echo=echo, svc_sets=contact_svc, robot=robot, estimator_config=estimator_config),
+                          f"== {name} seed {seed if seed is not None else 'default'} -> {d}"))
+    for (kind, kw, _), s in zip(batch, runner.run([(kw, msg) for _, kw, msg in batch],
+                                                  after=lambda s: s["scenario"] != CONTACT_FREE and
+                                                  log(analysis.one_screen(s)))):
+        if kind == "holdout":
+            runs["holdout"].append((Path(kw["out"]), s))
+        else:
+            runs["contact"].setdefault(kind, []).append((Path(kw["out"]), s))
     # 3. figures and report
     figs = {}
     if figures_on:
