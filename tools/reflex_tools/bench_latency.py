@@ -1,4 +1,4 @@
-"""Pipeline latency benchmark (issue 6, section 8; a benchmark, not a test).
+"""Pipeline latency benchmark (a benchmark, not a test).
 
 Realtime mode, udpm inside a private namespace: from the bridge's publish of sample k
 (joints_t.publish_mono_us) to the safety command answering k arriving back (three hops -

@@ -1,4 +1,4 @@
-"""Recording benchmark (issue 19, item 6; a benchmark, not a test): realtime runs of the whole
+"""Recording benchmark (a benchmark, not a test): realtime runs of the whole
 pipeline over udpm in a private namespace, each log checked against every publisher's seq
 (recordcheck): recorded / expected per channel and per service's status, the recorder's kernel
 drops. Optionally the recorder is stalled (SIGSTOP ... SIGCONT) now and then, as a host pause or
