@@ -119,8 +119,18 @@ def compare(orig, rep) -> dict:
     res["events_orig"] = ev_a
     res["events_replay"] = ev_b
     res["events_equal"] = ev_a == ev_b
-    # safety commands: mode per answered sample
+    # safety commands: mode per answered sample. Only commands that answer a recorded joint sample
+    # count: a realtime safety answers the sample after the last one too (its joints-silence stop
+    # once the bridge has ended), which a replay, with that check widened, never sends.
     fa, fb = orig.safety, rep.safety
+    if len(orig.joints.get("seq", [])) and len(fa["seq"]):
+        last = int(np.max(orig.joints["seq"]))
+        beyond = fa["seq"] > last
+        if beyond.any():
+            res["safety_after_last_sample"] = int(beyond.sum())
+            keep = np.nonzero(~beyond)[0]
+            fa = {k: (np.asarray(v)[keep] if isinstance(v, np.ndarray) else [v[i] for i in keep])
+                  for k, v in fa.items()}
     common, ia, ib = np.intersect1d(fa["seq"], fb["seq"], return_indices=True)
     mism = np.nonzero(fa["mode"][ia] != fb["mode"][ib])[0] if len(common) else []
     res["safety_mode_mismatch"] = int(len(mism)) if len(common) else None
