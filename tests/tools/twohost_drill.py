@@ -117,7 +117,8 @@ def run_set(out: Path, scenarios, host_map=None):
         res[name] = {"exit_status": s["run"]["exit_status"], "failure": s["run"]["failure"],
                      "incomplete_records_repeated": incomplete,
                      "exits": s["run"]["exits"], "udp_drops": s["run"]["udp_drops"],
-                     "gaps": s["log"]["gaps"], "commands": s["run"]["commands"],
+                     "gaps": s["log"]["gaps"], "commands": {n: list(s["run"].get("hosts", {}).get(n, [])) + c   # as launched: host prefix + own argv
+                                  for n, c in s["run"]["commands"].items()},
                      "auth": {svc: {k: v for k, v in st["counters"].items() if k.startswith("auth_")}
                               for svc, st in s["log"]["status"].items()},
                      "fp": fingerprint(s, d / "run.lcmlog")}

@@ -461,6 +461,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
                       # each process's own argv (what a replay restarts), the real-time placement apart
                       "commands": own_argv,
                       "placement": rtprio.placement(specs),
+                      # --two-hosts: the command prefix that ran each process on its host
+                      "hosts": {s.name: list(hosts[s.name]) for s in specs if hosts and hosts.get(s.name)},
                       "sets": list(sets), "transport": "udpm", "backend": backend}
     summary["run"]["udp_drops"] = {k: udp1[k] - udp0.get(k, 0) for k in ("InErrors", "RcvbufErrors")
                                    if k in udp1}
