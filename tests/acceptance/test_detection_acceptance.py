@@ -33,7 +33,9 @@ def suite(tmp_path_factory):
     if missing:
         pytest.skip(f"service executables missing in {paths.bin_dir()}: {missing}")
     out = tmp_path_factory.mktemp("suite")
-    reflex("scenario", "suite", "--out", out, "--no-figures")
+    # exit 1: every run ended normally and some report check failed (judged by the tests below)
+    r = reflex("scenario", "suite", "--out", out, "--no-figures", check=False)
+    assert r.returncode in (0, 1), r.stderr[-3000:]
     return out
 
 

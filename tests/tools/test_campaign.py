@@ -211,8 +211,9 @@ def test_suite_thresholds_from_a_contact_free_campaign(tmp_path):
       duration_s: 1.5
     thresholds: {source: contact_free}
     """)
-    reflex("scenario", "suite", "--out", tmp_path / "s", "--scenarios", "platform_collision", "--no-figures",
-           "--free-campaign", spec, "--workers", "2", timeout=900)
+    r = reflex("scenario", "suite", "--out", tmp_path / "s", "--scenarios", "platform_collision", "--no-figures",
+               "--free-campaign", spec, "--workers", "2", timeout=900, check=False)
+    assert r.returncode in (0, 1), r.stderr[-3000:]   # 1: a report check failed, every run ended normally
     thr = json.loads((tmp_path / "s" / "thresholds.json").read_text())
     peaks = [json.loads(f.read_text())["methods"] for f in (tmp_path / "s" / "free_campaign" / "runs").glob("*/summary.json")]
     assert len(peaks) == 3

@@ -149,4 +149,4 @@ def test_suite_exit_status_names_failed_checks():
     assert cli.suite_exit_status({"ok": True, "checks": {"a": True, "b": False}, "report": "r.md"}, err) == 1
     assert "1 check(s) failed: b" in err.getvalue()
     assert cli.suite_exit_status({"ok": True, "checks": {"a": True}}, io.StringIO()) == 0
-    assert cli.suite_exit_status({"ok": False, "checks": {"a": True}}, io.StringIO()) == 1
+    assert cli.suite_exit_status({"ok": False, "checks": {"a": True}}, io.StringIO()) == 3

@@ -67,7 +67,7 @@ def test_sequential_suite_exit_status_follows_its_checks(sequential):
     assert all(json.loads((x / "summary.json").read_text())["run"]["exit_status"] == 0 for x in runs)
     # the ideal profile's contacts peak far above 65 N (no drive compliance): these checks fail
     assert "peak_below_iso_min:platform_collision" in failed, s["checks"]
-    assert r.returncode == 1, r.stderr[-2000:]
+    assert r.returncode == 1, r.stderr[-2000:]   # cli.SUITE_CHECK_FAILED
     assert f"{len(failed)} check(s) failed" in r.stderr and "peak_below_iso_min:platform_collision" in r.stderr
 
 

@@ -6,7 +6,9 @@ from tools_helpers import reflex
 
 
 def test_reduced_suite(need_services, tmp_path):
-    r = reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", timeout=900)
+    # exit 1: every run ended normally, some report check failed (the asserts below judge them)
+    r = reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", timeout=900, check=False)
+    assert r.returncode in (0, 1), r.stderr[-3000:]
     md = (tmp_path / "report.md").read_text()
     for head in ("## Table II", "## Table III", "## Estimation", "ISO/TS 15066", "## Isolation"):
         assert head in md
@@ -36,8 +38,10 @@ def test_reduced_suite_bench_profile_paper_protocol(need_services, tmp_path):
     """Issue 13: the suite in the bench profile with the paper's protocol: the robot file identified
     from an excitation run first, longer contact-free runs for the thresholds, held-out seeds
     checked for false positives, the reaction by MO k=20."""
-    reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", "--profile", "bench",
-           "--protocol", "paper", "--free-seconds", "3", "--holdout-seeds", "1", "--no-figures", timeout=900)
+    r = reflex("scenario", "suite", "--out", tmp_path, "--scenarios", "platform_collision", "--profile", "bench",
+               "--protocol", "paper", "--free-seconds", "3", "--holdout-seeds", "1", "--no-figures", timeout=900,
+               check=False)
+    assert r.returncode in (0, 1), r.stderr[-3000:]   # 1: a report check failed, every run ended normally
     md = (tmp_path / "report.md").read_text()
     assert "profile `bench`" in md and "protocol `paper`" in md
     assert "Held-out contact-free runs (seeds 1001..1001" in md

@@ -142,7 +142,9 @@ def parser() -> argparse.ArgumentParser:
                           "than udpm (campaigns; bench-inproc prints the real-time factor); refuses --mode realtime, kill:/flood: drills, "
                           "--spy, --two-hosts (docs/design.md, \"Transport inproc\")")
 
-    su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md")
+    su = ssub.add_parser("suite", help="contact-free run, thresholds, four contact scenarios, report.md",
+                         epilog="exit status: 0 every run ended normally and every check of report.md passed; "
+                                "1 a check failed (named on stderr); 3 a run failed or a scenario is missing")
     _add_run_args(su)
     su.add_argument("--seeds", type=int, default=1, help="seeds per scenario (1, 2, ...)")
     su.add_argument("--scenarios", help="comma-separated contact scenarios (default: all four)")
@@ -421,9 +423,14 @@ def _main(args) -> int:
     return 2
 
 
+SUITE_CHECK_FAILED = 1   # every run ended normally, a check of the report failed
+SUITE_RUN_FAILED = 3     # a run failed or a scenario is missing: the report is incomplete
+
+
 def suite_exit_status(res: dict, err=None) -> int:
-    """0 when every run of the suite ended normally and every check of its report passed; 1
-    otherwise, naming the failed checks on stderr."""
+    """0 when every run of the suite ended normally and every check of its report passed;
+    SUITE_CHECK_FAILED (1) when the runs did but a check failed; SUITE_RUN_FAILED (3) when a run
+    failed or a scenario is missing. What failed is named on stderr."""
     err = err or sys.stderr
     failed = [k for k, v in (res.get("checks") or {}).items() if not v]
     if failed:
@@ -431,7 +438,8 @@ def suite_exit_status(res: dict, err=None) -> int:
               f"(see {res.get('report')})", file=err)
     if not res.get("ok"):
         print("reflex scenario suite: a run failed or a scenario is missing (see the report)", file=err)
-    return 0 if res.get("ok") and not failed else 1
+        return SUITE_RUN_FAILED
+    return SUITE_CHECK_FAILED if failed else 0
 
 
 if __name__ == "__main__":

@@ -30,6 +30,11 @@ def main() -> int:
         for f in figs:
             print(f"   {f}")
         print(f"logs:    {out}/<scenario>/run.lcmlog (reflex report LOG, reflex replay LOG)")
+    if rc == 1 and report.exists():
+        # every run ended normally; some of the report's checks say FAIL (listed above and in the
+        # report): the demo's job, the report, is done
+        print("demo: the report has failed checks (its FAIL lines); every run ended normally")
+        rc = 0
     print(f"demo: {time.monotonic() - t0:.0f} s, exit {rc}")
     return rc
 
