@@ -171,7 +171,7 @@ def main(argv=None) -> int:
                     help="one: the pipeline on one host; two: bridge and the rest on two hosts joined "
                          "by a link (reflex_tools.hosts, ?ttl=1); both: alternate runs of each")
     ap.add_argument("--rt", type=int, default=None, metavar="PRIO",
-                    help="SCHED_FIFO priority PRIO for the services and the listener (chrt; root or "
+                    help="SCHED_FIFO priority PRIO for the services and the listener (root or "
                          "CAP_SYS_NICE); default: REFLEX_RT_PRIORITY, else the tools' realtime default "
                          f"({rtprio.DEFAULT_PRIORITY}) where permitted; 0: normal scheduling")
     ap.add_argument("--listener", action="store_true",
