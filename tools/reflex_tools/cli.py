@@ -303,10 +303,9 @@ def _main(args) -> int:
 
             return main_list(args)
         # memq:// needs no network at all; a suite on a pool or a cluster isolates each run itself
-        inproc = args.scmd in ("run", "suite") and args.transport == "inproc"
-        if args.scmd == "suite" and (args.workers or args.scheduler):
-            inproc = True
-        if not args.no_isolate and not netns.in_netns() and not inproc:
+        own_namespaces = (args.scmd in ("run", "suite") and args.transport == "inproc") or \
+            (args.scmd == "suite" and bool(args.workers or args.scheduler))
+        if not args.no_isolate and not netns.in_netns() and not own_namespaces:
             netns.reexec_isolated()
         from . import scenario
 
