@@ -83,3 +83,22 @@ def test_merge_refuses_a_mapping_for_a_value():
             assert "r.yaml" in str(e) and "expected" in str(e)
         else:
             raise AssertionError(f"{bad} was merged")
+
+
+def test_merged_file_is_a_robot_file_the_services_read(tmp_path):
+    """The strict C++ reader (reflex-model-check) takes the merged file: the same model checks pass."""
+    import os
+    import subprocess
+
+    from reflex_tools.paths import service_exe
+
+    exe = service_exe("model-check")
+    if not os.access(exe, os.X_OK):
+        import pytest
+        pytest.skip(f"{exe} not built")
+    (tmp_path / "dyn.yaml").write_text(DYN)
+    (tmp_path / "imu.yaml").write_text(IMU)
+    new = tmp_path / "robot_new.yaml"
+    reflex("config", "merge", BASE, tmp_path / "dyn.yaml", tmp_path / "imu.yaml", "--out", new)
+    r = subprocess.run([str(exe), "--robot", str(new)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "result: PASS" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
