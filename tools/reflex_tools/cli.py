@@ -371,7 +371,7 @@ def _main(args) -> int:
                         calibrate=args.calibrate if args.calibrate is not None else args.profile == "bench",
                         estimator_config=args.estimator_config, free_campaign=args.free_campaign,
                         workers=args.workers, scheduler=args.scheduler, transport=args.transport,
-                        log=(lambda *a: None) if args.quiet else print)
+                        log=(lambda *a: None) if args.quiet else print, progress=not args.quiet)
         return suite_exit_status(res)
 
     if args.cmd == "campaign":  # each run makes its own namespace (udpm) or needs none (inproc)

@@ -87,7 +87,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
               figures_on: bool = True, echo: bool = False, log=print, profile: str = "ideal",
               protocol: str = "reaction", free_seconds: float | None = None, holdout_seeds: int = 0,
               calibrate: bool = False, estimator_config=None, free_campaign=None, workers=None,
-              scheduler=None, transport: str = "udpm") -> dict:
+              scheduler=None, transport: str = "udpm", progress: bool = True) -> dict:
     """profile: sim.profile of every run (docs/bench-profile.md); protocol "paper": the lowest MO
     gain starts the reactions of the contact runs; free_seconds: length of each contact-free run
     the thresholds come from; holdout_seeds: further contact-free runs with other seeds, checked
@@ -111,7 +111,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
     # the campaign runner's executor (suite_parallel.py), the summaries in the order given.
     from .suite_parallel import SuiteRunner
 
-    runner = SuiteRunner(workers=workers, scheduler=scheduler, transport=transport, log=log)
+    runner = SuiteRunner(workers=workers, scheduler=scheduler, transport=transport, log=log, progress=progress)
     if calibrate:
         robot, runs["calibration"] = calibrated_robot(out, sets, mode, echo, log, runner=runner)
     # 1. contact-free run(s) -> thresholds. They run with thresholds no estimate reaches: the

@@ -26,12 +26,13 @@ def _jsonable(kw: dict) -> dict:
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in kw.items()}
 
 
-def run_job_here(kw: dict) -> dict:
-    """One run in this process (the job process, inside its namespace for udpm)."""
+def run_job_here(kw: dict, progress: bool = False) -> dict:
+    """One run in this process (the job process, inside its namespace for udpm; or the suite's own
+    process when the runs go one after the other, with the progress bar)."""
     from .scenario import run_scenario
 
     kw = dict(kw)
-    return run_scenario(kw.pop("name"), kw.pop("out"), progress=False, **kw)
+    return run_scenario(kw.pop("name"), kw.pop("out"), progress=progress, **kw)
 
 
 def execute_job(job: dict) -> dict:
@@ -85,8 +86,9 @@ class SuiteRunner:
     """run(jobs) -> the summaries in the order of jobs. Sequential without workers and scheduler."""
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, transport: str = "udpm",
-                 log=print):
+                 log=print, progress: bool = True):
         self.workers, self.scheduler, self.transport, self.log = workers, scheduler, transport, log
+        self.progress = progress
         self.parallel = bool(scheduler) or bool(workers)
 
     def run(self, jobs, after=None) -> list[dict]:
@@ -98,7 +100,7 @@ class SuiteRunner:
             res = []
             for kw, msg in jobs:
                 self.log(msg)
-                s = run_job_here(kw)
+                s = run_job_here(kw, progress=self.progress)
                 after(s)
                 res.append(s)
             return res
