@@ -18,12 +18,12 @@ CONTACT = ["platform_collision", "link1_collision", "link2_collision", "chain_cl
 FP_SEEDS = [2, 3, 4, 5, 6]
 
 
-def reflex(*args, timeout=900):
+def reflex(*args, timeout=900, ok=(0,)):
     env = dict(os.environ)
     env.pop("LCM_DEFAULT_URL", None)
     r = subprocess.run([sys.executable, "-m", "reflex_tools.cli", *map(str, args)], capture_output=True,
                        text=True, timeout=timeout, env=env)
-    assert r.returncode == 0, f"reflex {args} -> {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    assert r.returncode in ok, f"reflex {args} -> {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
     return r
 
 
@@ -34,8 +34,7 @@ def suite(tmp_path_factory):
         pytest.skip(f"service executables missing in {paths.bin_dir()}: {missing}")
     out = tmp_path_factory.mktemp("suite")
     # exit 1: every run ended normally and some report check failed (judged by the tests below)
-    r = reflex("scenario", "suite", "--out", out, "--no-figures", check=False)
-    assert r.returncode in (0, 1), r.stderr[-3000:]
+    reflex("scenario", "suite", "--out", out, "--no-figures", ok=(0, 1))
     return out
 
 
