@@ -1,8 +1,9 @@
 # The IMES bench's EtherCAT bus as the master expects to find it (docs/ethercat.md).
 # Identities and PDO layouts: the authors' EtherLab slave configurations (Kollmorgen S300/S700 in
-# current control, the EasyCAT IMU). Bus positions, drive scaling and the IMU's units and axes are
-# not published: the values marked BENCH are placeholders to be confirmed on the bench (drive
-# parameters; a static gravity check for the IMU) before the first enable.
+# current control, the EasyCAT IMU: entry types and order). Bus positions, drive scaling, the IMU's
+# axis order, units and signs and its delay are not published: the values marked BENCH are
+# placeholders to be confirmed on the bench (reflex-ethercat-check for the positions; drive
+# parameters; a static gravity check and a delay measurement for the IMU) before the first enable.
 bus:
   interface: eth1          # the EtherCAT port of the real-time PC (BENCH)
   cycle_time_ms: 1.0       # the paper's 1 kHz
@@ -111,9 +112,12 @@ imu:
       - {index: 0x0006, subindex: 5, bits: 32, type: float32}
       - {index: 0x0006, subindex: 6, bits: 32, type: float32}
       - {index: 0x0006, subindex: 7, bits: 32, type: uint32}
-  entry_roles: [acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z, counter]   # BENCH
+  # entries 1-3 accelerations, 4-6 angular rates (float32), 7 the sample counter (uint32): the
+  # authors' EtherLab port types; the axis order within each triple is BENCH
+  entry_roles: [acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z, counter]
   acc_unit: m/s2           # m/s2 | g (BENCH)
   gyro_unit: rad/s         # rad/s | deg/s (BENCH)
   acc_axis: [1, 2, 3]      # sensor frame S: platform-side axis i = sign * sensor axis (BENCH)
   gyro_axis: [1, 2, 3]
-  counter_stall_cycles: 10 # counter unchanged this many cycles -> IMU fault (the paper: 3-4 ms delay)
+  counter_stall_cycles: 10 # counter unchanged this many cycles -> IMU fault
+  delay_ms: 3              # the board's transport delay, whole cycles (the paper: 3-4 ms; BENCH: measure it)

@@ -68,7 +68,7 @@ MULTICAST_HELP = """LCM udpm needs a multicast route. On a single host (all serv
     sudo ip route add 224.0.0.0/4 dev lo
 and use the URL udpm://239.255.76.67:7667?ttl=0. Across a lab network, route 224.0.0.0/4 via the
 robot network's interface instead (sudo ip route add 224.0.0.0/4 dev eth0) and use ?ttl=1.
-Or run everything isolated on this machine: reflex up --isolated"""
+Or run everything isolated on this machine: reflex up --isolate"""
 
 
 def isolated_url() -> str:
