@@ -9,7 +9,7 @@ stays on the host. The current namespace (the switch) gets 10.19.0.254 on the br
 multicast route via the bridge, so a supervisor there (the launcher's StatusWatch, a fault plan)
 sees the traffic of every host.
 
-Only inside a private namespace (tools/netns-run, `reflex ... --isolated`): the link is refused in
+Only inside a private namespace (tools/netns-run, `reflex ... --isolate`): the link is refused in
 the machine's own namespace. Works as root (net namespaces) and as an ordinary user inside the
 user+net namespace netns-run makes (nested `unshare --net` and `nsenter --net` need only the
 capabilities of that user namespace).
@@ -75,7 +75,7 @@ class Link:
             raise HostsError(f"hosts: at most 250 hosts on one link, got {len(names)}")
         if not private_namespace():
             raise HostsError("hosts: refusing to build a link in the machine's own network namespace: "
-                             "run inside tools/netns-run (or a reflex command with --isolated)")
+                             "run inside tools/netns-run (or a reflex command with --isolate)")
         self.subnet = subnet
         self.names = names
         self.holders: dict[str, subprocess.Popen] = {}
