@@ -11,6 +11,7 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 #include "reflex/core/imu_model.h"
 
@@ -52,6 +53,13 @@ double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_ra
   return std::max(0.0, o.stiffness_N_per_m * pen_m + o.damping_Ns_per_m * pen_rate_mps);
 }
 
+Vec2 clearance_force(const ClearanceConfig& c, const Vec2& r, const Vec2& v) {
+  const double rho = r.norm(), play = 1e-3 * c.elbow_play_mm;
+  if (!(rho > play) || rho == 0.0) return Vec2::Zero();
+  const Vec2 n = r / rho;
+  const double fn = c.stiffness_N_per_m * (rho - play) + c.damping_Ns_per_m * v.dot(n);
+  return fn > 0.0 ? Vec2(-fn * n) : Vec2::Zero();
+}
 
 const char* body_name(int b) {
   static const char* names[kNumBodies] = {"platform",     "chain1_link1", "chain1_link2",
@@ -82,7 +90,7 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
   x << std::setprecision(17);
   x << "<mujoco model=\"" << robot.name << "\">\n"
     << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
-    << "  <option timestep=\"" << dt << "\" integrator=\"Euler\" solver=\"Newton\" iterations=\"30\""
+    << "  <option timestep=\"" << dt << "\" integrator=\"" << (sim.integrator == "rk4" ? "RK4" : "Euler") << "\" solver=\"Newton\" iterations=\"30\""
     << " tolerance=\"1e-10\" gravity=\"" << robot.dynamics.gravity_mps2[0] << " "
     << robot.dynamics.gravity_mps2[1] << " " << robot.dynamics.gravity_mps2[2] << "\">\n"
     << "    <flag refsafe=\"disable\" contact=\"disable\"/>\n"
@@ -130,9 +138,16 @@ std::string make_mjcf(const core::RobotConfig& robot, const SimConfig& sim,
       << sim.geometry.link1_radius_m << "\"/>\n"
       << "      <body name=\"chain" << n << "_link2\" pos=\"" << ch.l1_m << " 0 0\" quat=\""
       << quat_z(q2) << "\">\n"
-      << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\"0\" frictionloss=\""
-      << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n"
       ;
+    // Elbow play (ClearanceConfig): two slides before the hinge, their axes link 1's x and y (the
+    // body frame is turned by q2 against link 1), so the offset is in link 1's frame.
+    if (sim.clearance.elbow_play_mm > 0.0)
+      x << "        <joint name=\"r" << n << "x\" type=\"slide\" axis=\"" << std::cos(q2) << " " << -std::sin(q2)
+        << " 0\" ref=\"0\" damping=\"0\"/>\n"
+        << "        <joint name=\"r" << n << "y\" type=\"slide\" axis=\"" << std::sin(q2) << " " << std::cos(q2)
+        << " 0\" ref=\"0\" damping=\"0\"/>\n";
+    x << "        <joint name=\"q" << n << "2\" ref=\"" << q2 << "\" damping=\"0\" frictionloss=\""
+      << (fl ? f.coulomb_passive_Nm : 0.0) << "\"/>\n";
     // A flexible link 2 (StructureConfig): the inner half here, the outer half as a child on the
     // bending hinge f<n> at mid-length; each half m2/2 at s2 -+ l2/4 with (I2 - m2 l2^2/16)/2, so
     // that mass, centre of mass and inertia are the link's at zero deflection.
@@ -257,6 +272,8 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
   mj_deleteVFS(vfs.get());
   if (!m_) throw std::runtime_error(std::string("MuJoCo rejected the generated MJCF: ") + err);
   d_ = mj_makeData(m_);
+  rk4_ = sim.integrator == "rk4";
+  if (rk4_) mjcb_passive = &Sim::passive_callback;  // a no-op for any other model (see there)
   tanh_coulomb_ = sim.coulomb_model == "tanh";
   for (int i = 0; i < kNumChains; ++i) {
     const std::string n = std::to_string(i + 1);
@@ -269,6 +286,8 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
     const int jf = mj_name2id(m_, mjOBJ_JOINT, ("f" + n).c_str());
     jf_[i] = jf >= 0 ? m_->jnt_qposadr[jf] : -1;
     link2b_id_[i] = mj_name2id(m_, mjOBJ_BODY, ("chain" + n + "_link2b").c_str());
+    const int jr = mj_name2id(m_, mjOBJ_JOINT, ("r" + n + "x").c_str());
+    jr_[i] = jr >= 0 ? m_->jnt_qposadr[jr] : -1;
   }
   jq13_ = m_->jnt_qposadr[mj_name2id(m_, mjOBJ_JOINT, "q13")];
   for (int b = 0; b < kNumBodies; ++b) body_id_[b] = mj_name2id(m_, mjOBJ_BODY, body_name(b));
@@ -277,6 +296,30 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
   // Hinge joints only: qpos and qvel addresses coincide. qpos0 = the assembled pose x0.
   mj_resetData(m_, d_);
   mj_forward(m_, d_);
+  if (sim.clearance.elbow_play_mm > 0.0) {
+    // The bearing contact's mode must stay inside the explicit step's stability like the
+    // couplings': omega h <= 0.5 with the slide's effective mass 1 / (M^-1)_jj (without the loop
+    // closures, which only add mass: a bound on the safe side).
+    std::vector<mjtNum> unit(m_->nv, 0.0), sol(m_->nv, 0.0);
+    elbow_mass_kg_ = 1e300;
+    for (int i = 0; i < kNumChains; ++i)
+      for (int j = 0; j < 2; ++j) {
+        std::fill(unit.begin(), unit.end(), 0.0);
+        unit[jr_[i] + j] = 1.0;
+        mj_solveM(m_, d_, sol.data(), unit.data(), 1);
+        elbow_mass_kg_ = std::min(elbow_mass_kg_, 1.0 / sol[jr_[i] + j]);
+      }
+    const double h = T_ / sim.substeps, k = sim.clearance.stiffness_N_per_m;
+    const double w = std::sqrt(k / elbow_mass_kg_);
+    if (w * h > 0.5 || h * sim.clearance.damping_Ns_per_m / elbow_mass_kg_ > 0.5)
+      throw std::runtime_error("sim.clearance.stiffness_N_per_m = " + std::to_string(k) + ", damping_Ns_per_m = " +
+                               std::to_string(sim.clearance.damping_Ns_per_m) + ": the elbow bearing's mode (" +
+                               std::to_string(w / (2.0 * M_PI)) + " Hz on " + std::to_string(elbow_mass_kg_) +
+                               " kg) is too fast for " + std::to_string(sim.substeps) + " substeps (omega h = " +
+                               std::to_string(w * h) + ", h d / m = " +
+                               std::to_string(h * sim.clearance.damping_Ns_per_m / elbow_mass_kg_) +
+                               ", each at most 0.5): raise sim.substeps or lower them");
+  }
 }
 
 Sim::~Sim() {
@@ -295,7 +338,16 @@ void Sim::kinematics(Kin& k) const {
     k.beta[i] = k.alpha[i] + qp[jq2_[i]];
     k.alphad[i] = link_angle(qv, i);
     k.betad[i] = k.alphad[i] + qv[jq2_[i]];
-    k.B[i] = ch.base_m + ch.l1_m * e(k.alpha[i]);
+    k.B1[i] = ch.base_m + ch.l1_m * e(k.alpha[i]);
+    k.Bd[i] = ch.l1_m * k.alphad[i] * perp(e(k.alpha[i]));
+    if (jr_[i] >= 0) {  // elbow play: link 2's hinge is offset from link 1's end
+      k.rw[i] = rot(k.alpha[i], Vec2(qp[jr_[i]], qp[jr_[i] + 1]));
+      k.rdw[i] = rot(k.alpha[i], Vec2(qv[jr_[i]], qv[jr_[i] + 1]));
+      k.Bd[i] += k.alphad[i] * perp(k.rw[i]) + k.rdw[i];
+    } else {
+      k.rw[i] = k.rdw[i] = Vec2::Zero();
+    }
+    k.B[i] = k.B1[i] + k.rw[i];
     if (jf_[i] < 0) {
       k.gamma[i] = k.beta[i];
       k.gammad[i] = k.betad[i];
@@ -313,23 +365,40 @@ void Sim::kinematics(Kin& k) const {
   const Vec2 Rc = rot(phi, c1);
   const Vec2 p = k.C[0] - Rc;
   const core::ChainConfig& ch = robot_.chains[0];
-  const Vec2 pd = jf_[0] < 0 ? Vec2(ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
-                                    ch.l2_m * k.betad[0] * perp(e(k.beta[0])) - phid * perp(Rc))
-                             : Vec2(ch.l1_m * k.alphad[0] * perp(e(k.alpha[0])) +
+  const Vec2 pd = jf_[0] < 0 ? Vec2(k.Bd[0] + ch.l2_m * k.betad[0] * perp(e(k.beta[0])) - phid * perp(Rc))
+                             : Vec2(k.Bd[0] +
                                     0.5 * ch.l2_m * (k.betad[0] * perp(e(k.beta[0])) + k.gammad[0] * perp(e(k.gamma[0]))) -
                                     phid * perp(Rc));
   k.x = Vec3(p[0], p[1], phi);
   k.xd = Vec3(pd[0], pd[1], phid);
 }
 
-void Sim::platform_state(Vec3& x, Vec3& xd) const {
+void Sim::true_platform_state(Vec3& x, Vec3& xd) const {
   Kin k;
   kinematics(k);
   x = k.x;
   xd = k.xd;
 }
 
-double Sim::contacts(const Kin& k, SampleTruth* truth) {
+void Sim::platform_state(Vec3& x, Vec3& xd) const {
+  true_platform_state(x, xd);
+  if (jm_[0] < 0 && jr_[0] < 0) return;  // the encoders sit on the rigid chains' joints
+  // Non-collocated feedback of the true platform through a compliant drive train or a rattling
+  // elbow would let the controller drive those modes (seen: the elbows' play rings up); the
+  // bench's controller only knows its encoders.
+  Vec3 qa, qda;
+  for (int i = 0; i < kNumChains; ++i) {
+    qa[i] = d_->qpos[motor_adr(i)];  // the encoders (ref = the IK angles: model.h's convention)
+    qda[i] = d_->qvel[motor_adr(i)];
+  }
+  Vec3 xf = x;
+  if (model_.forward_kinematics(qa, xf) != core::FkStatus::kConverged) return;
+  if (!model_.kinematics(xf, Vec3::Zero(), ws_enc_)) return;
+  x = xf;
+  xd = ws_enc_.J_qa_x.partialPivLu().solve(qda);
+}
+
+double Sim::contacts(const Kin& k, SampleTruth* truth, mjtNum* target) {
   if (!obstacle_.enabled) return 0.0;
   double sum_n = 0.0;
   const Vec2 o = obstacle_.position_m;
@@ -346,7 +415,7 @@ double Sim::contacts(const Kin& k, SampleTruth* truth) {
       const int i = (b - 1) / 2;
       const bool link1 = (b - 1) % 2 == 0;
       const Vec2 P0 = link1 ? robot_.chains[i].base_m : k.B[i];
-      const Vec2 P1 = link1 ? k.B[i] : k.C[i];
+      const Vec2 P1 = link1 ? k.B1[i] : k.C[i];
       const Vec2 d = P1 - P0;
       const double t = std::clamp((o - P0).dot(d) / d.squaredNorm(), 0.0, 1.0);
       Q = P0 + t * d;
@@ -366,7 +435,7 @@ double Sim::contacts(const Kin& k, SampleTruth* truth) {
       const int i = (b - 1) / 2;
       const Vec2 A = robot_.chains[i].base_m;
       if ((b - 1) % 2 == 0) v = k.alphad[i] * perp(Pc - A);
-      else v = k.alphad[i] * perp(k.B[i] - A) + k.betad[i] * perp(Pc - k.B[i]);
+      else v = k.Bd[i] + k.betad[i] * perp(Pc - k.B[i]);
     }
     // v.dot(n) < 0: the body moves into the obstacle (the penetration grows).
     const double fn = contact_normal_force(obstacle_, pen, -v.dot(n));
@@ -381,7 +450,7 @@ double Sim::contacts(const Kin& k, SampleTruth* truth) {
       const int i = (b - 1) / 2;
       if (link2b_id_[i] >= 0 && (Pc - k.B[i]).norm() > 0.5 * robot_.chains[i].l2_m) body = link2b_id_[i];
     }
-    mj_applyFT(m_, d_, force, torque, point, body, d_->qfrc_applied);
+    mj_applyFT(m_, d_, force, torque, point, body, target);
     if (fn > 0.0) sum_n += F.norm();
     if (truth && fn > 0.0) {
       ContactInfo& c = truth->contacts[truth->n_contacts++];
@@ -483,17 +552,31 @@ double Sim::window_weight(int j) const {
   return 0.0;
 }
 
-void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
-  mj_step1(m_, d_);
+namespace {
+// The Sim whose RK4 step is running on this thread (mjcb_passive is one global for the process).
+thread_local Sim* tls_rk_sim = nullptr;
+}  // namespace
+
+void Sim::passive_callback(const mjModel_* m, mjData_* d) {
+  Sim* self = tls_rk_sim;
+  if (!self || self->m_ != m || self->d_ != d) return;  // another model's step: not ours
   Kin k;
-  kinematics(k);
-  mju_zero(d_->qfrc_applied, m_->nv);
+  self->kinematics(k);
+  SampleTruth* tp = self->rk_first_ ? self->rk_truth_ : nullptr;
+  const double c = self->joint_forces(k, tp, d->qfrc_passive, true);
+  if (self->rk_first_) {
+    self->rk_k_ = k;
+    self->rk_contact_n_ = c;
+  }
+}
+
+double Sim::joint_forces(const Kin& k, SampleTruth* tp, mjtNum* target, bool with_ripple) {
   if (tp) {
     tp->n_contacts = 0;
     tp->body_mask = 0;
     tp->contact_force_n = 0.0;
   }
-  const double contact_n = contacts(k, tp);
+  const double contact_n = contacts(k, tp, target);
   // Joint friction, applied explicitly as a joint force (the joints' MJCF damping is 0). MuJoCo
   // 2.2's Euler integrator treats dof_damping implicitly, (M + h D) qacc' = M qacc, but reports
   // the explicit qacc: qacc and the IMU then differ from the acceleration that moves the robot
@@ -521,23 +604,69 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
         const double qd_loop = ws_valid && !rotor ? ws_.qd[3 * i + j] : qd;
         tf -= c[j] * std::tanh(qd_loop / eps);
       }
-      d_->qfrc_applied[adr[j]] += tf;
+      target[adr[j]] += tf;
     }
   }
-  // Servo drive (DriveConfig): the current loop follows the command with a first-order lag, and
-  // the motor adds a ripple that the current does not show. tau_cur_ is what the drive measures.
   const DriveConfig& dr = sim_.drive;
   if (dr.stiffness_Nm_per_rad > 0.0)
     for (int i = 0; i < kNumChains; ++i)  // the coupling's torque between rotor and link 1
-      d_->qfrc_applied[jq1_[i]] -=
-          dr.stiffness_Nm_per_rad * d_->qpos[jq1_[i]] + dr.damping_Nms_per_rad * d_->qvel[jq1_[i]];
+      target[jq1_[i]] -= dr.stiffness_Nm_per_rad * d_->qpos[jq1_[i]] + dr.damping_Nms_per_rad * d_->qvel[jq1_[i]];
+  for (int i = 0; i < kNumChains; ++i)  // the elbow bearings (ClearanceConfig)
+    if (jr_[i] >= 0) {
+      const int a = jr_[i];
+      const Vec2 r(d_->qpos[a], d_->qpos[a + 1]);
+      const Vec2 F = clearance_force(sim_.clearance, r, Vec2(d_->qvel[a], d_->qvel[a + 1]));
+      if (!rk4_ || rk_first_) {
+        elbow_r_[i] = r;
+        elbow_f_[i] = F;
+      }
+      target[a] += F[0];
+      target[a + 1] += F[1];
+    }
   const StructureConfig& sc = sim_.structure;
   if (sc.link2_stiffness_Nm_per_rad > 0.0)
     for (int i = 0; i < kNumChains; ++i)  // link 2's bending spring between its halves
-      d_->qfrc_applied[jf_[i]] -=
-          sc.link2_stiffness_Nm_per_rad * d_->qpos[jf_[i]] + sc.link2_damping_Nms_per_rad * d_->qvel[jf_[i]];
-  for (int i = 0; i < kNumChains; ++i) {
+      target[jf_[i]] -= sc.link2_stiffness_Nm_per_rad * d_->qpos[jf_[i]] + sc.link2_damping_Nms_per_rad * d_->qvel[jf_[i]];
+  if (with_ripple && dr.ripple_Nm != 0.0)
+    for (int i = 0; i < kNumChains; ++i)
+      target[motor_adr(i)] += dr.ripple_Nm * std::sin(dr.ripple_cycles_per_rev * d_->qpos[motor_adr(i)]);
+  return contact_n;
+}
+
+void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
+  // Servo drive (DriveConfig): the current loop follows the command with a first-order lag, and
+  // the motor adds a ripple that the current does not show. tau_cur_ is what the drive measures.
+  const DriveConfig& dr = sim_.drive;
+  for (int i = 0; i < kNumChains; ++i)
     tau_cur_[i] = dr.current_bandwidth_hz > 0.0 ? tau_cur_[i] + drive_gain_ * (tau[i] - tau_cur_[i]) : tau[i];
+  if (rk4_) {
+    // RK4: the forces are a function of the state, evaluated by mjcb_passive at each of the
+    // four stages (the ripple with them); the first evaluation is the substep's own state.
+    for (int i = 0; i < kNumChains; ++i) d_->ctrl[i] = tau_cur_[i];
+    mju_zero(d_->qfrc_applied, m_->nv);
+    if (tp)
+      for (int i = 0; i < kNumChains; ++i) {
+        tp->q_a[i] = d_->qpos[motor_adr(i)];
+        tp->qd_a[i] = d_->qvel[motor_adr(i)];
+      }
+    tls_rk_sim = this;
+    rk_truth_ = tp;
+    rk_first_ = true;
+    mj_forward(m_, d_);  // qacc and the sensors of this state (mj_RungeKutta's first stage)
+    rk_first_ = false;
+    const Kin k = rk_k_;
+    const double contact_n = rk_contact_n_;
+    record(s, k, contact_n, tp);
+    mj_RungeKutta(m_, d_, 4);
+    tls_rk_sim = nullptr;
+    return;
+  }
+  mj_step1(m_, d_);
+  Kin k;
+  kinematics(k);
+  mju_zero(d_->qfrc_applied, m_->nv);
+  const double contact_n = joint_forces(k, tp, d_->qfrc_applied, false);
+  for (int i = 0; i < kNumChains; ++i) {
     const double ripple =
         dr.ripple_Nm != 0.0 ? dr.ripple_Nm * std::sin(dr.ripple_cycles_per_rev * d_->qpos[motor_adr(i)]) : 0.0;
     d_->ctrl[i] = tau_cur_[i] + ripple;
@@ -548,9 +677,13 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
       tp->qd_a[i] = d_->qvel[motor_adr(i)];
     }
   mj_step2(m_, d_);
+  record(s, k, contact_n, tp);
+}
 
+void Sim::record(int s, const Kin& k, double contact_n, SampleTruth* tp) {
   // Platform acceleration of this substep's state from chain 1's qacc (exactly what the Euler
   // step integrates: qvel += h qacc).
+  const double t_read = rk4_ ? d_->time : d_->time - m_->opt.timestep;  // the state's time
   const double* qa = d_->qacc;
   const core::ChainConfig& ch = robot_.chains[0];
   const double a1 = link_angle(qa, 0), b1 = a1 + qa[jq2_[0]];
@@ -569,6 +702,10 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
           0.5 * ch.l2_m * (b1 * perp(eb) - k.betad[0] * k.betad[0] * eb) +
           0.5 * ch.l2_m * (g1 * perp(eg) - k.gammad[0] * k.gammad[0] * eg) -
           (ph * perp(Rc) - k.xd[2] * k.xd[2] * Rc);
+  }
+  if (jr_[0] >= 0) {  // the elbow offset's acceleration, d2/dt2 (R(alpha) r)
+    const Vec2 rdd = rot(k.alpha[0], Vec2(qa[jr_[0]], qa[jr_[0] + 1]));
+    pdd += rdd + 2.0 * k.alphad[0] * perp(k.rdw[0]) + a1 * perp(k.rw[0]) - k.alphad[0] * k.alphad[0] * k.rw[0];
   }
   const Vec3 xdd(pdd[0], pdd[1], ph);
   Vec3 f_S, w_S;
@@ -589,7 +726,7 @@ void Sim::substep(int s, const Vec3& tau, SampleTruth* tp) {
       }
       --h_n_;
     }
-    h_t_[h_n_] = d_->time - m_->opt.timestep;  // the reading's time: the state before this step
+    h_t_[h_n_] = t_read;  // the reading's time: the state before this step
     h_f_[h_n_] = f_S;
     h_w_[h_n_] = w_S;
     h_xdd_[h_n_] = xdd;

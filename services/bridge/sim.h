@@ -22,6 +22,7 @@
 
 struct mjModel_;
 struct mjData_;
+using mjtNum_ = double;  // MuJoCo's mjtNum (double builds)
 
 namespace reflex::bridge {
 
@@ -34,6 +35,11 @@ constexpr double kHcReferencePenetration_m = 1e-3;
 // [N] contact normal force of the law in `o` at penetration pen_m > 0 and penetration rate
 // pen_rate_mps (> 0: approaching); never negative (the obstacle does not pull).
 double contact_normal_force(const ObstacleConfig& o, double pen_m, double pen_rate_mps);
+
+// [N] force of the elbow bearing on link 2 (ClearanceConfig) at the hinge's offset r_m from its
+// nominal place and offset rate v_mps (both in link 1's frame): zero within the play, beyond it
+// a contact along the offset, -(k (|r| - play) + d r_dot) r/|r|, never pulling.
+Vec2 clearance_force(const ClearanceConfig& c, const Vec2& r_m, const Vec2& v_mps);
 
 // Robot bodies as contact candidates; the index is also the bit in SampleTruth::body_mask.
 // 0 platform, 1 + 2 i + (j - 1) for chain i (0..2) link j (1..2).
@@ -92,8 +98,13 @@ class Sim {
   Sim(const Sim&) = delete;
   Sim& operator=(const Sim&) = delete;
 
-  // Platform pose/velocity of the current state (chain 1's kinematics, exact).
+  // Platform pose/velocity the robot's controller sees. Rigid drive train without play: the
+  // true state (chain 1's kinematics, exact; equal to the encoders' forward kinematics). With a
+  // compliant drive train or elbow play the encoders no longer fix the platform: then, as on the
+  // bench, the forward kinematics of the motor angles and J_qa_x^-1 times their rates (seeded with
+  // the true pose; the true pose if it does not converge). true_platform_state: always the truth.
   void platform_state(Vec3& x, Vec3& xd) const;
+  void true_platform_state(Vec3& x, Vec3& xd) const;
   // One sample with tau held: truth is the state at the start of the sample with the
   // accelerations, sensor readings and contact forces that tau produces there.
   void step(const Vec3& tau_m_Nm, SampleTruth& truth);
@@ -107,23 +118,45 @@ class Sim {
   const std::string& xml() const { return xml_; }
   mjModel_* mj_model() const { return m_; }
   mjData_* mj_data() const { return d_; }
+  // Elbow bearing of chain i (0..2) in the last substep (ClearanceConfig; zero without play):
+  // the hinge's offset [m] in link 1's frame and the bearing's force on link 2 [N] there.
+  Vec2 elbow_offset_m(int i) const { return elbow_r_[i]; }
+  Vec2 elbow_force_N(int i) const { return elbow_f_[i]; }
+  // [kg] the smallest effective mass of an elbow slide (1 / (M^-1)_jj, loop closures ignored:
+  // a lower bound); 0 without play.
+  double elbow_min_mass_kg() const { return elbow_mass_kg_; }
 
  private:
   struct Kin {
     std::array<double, 3> alpha{}, beta{}, alphad{}, betad{};
     std::array<double, 3> gamma{}, gammad{};  // link 2's outer half (= beta when rigid)
-    std::array<Vec2, 3> B{}, C{};
+    std::array<Vec2, 3> B{}, C{};  // link 2's hinge (with the elbow offset), its distal joint
+    std::array<Vec2, 3> B1{};      // link 1's end (= B without elbow play)
+    std::array<Vec2, 3> Bd{};      // [m/s] velocity of B
+    std::array<Vec2, 3> rw{}, rdw{};  // elbow offset and its rate relative to link 1, world axes
     Vec3 x, xd;
   };
   void kinematics(Kin& k) const;
   // Applies the obstacle's contact forces; returns the sum of their magnitudes [N].
-  double contacts(const Kin& k, SampleTruth* truth);
+  double contacts(const Kin& k, SampleTruth* truth, mjtNum_* target);
   struct Window {  // weighted sums over the IMU window of one sample
     Vec3 f_S = Vec3::Zero(), omega_S = Vec3::Zero(), xdd = Vec3::Zero();
     double weight = 0.0;
     double contact_max_n = 0.0;  // [N] largest contact force sum of its substeps
   };
   void substep(int s, const Vec3& tau, SampleTruth* truth);
+  // The bridge's state-dependent joint forces (contacts, friction, couplings, elbow bearings; the
+  // ripple too when with_ripple) of the current state into target; returns the contact sum [N].
+  double joint_forces(const Kin& k, SampleTruth* truth, mjtNum_* target, bool with_ripple);
+  // After the state's qacc and sensors are known: the platform acceleration, the IMU windows and
+  // the truth of substep s.
+  void record(int s, const Kin& k, double contact_n, SampleTruth* truth);
+  static void passive_callback(const mjModel_* m, mjData_* d);  // mjcb_passive for RK4
+  bool rk4_ = false;
+  SampleTruth* rk_truth_ = nullptr;  // the first RK4 evaluation of a substep records the truth
+  bool rk_first_ = false;
+  Kin rk_k_{};
+  double rk_contact_n_ = 0.0;
   double window_weight(int j) const;
   void close_window(SampleTruth& truth);
   void board_window(SampleTruth& truth);  // SimImuConfig::rate_hz > 0
@@ -136,6 +169,7 @@ class Sim {
   ObstacleConfig obstacle_;
   core::Model model_;
   core::Workspace ws_;
+  mutable core::Workspace ws_enc_;  // platform_state's forward kinematics of the encoders
   std::string xml_;
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;
@@ -143,6 +177,9 @@ class Sim {
   std::array<int, 3> jm_{-1, -1, -1};  // of the rotor hinge m_i (-1: rigid drive train)
   std::array<int, 3> jf_{-1, -1, -1};  // of link 2's bending hinge f_i (-1: rigid link)
   std::array<int, 3> link2b_id_{-1, -1, -1};  // body of link 2's outer half
+  std::array<int, 3> jr_{-1, -1, -1};  // of the elbow slides r_ix (r_iy next; -1: no play)
+  std::array<Vec2, 3> elbow_r_{}, elbow_f_{};
+  double elbow_mass_kg_ = 0.0;
   // Link 1's angle (or rate, acceleration: pass qvel, qacc) of chain i: the rotor's plus the
   // coupling's deflection when the drive train is compliant.
   double link_angle(const double* q, int i) const { return q[jq1_[i]] + (jm_[i] >= 0 ? q[jm_[i]] : 0.0); }

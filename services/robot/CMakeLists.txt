@@ -6,6 +6,9 @@ add_library(reflex_robot STATIC scenario.cpp motion.cpp robot_loop.cpp)
 target_include_directories(reflex_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(reflex_robot PUBLIC reflex_core reflex_config reflex_service reflex_lcmtypes)
 target_compile_options(reflex_robot PRIVATE -O2 -fno-strict-aliasing)
+# The ISO/TS 15066 body-region table (config/iso_ts15066_regions.yaml) is found there if not installed.
+get_filename_component(_repo "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
+target_compile_definitions(reflex_robot PRIVATE REFLEX_SOURCE_DIR="${_repo}")
 
 # A hardware build has no MuJoCo: refuse any dependency on it, direct or through a linked target.
 function(reflex_robot_check_no_mujoco tgt)

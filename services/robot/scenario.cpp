@@ -5,6 +5,7 @@
 
 #include "reflex/config/field_reader.h"
 #include "reflex/config/yaml_reader.h"
+#include "reflex/service/runtime.h"
 
 namespace reflex::robot {
 
@@ -27,6 +28,24 @@ std::vector<Vec3> unflatten_pose_list(const std::vector<double>& flat_deg) {
   return p;
 }
 
+double body_region_stiffness_N_per_m(const std::string& region) {
+  const std::string table = service::resolve_path("config/iso_ts15066_regions.yaml", REFLEX_SOURCE_DIR);
+  const YAML::Node root = config::load_file(table);
+  const YAML::Node regions = root["regions"];
+  if (!regions || !regions.IsMap()) throw std::invalid_argument(table + ": expected a mapping 'regions'");
+  std::string known;
+  for (const auto& kv : regions) {
+    const std::string key = kv.first.as<std::string>();
+    if (key == region) {
+      const double k = kv.second["spring_N_per_mm"].as<double>();
+      if (!(k > 0.0)) throw std::invalid_argument(table + ": region '" + key + "': spring_N_per_mm expected > 0");
+      return 1e3 * k;
+    }
+    known += (known.empty() ? "" : ", ") + key;
+  }
+  throw std::invalid_argument("obstacle.body_region: expected one of " + known + " (" + table + "), got '" + region + "'");
+}
+
 namespace {
 
 std::string num(double v) { return core::fields::number(v); }
@@ -46,6 +65,7 @@ void apply_bench_profile(ScenarioConfig& c) {
   c.sim.drive.rotor_inertia_kgm2 = 0.01;     // of I1 = 0.064 kg m^2 (the motor's rotor)
   // Link 2's flexibility (sim.structure) is not part of the profile yet: together with the drive
   // coupling it rings up (docs/bench-profile.md).
+  c.sim.clearance.elbow_play_mm = 0.03;      // elbow ball bearings: internal clearance + fits, ~30 um radial
   c.obstacle.contact_law = "hunt_crossley";  // the pylon: force from zero at first touch
 }
 
@@ -62,6 +82,10 @@ void check_rules(Reader& r, const ScenarioConfig& c) {
   const SimConfig& s = c.sim;
   r.check_one_of("sim.profile", s.profile, {"ideal", "bench"});
   r.check_one_of("sim.coulomb_model", s.coulomb_model, {"tanh", "frictionloss"});
+  r.check_one_of("sim.integrator", s.integrator, {"euler", "rk4"});
+  // MuJoCo's frictionloss is a constraint: RK4's stages would each solve it, not a law of the state.
+  if (s.integrator == "rk4" && s.coulomb_model == "frictionloss")
+    r.fail("sim.integrator", "euler with sim.coulomb_model: frictionloss", s.integrator);
   for (int i = 0; i < 2; ++i)
     r.check_range("sim.eq_solimp[" + std::to_string(i) + "]", s.eq_solimp[i], 0.0001, 0.99999);
   // Euler with a constraint time constant below 2 steps diverges (MuJoCo's refsafe rule).
@@ -160,6 +184,13 @@ ScenarioConfig load_scenario(const std::string& path, const std::vector<std::str
     throw config::ConfigError(path + ": " + e.what());
   }
   check_rules(r, c);
+  if (!c.obstacle.body_region.empty()) {
+    try {
+      c.obstacle.stiffness_N_per_m = body_region_stiffness_N_per_m(c.obstacle.body_region);
+    } catch (const std::exception& e) {
+      throw config::ConfigError(path + ": " + e.what());
+    }
+  }
   // Derived values.
   c.sim.torque.resolution_Nm = c.sim.drive.current_resolution_Nm;  // the torque is the drive's current value
   FaultConfig& fl = c.sim.faults;

@@ -47,7 +47,17 @@ struct ObstacleConfig {
   std::string contact_law = "kelvin_voigt";  // kelvin_voigt | hunt_crossley
   double hc_exponent = 1.5;                  // [-] n, [1, 3] (Hertz: 1.5)
   double hc_alpha_s_per_m = 1.0;             // [s/m] alpha, [0, 100] (restitution ~0.5 at 0.5 m/s)
+  // The body region the obstacle stands for (config/iso_ts15066_regions.yaml, ISO/TS 15066:2016
+  // Annex A Tables A.2/A.3, our reading): sets stiffness_N_per_m to the region's effective spring
+  // constant (the key's value is replaced). "" (default): the stiffness as given. The obstacle
+  // stays fixed (the clamped worst case); the region's effective mass and force limits are read by
+  // the run's summary (contact.iso).
+  std::string body_region;
 };
+
+// [N/m] effective spring constant of an ISO/TS 15066 body region from the repository's table;
+// throws std::invalid_argument naming the table and the known regions for an unknown one.
+double body_region_stiffness_N_per_m(const std::string& region);
 
 // Contact geometry of the robot bodies (radii in the plane; lengths come from the robot file).
 struct BodyGeometryConfig {
@@ -108,6 +118,16 @@ struct StructureConfig {
   double link2_damping_Nms_per_rad = 0.0;   // [Nm s/rad] [0, 1e4]
 };
 
+// Radial play of the passive elbow joints B_i (0: none): link 2 hangs on its hinge with two slide
+// degrees of freedom in link 1's frame; within the play the offset is free, beyond it a bearing
+// contact (stiffness, damping, never pulling) acts along the offset. The platform joints C_i stay
+// ideal (chains 2 and 3 close there by equality constraints). docs/bench-profile.md.
+struct ClearanceConfig {
+  double elbow_play_mm = 0.0;              // [mm] radial play (offset radius with no force), [0, 1]
+  double stiffness_N_per_m = 5.0e5;        // [N/m] bearing contact beyond the play, [1e3, 1e9] (the explicit step: <= ~7e5)
+  double damping_Ns_per_m = 100.0;         // [N s/m] its damping, [0, 1e5] (damping ratio ~0.17)
+};
+
 struct SimConfig {
   // ideal: rigid, ideal drives, no IMU delay, Kelvin-Voigt contact (the defaults below); bench:
   // the paper's bench as far as modelled (kBenchProfile in scenario.cpp). Each effect's own key
@@ -117,6 +137,10 @@ struct SimConfig {
   // term and rely on the solref stabilisation, so the time constant bounds both the closure
   // error and how far the simulated acceleration departs from the rigid closed-chain one.
   int substeps = 4;                      // MuJoCo steps per sample, 1..20
+  // MuJoCo's integrator: "euler" (semi-implicit Euler, the default) or "rk4" (MuJoCo 2.2's
+  // classic 4-stage Runge-Kutta; the bridge's state-dependent forces are then evaluated at
+  // every stage through mjcb_passive). docs/bench-profile.md, "RK4".
+  std::string integrator = "euler";
   // (YAML sim.encoder noise_deg, resolution_deg [deg] in [0, 10]; sim.torque_noise_Nm in [0, 100])
   double eq_timeconst_s = 5e-4;          // [s] solref time constant of the loop closures, [2 T / substeps, 0.1]
   double eq_dampratio = 1.0;             // [-] solref damping ratio, (0, 10]
@@ -131,6 +155,7 @@ struct SimConfig {
   core::TorqueSensorConfig torque{};
   DriveConfig drive{};
   StructureConfig structure{};
+  ClearanceConfig clearance{};
   SimImuConfig imu{};
   BodyGeometryConfig geometry{};
   FaultConfig faults{};
@@ -245,6 +270,7 @@ template <class V>
 void visit_sim(V& v, SimConfig& s) {
   v.field("profile", s.profile, {"", {}, "ideal (default) | bench: the bench's effects (docs/bench-profile.md); keys override"});
   v.field("substeps", s.substeps, {"", closed(1, 20), "MuJoCo steps per sample"});
+  v.field("integrator", s.integrator, {"", {}, "euler (default) | rk4 (MuJoCo's RK4, forces at every stage)"});
   v.field("eq_timeconst_s", s.eq_timeconst_s, {"s", closed(0, 0.1), "loop-closure constraint softness (>= 2 substeps)"});
   v.field("eq_dampratio", s.eq_dampratio, {"-", open_closed(0, 10), "loop-closure damping ratio"});
   v.field("eq_solimp", s.eq_solimp, {"", closed(0, 1), "loop-closure solimp d0, dwidth in [1e-4, 0.99999], width [m]"});
@@ -268,6 +294,11 @@ void visit_sim(V& v, SimConfig& s) {
   v.group("structure", "link 2 bending (0: rigid)", [&](V& g) {
     g.field("link2_stiffness_Nm_per_rad", s.structure.link2_stiffness_Nm_per_rad, {"Nm/rad", closed(0, 1e7), "0 or >= 100"});
     g.field("link2_damping_Nms_per_rad", s.structure.link2_damping_Nms_per_rad, {"Nm s/rad", closed(0, 1e4), ""});
+  });
+  v.group("clearance", "radial play of the elbow bearings (0: none)", [&](V& g) {
+    g.field("elbow_play_mm", s.clearance.elbow_play_mm, {"mm", closed(0, 1), "radial play of each elbow joint B_i (bench 0.03)"});
+    g.field("stiffness_N_per_m", s.clearance.stiffness_N_per_m, {"N/m", closed(1e3, 1e9), "bearing contact beyond the play"});
+    g.field("damping_Ns_per_m", s.clearance.damping_Ns_per_m, {"N s/m", closed(0, 1e5), "its damping"});
   });
   v.group("imu", "", [&](V& g) { visit_imu(g, s.imu); });
   v.group("geometry", "contact shapes", [&](V& g) {
@@ -351,6 +382,7 @@ void visit_scenario(V& v, ScenarioConfig& c) {
     g.field("contact_law", o.contact_law, {"", {}, "kelvin_voigt | hunt_crossley"});
     g.field("hc_exponent", o.hc_exponent, {"-", closed(1, 3), "Hunt-Crossley n (Hertz 1.5)"});
     g.field("hc_alpha_s_per_m", o.hc_alpha_s_per_m, {"s/m", closed(0, 100), "Hunt-Crossley alpha"});
+    g.field("body_region", o.body_region, {"", {}, "ISO/TS 15066 region (config/iso_ts15066_regions.yaml): sets stiffness_N_per_m"});
   });
   v.group("reaction", "stop / retract limits", [&](V& g) {
     ReactionConfig& rc = c.reaction;

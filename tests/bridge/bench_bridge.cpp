@@ -19,12 +19,14 @@
 
 namespace {
 // In-process cost of one sample (controller + MuJoCo substeps + truth), no LCM.
-double sample_cost_us(const std::string& scen, int substeps, const std::string& profile = "ideal") {
+double sample_cost_us(const std::string& scen, int substeps, const std::string& profile = "ideal",
+                      const std::string& integrator = "euler") {
   using namespace reflex;
   const core::RobotConfig robot =
       config::load_robot(std::string(REFLEX_SOURCE_DIR) + "/config/robots/imes_bench_sim.yaml");
   bridge::ScenarioConfig sc =
-      bridge::load_scenario(scen, {"sim.profile=" + profile, "sim.substeps=" + std::to_string(substeps),
+      bridge::load_scenario(scen, {"sim.profile=" + profile, "sim.integrator=" + integrator,
+                                   "sim.substeps=" + std::to_string(substeps),
                                    "sim.eq_timeconst_s=" + std::to_string(2e-3 / substeps),
                                    "sim.friction_timeconst_s=" + std::to_string(2e-3 / substeps)});
   const core::Model model(bridge::simulated_model_config(robot));
@@ -60,6 +62,8 @@ int main(int argc, char** argv) {
                 sample_cost_us(scen, ss));
   std::printf("in-process sample cost, bench profile (sim.profile=bench, 4 substeps): %.1f us\n",
               sample_cost_us(scen, 4, "bench"));
+  std::printf("in-process sample cost, bench profile with RK4 (sim.integrator=rk4, 4 substeps): %.1f us\n",
+              sample_cost_us(scen, 4, "bench", "rk4"));
   const double dur = argc > 2 ? std::atof(argv[2]) : 4.0;
   // Placements: the kernel's; bridge + peer on one CPU (how the tools place the real-time pipeline,
   // see tools/reflex_tools/rtprio.py: the lockstep round trip is strictly sequential, so a
@@ -75,11 +79,13 @@ int main(int argc, char** argv) {
     bool filter, idle_poll;
     int substeps = 0;  // 0: the scenario's; else sim.substeps (the fidelity/speed trade-off)
     const char* profile = "ideal";  // sim.profile (docs/bench-profile.md)
+    const char* integrator = "euler";  // sim.integrator
   };
   const reflex::bench::Affinity cpus;
   const Config configs[] = {{kKernel, true, false}, {kOneCpu, false, false}, {kOneCpu, true, false},
                             {kKernel, true, true},  {kOneCpu, true, true},   {kSplit, true, true},
-                            {kOneCpu, true, true, 2},        {kOneCpu, true, true, 0, "bench"}};
+                            {kOneCpu, true, true, 2},        {kOneCpu, true, true, 0, "bench"},
+                            {kOneCpu, true, true, 0, "bench", "rk4"}};
   for (const Config& cfg : configs) {
     if (cfg.where != kKernel && cpus.count() < 2) continue;
     int qos_fd = -1;
@@ -105,10 +111,12 @@ int main(int argc, char** argv) {
         (cfg.filter ? ", kernel channel filter" : ", no channel filter") +
         (cfg.idle_poll ? ", idle polling" : "") +
         (cfg.substeps ? ", " + std::to_string(cfg.substeps) + " substeps" : "") +
-        (std::string(cfg.profile) != "ideal" ? std::string(", ") + cfg.profile + " profile" : "");
+        (std::string(cfg.profile) != "ideal" ? std::string(", ") + cfg.profile + " profile" : "") +
+        (std::string(cfg.integrator) != "euler" ? std::string(", ") + cfg.integrator : "");
     std::vector<std::string> cmd = {REFLEX_BRIDGE_EXE, "--scenario", scen, "--set",
                                     "duration_s=" + std::to_string(dur), "--set",
-                                    std::string("sim.profile=") + cfg.profile};
+                                    std::string("sim.profile=") + cfg.profile, "--set",
+                                    std::string("sim.integrator=") + cfg.integrator};
     if (cfg.substeps)  // with the loop-closure and friction time constants at their floor for that step (2 h)
       cmd.insert(cmd.end(), {"--set", "sim.substeps=" + std::to_string(cfg.substeps), "--set",
                              "sim.eq_timeconst_s=" + std::to_string(2e-3 / cfg.substeps), "--set",

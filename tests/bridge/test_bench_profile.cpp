@@ -2,6 +2,7 @@
 // each of its effects acts as configured: the Hunt-Crossley contact law, the drive's current loop,
 // its torque ripple and the current quantisation of the measured torque.
 #include <catch2/catch.hpp>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -66,6 +67,15 @@ TEST_CASE("Bench profile: sets the bench's effects, each key still overrides, un
   CHECK(bench.sim.drive.current_bandwidth_hz == 1000.0);
   CHECK(bench.sim.drive.ripple_Nm == 0.2);
   CHECK(bench.sim.torque.resolution_Nm == 0.02);
+  CHECK(bench.sim.clearance.elbow_play_mm == 0.03);
+  CHECK(ideal.sim.clearance.elbow_play_mm == 0.0);
+  CHECK(bench.sim.integrator == "euler");
+  // A body region sets the obstacle's stiffness from the repository's table (ISO/TS 15066 A.3).
+  CHECK(scenario("platform_collision", {"obstacle.body_region=forearm"}).obstacle.stiffness_N_per_m == 40000.0);
+  CHECK(scenario("platform_collision", {"obstacle.body_region=abdomen"}).obstacle.stiffness_N_per_m == 10000.0);
+  CHECK_THROWS_WITH(scenario("platform_collision", {"obstacle.body_region=elbowx"}),
+                    Catch::Contains("obstacle.body_region") && Catch::Contains("forearm") && Catch::Contains("elbowx"));
+  CHECK_THROWS_WITH(scenario("platform_collision", {"sim.integrator=rk5"}), Catch::Contains("sim.integrator"));
 
   const ScenarioConfig mixed = scenario("platform_collision", {"sim.profile=bench", "sim.imu.delay_ms=4",
                                                                "obstacle.contact_law=kelvin_voigt"});
@@ -272,4 +282,169 @@ TEST_CASE("Link 2 flexibility: the bending mode rings, and its frequency goes wi
   ScenarioConfig too = scenario("contact_free_rectangle", {"sim.structure.link2_stiffness_Nm_per_rad=1e7"});
   CHECK_THROWS_WITH(Sim(robot, too.sim, too.obstacle, make_trajectory(too, model)->start()),
                     Catch::Contains("sim.structure.link2_stiffness_Nm_per_rad"));
+}
+
+TEST_CASE("Elbow clearance: the law, no force within the play, the set stiffness beyond it",
+          "[bridge][profile][clearance]") {
+  ClearanceConfig c;
+  c.elbow_play_mm = 0.05;
+  c.stiffness_N_per_m = 1e6;
+  c.damping_Ns_per_m = 100.0;
+  CHECK(clearance_force(c, Vec2(0.03e-3, -0.03e-3), Vec2(1.0, 1.0)).norm() == 0.0);  // |r| = 42 um < 50 um
+  // 20 um beyond the play along x, at rest: 20 N back towards the centre.
+  CHECK((clearance_force(c, Vec2(0.07e-3, 0.0), Vec2::Zero()) - Vec2(-20.0, 0.0)).norm() < 1e-9);
+  // Moving outwards adds d v; moving inwards fast never pulls.
+  CHECK((clearance_force(c, Vec2(0.0, 0.07e-3), Vec2(0.3, 0.1)) - Vec2(0.0, -30.0)).norm() < 1e-9);
+  CHECK(clearance_force(c, Vec2(0.0, 0.07e-3), Vec2(0.0, -1.0)).norm() == 0.0);
+}
+
+TEST_CASE("Elbow clearance: when the load reverses the hinge crosses the set dead band with no force",
+          "[bridge][profile][clearance]") {
+  // The rectangle's corners reverse the elbows' loads: each hinge travels across the bearing's
+  // play (2 x play between opposite sides) with zero force inside it, and beyond it the force is
+  // k (|r| - play) exactly (damping 0 here, so the law is a function of the offset alone).
+  const double play = 0.05e-3, k = 5e5;
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  const ScenarioConfig sc = scenario("contact_free_rectangle", {"sim.clearance.elbow_play_mm=0.05",
+                                                                "sim.clearance.stiffness_N_per_m=5e5",
+                                                                "sim.clearance.damping_Ns_per_m=0"});
+  test::ClosedLoop cl(robot, sc);
+  REQUIRE(cl.sim.xml().find("r3y") != std::string::npos);
+  std::array<std::vector<Vec2>, 3> r;
+  long inside = 0, beyond = 0;
+  double worst_law = 0.0, f_max = 0.0, dev_max = 0.0;
+  cl.run(3000, [&](long kk, const core::TrajectorySample&, const SampleTruth& tr) {
+    for (int i = 0; i < 3; ++i) {
+      const Vec2 ri = cl.sim.elbow_offset_m(i), fi = cl.sim.elbow_force_N(i);
+      r[i].push_back(ri);
+      if (ri.norm() < play) {
+        CHECK(fi.norm() == 0.0);
+        ++inside;
+      } else {
+        ++beyond;
+        worst_law = std::max(worst_law, std::abs(fi.norm() - k * (ri.norm() - play)));
+        CHECK(fi.dot(ri) <= 0.0);  // towards the centre
+        f_max = std::max(f_max, fi.norm());
+      }
+    }
+    if (kk > 500) dev_max = std::max(dev_max, tr.loop_closure_err_m);
+  });
+  double span_min = 1e9, r_max = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    double span = 0.0;  // the largest distance between two offsets of the same elbow
+    for (std::size_t a = 0; a < r[i].size(); a += 5)
+      for (std::size_t b = a + 5; b < r[i].size(); b += 5) span = std::max(span, (r[i][a] - r[i][b]).norm());
+    for (const Vec2& v : r[i]) r_max = std::max(r_max, v.norm());
+    span_min = std::min(span_min, span);
+  }
+  std::printf("[clearance] play %.0f um: smallest travel of an elbow %.1f um (2 x play %.0f), largest offset %.1f um, "
+              "largest bearing force %.1f N, samples inside %ld / beyond %ld, law error %.2g N, loop error %.1f um\n",
+              play * 1e6, span_min * 1e6, 2e6 * play, r_max * 1e6, f_max, inside, beyond, worst_law, dev_max * 1e6);
+  CHECK(inside > 0);
+  CHECK(beyond > 0);
+  CHECK(worst_law < 1e-6);
+  CHECK(span_min > 1.9 * play);                          // across the dead band
+  CHECK(r_max < play + f_max / k + 1e-6);                // and no further than the contact lets it
+  // No play: no slides in the model; a bearing the explicit step cannot carry is refused by name.
+  const core::Model model(simulated_model_config(robot));
+  const ScenarioConfig none = scenario("contact_free_rectangle");
+  CHECK(Sim(robot, none.sim, none.obstacle, make_trajectory(none, model)->start()).xml().find("slide") == std::string::npos);
+  const ScenarioConfig stiff = scenario("contact_free_rectangle", {"sim.clearance.elbow_play_mm=0.05",
+                                                                   "sim.clearance.stiffness_N_per_m=1e9"});
+  CHECK_THROWS_WITH(Sim(robot, stiff.sim, stiff.obstacle, make_trajectory(stiff, model)->start()),
+                    Catch::Contains("sim.clearance.stiffness_N_per_m"));
+}
+
+TEST_CASE("RK4 integrator: fourth-order convergence where Euler is first-order, same model",
+          "[bridge][profile][rk4]") {
+  // A fixed torque sequence for 0.3 s from rest; the platform pose at the end against a fine
+  // reference (RK4, 20 substeps). Euler's error halves with twice the substeps (first order);
+  // RK4's falls far faster, and at the house's 4 substeps it is well below Euler's.
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  const core::Model model(simulated_model_config(robot));
+  auto final_pose = [&](const char* integrator, int substeps) {
+    const ScenarioConfig sc = scenario("contact_free_rectangle", {std::string("sim.integrator=") + integrator,
+                                                                  "sim.substeps=" + std::to_string(substeps)});
+    Sim sim(robot, sc.sim, sc.obstacle, make_trajectory(sc, model)->start());
+    SampleTruth tr;
+    for (int k = 0; k < 300; ++k) {
+      const double t = k * 1e-3;
+      sim.step(Vec3(2.0 * std::sin(2 * M_PI * 3 * t), 1.5 * std::cos(2 * M_PI * 2 * t) - 1.5, -std::sin(2 * M_PI * 5 * t)),
+               tr);
+    }
+    Vec3 x, xd;
+    sim.platform_state(x, xd);
+    return x;
+  };
+  const Vec3 ref = final_pose("rk4", 20);
+  const double e4 = (final_pose("euler", 4) - ref).head<2>().norm(), e8 = (final_pose("euler", 8) - ref).head<2>().norm();
+  const double r4 = (final_pose("rk4", 4) - ref).head<2>().norm(), r8 = (final_pose("rk4", 8) - ref).head<2>().norm();
+  std::printf("[rk4] platform position error after 0.3 s: Euler 4 substeps %.3g m, 8: %.3g m (ratio %.2f); "
+              "RK4 4: %.3g m, 8: %.3g m (ratio %.1f)\n", e4, e8, e4 / e8, r4, r8, r4 / r8);
+  CHECK(e4 / e8 == Approx(2.0).epsilon(0.3));  // first order
+  CHECK(r4 / r8 > 6.0);                         // fourth order would give 16
+  CHECK(r4 < 0.1 * e4);
+}
+
+namespace {
+// Largest |true platform acceleration| (x, y) and link 2 bending deflection |f_i| over the
+// contact-free rectangle (closed loop), and the deflection's rms in the first and the last second.
+struct RingStats {
+  double acc_max = 0.0, defl_max = 0.0, rms_first = 0.0, rms_last = 0.0;
+};
+RingStats ring_stats(const core::RobotConfig& robot, const std::vector<std::string>& sets) {
+  std::vector<std::string> all = {"sim.profile=bench"};
+  all.insert(all.end(), sets.begin(), sets.end());
+  test::ClosedLoop cl(robot, scenario("contact_free_rectangle", all));
+  const int adr = cl.sim.mj_model()->jnt_qposadr[mj_name2id(cl.sim.mj_model(), mjOBJ_JOINT, "f1")];
+  RingStats s;
+  double ss0 = 0.0, ss1 = 0.0;
+  int n0 = 0, n1 = 0;
+  cl.run(4000, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
+    if (k < 200) return;
+    s.acc_max = std::max(s.acc_max, tr.xdd.head<2>().norm());
+    const double f = cl.sim.mj_data()->qpos[adr];
+    s.defl_max = std::max(s.defl_max, std::abs(f));
+    if (k < 1200) ss0 += f * f, ++n0;
+    if (k >= 3000) ss1 += f * f, ++n1;
+  });
+  s.rms_first = std::sqrt(ss0 / n0);
+  s.rms_last = std::sqrt(ss1 / n1);
+  return s;
+}
+}  // namespace
+
+TEST_CASE("explore: link 2 + drive coupling", "[.][explore]") {
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  for (const char* integ : {"euler", "rk4"})
+    for (const char* k : {"2000", "5000", "10000", "20000"})
+      for (const char* c : {"0.3", "1"}) {
+        try {
+          const RingStats s = ring_stats(robot, {std::string("sim.integrator=") + integ,
+                                                 std::string("sim.structure.link2_stiffness_Nm_per_rad=") + k,
+                                                 std::string("sim.structure.link2_damping_Nms_per_rad=") + c});
+          std::printf("%s k=%s c=%s: acc max %.1f m/s^2, deflection max %.3g mrad, rms first %.3g last %.3g mrad\n",
+                      integ, k, c, s.acc_max, s.defl_max * 1e3, s.rms_first * 1e3, s.rms_last * 1e3);
+        } catch (const std::exception& e) {
+          std::printf("%s k=%s c=%s: %s\n", integ, k, c, e.what());
+        }
+      }
+}
+
+TEST_CASE("explore: clearance", "[.][explore2]") {
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  for (const std::vector<std::string>& v : std::vector<std::vector<std::string>>{
+           {"sim.profile=bench"}, {"sim.profile=bench", "sim.clearance.elbow_play_mm=0"},
+           {"sim.profile=bench", "sim.integrator=rk4"}, {"sim.profile=bench", "sim.drive.stiffness_Nm_per_rad=0"},
+           {"sim.profile=bench", "sim.substeps=10", "sim.integrator=rk4"}}) {
+  test::ClosedLoop cl(robot, scenario("contact_free_rectangle", v));
+  double mx = 0, amx = 0;
+  cl.run(3000, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
+    if (k < 300) return;
+    for (int i = 0; i < 3; ++i) mx = std::max(mx, cl.sim.elbow_offset_m(i).norm());
+    amx = std::max(amx, tr.xdd.head<2>().norm());
+  });
+  std::string name; for (auto& s : v) name += s + " ";
+  std::printf("%s: max|r| %.3g um, max |xdd| %.3g\n", name.c_str(), mx * 1e6, amx);
+  }
 }

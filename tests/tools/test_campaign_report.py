@@ -2,7 +2,7 @@
 report of real runs: tests/tools/test_campaign.py::test_report."""
 import pytest
 
-from reflex_tools.campaign_report import iso_region, poisson_upper
+from reflex_tools.campaign_report import iso_limits, iso_region, poisson_upper
 
 
 def test_crossvalidated_false_positives_judge_each_half_by_the_other():
@@ -30,5 +30,9 @@ def test_poisson_bound_and_iso_region():
     assert poisson_upper(0, 1.0) == pytest.approx(2.9957, abs=1e-4)    # the rule of three
     assert poisson_upper(0, 0.5) == pytest.approx(2 * 2.9957, abs=1e-3)
     assert poisson_upper(5, 1.0) == pytest.approx(10.513, abs=1e-3)    # chi2(0.95, 12) / 2
-    assert iso_region(75000) == "hand/fingers" and iso_region(40000) == "lower arm/wrist"
-    assert iso_region(30000) == "upper arm/elbow" and iso_region(33000) == "upper arm/elbow"
+    assert iso_region(75000) == "hand" and iso_region(40000) == "forearm"
+    assert iso_region(30000) == "upper_arm" and iso_region(33000) == "upper_arm"
+    assert iso_region(75000, "abdomen") == "abdomen"   # the run's obstacle.body_region wins
+    # The limits come from the repository's one table (ISO/TS 15066 Table A.2, our reading).
+    assert iso_limits("hand") == (140.0, 280.0) and iso_limits("forearm") == (160.0, 320.0)
+    assert iso_limits("face") == (65.0, None)          # transient contact not permitted

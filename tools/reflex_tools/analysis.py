@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import body_regions
 from . import summary as sections
 from .logread import Log, LogError, read_log, require_channels
 from .methods import ORACLE, methods as detector_methods
@@ -35,11 +36,12 @@ METHODS = detector_methods()  # from config/detector.yaml (methods.py)
 
 
 def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | None = None,
-            mode: str | None = None, wall_s: float | None = None, scenario_file=None) -> dict:
+            mode: str | None = None, wall_s: float | None = None, scenario_file=None, sets=()) -> dict:
     """summary.json for one run. `thresholds` overrides the thresholds recorded in the log
     (method -> [fx, fy, mz]), e.g. to tune offline. `scenario_file`: the run's scenario YAML,
     whose `contact_class` is the ground-truth class of the contact it stages (without the key, or
-    without a file, the class falls back to the scenario's name, deprecated)."""
+    without a file, the class falls back to the scenario's name, deprecated). `sets`: the run's
+    --set overrides (an obstacle.body_region among them names the ISO/TS 15066 region)."""
     if isinstance(log, str):
         log = read_log(log)
     thresholds = dict(thresholds or {})
@@ -55,7 +57,8 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         "scenario": scenario, "seed": seed, "duration_s": sections.finite(duration_s), "samples": samples,
         "contact": {"occurred": onset is not None, "onset_s": sections.to_s(onset), "bodies": contact.bodies,
                     "peak_force_n": sections.finite(contact.peak_n), "staged_class": staged,
-                    "class_source": cls_source},
+                    "class_source": cls_source,
+                    "iso": body_regions.region_report(sections.finite(contact.peak_n), scenario_file, sets)},
         "methods": methods, "estimation": sections.estimation(log), "reaction": reaction,
         "isolation": sections.isolation(log, onset, contact.first_body, cls_truth),
         "pipeline": sections.pipeline(log, sf, mode, wall_s, duration_s),

@@ -10,26 +10,23 @@ from pathlib import Path
 
 import numpy as np
 
-from . import atomic
+from . import atomic, body_regions
 from .campaign import crossing_count, detector_thresholds, first_crossing_ms, load_signals
 from .campaign_spec import DEFAULT_FACTORS, SpecError, resolve_file
 
-# ISO/TS 15066:2016, Annex A: body model. Table A.2 maximum permissible quasi-static contact force
-# [N] per body region (transient contact: twice that, A.3.2); Table A.3 effective spring constant
-# [N/mm]. Only the regions a person's upper limb offers to this robot's links and platform.
-ISO_REGIONS = {  # region: (spring constant N/mm, quasi-static force N)
-    "hand/fingers": (75.0, 140.0),
-    "lower arm/wrist": (40.0, 160.0),
-    "upper arm/elbow": (30.0, 150.0),
-}
-ISO_TRANSIENT_FACTOR = 2.0
+# ISO/TS 15066:2016 Annex A body regions: the repository's one table (body_regions.py reads
+# config/iso_ts15066_regions.yaml; Table A.2 force limits, Table A.3 spring constants).
+def iso_limits(region: str) -> tuple[float, float | None]:
+    """(quasi-static, transient) force limits [N] of a region of the table (transient None: not
+    permitted)."""
+    r = body_regions.load()[region]
+    return float(r["quasi_static_N"]), (None if r["transient_N"] is None else float(r["transient_N"]))
 
 
-def iso_region(stiffness_N_per_m: float) -> str:
-    """The upper-limb region whose effective spring constant is nearest (in ratio) to the
-    obstacle's stiffness: the obstacle stands for that part of a person."""
-    k = stiffness_N_per_m / 1e3
-    return min(ISO_REGIONS, key=lambda r: abs(math.log(k / ISO_REGIONS[r][0])))
+def iso_region(stiffness_N_per_m: float, body_region: str | None = None) -> str:
+    """The run's obstacle.body_region if it names one, else the upper-limb region whose
+    effective spring constant is nearest (in ratio) to the obstacle's stiffness."""
+    return body_region or body_regions.nearest_upper_limb(stiffness_N_per_m)
 
 
 def load_campaign(d: Path):
@@ -256,9 +253,9 @@ def report(d: Path, out: Path | None = None) -> Path:
     # -- peak force vs speed, ISO/TS 15066
     L.append("## Peak contact force against the speed at contact, ISO/TS 15066\n")
     L.append("Peak = largest true contact force of the run; speed = true platform speed at onset. The obstacle "
-             "stands for the upper-limb region whose ISO/TS 15066 effective spring constant is nearest its "
-             "stiffness (hand/fingers 75, lower arm 40, upper arm 30 N/mm); limits of ISO/TS 15066:2016 "
-             "Annex A Table A.2, quasi-static, transient = 2× (docs/campaigns.md).\n")
+             "stands for its obstacle.body_region, or else for the upper-limb region whose ISO/TS 15066 effective "
+             "spring constant is nearest its stiffness; limits of ISO/TS 15066:2016 Annex A Table A.2 from "
+             "config/iso_ts15066_regions.yaml, quasi-static, transient = 2× (docs/campaigns.md).\n")
     L.append("| scenario | region | runs | peak median [N] | peak max [N] | quasi-static limit [N] | above it | "
              "transient limit [N] | above it |\n|---|---|---|---|---|---|---|---|---|")
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -268,26 +265,28 @@ def report(d: Path, out: Path | None = None) -> Path:
         by_region = {}
         for r in rs:
             k = r["params"].get("obstacle.stiffness_N_per_m") or _scenario_stiffness(s)
-            by_region.setdefault(iso_region(float(k)), []).append(r)
+            by_region.setdefault(iso_region(float(k), r["params"].get("obstacle.body_region")), []).append(r)
         for reg, lst in sorted(by_region.items()):
             pk = np.array([r["summary"]["contact"]["peak_force_n"] for r in lst])
-            qs = ISO_REGIONS[reg][1]
-            tr = qs * ISO_TRANSIENT_FACTOR
+            qs, tr = iso_limits(reg)
+            tr_txt = "not permitted" if tr is None else f"{tr:.0f}"
+            above_tr = int(np.sum(pk > 0)) if tr is None else int(np.sum(pk > tr))
             L.append(f"| {s} | {reg} | {len(lst)} | {_f(_q(pk, 50))} | {_f(pk.max())} | {qs:.0f} | "
-                     f"{int(np.sum(pk > qs))} | {tr:.0f} | {int(np.sum(pk > tr))} |")
+                     f"{int(np.sum(pk > qs))} | {tr_txt} | {above_tr} |")
             regions_seen.add(reg)
         sp = [r.get("contact_speed_mps") or r["params"].get("approach_speed_mps") for r in rs]
         ax.scatter(sp, [r["summary"]["contact"]["peak_force_n"] for r in rs], s=12, label=s)
     for reg in sorted(regions_seen):
-        qs = ISO_REGIONS[reg][1]
+        qs, tr = iso_limits(reg)
         ax.axhline(qs, ls="--", lw=1, color="gray")
-        ax.axhline(qs * ISO_TRANSIENT_FACTOR, ls=":", lw=1, color="gray")
         ax.text(ax.get_xlim()[0], qs, f" {reg} quasi-static {qs:.0f} N", fontsize=7, va="bottom")
-        ax.text(ax.get_xlim()[0], qs * 2, f" {reg} transient {2 * qs:.0f} N", fontsize=7, va="bottom")
+        if tr is not None:
+            ax.axhline(tr, ls=":", lw=1, color="gray")
+            ax.text(ax.get_xlim()[0], tr, f" {reg} transient {tr:.0f} N", fontsize=7, va="bottom")
     ax.set_xlabel("speed at contact [m/s]")
     ax.set_ylabel("peak contact force [N]")
     if regions_seen:
-        ax.set_ylim(0, max(ax.get_ylim()[1], 1.08 * ISO_TRANSIENT_FACTOR * max(ISO_REGIONS[r][1] for r in regions_seen)))
+        ax.set_ylim(0, max(ax.get_ylim()[1], 1.08 * max(iso_limits(r)[1] or iso_limits(r)[0] for r in regions_seen)))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()

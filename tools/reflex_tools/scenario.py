@@ -463,7 +463,7 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     # dropped and named in summary.log.truncated; an empty or unreadable log stops here (LogError)
     summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
                                seed=seed, mode=mode, wall_s=wall,
-                               thresholds=thresholds_override, scenario_file=scen)
+                               thresholds=thresholds_override, scenario_file=scen, sets=sets)
     from .paths import version
 
     summary["run"] = {"exit_status": rc, "failure": launcher.failed, "faults": plan.report(), "version": version(),
@@ -582,7 +582,7 @@ def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lock
         raise SystemExit(f"reflex: no log written ({failure or 'reflex-inproc failed'}); see {out}/inproc.log\n{tail}")
     summary = analysis.analyse(read_log(str(log_path), allow_truncated=True), scenario=scen.stem,
                                seed=seed, mode=mode, wall_s=wall, thresholds=thresholds_override,
-                               scenario_file=scen)
+                               scenario_file=scen, sets=sets)
     from .paths import version
 
     for f in plan_faults:   # the bridge applies them at exactly their sample time
