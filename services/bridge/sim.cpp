@@ -272,6 +272,8 @@ Sim::Sim(const core::RobotConfig& robot, const SimConfig& sim, const ObstacleCon
   mj_deleteVFS(vfs.get());
   if (!m_) throw std::runtime_error(std::string("MuJoCo rejected the generated MJCF: ") + err);
   d_ = mj_makeData(m_);
+  elbow_r_.fill(Vec2::Zero());  // Eigen members are not zeroed by value-initialisation
+  elbow_f_.fill(Vec2::Zero());
   rk4_ = sim.integrator == "rk4";
   if (rk4_) mjcb_passive = &Sim::passive_callback;  // a no-op for any other model (see there)
   tanh_coulomb_ = sim.coulomb_model == "tanh";
@@ -382,14 +384,15 @@ void Sim::true_platform_state(Vec3& x, Vec3& xd) const {
 
 void Sim::platform_state(Vec3& x, Vec3& xd) const {
   true_platform_state(x, xd);
-  if (jm_[0] < 0 && jr_[0] < 0) return;  // the encoders sit on the rigid chains' joints
-  // Non-collocated feedback of the true platform through a compliant drive train or a rattling
-  // elbow would let the controller drive those modes (seen: the elbows' play rings up); the
-  // bench's controller only knows its encoders.
+  if (jr_[0] < 0) return;  // no elbow play: the chains fix the platform
+  // With elbow play the true platform rattles in the play; fed back (non-collocated, through
+  // the chain) the controller drove that rattle into a growing oscillation. The bench's
+  // controller only knows its joint angles: the forward kinematics of the link-1 angles (the
+  // rotor's plus the coupling's deflection: the rotor mode stays out of the feedback, as before).
   Vec3 qa, qda;
   for (int i = 0; i < kNumChains; ++i) {
-    qa[i] = d_->qpos[motor_adr(i)];  // the encoders (ref = the IK angles: model.h's convention)
-    qda[i] = d_->qvel[motor_adr(i)];
+    qa[i] = link_angle(d_->qpos, i);  // ref = the IK angles: model.h's convention
+    qda[i] = link_angle(d_->qvel, i);
   }
   Vec3 xf = x;
   if (model_.forward_kinematics(qa, xf) != core::FkStatus::kConverged) return;

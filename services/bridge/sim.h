@@ -98,11 +98,11 @@ class Sim {
   Sim(const Sim&) = delete;
   Sim& operator=(const Sim&) = delete;
 
-  // Platform pose/velocity the robot's controller sees. Rigid drive train without play: the
-  // true state (chain 1's kinematics, exact; equal to the encoders' forward kinematics). With a
-  // compliant drive train or elbow play the encoders no longer fix the platform: then, as on the
-  // bench, the forward kinematics of the motor angles and J_qa_x^-1 times their rates (seeded with
-  // the true pose; the true pose if it does not converge). true_platform_state: always the truth.
+  // Platform pose/velocity the robot's controller sees. Without elbow play: the true state
+  // (chain 1's kinematics, exact). With play (ClearanceConfig) the joint angles no longer fix the
+  // platform: then, as on the bench, the forward kinematics of the link-1 angles and J_qa_x^-1
+  // times their rates (seeded with the true pose; the true pose if it does not converge).
+  // true_platform_state: always the truth.
   void platform_state(Vec3& x, Vec3& xd) const;
   void true_platform_state(Vec3& x, Vec3& xd) const;
   // One sample with tau held: truth is the state at the start of the sample with the

@@ -65,7 +65,8 @@ void apply_bench_profile(ScenarioConfig& c) {
   c.sim.drive.rotor_inertia_kgm2 = 0.01;     // of I1 = 0.064 kg m^2 (the motor's rotor)
   // Link 2's flexibility (sim.structure) is not part of the profile yet: together with the drive
   // coupling it rings up (docs/bench-profile.md).
-  c.sim.clearance.elbow_play_mm = 0.03;      // elbow ball bearings: internal clearance + fits, ~30 um radial
+  // Elbow play (sim.clearance) is not part of the profile: with the compliant drive train and the
+  // controller it rings up (docs/bench-profile.md, "Clearance").
   c.obstacle.contact_law = "hunt_crossley";  // the pylon: force from zero at first touch
 }
 

@@ -67,8 +67,7 @@ TEST_CASE("Bench profile: sets the bench's effects, each key still overrides, un
   CHECK(bench.sim.drive.current_bandwidth_hz == 1000.0);
   CHECK(bench.sim.drive.ripple_Nm == 0.2);
   CHECK(bench.sim.torque.resolution_Nm == 0.02);
-  CHECK(bench.sim.clearance.elbow_play_mm == 0.03);
-  CHECK(ideal.sim.clearance.elbow_play_mm == 0.0);
+  CHECK(bench.sim.clearance.elbow_play_mm == 0.0);  // an option (docs/bench-profile.md, "Clearance")
   CHECK(bench.sim.integrator == "euler");
   // A body region sets the obstacle's stiffness from the repository's table (ISO/TS 15066 A.3).
   CHECK(scenario("platform_collision", {"obstacle.body_region=forearm"}).obstacle.stiffness_N_per_m == 40000.0);
@@ -386,65 +385,3 @@ TEST_CASE("RK4 integrator: fourth-order convergence where Euler is first-order, 
   CHECK(r4 < 0.1 * e4);
 }
 
-namespace {
-// Largest |true platform acceleration| (x, y) and link 2 bending deflection |f_i| over the
-// contact-free rectangle (closed loop), and the deflection's rms in the first and the last second.
-struct RingStats {
-  double acc_max = 0.0, defl_max = 0.0, rms_first = 0.0, rms_last = 0.0;
-};
-RingStats ring_stats(const core::RobotConfig& robot, const std::vector<std::string>& sets) {
-  std::vector<std::string> all = {"sim.profile=bench"};
-  all.insert(all.end(), sets.begin(), sets.end());
-  test::ClosedLoop cl(robot, scenario("contact_free_rectangle", all));
-  const int adr = cl.sim.mj_model()->jnt_qposadr[mj_name2id(cl.sim.mj_model(), mjOBJ_JOINT, "f1")];
-  RingStats s;
-  double ss0 = 0.0, ss1 = 0.0;
-  int n0 = 0, n1 = 0;
-  cl.run(4000, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
-    if (k < 200) return;
-    s.acc_max = std::max(s.acc_max, tr.xdd.head<2>().norm());
-    const double f = cl.sim.mj_data()->qpos[adr];
-    s.defl_max = std::max(s.defl_max, std::abs(f));
-    if (k < 1200) ss0 += f * f, ++n0;
-    if (k >= 3000) ss1 += f * f, ++n1;
-  });
-  s.rms_first = std::sqrt(ss0 / n0);
-  s.rms_last = std::sqrt(ss1 / n1);
-  return s;
-}
-}  // namespace
-
-TEST_CASE("explore: link 2 + drive coupling", "[.][explore]") {
-  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
-  for (const char* integ : {"euler", "rk4"})
-    for (const char* k : {"2000", "5000", "10000", "20000"})
-      for (const char* c : {"0.3", "1"}) {
-        try {
-          const RingStats s = ring_stats(robot, {std::string("sim.integrator=") + integ,
-                                                 std::string("sim.structure.link2_stiffness_Nm_per_rad=") + k,
-                                                 std::string("sim.structure.link2_damping_Nms_per_rad=") + c});
-          std::printf("%s k=%s c=%s: acc max %.1f m/s^2, deflection max %.3g mrad, rms first %.3g last %.3g mrad\n",
-                      integ, k, c, s.acc_max, s.defl_max * 1e3, s.rms_first * 1e3, s.rms_last * 1e3);
-        } catch (const std::exception& e) {
-          std::printf("%s k=%s c=%s: %s\n", integ, k, c, e.what());
-        }
-      }
-}
-
-TEST_CASE("explore: clearance", "[.][explore2]") {
-  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
-  for (const std::vector<std::string>& v : std::vector<std::vector<std::string>>{
-           {"sim.profile=bench"}, {"sim.profile=bench", "sim.clearance.elbow_play_mm=0"},
-           {"sim.profile=bench", "sim.integrator=rk4"}, {"sim.profile=bench", "sim.drive.stiffness_Nm_per_rad=0"},
-           {"sim.profile=bench", "sim.substeps=10", "sim.integrator=rk4"}}) {
-  test::ClosedLoop cl(robot, scenario("contact_free_rectangle", v));
-  double mx = 0, amx = 0;
-  cl.run(3000, [&](long k, const core::TrajectorySample&, const SampleTruth& tr) {
-    if (k < 300) return;
-    for (int i = 0; i < 3; ++i) mx = std::max(mx, cl.sim.elbow_offset_m(i).norm());
-    amx = std::max(amx, tr.xdd.head<2>().norm());
-  });
-  std::string name; for (auto& s : v) name += s + " ";
-  std::printf("%s: max|r| %.3g um, max |xdd| %.3g\n", name.c_str(), mx * 1e6, amx);
-  }
-}

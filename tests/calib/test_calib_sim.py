@@ -13,8 +13,9 @@ Short (4 s) contact_free_rectangle runs with the services given a robot file of 
   rt_nom  nominal mounting [0, 0, -0.1] m, 0 deg      -> EKF figures
   rt_id   calibrated mounting, identified dynamics    -> direct_ekf residual (identified)
 
-Asserted (issue 7's acceptance) where the sim lets it hold; the rest are xfail with the measured
-figure in the reason (see the report of issue 7): active viscous friction within 10 %. theta4 is not
+Asserted (issue 7's acceptance) where the sim lets it hold. Active viscous friction, which 20 s do
+not determine (1 sigma of the order of the values), is asserted with issue 13's rule instead of
+issue 7's 10 %: within 3 sigma of the truth (also on an RK4 recording, exid_rk4). theta4 is not
 identifiable from torques (calib/include/reflex/calib/dyn_ident.h): it is held at the robot
 file's value and theta1..3, 5 plus the base parameters are asserted. (IMU 2's position was off by
 -1.6 mm in y while the sim's IMU read the acceleration at the instant of each torque update; it
@@ -284,15 +285,58 @@ def test_dynamics_friction_within_10pct_but_active_viscous(identified):
     assert not bad, f"(chain, index, true, identified): {bad}"
 
 
-@pytest.mark.xfail(reason="not determined by 20 s of this sim's excitation: the simulator's own "
-                          "Euler discretisation (4 substeps) moves chains 2 and 3 by -0.0007 / "
-                          "-0.0005 Nm s/rad even from ground truth (test_dynamics_from_truth), and "
-                          "the torque and encoder noise give 1 sigma = 0.0008-0.0011; identified "
-                          "0.0016 / 0.0005 / 0.0001, true 0.00165 / 0.00076 / 0.00107", strict=False)
-def test_dynamics_active_viscous_within_10pct(identified):
-    dyn, _ = identified
-    bad = friction_errors(dyn, (0,))
-    assert not bad, f"(chain, index, true, identified): {bad}"
+def test_dynamics_active_viscous_within_3_sigma(identified):
+    """Active viscous friction is not determined by 20 s of this sim's excitation (issue 7 asked
+    for 10 %; the Euler sim's own discretisation and soft loop closures move chains 2 and 3 by
+    -0.0007 / -0.0005 Nm s/rad even from ground truth, test_dynamics_from_truth, and the torque
+    and encoder noise give 1 sigma of the order of the values themselves). Issue 13's rule for
+    such a parameter: reported with its standard deviation (reflex-calib's report) and accepted
+    within 3 sigma of the truth."""
+    dyn, report = identified
+    rows = viscous_z(dyn, report)
+    print("active viscous (chain, true, identified, std, z):", rows)
+    assert all(abs(z) <= 3.0 for *_, z in rows), rows
+
+
+@pytest.fixture(scope="session")
+def exid_rk4(work, detector_off) -> Path:
+    """The identification excitation simulated with MuJoCo's RK4 (sim.integrator: rk4)."""
+    return record(work, "exid_rk4", str(REPO / "config" / "scenarios" / "excitation_ident.yaml"),
+                  ("sim.integrator=rk4",), detector_off)
+
+
+def param_std(report: str, name: str) -> float:
+    """1-sigma of a parameter from reflex-calib's report table (value, std, rel std)."""
+    m = re.search(rf"^\s*{re.escape(name)}\s+\S+\s+([0-9.eE+-]+)", report, re.M)
+    assert m, f"no {name} in the report:\n{report}"
+    return float(m.group(1))
+
+
+def viscous_z(dyn, report) -> list:
+    """(chain, true, identified, std, z) of the active viscous friction, z in the report's sigma."""
+    _, fr = true_dynamics()
+    rows = []
+    for i in range(3):
+        sd = param_std(report, f"chain{i + 1}.viscous_active")
+        rows.append((i, fr[i][0], dyn["friction"][i][0], sd, (dyn["friction"][i][0] - fr[i][0]) / sd))
+    return rows
+
+
+def test_dynamics_active_viscous_rk4_within_3_sigma(exid_rk4, work):
+    """Issue 13 item 6: the same identification on a recording simulated with MuJoCo's RK4. RK4
+    does not remove the sim's own apparent active viscous friction (from truth: chain 1 +0.0002,
+    chains 2, 3 -0.0007 / -0.0004 Nm s/rad against Euler's -0.0004 / -0.0007 / -0.0005: what is
+    left is not the integrator, see docs/bench-profile.md "RK4"); identified from the encoders and
+    torques each chain lies within 3 sigma of the truth (the issue's rule for a parameter the data
+    do not determine)."""
+    truth_dyn, _ = identify(exid_rk4, work / "dyn_rk4_truth.yaml", "--signals", "truth")
+    _, fr = true_dynamics()
+    print("RK4 active viscous from truth:", [truth_dyn["friction"][i][0] for i in range(3)],
+          "true:", [fr[i][0] for i in range(3)])
+    dyn, report = identify(exid_rk4, work / "dyn_rk4.yaml", "--torque-hold", "auto")
+    rows = viscous_z(dyn, report)
+    print("RK4 active viscous (chain, true, identified, std, z):", rows)
+    assert all(abs(z) <= 3.0 for *_, z in rows), rows
 
 
 @pytest.fixture(scope="session")
