@@ -296,7 +296,7 @@ void visit_sim(V& v, SimConfig& s) {
     g.field("link2_damping_Nms_per_rad", s.structure.link2_damping_Nms_per_rad, {"Nm s/rad", closed(0, 1e4), ""});
   });
   v.group("clearance", "radial play of the elbow bearings (0: none)", [&](V& g) {
-    g.field("elbow_play_mm", s.clearance.elbow_play_mm, {"mm", closed(0, 1), "radial play of each elbow joint B_i (bench 0.03)"});
+    g.field("elbow_play_mm", s.clearance.elbow_play_mm, {"mm", closed(0, 1), "radial play of each elbow joint B_i (0: none; ball-bearing elbows ~0.03)"});
     g.field("stiffness_N_per_m", s.clearance.stiffness_N_per_m, {"N/m", closed(1e3, 1e9), "bearing contact beyond the play"});
     g.field("damping_Ns_per_m", s.clearance.damping_Ns_per_m, {"N s/m", closed(0, 1e5), "its damping"});
   });
