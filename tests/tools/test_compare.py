@@ -15,9 +15,12 @@ def fake_suite(d, profile, lat):
         for i, (de, mo) in enumerate(seeds):
             r = d / f"{name}_s{i + 1}"
             r.mkdir()
+            iso = {"region": "hand", "name": "hand/fingers", "quasi_static_limit_n": 140.0,
+                   "transient_limit_n": 280.0}
             (r / "summary.json").write_text(json.dumps(
                 {"methods": {"direct_ekf": {"latency_ms": de}, "mo_k135": {"latency_ms": mo},
-                             "oracle": {"latency_ms": 1.0}}}))
+                             "oracle": {"latency_ms": 1.0}},
+                 "contact": {"peak_force_n": 300.0 - 100.0 * i, "iso": iso}}))
             runs.setdefault(name, []).append(str(r))
     (d / "suite.json").write_text(json.dumps({"thresholds": {"direct_ekf": [12.0, 11.0, 1.3],
                                                              "mo_k135": [22.0, 21.0, 2.4]},
@@ -37,6 +40,8 @@ def test_compare_tables_and_figure(tmp_path):
     assert "| Platform collision | direct (EKF) | 3 | 2.5 | 0.0 |" in md      # paper, mean of 2 seeds, ideal
     assert "| Platform collision | MO k=135 | 6 | 3.0 | 3.0 |" in md          # a miss is not averaged in
     assert "| direct (EKF) | 29 / 2.2 | 12.0 / 1.30 | 12.0 / 1.30 |" in md
+    # the region's limits: peaks 300 and 200 N against the hand's 140 / 280 N
+    assert "| Platform collision | hand/fingers | 300.0 | 140 | 2/2 | 280 | 1/2 |" in md
     assert (out / "compare_detection.png").stat().st_size > 10000
     assert compare.load_suite(b)["profile"] == "bench"
 

@@ -29,19 +29,24 @@ def load_suite(d: Path) -> dict:
         raise CompareError(f"{d}: no suite.json (expected a `reflex scenario suite` output directory)")
     suite = json.loads(f.read_text())
     lat: dict = {}
+    iso: dict = {}
     for name, dirs in suite["runs"]["contact"].items():
         per = {}
         for run in dirs:
             s = json.loads((Path(run) / "summary.json").read_text())
             for m, v in s["methods"].items():
                 per.setdefault(m, []).append(v.get("latency_ms"))
+            c = s.get("contact") or {}
+            if c.get("iso") and c.get("peak_force_n") is not None:  # the region the run's obstacle stands for
+                e = iso.setdefault(name, {**c["iso"], "peaks": []})
+                e["peaks"].append(float(c["peak_force_n"]))
         lat[name] = {m: (float(np.mean([x for x in v if x is not None])) if any(x is not None for x in v) else None)
                      for m, v in per.items()}
     md = (d / "report.md").read_text() if (d / "report.md").is_file() else ""
     profile = "bench" if "profile `bench`" in md else "ideal"
     protocol = "paper" if "protocol `paper`" in md else "reaction"
-    return {"thresholds": suite["thresholds"], "latency": lat, "profile": profile, "protocol": protocol,
-            "dir": str(d)}
+    return {"thresholds": suite["thresholds"], "latency": lat, "iso": iso, "profile": profile,
+            "protocol": protocol, "dir": str(d)}
 
 
 def compare_md(bench: dict, ideal: dict) -> str:
@@ -65,15 +70,32 @@ def compare_md(bench: dict, ideal: dict) -> str:
             b = bench["latency"].get(name, {}).get(m)
             i = ideal["latency"].get(name, {}).get(m)
             L.append(f"| {ROW_NAME[name]} | {LABEL.get(m, m)} | {_fmt(paper)} | {_fmt(b, 1)} | {_fmt(i, 1)} |")
+    L += ["", "## Peak contact force against the region's ISO/TS 15066 limits (bench profile)\n",
+          "Region: the run summaries' contact.iso (obstacle.body_region, or the upper-limb region nearest "
+          "the obstacle's stiffness); limits from config/iso_ts15066_regions.yaml (Table A.2, our reading).\n",
+          "| scenario | region | peak max [N] | quasi-static limit [N] | above it | transient limit [N] | above it |",
+          "|---|---|---|---|---|---|---|"]
+    for name in PAPER_T2:
+        e = bench.get("iso", {}).get(name)
+        if not e:
+            continue
+        pk = max(e["peaks"])
+        qs, tr = e["quasi_static_limit_n"], e["transient_limit_n"]
+        n_qs = sum(p > qs for p in e["peaks"])
+        n_tr = sum(p > 0 for p in e["peaks"]) if tr is None else sum(p > tr for p in e["peaks"])
+        L.append(f"| {ROW_NAME[name]} | {e['name']} | {pk:.1f} | {qs:.0f} | {n_qs}/{len(e['peaks'])} | "
+                 f"{'not permitted' if tr is None else f'{tr:.0f}'} | {n_tr}/{len(e['peaks'])} |")
     L += ["", "## What still separates the bench profile from the bench\n",
-          "- Structural (link) flexibility and joint clearance are not modelled: the paper's strong "
-          "post-impact oscillations are missing, and the links and the clamp are detected much faster "
-          "than on the bench.",
+          "- Structural (link) flexibility and joint clearance are options (sim.structure, sim.clearance) "
+          "but not in the profile: with the compliant drive train they ring up or resonate "
+          "(docs/bench-profile.md); the paper's strong post-impact oscillations are missing, and the links "
+          "and the clamp are detected much faster than on the bench.",
           "- The drive data (rated torque, ripple, coupling stiffness) are assumptions of the right class, "
           "not the bench's parameters; the model errors come only from the identification on simulated "
           "data, not from a real robot's unmodelled effects.",
-          "- The contact objects are one Hunt–Crossley law; the bench's pylon and a human body region "
-          "differ in stiffness and damping.", ""]
+          "- The contact objects are one Hunt–Crossley law with a region's spring constant "
+          "(obstacle.body_region); the bench's pylon and a human body region differ in damping and mass "
+          "(the pylon is fixed: the clamped case).", ""]
     return "\n".join(L)
 
 
