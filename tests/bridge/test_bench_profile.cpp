@@ -385,3 +385,34 @@ TEST_CASE("RK4 integrator: fourth-order convergence where Euler is first-order, 
   CHECK(r4 < 0.1 * e4);
 }
 
+
+TEST_CASE("Link 2 flexibility with the drive coupling: a resonance near the rotor mode, the same with RK4",
+          "[bridge][profile][structure][rk4]") {
+  // Bench profile on the contact-free rectangle (closed loop): the rms of chain 1's bending
+  // deflection over 1.2..4 s. Near the rotor mode (~230 Hz; link 2 alone ~220 Hz at 1e4 Nm/rad)
+  // the two modes resonate; at 2e4 (~310 Hz) the deflection is quasi-static. Euler and RK4 give
+  // the same figures: the resonance is the model's (with its 1 kHz controller), not the step's.
+  const core::RobotConfig robot = config::load_robot(repo("config/robots/imes_bench_sim.yaml"));
+  auto rms = [&](const char* integrator, const char* k) {
+    test::ClosedLoop cl(robot, scenario("contact_free_rectangle",
+                                        {"sim.profile=bench", std::string("sim.integrator=") + integrator,
+                                         std::string("sim.structure.link2_stiffness_Nm_per_rad=") + k,
+                                         "sim.structure.link2_damping_Nms_per_rad=0.3"}));
+    const int adr = cl.sim.mj_model()->jnt_qposadr[mj_name2id(cl.sim.mj_model(), mjOBJ_JOINT, "f1")];
+    double ss = 0.0;
+    int n = 0;
+    cl.run(4000, [&](long kk, const core::TrajectorySample&, const SampleTruth&) {
+      if (kk < 1200) return;
+      const double f = cl.sim.mj_data()->qpos[adr];
+      ss += f * f;
+      ++n;
+    });
+    return std::sqrt(ss / n);
+  };
+  const double e10 = rms("euler", "1e4"), r10 = rms("rk4", "1e4"), e20 = rms("euler", "2e4"), r20 = rms("rk4", "2e4");
+  std::printf("[link 2 + drive] bending rms: 1e4 Nm/rad Euler %.3g / RK4 %.3g mrad; 2e4 Nm/rad Euler %.3g / RK4 %.3g mrad\n",
+              e10 * 1e3, r10 * 1e3, e20 * 1e3, r20 * 1e3);
+  CHECK(r10 == Approx(e10).epsilon(0.1));
+  CHECK(r20 == Approx(e20).epsilon(0.1));
+  CHECK(e10 > 100.0 * e20);  // the resonance against the quasi-static deflection
+}
