@@ -7,7 +7,7 @@
 # (config/estimator.yaml, bias states), largest |estimate| per axis x 2, rounded up to 3 digits.
 # Largest contact-free |estimate| [N, N, Nm]: direct_ekf 3.79/3.24/0.357, mo_k135 10.4/9.59/1.18
 # (paper Table II, real bench: direct 29/2.2, mo_k135 29/2.6; the paper's simulation 7.5 N / 0.5 Nm).
-primary_method: direct_ekf        # method whose events the safety service reacts to
+primary_method: direct_ekf        # the safety service reacts to this method (the one place naming it)
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode,
                                   # (0, 10]; ranges of every key: core/detector.h and core/isolation.h

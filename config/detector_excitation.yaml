@@ -8,7 +8,7 @@
 #   reflex-detector derive-thresholds --log DIR_1/run.lcmlog,DIR_2/run.lcmlog,DIR_3/run.lcmlog --out F
 # rounded up to 3 digits.
 # reflex-detector configuration (core::DetectorConfig, services/core/include/reflex/core/detector.h).
-primary_method: direct_ekf        # method whose events the safety service reacts to
+primary_method: direct_ekf        # the safety service reacts to this method (the one place naming it)
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode
 max_dt_s: 0.05                    # [s] larger sample gap restarts the observers

@@ -1,7 +1,6 @@
 # reflex-safety configuration (core::SafetyConfig, services/core/include/reflex/core/safety.h).
-primary_method: direct_ekf        # contact events of this method trigger the reaction: direct_ekf,
-                                  # direct_numeric or mo_k<gain> as the detector names it (mo_k135); one
-                                  # the detector does not run stops at the first wrench
+# No primary_method here: the detector names its primary method (config/detector.yaml) in every
+# wrench and contact event and the safety reacts to that one; the key is refused here.
 collision_reaction: retract       # stop | retract (along the estimated external wrench, away from the contact)
 clamping_reaction: release        # release (reverse the approach motion) | retract | stop
 retract_distance_m: 0.02          # [m] translational retract displacement (Delta x = direction .* distance)

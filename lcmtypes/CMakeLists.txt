@@ -18,6 +18,11 @@ foreach(_hdr IN LISTS reflex_cpp_headers)
     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/mend_lcm_decoders.cmake)
 endforeach()
 
+# The channel list (channels.txt) as a C++ header beside the generated types.
+include(${CMAKE_CURRENT_SOURCE_DIR}/channels.cmake)
+set(REFLEX_CHANNELS_HEADER ${CMAKE_BINARY_DIR}/lcmgen/reflex/channels.h)
+reflex_generate_channels(${CMAKE_CURRENT_SOURCE_DIR}/channels.txt ${REFLEX_CHANNELS_HEADER})
+
 lcm_add_library(reflex_lcmtypes CPP ${reflex_cpp_headers})
 target_include_directories(reflex_lcmtypes INTERFACE $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/lcmgen>)
 target_link_libraries(reflex_lcmtypes INTERFACE lcm)
@@ -33,7 +38,7 @@ target_compile_options(reflex_msgs INTERFACE -fno-strict-aliasing)  # see the to
 set_target_properties(reflex_msgs PROPERTIES EXPORT_NAME lcmtypes)
 add_library(reflex::lcmtypes ALIAS reflex_msgs)
 install(TARGETS reflex_msgs EXPORT reflexTargets)
-install(FILES ${reflex_cpp_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/reflex)
+install(FILES ${reflex_cpp_headers} ${REFLEX_CHANNELS_HEADER} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/reflex)
 
 # Python package `reflex` (the LCM package), put on .venv's path by tools/setup.sh.
 add_custom_target(reflex_lcmtypes_py ALL DEPENDS ${reflex_py_sources})

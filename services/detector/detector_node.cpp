@@ -42,6 +42,8 @@ DetectorNode::DetectorNode(lcm::LCM& lcm, const core::Model& model,
     }
   }
   wrench_msg_.utime = wrench_msg_.seq = wrench_msg_.answers_seq = wrench_msg_.publish_mono_us = 0;
+  wrench_msg_.primary = static_cast<std::int16_t>(det_.primary_index());
+  wrench_msg_.state_flags = 0;
   buf_.resize(static_cast<std::size_t>(wrench_msg_.getEncodedSize()) + 64);
   status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
   service::subscribe(lcm_, service::channel::kState, &DetectorNode::on_state, this)
@@ -234,6 +236,7 @@ void DetectorNode::publish_wrench(const reflex::state_t& s) {
   w.utime = s.utime;
   w.seq = wrench_seq_++;
   w.answers_seq = s.answers_seq;
+  w.state_flags = s.flags;  // the safety's sensor-fault stop reads it here (no REFLEX_STATE there)
   for (int i = 0; i < out_.n_methods; ++i) {
     auto& e = w.methods[static_cast<std::size_t>(i)];
     const core::MethodOutput& m = out_.m[i];
@@ -260,6 +263,7 @@ void DetectorNode::publish_event(const reflex::state_t& s, int i) {
   for (int a = 0; a < 3; ++a) {
     c.wrench[a] = m.event_wrench[a];
     c.threshold[a] = m.threshold[a];
+    c.xd_E[a] = m.event_xd_E[a];
   }
   c.body = core::body_name(m.isolation);
   c.body_confidence = m.isolation.confidence;

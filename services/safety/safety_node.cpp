@@ -56,7 +56,7 @@ constexpr MachineCounter kMachineCounters[] = {
 }  // namespace
 
 SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockstep)
-    : lcm_(lcm), sm_(cfg, lockstep), primary_(cfg.primary_method), status_(lcm, "safety") {
+    : lcm_(lcm), sm_(cfg, lockstep), status_(lcm, "safety") {
   c_malformed_ = status_.add_counter("malformed");
   c_early_ = status_.add_counter("early_answers_held");
   for (const MachineCounter& m : kMachineCounters) c_.push_back(status_.add_counter(m.name));
@@ -79,34 +79,7 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
   service::subscribe(lcm_, service::channel::kStatus, &SafetyNode::on_status, this)
       ->setQueueCapacity(service::kSampleQueueCapacity);
   service::subscribe(lcm_, service::channel::kReset, &SafetyNode::on_reset, this);
-  service::subscribe(lcm_, service::channel::kState, &SafetyNode::on_state, this)
-      ->setQueueCapacity(service::kSampleQueueCapacity);
-  xd_seq_.fill(-1);
-}
-
-void SafetyNode::on_state(const lcm::ReceiveBuffer* rbuf, const std::string&) {
-  if (!service::decode(rbuf, state_msg_)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
-  if (!sm_.plausible_answer(state_msg_.answers_seq, state_msg_.utime, "state")) {
-    update_status();
-    return;
-  }
-  if (state_msg_.flags & core::kFlagNonFinite) {
-    // The estimator rejected a sensor sample: a sensor fault, whatever the detector makes of the
-    // sample (the state arrives here before the detector's wrench for it).
-    sm_.on_sensor_fault(state_msg_.answers_seq, state_msg_.utime,
-                        "the estimator rejected a non-finite sensor sample (state flags)");
-    answer_due(service::mono_us());
-    update_status();
-    return;
-  }
-  const int i = static_cast<int>(((state_msg_.answers_seq % kXdRing) + kXdRing) % kXdRing);
-  xd_seq_[i] = state_msg_.answers_seq;
-  xd_[i] = core::Vec3(state_msg_.xd_E[0], state_msg_.xd_E[1], state_msg_.xd_E[2]);
-  ++xd_n_;
+  win_.primary_method.reserve(32);
 }
 
 void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
@@ -131,6 +104,13 @@ void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
 }
 
 void SafetyNode::apply_wrench(const core::WrenchInput& w, std::int64_t now_us) {
+  if (w.input_rejected) {
+    // The estimator rejected this sample's sensor input (the detector passes the state's flags
+    // on): a sensor fault, whatever the detector makes of the sample.
+    sm_.on_sensor_fault(w.answers_seq, w.utime_us,
+                        "the estimator rejected a non-finite sensor sample (state flags)");
+    answer_due(now_us);
+  }
   if (sm_.on_wrench(w, now_us, cmd_)) {
     publish(cmd_);
     status_.set_utime(w.utime_us);
@@ -144,27 +124,26 @@ void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     status_.inc(c_malformed_);
     return;
   }
+  // The detector names its primary method (wrench_t.primary); its exceeded flags are the
+  // detector's verdict (a non-finite component is flagged there too, core::exceeds).
   const int n = static_cast<int>(w.methods.size());
-  if (primary_idx_ < 0 || primary_idx_ >= n || w.methods[primary_idx_].method != primary_) {
-    primary_idx_ = -1;
-    for (int i = 0; i < n; ++i)
-      if (w.methods[i].method == primary_) primary_idx_ = i;
-  }
+  const int p = w.primary;
   win_.answers_seq = w.answers_seq;
   win_.utime_us = w.utime;
-  win_.has_primary = primary_idx_ >= 0;
+  win_.has_primary = p >= 0 && p < n;
+  win_.input_rejected = (w.state_flags & core::kFlagNonFinite) != 0;
   win_.all_finite = true;
   for (const auto& e : w.methods)
     for (int a = 0; a < 3; ++a)
       if (!std::isfinite(e.wrench[a]) || !std::isfinite(e.threshold[a])) win_.all_finite = false;
   win_.primary_exceeded = false;
   if (win_.has_primary) {
-    const auto& e = w.methods[primary_idx_];
+    const auto& e = w.methods[static_cast<std::size_t>(p)];
+    if (win_.primary_method != e.method) win_.primary_method = e.method;
     for (int a = 0; a < 3; ++a) {
       win_.primary_wrench[a] = e.wrench[a];
       win_.primary_threshold[a] = e.threshold[a];
-      // The flag or the numbers: either one says contact.
-      if (e.exceeded[a] || !(std::abs(e.wrench[a]) <= e.threshold[a])) win_.primary_exceeded = true;
+      if (e.exceeded[a]) win_.primary_exceeded = true;
     }
   }
   const std::int64_t now = service::mono_us();
@@ -190,7 +169,8 @@ void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) 
     return;
   }
   core::ContactInput in;
-  in.primary = c.primary && c.method == primary_;
+  in.primary = c.primary;  // the detector's primary method (one config names it: the detector's)
+  in.method = c.method;
   in.answers_seq = c.answers_seq;
   in.utime_us = c.utime;
   in.cls = c.contact_class == "clamping" ? core::ContactClass::kClamping
@@ -199,11 +179,9 @@ void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) 
     in.wrench[a] = c.wrench[a];
     in.threshold[a] = c.threshold[a];
   }
-  const int i = static_cast<int>(((c.answers_seq % kXdRing) + kXdRing) % kXdRing);
-  if (xd_seq_[i] == c.answers_seq) {
-    in.has_xd = true;
-    in.xd_E = xd_[i];
-  }
+  // The platform velocity of the detection sample comes with the event (no REFLEX_STATE here).
+  in.xd_E = core::Vec3(c.xd_E[0], c.xd_E[1], c.xd_E[2]);
+  in.has_xd = in.xd_E.allFinite();
   sm_.on_contact(in);
   answer_due(service::mono_us());
   update_status();

@@ -1,5 +1,9 @@
 // The safety process's LCM adapter around core::SafetyMachine. Subscribes REFLEX_JOINTS (the
-// pending sample k), REFLEX_WRENCH, REFLEX_CONTACT, REFLEX_STATUS, REFLEX_RESET; publishes one
+// pending sample k, and the own deadline: answers late or joint samples stopping),
+// REFLEX_WRENCH, REFLEX_CONTACT, REFLEX_STATUS, REFLEX_RESET. No REFLEX_STATE: what it needs of
+// the state comes with the detector's answer to the same sample (wrench_t.state_flags for the
+// sensor-fault stop, contact_t.xd_E for RELEASE, wrench_t.primary and the exceeded flags for the
+// primary method's verdict), so it joins no streams of its own. Publishes one
 // safety_cmd_t per wrench sample on REFLEX_SAFETY (answers_seq = the joints seq; the bridge's
 // lockstep waits on it), a STOP for a pending sample whose wrench does not come in time, and
 // REFLEX_STATUS (service "safety": state, reason, counters). Answers due at once (a trip, a
@@ -16,7 +20,6 @@
 
 #include "reflex/core/safety.h"
 #include "reflex/safety_cmd_t.hpp"
-#include "reflex/state_t.hpp"
 #include "reflex/wrench_t.hpp"
 #include "reflex/service/runtime.h"
 
@@ -31,8 +34,6 @@ class SafetyNode {
   void on_contact(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_status(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_reset(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
-  // Platform velocity per sample (for RELEASE: reverse the approach at the detection sample).
-  void on_state(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   // Deadlines and status; call from the poll loop, at the latest at wake_deadline_us(). Before a
   // wall-time budget trips, the messages already queued are handled (the answer may be among them:
   // a late wake-up of this process is no late answer). woke_late_us: how much later than its
@@ -55,7 +56,6 @@ class SafetyNode {
 
   lcm::LCM& lcm_;
   core::SafetyMachine sm_;
-  std::string primary_;
   service::StatusPublisher status_;
   reflex::safety_cmd_t msg_;
   core::SafetyCommand cmd_;
@@ -71,16 +71,10 @@ class SafetyNode {
   void apply_wrench(const core::WrenchInput& w, std::int64_t now_us);
   std::vector<std::uint8_t> buf_;
   std::int64_t seq_ = 0;
-  int primary_idx_ = -1;  // cached index of the primary method in wrench_t.methods
   std::int64_t malformed_ = 0;
   int c_malformed_ = 0;
   std::vector<int> c_;  // status counter slots of kMachineCounters (safety_node.cpp)
-  static constexpr int kXdRing = 128;
-  std::array<std::int64_t, kXdRing> xd_seq_{};
-  std::array<core::Vec3, kXdRing> xd_{};
-  int xd_n_ = 0;
-  reflex::state_t state_msg_;  // decode targets, reused (vectors / strings keep their capacity)
-  reflex::wrench_t wrench_msg_;
+  reflex::wrench_t wrench_msg_;  // decode target, reused (vectors / strings keep their capacity)
   core::SafetyState shown_state_ = core::SafetyState::kStarting;
   bool shown_fault_ = false;
   std::string base_detail_, detail_;  // the state's detail; with the rejections appended

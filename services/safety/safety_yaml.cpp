@@ -10,6 +10,15 @@ namespace reflex::safety {
 
 core::SafetyConfig read_safety_config(config::Reader& r) {
   core::SafetyConfig c;
+  // Refused, not a deprecation warning: an old file may name another method than the detector,
+  // and carrying on with a warning would silently change which method stops the robot.
+  if (r.has("primary_method"))
+    throw config::ConfigError(
+        r.file() + ": safety config: key 'primary_method' was removed: the detector names its primary "
+        "method (primary_method in the detector config, e.g. config/detector.yaml) in every wrench and "
+        "contact event and the safety reacts to that one; delete the key here (and set the method in "
+        "the detector config, or `--set detector:primary_method=...`), got '" +
+        r.node()["primary_method"].as<std::string>("?") + "'");
   config::read_fields(r, c);  // every key of core::visit_fields(V&, SafetyConfig&)
   r.finish();
   try {

@@ -66,8 +66,11 @@ TEST_CASE("services: safety upstream_services and primary_method, detector episo
                     "detector, got 'estimtor'"});
   refused(run("safety", "--config " + safety + " --set 'upstream_services=[]'"),
           {safety, "key 'upstream_services'", "an empty list"});
+  // The key moved to the detector (issue 17: one place names the primary method): refused with
+  // where it went, never silently ignored.
   refused(run("safety", "--config " + safety + " --set primary_method=direct_ekff"),
-          {safety, "key 'primary_method'", "direct_ekf, direct_numeric or mo_k<gain>", "got 'direct_ekff'"});
+          {safety, "key 'primary_method' was removed", "the detector names its primary method",
+           "got 'direct_ekff'"});
   const std::string det = kRepo + "/config/detector.yaml";
   refused(run("detector", "--config " + det + " --set episode_clear_s=1e300"),
           {det, "key 'episode_clear_s'", "(0, 10]", "got 1e+300"});

@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "reflex/core/detector.h"
 #include "reflex/core/safety.h"
 
 using namespace reflex::core;
@@ -33,6 +34,7 @@ struct Bench {
     w.answers_seq = k;
     w.utime_us = 1000 * k;
     w.has_primary = true;
+    w.primary_method = "direct_ekf";
     w.primary_wrench = F;
     w.primary_threshold = kThr;
     w.primary_exceeded = (F.cwiseAbs() - kThr).maxCoeff() > 0.0;
@@ -312,6 +314,8 @@ TEST_CASE("safety config validation names the key", "[safety]") {
 }
 
 TEST_CASE("safety config: upstream_services and primary_method are checked", "[safety]") {
+  // (primary_method is the detector's key now, checked by validate_detector_config; the names a
+  // bank can produce are still these)
   SafetyConfig c;
   c.upstream_services = {"bridge", "estimtor", "detector"};
   REQUIRE_THROWS_WITH(validate_safety_config(c),
@@ -325,16 +329,21 @@ TEST_CASE("safety config: upstream_services and primary_method are checked", "[s
   c.upstream_services = {"detector"};
   REQUIRE_NOTHROW(validate_safety_config(c));
   for (const char* bad : {"", "direct_ekff", "mo_k135.0", "mo_kx", "mo_k0", "mo_k1e9"}) {
-    c = SafetyConfig{};
-    c.primary_method = bad;
+    DetectorConfig d;
+    d.primary_method = bad;
     INFO(bad);
-    REQUIRE_THROWS_WITH(validate_safety_config(c),
-                        Catch::Contains("key 'primary_method': expected a detector method") &&
-                            Catch::Contains(std::string("got '") + bad + "'"));
+    REQUIRE_FALSE(is_method_name(bad));
+    REQUIRE_THROWS_WITH(validate_detector_config(d), Catch::Contains("key 'primary_method'") &&
+                                                         Catch::Contains(std::string("got '") + bad + "'"));
   }
   for (const char* ok : {"direct_ekf", "direct_numeric", "mo_k135", "mo_k12.5"}) {
-    c = SafetyConfig{};
-    c.primary_method = ok;
-    REQUIRE_NOTHROW(validate_safety_config(c));
+    REQUIRE(is_method_name(ok));
+    DetectorConfig d;
+    d.primary_method = ok;
+    if (std::string(ok) == "mo_k12.5") {
+      d.mo_gains_per_s.push_back(12.5);
+      d.thresholds["mo_k12.5"] = Vec3(1, 1, 1);
+    }
+    REQUIRE_NOTHROW(validate_detector_config(d));
   }
 }

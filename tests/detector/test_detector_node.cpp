@@ -90,6 +90,11 @@ TEST_CASE("detector node over memq: a wrench per state, contact before wrench, b
     REQUIRE(w.methods[4].method == "mo_k135");
     REQUIRE(w.methods[0].threshold[0] == 7.5);
     REQUIRE(w.methods[0].exceeded[1] == (k >= k_step));
+    // The detector names its primary method (the safety has no key of its own) and passes the
+    // state's flags on (the safety reads no REFLEX_STATE).
+    REQUIRE(w.primary == 0);
+    REQUIRE(w.methods[static_cast<std::size_t>(w.primary)].method == "direct_ekf");
+    REQUIRE(w.state_flags == 0);
   }
   REQUIRE(sink.wrenches[k_step].methods[0].wrench[1] == Approx(-40.0).margin(1e-6));
   REQUIRE(!sink.contacts.empty());
@@ -101,6 +106,14 @@ TEST_CASE("detector node over memq: a wrench per state, contact before wrench, b
   REQUIRE(c.axis == 1);
   REQUIRE(c.wrench[1] == Approx(-40.0).margin(1e-6));
   REQUIRE(c.threshold[1] == 7.5);
+  // The detection sample's platform velocity (RELEASE reverses it), not the completing sample's.
+  {
+    core::Workspace ws2;
+    const reflex::state_t sk = make_state(model, ws2, k_step, Vec3::Zero());
+    const reflex::state_t sk5 = make_state(model, ws2, k_step + 5, Vec3::Zero());
+    for (int a = 0; a < 3; ++a) REQUIRE(c.xd_E[a] == sk.xd_E[a]);
+    REQUIRE(c.xd_E[0] != sk5.xd_E[0]);
+  }
   REQUIRE((c.contact_class == "collision" || c.contact_class == "clamping"));
   REQUIRE(c.body != "");
   for (const auto& e : sink.contacts)
@@ -311,6 +324,9 @@ TEST_CASE("detector node: a state carrying a rejected sensor sample is a fault, 
   b.l.publish(service::channel::kState, &st);
   drain(b.l);
   REQUIRE(b.sink.wrenches.size() == 101);
+  // The flag goes on to the safety in the wrench (its sensor-fault stop; it reads no state).
+  REQUIRE(b.sink.wrenches.back().state_flags == core::kFlagNonFinite);
+  REQUIRE(b.sink.wrenches[99].state_flags == 0);
   for (const auto& e : b.sink.wrenches.back().methods) {
     REQUIRE(std::isnan(e.wrench[0]));
     REQUIRE(!e.exceeded[0]);

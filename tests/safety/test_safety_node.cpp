@@ -166,7 +166,7 @@ TEST_CASE("safety node over memq: one answer per sample, contact reaction, refus
 TEST_CASE("safety config YAML: shipped file loads; errors name the key", "[safety][config]") {
   const std::string root = REFLEX_SOURCE_DIR;
   const core::SafetyConfig c = safety::load_safety_config(root + "/config/safety.yaml");
-  REQUIRE(c.primary_method == "direct_ekf");
+  REQUIRE(!c.upstream_services.empty());
   REQUIRE(c.stale_sample_us == 8000);
   REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config/safety.yaml", {"clamping_reaction=wiggle"}),
                       Catch::Contains("clamping_reaction"));
@@ -184,8 +184,11 @@ TEST_CASE("safety config YAML: shipped file loads; errors name the key", "[safet
                       "estimator, detector, got 'estimtor'");
   REQUIRE_THROWS_WITH(safety::load_safety_config(file, {"upstream_services=[]"}),
                       Catch::StartsWith(file) && Catch::Contains("an empty list"));
+  // primary_method moved to the detector config: refused with where it went (issue 17)
   REQUIRE_THROWS_WITH(safety::load_safety_config(file, {"primary_method=direct_ekff"}),
-                      Catch::StartsWith(file) && Catch::Contains("'direct_ekff'"));
+                      Catch::StartsWith(file) && Catch::Contains("'direct_ekff'") &&
+                          Catch::Contains("key 'primary_method' was removed") &&
+                          Catch::Contains("detector config"));
   // a directory is a config error naming it, not an abort
   REQUIRE_THROWS_WITH(safety::load_safety_config(root + "/config"),
                       Catch::Contains(root + "/config: cannot open file: is a directory"));
@@ -252,24 +255,17 @@ TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no
   for (int i = 0; i < 20; ++i) n.step();
   const auto j = joints(n.k);
   n.l.publish(service::channel::kJoints, &j);
-  reflex::state_t st{};
-  st.utime = j.utime;
-  st.answers_seq = n.k;
-  st.seq = 5000 + n.k;
-  st.n_states = 0;
-  st.flags = core::kFlagNonFinite;
-  n.l.publish(service::channel::kState, &st);
+  // The detector passes the state's flags on in its wrench (the safety reads no REFLEX_STATE);
+  // the detector's (pre-issue-19) collision for that sample changes nothing.
+  auto w = wrench(n.k, 60.0);
+  w.state_flags = core::kFlagNonFinite;
+  n.l.publish(service::channel::kWrench, &w);
   drain(n.l);
-  // Answered before any wrench: the STOP with the sensor fault.
+  // Answered once, by the STOP with the sensor fault.
   REQUIRE(n.sink.cmds.size() == 21);
   REQUIRE(n.sink.cmds.back().answers_seq == n.k);
   REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::STOP);
   REQUIRE(n.sink.cmds.back().reason.find("sensor fault") != std::string::npos);
-  // The detector's (pre-issue-19) collision for that sample changes nothing, nor is the sample
-  // answered twice.
-  const auto w = wrench(n.k, 60.0);
-  n.l.publish(service::channel::kWrench, &w);
-  drain(n.l);
   ++n.k;
   for (int i = 0; i < 5; ++i) n.step(60.0);
   REQUIRE(n.sink.cmds.size() == 26);
@@ -278,6 +274,67 @@ TEST_CASE("safety node: a rejected sensor sample (state flags) stops at once; no
     REQUIRE(c.mode != +reflex::safety_cmd_t::RELEASE);
   }
   REQUIRE(n.node->status().state() == +reflex::status_t::FAULT);
+}
+
+TEST_CASE("safety node: the detector's messages carry what it needs (primary, flags, velocity)",
+          "[safety][service]") {
+  Node n;
+  for (int i = 0; i < 20; ++i) n.step();
+  // A flagged state on REFLEX_STATE is not read here (the wrench carries the flags): no answer.
+  const auto j = joints(n.k);
+  n.l.publish(service::channel::kJoints, &j);
+  reflex::state_t st{};
+  st.utime = j.utime;
+  st.answers_seq = n.k;
+  st.seq = 5000 + n.k;
+  st.flags = core::kFlagNonFinite;
+  n.l.publish(service::channel::kState, &st);
+  drain(n.l);
+  REQUIRE(n.sink.cmds.size() == 20);
+  // The primary is the entry the wrench names: mo_k135 (index 2) over the limit, the others not.
+  auto w = wrench(n.k, 1.0);
+  w.primary = 2;
+  w.methods[2].wrench[0] = 12.0;
+  w.methods[2].exceeded[0] = true;
+  n.l.publish(service::channel::kWrench, &w);
+  drain(n.l);
+  REQUIRE(n.sink.cmds.size() == 21);
+  REQUIRE(n.sink.cmds.back().mode == +reflex::safety_cmd_t::RETRACT);
+  REQUIRE(n.sink.cmds.back().reason.find("mo_k135") != std::string::npos);
+  // The detector's flags decide, the safety does not recompute them: over the number but not
+  // flagged (a detector whose threshold is not the one in the entry) is no contact.
+  Node m;
+  for (int i = 0; i < 20; ++i) m.step();
+  const auto j2 = joints(m.k);
+  m.l.publish(service::channel::kJoints, &j2);
+  auto w2 = wrench(m.k, 1.0);
+  w2.methods[0].wrench[0] = 12.0;
+  w2.methods[0].exceeded[0] = false;
+  m.l.publish(service::channel::kWrench, &w2);
+  drain(m.l);
+  REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::RUN);
+  // RELEASE reverses the platform velocity the clamp event carries (contact_t.xd_E).
+  ++m.k;
+  reflex::contact_t c{};
+  c.utime = 1000 * m.k;
+  c.answers_seq = m.k;
+  c.method = "direct_ekf";
+  c.primary = true;
+  c.wrench[0] = 12.0;
+  c.threshold[0] = c.threshold[1] = 7.5;
+  c.threshold[2] = 0.5;
+  c.xd_E[1] = 0.2;  // [m/s] approaching along +y
+  c.body = "chain1_link2";
+  c.contact_class = "clamping";
+  const auto j3 = joints(m.k);
+  m.l.publish(service::channel::kJoints, &j3);
+  m.l.publish(service::channel::kContact, &c);
+  const auto w3 = wrench(m.k, 12.0);
+  m.l.publish(service::channel::kWrench, &w3);
+  drain(m.l);
+  REQUIRE(m.sink.cmds.back().mode == +reflex::safety_cmd_t::RELEASE);
+  REQUIRE(m.sink.cmds.back().direction[1] == Approx(-1.0));
+  REQUIRE(m.sink.cmds.back().direction[0] == Approx(0.0).margin(1e-12));
 }
 
 TEST_CASE("safety node: answers ahead of the joints are rejected and named in the status",

@@ -1,38 +1,64 @@
-"""The LCM channel names are written once on each side: in C++ in namespace channel of
-services/common/include/reflex/service/runtime.h, in Python in reflex_tools.paths.CHANNELS (and the
-CH_* names derived from it). These tests keep the two equal and the rest of reflex_tools free of
-literal channel names."""
+"""The LCM channel names are written once: lcmtypes/channels.txt. The build generates the C++
+namespace channel from it (build/lcmgen/reflex/channels.h, lcmtypes/channels.cmake), and
+reflex_tools.paths reads it at import (CHANNELS, CH_*, CHANNEL_TYPES). These tests check that both
+sides are that list, and keep the rest of reflex_tools free of literal channel names."""
 import ast
+import os
 import re
 from pathlib import Path
+
+import pytest
 
 from reflex_tools import paths
 
 REPO = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("REFLEX_BUILD", REPO / "build"))
+CHANNELS_H = BUILD / "lcmgen" / "reflex" / "channels.h"
 RUNTIME_H = REPO / "services" / "common" / "include" / "reflex" / "service" / "runtime.h"
 TOOLS = REPO / "tools" / "reflex_tools"
 
 
-def cpp_channels() -> dict:
-    """{"joints": "REFLEX_JOINTS", ...} from `namespace channel { inline constexpr const char* kJoints
-    = "REFLEX_JOINTS"; ... }` of runtime.h (kJoints -> "joints")."""
-    text = RUNTIME_H.read_text()
-    m = re.search(r"namespace channel \{(.*?)\}\s*// namespace channel", text, re.S)
-    assert m, f"{RUNTIME_H}: no `namespace channel {{ ... }}  // namespace channel` block"
-    block = m.group(1)
+def cpp_channels(header: Path = CHANNELS_H) -> dict:
+    """{"joints": "REFLEX_JOINTS", ...} from the generated `namespace reflex::service::channel {
+    inline constexpr const char* kJoints = "REFLEX_JOINTS"; ... }` (kJoints -> "joints")."""
+    if not header.exists():
+        pytest.skip(f"{header} not generated: build the project (make build)")
+    text = header.read_text()
     decl = re.compile(r'inline\s+constexpr\s+const\s+char\s*\*\s*k(\w+)\s*=\s*"([^"]*)"\s*;')
-    found = decl.findall(block)
-    # every declaration of the block is one the pattern read (none skipped by a changed spelling)
-    assert len(found) == block.count("constexpr"), f"{RUNTIME_H}: unparsed declarations in {block!r}"
-    out = {name.lower(): value for name, value in found}
-    assert len(out) == len(found), f"{RUNTIME_H}: a channel declared twice"
+    found = decl.findall(text)
+    # kBenchLatency -> bench_latency
+    out = {re.sub(r"(?<!^)([A-Z])", r"_\1", name).lower(): value for name, value in found}
+    assert len(out) == len(found), f"{header}: a channel declared twice"
+    table = re.findall(r'\{"(\w+)", "(REFLEX_\w+)", "(\w+)"\}', text)
+    assert [(n, c) for n, c, _ in table] == list(out.items()), f"{header}: kAll differs from the constants"
     return out
 
 
 def test_python_channels_equal_the_cpp_ones():
     cpp = cpp_channels()
-    assert cpp, f"{RUNTIME_H}: no channel names found"
+    assert cpp, f"{CHANNELS_H}: no channel names found"
     assert paths.CHANNELS == cpp
+
+
+def test_both_sides_are_the_list():
+    listed = paths.read_channels()
+    assert [n for n, _, _ in listed] == list(paths.CHANNELS)
+    assert {c: t for _, c, t in listed} == paths.CHANNEL_TYPES
+    for typ in paths.CHANNEL_TYPES.values():
+        assert (REPO / "lcmtypes" / f"{typ}.lcm").exists(), typ
+    # the hand-written C++ keeps no names of its own
+    assert "REFLEX_" not in RUNTIME_H.read_text().split("namespace reflex::service {", 1)[1].split(
+        "kSampleQueueCapacity", 1)[0]
+
+
+def test_a_bad_list_line_is_refused(tmp_path):
+    f = tmp_path / "channels.txt"
+    f.write_text("joints REFLEX_JOINTS joints_t\nimu REFLEX_IMU\n")
+    with pytest.raises(SystemExit, match=r"channels.txt:2: expected `name REFLEX_CHANNEL type_t`"):
+        paths.read_channels(f)
+    f.write_text("joints REFLEX_JOINTS joints_t\njoints REFLEX_J2 joints_t\n")
+    with pytest.raises(SystemExit, match="each name once"):
+        paths.read_channels(f)
 
 
 def test_channel_constants_come_from_the_table():

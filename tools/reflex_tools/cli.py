@@ -220,8 +220,8 @@ def _main(args) -> int:
                 from .methods import paper_protocol_primary
 
                 p = paper_protocol_primary(args.detector_config or None)
-                for name in ("detector", "safety"):  # the two configs must name the same method
-                    svc.setdefault(name, []).append(f"primary_method={p}")
+                # the detector names its primary method; the safety reacts to it (no key there)
+                svc.setdefault("detector", []).append(f"primary_method={p}")
             for s in args.svc_set:
                 name, _, kv = s.partition(":")
                 svc.setdefault(name, []).append(kv)

@@ -9,28 +9,35 @@ from pathlib import Path
 
 REPO = Path(os.environ.get("REFLEX_REPO", Path(__file__).resolve().parents[2]))
 
-CHANNELS = {
-    "joints": "REFLEX_JOINTS",
-    "imu": "REFLEX_IMU",
-    "state": "REFLEX_STATE",
-    "wrench": "REFLEX_WRENCH",
-    "contact": "REFLEX_CONTACT",
-    "safety": "REFLEX_SAFETY",
-    "truth": "REFLEX_TRUTH",
-    "status": "REFLEX_STATUS",
-    "reset": "REFLEX_RESET",
-}
-# The LCM channel names, the one Python source of them (the C++ one: namespace channel in
-# services/common/include/reflex/service/runtime.h; tests/tools/test_channels.py keeps the two equal).
-CH_JOINTS = CHANNELS["joints"]
-CH_IMU = CHANNELS["imu"]
-CH_STATE = CHANNELS["state"]
-CH_WRENCH = CHANNELS["wrench"]
-CH_CONTACT = CHANNELS["contact"]
-CH_SAFETY = CHANNELS["safety"]
-CH_TRUTH = CHANNELS["truth"]
-CH_STATUS = CHANNELS["status"]
-CH_RESET = CHANNELS["reset"]
+CHANNELS_FILE = REPO / "lcmtypes" / "channels.txt"
+
+
+def read_channels(path: Path = CHANNELS_FILE) -> list[tuple[str, str, str]]:
+    """(name, channel, message type) of each line of lcmtypes/channels.txt, the one channel list
+    (the C++ side is generated from it at build time: reflex/channels.h)."""
+    out = []
+    try:
+        text = Path(path).read_text()
+    except OSError as e:
+        raise SystemExit(f"{path}: cannot read the channel list: {e.strerror}") from None
+    for i, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split()
+        if (len(parts) != 3 or not parts[1].startswith("REFLEX_") or not parts[2].endswith("_t")
+                or any(parts[0] == o[0] for o in out)):
+            raise SystemExit(f"{path}:{i}: expected `name REFLEX_CHANNEL type_t` (each name once), "
+                             f"got {line!r}")
+        out.append(tuple(parts))
+    return out
+
+
+_CHANNEL_LIST = read_channels()
+CHANNELS = {name: chan for name, chan, _ in _CHANNEL_LIST}      # {"joints": "REFLEX_JOINTS", ...}
+CHANNEL_TYPES = {chan: typ for _, chan, typ in _CHANNEL_LIST}  # {"REFLEX_JOINTS": "joints_t", ...}
+# CH_JOINTS, CH_IMU, ...: one per line of the list (adding a channel there adds its CH_ here).
+globals().update({f"CH_{name.upper()}": chan for name, chan in CHANNELS.items()})
 ISOLATED_URL = "udpm://239.255.76.67:7667?ttl=0"
 SERVICES = ("bridge", "estimator", "detector", "safety", "calib")
 

@@ -100,7 +100,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         from .methods import paper_protocol_primary
 
         p = paper_protocol_primary()
-        contact_svc = {"detector": [f"primary_method={p}"], "safety": [f"primary_method={p}"]}
+        contact_svc = {"detector": [f"primary_method={p}"]}  # the safety reacts to the detector's
     runs = {"free": [], "contact": {}, "holdout": [], "profile": profile, "protocol": protocol}
     robot = None  # the services' default robot file
     if calibrate:

@@ -178,6 +178,7 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
         p.event_tag = in.tag;
         p.event_axis = m.axis;
         p.event_wrench = m.wrench;
+        p.event_xd_E = in.xd_E;
         p.classification = classifier_.classify(t_s, in.xd_E);
         pending_[i] = true;
         pending_t_s_[i] = t_s;
@@ -214,6 +215,7 @@ DetectorStatus Detector::step(const DetectorInput& in, DetectorOutput& out) {
         m.event_tag = p.event_tag;
         m.event_axis = p.event_axis;
         m.event_wrench = p.event_wrench;
+        m.event_xd_E = p.event_xd_E;
         m.isolation = p.isolation;
         m.classification = p.classification;
         pending_[i] = false;

@@ -71,11 +71,6 @@ const char* status_name(int s) {
 
 void validate_safety_config(const SafetyConfig& c) {
   fields::validate(c, "safety config");  // every key's bounds (visit_fields in safety.h)
-  if (!is_method_name(c.primary_method))
-    bad("primary_method",
-        "a detector method: direct_ekf, direct_numeric or mo_k<gain> (0 < gain <= " +
-            num(kMaxMoGainPerS) + " 1/s, spelled as the detector does, e.g. mo_k135)",
-        "'" + c.primary_method + "'");
   const auto& known = known_upstream_services();
   std::string known_list;
   for (const auto& k : known) known_list += (known_list.empty() ? "" : ", ") + k;
@@ -160,7 +155,8 @@ void SafetyMachine::react(const ContactInput& c) {
     reaction_start_set_ = true;
   }
   provisional_ = false;
-  reason_ = std::string(class_name(c.cls)) + " detected by " + cfg_.primary_method + " at seq " +
+  reason_ = std::string(class_name(c.cls)) + " detected by " +
+            (c.method.empty() ? last_wrench_.primary_method : c.method) + " at seq " +
             std::to_string(c.answers_seq) + ", wrench " + vec(c.wrench) + " > " +
             vec(c.threshold) + ": " + safety_mode_name(mode);
 }
@@ -398,11 +394,12 @@ bool SafetyMachine::on_wrench(const WrenchInput& w, std::int64_t now_us, SafetyC
   }
   if (state_ == SafetyState::kRun) {
     if (!w.has_primary) {
-      trip("primary method " + cfg_.primary_method + " missing in the wrench", w.utime_us);
+      trip("the wrench names no primary method of the detector", w.utime_us);
     } else if (w.primary_exceeded) {
       // No contact event came first (or the detector is still inside an earlier episode).
       ContactInput c;
       c.primary = true;
+      c.method = w.primary_method;
       c.answers_seq = w.answers_seq;
       c.utime_us = w.utime_us;
       c.wrench = w.primary_wrench;
@@ -509,7 +506,7 @@ bool SafetyMachine::on_reset(const std::string& operator_name, const std::string
   if (!last_wrench_.all_finite) return refuse("newest wrench is non-finite");
   if (!last_wrench_.has_primary) return refuse("primary method missing in the newest wrench");
   if (last_wrench_.primary_exceeded)
-    return refuse("detector still sees contact: " + cfg_.primary_method + " " +
+    return refuse("detector still sees contact: " + last_wrench_.primary_method + " " +
                   vec(last_wrench_.primary_wrench) + " exceeds " +
                   vec(last_wrench_.primary_threshold));
   for (std::size_t i = 0; i < upstream_state_.size(); ++i)

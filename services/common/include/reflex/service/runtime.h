@@ -10,6 +10,8 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "reflex/channels.h"
+
 #include "reflex/service/auth.h"
 #include "reflex/service/channel_filter.h"
 #include "reflex/status_t.hpp"
@@ -19,18 +21,8 @@ namespace reflex::service {
 // [us] CLOCK_MONOTONIC.
 std::int64_t mono_us();
 
-// Channel names (design.md).
-namespace channel {
-inline constexpr const char* kJoints = "REFLEX_JOINTS";
-inline constexpr const char* kImu = "REFLEX_IMU";
-inline constexpr const char* kState = "REFLEX_STATE";
-inline constexpr const char* kWrench = "REFLEX_WRENCH";
-inline constexpr const char* kContact = "REFLEX_CONTACT";
-inline constexpr const char* kSafety = "REFLEX_SAFETY";
-inline constexpr const char* kTruth = "REFLEX_TRUTH";
-inline constexpr const char* kStatus = "REFLEX_STATUS";
-inline constexpr const char* kReset = "REFLEX_RESET";
-}  // namespace channel
+// Channel names: namespace channel (kJoints, kImu, ...) is generated from lcmtypes/channels.txt,
+// the one list (reflex/channels.h).
 
 // [messages] LCM subscriber queue on the 1 kHz sample channels (Subscription::setQueueCapacity).
 // LCM's default (30) drops samples when a busy machine delays a realtime service by > 30 ms;

@@ -50,7 +50,9 @@ struct DetectorConfig {
   // [1/s] MO bank gains K_o = k I, each in (0, kMaxMoGainPerS], at most kMaxMoGains, distinct
   // names (Table II).
   std::vector<double> mo_gains_per_s{20.0, 100.0, 135.0, 200.0, 500.0};
-  // Method whose events carry `primary` (the safety service reacts to it); one of the bank's.
+  // Method whose events carry `primary`; one of the bank's. The one place that names it: the
+  // wrench (wrench_t.primary) and the events (contact_t.primary) tell the safety service, which
+  // reacts to it and has no key of its own.
   std::string primary_method = "direct_ekf";
   // [N, N, Nm] per method; every method of the bank needs one, each component in
   // (0, kMaxThreshold].
@@ -90,7 +92,7 @@ void visit_fields(V& v, DetectorConfig& c) {
   using fields::closed;
   using fields::open_closed;
   v.field("primary_method", c.primary_method,
-          {"", {}, "method whose events carry `primary` (the safety service reacts to them); one of the bank's"});
+          {"", {}, "the primary method, one of the bank's: the safety service reacts to it (named in wrench_t / contact_t)"});
   v.field("mo_gains_per_s", c.mo_gains_per_s,
           {"1/s", open_closed(0, kMaxMoGainPerS), "momentum-observer bank, eq. (3), K_o = k I; distinct gains",
            static_cast<std::size_t>(kMaxMoGains), false, /*name_items=*/false});
@@ -149,6 +151,7 @@ struct MethodOutput {
   std::int64_t event_tag = 0;          // DetectorInput::tag of sample k
   int event_axis = 0;                  // first exceeding axis at sample k
   Vec3 event_wrench = Vec3::Zero();    // [N, N, Nm] estimate at sample k
+  Vec3 event_xd_E = Vec3::Zero();      // [m/s, m/s, rad/s] platform velocity at sample k (input)
   IsolationResult isolation{};         // strongest direct_ekf sample of the window
   ClassResult classification{};        // rise up to sample k
 };

@@ -75,11 +75,9 @@ inline const std::vector<std::string>& known_upstream_services() {
 }
 
 struct SafetyConfig {
-  // Method whose contacts trigger a reaction: a name a detector bank can produce (direct_ekf,
-  // direct_numeric, mo_k<gain> with 0 < gain <= 1e4 1/s, spelled as the detector spells it:
-  // core::is_method_name). The safety cannot see the detector's config: a method that detector
-  // does not run is caught at the first wrench (a latched STOP "primary method ... missing").
-  std::string primary_method = "direct_ekf";
+  // No primary_method: the detector names its primary method (its config's primary_method, the
+  // one place) in every wrench_t and contact_t, and the safety reacts to that method. A safety
+  // config still carrying the key is refused (safety_yaml.cpp: kRemovedPrimaryMethod).
   SafetyMode collision_reaction = SafetyMode::kRetract;  // kStop or kRetract (YAML "stop" | "retract")
   SafetyMode clamping_reaction = SafetyMode::kRelease;   // kRelease, kRetract or kStop
   double retract_distance_m = 0.02;    // [m] translational retract displacement, 0..0.2
@@ -120,9 +118,6 @@ struct SafetyConfig {
 template <class V>
 void visit_fields(V& v, SafetyConfig& c) {
   using fields::closed;
-  v.field("primary_method", c.primary_method,
-          {"", {}, "contact events of this method trigger the reaction: direct_ekf, direct_numeric or mo_k<gain> "
-                   "as the detector names it"});
   v.choice("collision_reaction", c.collision_reaction,
            {{"stop", SafetyMode::kStop}, {"retract", SafetyMode::kRetract}},
            {"", {}, "retract: along the estimated external wrench, away from the contact"});
@@ -170,22 +165,27 @@ struct SafetyCommand {
 struct WrenchInput {
   std::int64_t answers_seq = 0;
   std::int64_t utime_us = 0;
-  bool has_primary = false;       // the primary method is in the message
+  bool has_primary = false;       // the message names its primary method (wrench_t.primary valid)
+  std::string primary_method;     // its name, for the reasons (short: no allocation)
   Vec3 primary_wrench = Vec3::Zero();     // [N, N, Nm]
   Vec3 primary_threshold = Vec3::Zero();  // [N, N, Nm]
-  bool primary_exceeded = false;  // any component
+  bool primary_exceeded = false;  // any component: the detector's exceeded flags, not recomputed
   bool all_finite = true;         // every method's wrench and threshold finite
+  // The estimator rejected this sample's sensor input (wrench_t.state_flags, kFlagNonFinite): a
+  // sensor fault (on_sensor_fault), whatever the wrench says.
+  bool input_rejected = false;
 };
 
 struct ContactInput {
-  bool primary = false;
+  bool primary = false;           // the detector's primary method (contact_t.primary)
+  std::string method;             // its name (contact_t.method), for the reason
   std::int64_t answers_seq = 0;
   std::int64_t utime_us = 0;
   ContactClass cls = ContactClass::kCollision;
   Vec3 wrench = Vec3::Zero();     // [N, N, Nm]
   Vec3 threshold = Vec3::Zero();  // [N, N, Nm]
-  bool has_xd = false;            // platform velocity at the detection sample known
-  Vec3 xd_E = Vec3::Zero();       // [m/s, m/s, rad/s]
+  bool has_xd = false;            // platform velocity at the detection sample known (finite)
+  Vec3 xd_E = Vec3::Zero();       // [m/s, m/s, rad/s] contact_t.xd_E: the detector's state of sample k
 };
 
 // status_t state values.
