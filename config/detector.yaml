@@ -2,7 +2,7 @@
 # Thresholds: derived from the simulation with factor 2 (paper V-C), reproducible by
 #   reflex scenario run contact_free_rectangle --seed S --set duration_s=8 --set trajectory.laps=4 \
 #     --detector-config CONFIG_WITH_HUGE_THRESHOLDS --out DIR          (S = 11..15, no reaction)
-#   reflex-detector derive-thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
+#   reflex-calib thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
 # 5 x 7.8 s contact-free rectangle runs (1.41 m/s, 12.44 m/s^2) with the default estimator
 # (config/estimator.yaml, bias states), largest |estimate| per axis x 2, rounded up to 3 digits.
 # Largest contact-free |estimate| [N, N, Nm]: direct_ekf 3.79/3.24/0.357, mo_k135 10.4/9.59/1.18
@@ -24,7 +24,7 @@ window:                           # plausibility of the REFLEX_STATE stream
   max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted
   max_utime_jump_us: 1000000      # [us] the same for utime
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
-  # (derived as the header says; on hardware derive them with `reflex-detector derive-thresholds`)
+  # (derived as the header says; on hardware derive them with `reflex-calib thresholds`)
   direct_ekf: [7.58, 6.48, 0.715]
   direct_numeric: [31.8, 25.5, 1.9]
   mo_k20: [4.04, 3.42, 0.395]

@@ -5,7 +5,7 @@
 # identification derive the thresholds again (README, "Calibration"). Derived by
 #   reflex scenario run config/scenarios/excitation_ident.yaml --seed S --out DIR_S \
 #     --detector-config CONFIG_WITH_HUGE_THRESHOLDS                         (S = 1, 2, 3)
-#   reflex-detector derive-thresholds --log DIR_1/run.lcmlog,DIR_2/run.lcmlog,DIR_3/run.lcmlog --out F
+#   reflex-calib thresholds --log DIR_1/run.lcmlog,DIR_2/run.lcmlog,DIR_3/run.lcmlog --out F
 # rounded up to 3 digits.
 # reflex-detector configuration (core::DetectorConfig, services/core/include/reflex/core/detector.h).
 primary_method: direct_ekf        # the safety service reacts to this method (the one place naming it)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <iomanip>
 #include <map>
 #include <set>
@@ -19,6 +20,8 @@
 #include "reflex/core/imu_model.h"
 #include "reflex/core/model.h"
 #include "reflex/core/thresholds.h"
+#include "detector_yaml.h"
+#include "threshold_logs.h"
 #include "reflex/service/runtime.h"
 #include "reflex/wrench_t.hpp"
 
@@ -64,9 +67,14 @@ const char* kUsage =
     "      `dynamics.gravity_mps2` of ROBOT.yaml: one CSV row per state, utime_us, the specific\n"
     "      force f_S [m/s^2] and the angular rate omega_S [rad/s] in the sensor frame S (what\n"
     "      `reflex report --calib-log` plots against the measured IMU).\n"
-    "  reflex-calib thresholds --log LOG [--factor 2] --out FILE\n"
-    "      per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
-    "      axis x factor; writes the detector config's `thresholds:` key.\n"
+    "  reflex-calib thresholds --log LOG[,LOG..] [--factor 2] [--skip-s 0.2]\n"
+    "               [--config DETECTOR.yaml] [--out FILE] [--json FILE]\n"
+    "      per-method thresholds from contact-free logs' REFLEX_WRENCH (paper V-C): factor x\n"
+    "      the largest |estimate| per axis, the first S s of sample time of each log left out;\n"
+    "      --out writes a complete detector config: --config's (default config/detector.yaml)\n"
+    "      with the new thresholds, every other key kept; --json: max |estimate|, thresholds\n"
+    "      and samples per method of every method in the logs (what the Python tools read).\n"
+    "      The one derivation: `reflex scenario suite` and `reflex campaign` run this.\n"
     "\n"
     "\n"
     "Logs are read through service::LogReader: a missing, empty, cut, corrupt or non-LCM log is\n"
@@ -83,6 +91,9 @@ struct Args {
   bool truth = false;  // dynamics --signals truth
   double torque_hold = 0.0;
   double start_s = 0.0, duration_s = 0.0, cutoff_hz = 30.0, holdout = 0.25, factor = 2.0;
+  // thresholds
+  double skip_s = core::kThresholdSkipS;
+  std::string config, json;
   // excitation
   std::int64_t seed = 7;
   int starts = 4, iterations = 150, harmonics = 6;
@@ -123,7 +134,8 @@ Args parse(int argc, const char* const* argv) {
         "--base-frequency", "--duration", "--ramp", "--amplitude", "--max-speed", "--max-accel",
         "--max-rate", "--max-angacc", "--quiet"}},
       {"imu-model", {"--log", "--robot", "--out", "--quiet", "--allow-truncated"}},
-      {"thresholds", {"--log", "--out", "--factor", "--quiet", "--allow-truncated"}}};
+      {"thresholds",
+       {"--log", "--out", "--factor", "--skip-s", "--config", "--json", "--quiet", "--allow-truncated"}}};
   auto integer = [](const std::string& flag, const std::string& v, long lo, long hi) {
     const double d = to_number(flag, v);
     if (d != std::floor(d) || d < lo || d > hi)
@@ -165,6 +177,9 @@ Args parse(int argc, const char* const* argv) {
     else if (f == "--cutoff") a.cutoff_hz = to_number(f, value());
     else if (f == "--holdout") a.holdout = to_number(f, value());
     else if (f == "--factor") a.factor = to_number(f, value());
+    else if (f == "--skip-s") a.skip_s = to_number(f, value());
+    else if (f == "--config") a.config = value();
+    else if (f == "--json") a.json = value();
     else if (f == "--seed") a.seed = integer(f, value(), 0, 1L << 40);
     else if (f == "--starts") a.starts = static_cast<int>(integer(f, value(), 1, 100));
     else if (f == "--iterations") a.iterations = static_cast<int>(integer(f, value(), 1, 10000));
@@ -197,7 +212,10 @@ Args parse(int argc, const char* const* argv) {
     return a;
   }
   if (a.log.empty()) throw UsageError(a.cmd + ": --log LOG is required");
-  if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+  if (a.cmd == "thresholds" && a.out.empty() && a.json.empty())
+    throw UsageError(a.cmd + ": --out FILE or --json FILE is required");
+  if (a.cmd != "thresholds" && a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+  if (!(a.skip_s >= 0.0 && a.skip_s <= 1e4)) throw UsageError("--skip-s must lie in [0, 1e4] s");
   if (a.cmd != "thresholds" && a.robot.empty())
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
   if (a.start_s < 0 || a.duration_s < 0) throw UsageError("--start/--duration must be >= 0");
@@ -347,34 +365,58 @@ int run_imu_model(const Args& a, std::ostream& out) {
 }
 
 int run_thresholds(const Args& a, std::ostream& out) {
-  core::ThresholdAccumulator acc;
-  std::size_t n_msgs = 0, n_bad = 0;
-  const std::string truncated = for_each_event(a.log, a.allow_truncated, [&](const service::LogEvent& ev) {
-    if (ev.channel != "REFLEX_WRENCH") return;
-    reflex::wrench_t m;
-    if (m.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) < 0) {
-      ++n_bad;
-      return;
+  // The derivation is detector::derive_thresholds (services/detector/threshold_logs.h): this is
+  // its program.
+  detector::ThresholdLogOptions opt;
+  opt.factor = a.factor;
+  opt.skip_s = a.skip_s;
+  opt.allow_truncated = a.allow_truncated;
+  core::DetectorConfig base;
+  if (!a.out.empty())  // the config the thresholds go into: read (and refused) before the logs
+    base = detector::load_detector_config(
+        service::resolve_path(a.config.empty() ? std::string("config/detector.yaml") : a.config,
+                              REFLEX_SOURCE_DIR));
+  detector::ThresholdLogResult r;
+  try {
+    r = detector::derive_thresholds(detector::split_logs(a.log), opt);
+  } catch (const detector::ThresholdLogError& e) {
+    throw CalibError(e.what());
+  }
+  for (const auto& t : r.truncated) warn_truncated(t, out);
+  std::ostringstream note;
+  note << "thresholds derived by `reflex-calib thresholds` from " << a.log << "\n"
+       << "(" << r.used << " REFLEX_WRENCH samples after skipping the first " << a.skip_s
+       << " s of each log; factor " << a.factor << " times the largest |estimate| per axis, paper V-C)";
+  std::string yaml;
+  if (!a.out.empty()) {
+    try {
+      yaml = core::detector_config_yaml(detector::merge_thresholds(base, r, a.log), note.str());
+    } catch (const detector::ThresholdLogError& e) {
+      throw CalibError(e.what());
     }
-    ++n_msgs;
-    for (const auto& e : m.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
-  });
-  warn_truncated(truncated, out);
-  if (n_msgs == 0)
-    throw CalibError("log '" + a.log + "' has no REFLEX_WRENCH messages (wrench_t" +
-                     (n_bad ? ", " + std::to_string(n_bad) + " malformed" : std::string()) +
-                     "): record the detector's output during a contact-free run");
-  const auto th = acc.thresholds(a.factor);
-  if (th.empty()) throw CalibError("REFLEX_WRENCH messages carry no method estimates");
-  std::ostringstream c;
-  c << "reflex-calib thresholds from log " << a.log << ": " << n_msgs
-    << " samples, factor " << a.factor << " x max |estimate|";
-  const std::string text = core::thresholds_yaml(th, c.str());
-  out << "thresholds from " << n_msgs << " REFLEX_WRENCH samples (" << n_bad << " malformed, "
-      << acc.rejected() << " non-finite estimates skipped):\n"
-      << text;
-  config::write_file_atomic(a.out, text);
-  out << "wrote " << a.out << "\n";
+  }
+  if (!a.quiet) {
+    char line[160];
+    std::snprintf(line, sizeof line, "%-16s %12s %12s %12s   %10s %10s %10s\n", "method", "max|fx| N",
+                  "max|fy| N", "max|mz| Nm", "thr fx", "thr fy", "thr mz");
+    out << line;
+    for (const auto& [n, m] : r.max_abs) {
+      const core::Vec3& t = r.thresholds.at(n);
+      std::snprintf(line, sizeof line, "%-16s %12.4g %12.4g %12.4g   %10.4g %10.4g %10.4g\n", n.c_str(), m[0],
+                    m[1], m[2], t[0], t[1], t[2]);
+      out << line;
+    }
+    out << "from " << r.used << " REFLEX_WRENCH samples (" << r.skipped << " in the start-up skips, "
+        << r.undecodable << " malformed, " << r.non_finite << " non-finite estimates left out)\n";
+  }
+  if (!a.json.empty()) {
+    config::write_file_atomic(a.json, detector::threshold_json(r, opt));
+    out << "wrote " << a.json << "\n";
+  }
+  if (!a.out.empty()) {
+    config::write_file_atomic(a.out, yaml);
+    out << "wrote " << a.out << "\n";
+  }
   return 0;
 }
 
@@ -397,7 +439,8 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
     return 2;
   }
   try {
-    check_writable(a.out);
+    if (!a.out.empty()) check_writable(a.out);
+    if (!a.json.empty()) check_writable(a.json);
     if (a.cmd == "imu") return run_imu(a, out);
     if (a.cmd == "dynamics") return run_dynamics(a, out);
     if (a.cmd == "excitation") return run_excitation(a, out);

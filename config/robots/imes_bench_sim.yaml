@@ -1,7 +1,9 @@
 # The "true robot" simulated by reflex-bridge (MuJoCo): physical mass properties (CAD values of
-# docs/testbench.md), the bench's identified friction and the true IMU mounting (IMU 1). The services
-# never read this file; they use imes_bench.yaml (what a user would have identified/calibrated),
-# so identification and calibration have something real to find.
+# docs/testbench.md) and the bench's identified friction. The services never read this file; they
+# use imes_bench.yaml (what a user would have identified/calibrated), so identification and
+# calibration have something real to find. No imu: here: the simulated IMU's true mounting (IMU 1)
+# is the scenario's sim.imu.position_m / euler_xyz_deg, the one place (the MJCF's IMU site); the
+# simulator refuses a true-robot file with an imu: key (robot::load_true_robot).
 name: imes_bench_sim
 chains:
   - {base_m: [0.6877, 0.0],     base_angle_deg: 90.0,     l1_m: 0.58152, l2_m: 0.62002, elbow: 1}
@@ -20,9 +22,6 @@ dynamics:
     - [0.00107, 0.0586, 0.590, 0.0]
   coulomb_smoothing_radps: 0.01
   gravity_mps2: [0.0, 0.0, -9.81]
-imu:
-  position_m: [-0.005, 0.001, -0.097]
-  euler_xyz_deg: [2.8, -5.2, 2.3]
 limits:
   max_radius_m: 0.35
   max_phi_deg: 29

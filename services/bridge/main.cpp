@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
     std::string robot = !f.robot_path.empty() ? f.robot_path
                         : !opt.scenario.robot.empty() ? opt.scenario.robot
                                                       : "config/robots/imes_bench_sim.yaml";
-    opt.robot = config::load_robot(resolve(robot));
+    opt.robot = reflex::robot::load_true_robot(resolve(robot));  // no imu: there (the scenario's sim.imu)
   } catch (const config::ConfigError& e) {
     std::cerr << prog << ": config error: " << e.what() << "\n";
     return 2;

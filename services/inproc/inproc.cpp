@@ -127,7 +127,7 @@ Options load_options(const Files& f, const std::string& src) {
   const std::string sim_robot = !f.sim_robot.empty() ? f.sim_robot
                                 : !o.bridge.scenario.robot.empty() ? o.bridge.scenario.robot
                                                                    : "config/robots/imes_bench_sim.yaml";
-  o.bridge.robot = config::load_robot(service::resolve_path(sim_robot, src));
+  o.bridge.robot = reflex::robot::load_true_robot(service::resolve_path(sim_robot, src));  // sim.imu: the mounting
   o.model_robot = config::load_robot(resolve(f.model_robot, "config/robots/imes_bench.yaml", src));
   o.estimator = estimator::load_estimator_config(resolve(f.estimator_config, "config/estimator.yaml", src),
                                                  f.estimator_sets);

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "reflex/config/field_reader.h"
+#include "reflex/config/robot_yaml.h"
 #include "reflex/config/yaml_reader.h"
 
 namespace reflex::robot {
@@ -129,6 +130,15 @@ void check_rules(Reader& r, const ScenarioConfig& c) {
 }
 
 }  // namespace
+
+core::RobotConfig load_true_robot(const std::string& path) {
+  const YAML::Node root = config::load_file(path);
+  if (root.IsMap() && root["imu"])
+    throw config::ConfigError(path + ": key 'imu': not used by the simulator: the simulated IMU's mounting is "
+                              "the scenario's sim.imu.position_m / sim.imu.euler_xyz_deg (set it there, e.g. "
+                              "--set sim.imu.position_m=[x,y,z]); remove imu: from this true-robot file");
+  return config::load_robot(path);
+}
 
 ScenarioConfig load_scenario(const std::string& path, const std::vector<std::string>& sets) {
   YAML::Node root = config::load_file(path);

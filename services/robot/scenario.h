@@ -226,7 +226,7 @@ void visit_limits(V& v, core::MotionLimits& m) {
 
 template <class V>
 void visit_imu(V& v, SimImuConfig& c) {
-  v.field("position_m", c.position_m, {"m", closed(-1, 1), "IMU mounting (E)p_S (|p| <= 1 m)"});
+  v.field("position_m", c.position_m, {"m", closed(-1, 1), "the simulated IMU's mounting (E)p_S (|p| <= 1 m); its one place: the true-robot file has no imu:"});
   v.field("euler_xyz_deg", c.euler_xyz_deg, {"deg", closed(-90, 90), "IMU mounting, intrinsic x-y-z, S relative to E"});
   v.field("delay_ms", c.delay_ms, {"ms", closed(0, 50), "transport delay, whole samples (bench 3-4)"});
   v.field("rate_hz", c.rate_hz, {"Hz", closed(0, 8000), "IMU board rate (0: ideal, one per sample; bench 1600; else >= the sample rate)"});
@@ -391,5 +391,12 @@ void visit_scenario(V& v, ScenarioConfig& c) {
 // Reads the scenario file, applies --set overrides (dotted.key=value) and validates.
 // Throws config::ConfigError naming file, key, expected and actual.
 ScenarioConfig load_scenario(const std::string& path, const std::vector<std::string>& sets);
+
+// The simulated ("true") robot file (scenario `robot:`, the bridge's --robot): config::load_robot,
+// but an `imu:` key is refused. The simulated IMU's mounting has one place, the scenario's
+// sim.imu.position_m / euler_xyz_deg (the MJCF's IMU site, varied per run by lever-arm and tilt
+// studies); an imu: in the true-robot file was silently ignored (issue 17). The services' robot
+// files (config/robots/imes_bench.yaml) keep theirs: the estimator's model of the mounting.
+core::RobotConfig load_true_robot(const std::string& path);
 
 }  // namespace reflex::robot

@@ -285,7 +285,9 @@ TEST_CASE("cli bad input: missing, empty, truncated, corrupt or foreign log", "[
     const Run r = cli({"thresholds", "--log", p, "--out", out});
     INFO(r.err);
     CHECK(r.rc == 1);
-    CHECK_THAT(r.err, Catch::Contains("has no REFLEX_WRENCH messages (wrench_t, 50 malformed)"));
+    // the one derivation's wording (services/detector/threshold_logs.cpp), as `reflex scenario
+    // suite` and the old `reflex-detector derive-thresholds` said it
+    CHECK_THAT(r.err, Catch::Contains(p + ": channel REFLEX_WRENCH has 50 message(s) but none decodes"));
     CHECK_FALSE(exists(out));
     std::remove(p.c_str());
   }

@@ -23,6 +23,22 @@ TEST_CASE("thresholds: factor times the largest |estimate| per axis and method",
   REQUIRE(acc.thresholds(3.0).at("mo_k20").isApprox(Vec3(12.0, 12.0, 1.2)));
 }
 
+TEST_CASE("thresholds: each log's start-up is skipped from its own first sample", "[thresholds]") {
+  ThresholdAccumulator acc(200000);  // [us] 0.2 s
+  acc.begin_log();
+  for (std::int64_t u : {5000000, 5100000, 5199999}) REQUIRE_FALSE(acc.use_sample(u));
+  REQUIRE(acc.use_sample(5200000));
+  acc.add("direct_ekf", Vec3(1, 2, 0.1));
+  acc.begin_log();                      // a second log starting at 0
+  REQUIRE_FALSE(acc.use_sample(0));
+  acc.add("direct_ekf", Vec3(100, 100, 100));  // not called by the reader for a skipped sample
+  REQUIRE(acc.use_sample(250000));
+  REQUIRE(acc.skipped_samples() == 4);
+  ThresholdAccumulator none;            // skip 0: every sample
+  none.begin_log();
+  REQUIRE(none.use_sample(0));
+}
+
 TEST_CASE("thresholds: YAML text of the detector config's thresholds key", "[thresholds]") {
   std::map<std::string, Vec3> t{{"direct_ekf", Vec3(7.5, 7.5, 0.5)}, {"mo_k135", Vec3(29, 29, 2.6)}};
   const std::string y = thresholds_yaml(t, "from log x\nfactor 2");

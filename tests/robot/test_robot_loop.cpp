@@ -370,3 +370,20 @@ TEST_CASE("safety command validation", "[robot]") {
   CHECK(std::string(robot::validate_safety_cmd(c, rc)) == "unknown mode");
   CHECK(robot::validate_safety_cmd(command(safety_cmd_t::HOLD), rc) == nullptr);
 }
+
+TEST_CASE("the simulated IMU mounting has one place: the scenario's sim.imu", "[robot][config]") {
+  // The true-robot file carries no imu: (the MJCF's IMU site is built from sim.imu) and loads.
+  const core::RobotConfig sim = robot::load_true_robot(repo("config/robots/imes_bench_sim.yaml"));
+  CHECK(sim.chains[1].l1_m == 0.58121);
+  // The shipped scenarios name that mounting (IMU 1 of docs/testbench.md).
+  const auto sc = robot::load_scenario(repo("config/scenarios/platform_collision.yaml"), {});
+  CHECK(sc.sim.imu.position_m.z() == -0.097);
+  CHECK(sc.sim.imu.euler_xyz_deg.x() == 2.8);
+  // A robot file with imu: as the simulated robot (e.g. the services' imes_bench.yaml) is refused
+  // with file, key and where the mounting goes, instead of the key being ignored.
+  const std::string services_robot = repo("config/robots/imes_bench.yaml");
+  CHECK(config::load_robot(services_robot).imu.position_m.z() == -0.097);  // the estimator's model keeps it
+  CHECK_THROWS_WITH(robot::load_true_robot(services_robot),
+                    Catch::StartsWith(services_robot + ": key 'imu': not used by the simulator") &&
+                        Catch::Contains("sim.imu.position_m"));
+}

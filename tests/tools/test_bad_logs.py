@@ -267,16 +267,17 @@ def test_length_claim_is_not_allocated(tmp_path, good):
 
 @pytest.fixture
 def detector_exe():
+    """reflex-calib: the one threshold derivation (`reflex-detector derive-thresholds` moved there)."""
     from reflex_tools import paths
 
-    exe = paths.service_exe("detector")
+    exe = paths.service_exe("calib")
     if not os.access(exe, os.X_OK):
-        pytest.skip(f"reflex-detector not built ({exe})")
+        pytest.skip(f"reflex-calib not built ({exe})")
     return exe
 
 
 def _derive(exe, log, out, cfg):
-    return subprocess.run([str(exe), "derive-thresholds", "--log", str(log), "--out", str(out),
+    return subprocess.run([str(exe), "thresholds", "--log", str(log), "--out", str(out),
                            "--config", str(cfg)], capture_output=True, text=True, timeout=60)
 
 
@@ -290,14 +291,15 @@ def bank3(tmp_path_factory):
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_detector_derive_thresholds_refuses(case, tmp_path, good, detector_exe, bank3):
-    """`reflex-detector derive-thresholds` (C++, service::LogReader): the same bad logs, exit 2,
-    one line naming the file, no thresholds file (an event claiming 2 GB crashed it: SIGSEGV)."""
+    """`reflex-calib thresholds` (C++, service::LogReader; was `reflex-detector derive-thresholds`):
+    the same bad logs, exit 1 (calib's "cannot be calibrated"), one line naming the file, no
+    thresholds file (an event claiming 2 GB crashed it: SIGSEGV)."""
     log, want = _make(case, tmp_path, good)
     out = tmp_path / "thr.yaml"
     r = _derive(detector_exe, log, out, bank3)
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith(f"reflex-detector: derive-thresholds: {log}: "), r.stderr
+    assert len(lines) == 1 and lines[0].startswith(f"reflex-calib thresholds: {log}: "), r.stderr
     assert want in lines[0], lines[0]
     assert not out.exists()
 
@@ -316,4 +318,4 @@ def test_detector_derive_thresholds_good_and_cut(tmp_path, good, detector_exe, b
     cut, _ = _make("truncated_mid_event", tmp_path, good)
     out2 = tmp_path / "thr2.yaml"
     r = _derive(detector_exe, cut, out2, bank3)
-    assert r.returncode == 2 and "truncated at byte" in r.stderr and not out2.exists(), r.stderr
+    assert r.returncode == 1 and "truncated at byte" in r.stderr and not out2.exists(), r.stderr

@@ -20,13 +20,10 @@ Definitions (design.md "Message conventions", paper Sec. IV-C / V-C):
 """
 from __future__ import annotations
 
-import numpy as np
-
 from . import summary as sections
-from .logread import Log, LogError, read_log, require_channels
+from .logread import Log, LogError, read_log
 from .methods import ORACLE, methods as detector_methods
 from .paper import SAFETY_FACTOR
-from .paths import CH_WRENCH
 # what callers of the analysis use beside analyse(): the summary's schema check and its text
 from .checks import validate_summary  # noqa: F401
 from .summary_text import one_screen  # noqa: F401
@@ -63,28 +60,57 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
     }
 
 
-def derive_thresholds(log: Log | str, factor: float = SAFETY_FACTOR, methods=None, skip_s: float = 0.2) -> dict:
-    """Thresholds per method from a contact-free log: the largest |estimate| per axis times the
-    safety factor (paper V-C: "a safety factor of 2 to the maximum estimated external forces").
-    The first skip_s of sample time (start-up, filters settling at rest) is left out, as
-    `reflex-detector derive-thresholds --skip-s` does. LogError (naming the log) when it is not a
-    complete log with finite REFLEX_WRENCH estimates after skip_s (of each method asked for):
-    thresholds are never derived from an empty, foreign or cut-short recording."""
-    if isinstance(log, str):
-        log = read_log(log)
-    require_channels(log, [CH_WRENCH], "deriving thresholds (the detector's estimates)")
-    out = {}
-    for name, ser in log.methods.items():
-        if methods and name not in methods:
-            continue
-        u0 = ser.utime[0] if len(ser.utime) else 0
-        keep = (ser.utime - u0 >= skip_s * 1e6) & np.all(np.isfinite(ser.wrench), axis=1)
-        w = ser.wrench[keep]
-        if len(w):
-            out[name] = [float(factor * v) for v in np.max(np.abs(w), axis=0)]
+def derive_thresholds(log, factor: float = SAFETY_FACTOR, methods=None, skip_s: float = 0.2) -> dict:
+    """Thresholds per method from contact-free log(s) (a path, a Log, or a list of them): the
+    largest |estimate| per axis times the safety factor (paper V-C: "a safety factor of 2 to the
+    maximum estimated external forces"), the first skip_s of sample time of each log left out.
+    Computed by `reflex-calib thresholds` (core::ThresholdAccumulator), the one derivation, so the
+    suite, the campaign and the C++ tool give the same numbers. LogError (naming the log) when it
+    is not a complete log with finite REFLEX_WRENCH estimates after skip_s (of each method asked
+    for): thresholds are never derived from an empty, foreign or cut-short recording."""
+    logs = log if isinstance(log, (list, tuple)) else [log]
+    paths_ = [str(lg.path) if isinstance(lg, Log) else str(lg) for lg in logs]
+    res = threshold_tool(paths_, factor=factor, skip_s=skip_s)
+    out = {m: v["thresholds"] for m, v in res["methods"].items() if not methods or m in methods}
     lacking = [m for m in methods if m not in out] if methods else ([] if out else ["any method"])
     if lacking:
         what = ", ".join(lacking)
-        raise LogError(f"{log.path}: no finite REFLEX_WRENCH estimates of {what} after the first "
+        raise LogError(f"{','.join(paths_)}: no finite REFLEX_WRENCH estimates of {what} after the first "
                        f"{skip_s:g} s of sample time to derive thresholds from", "foreign")
     return out
+
+
+def threshold_tool(logs: list, factor: float = SAFETY_FACTOR, skip_s: float = 0.2, config=None,
+                   out=None) -> dict:
+    """Runs `reflex-calib thresholds --json` on `logs` (and --config/--out when given: a complete
+    detector config with the thresholds); returns its JSON: {"methods": {m: {"max_abs", "thresholds",
+    "samples"}}, "used", ...}, the numbers exact (17 digits). LogError with the tool's message
+    (naming the log) when it refuses the input."""
+    import json
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from .paths import service_exe
+
+    exe = service_exe("calib")
+    if not exe.exists():
+        raise SystemExit(f"reflex: {exe} missing, needed to derive thresholds (build it: make build)")
+    with tempfile.TemporaryDirectory(prefix="reflex_thr_") as tmp:
+        js = Path(tmp) / "thresholds.json"
+        cmd = [str(exe), "thresholds", "--log", ",".join(str(p) for p in logs), "--factor", repr(float(factor)),
+               "--skip-s", repr(float(skip_s)), "--json", str(js), "--quiet"]
+        if config is not None:
+            cmd += ["--config", str(config)]
+        if out is not None:
+            cmd += ["--out", str(out)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            msg = (r.stderr.strip().splitlines() or [f"exit status {r.returncode}"])[0]
+            msg = msg.removeprefix("reflex-calib thresholds: ").removesuffix("; no output written")
+            if r.returncode == 1:
+                kinds = (("no such file", "missing"), ("empty file", "empty"), ("truncated", "truncated"),
+                         ("not an LCM log", "not_lcm"), ("corrupt", "corrupt"))
+                raise LogError(msg, next((k for s, k in kinds if s in msg), "foreign"))
+            raise SystemExit(f"reflex: {' '.join(cmd)}: {msg}")
+        return json.loads(js.read_text())

@@ -124,6 +124,13 @@ def run_here(task: dict) -> dict:
         else:
             lg = _log_of(read, d / "run.lcmlog") or read_log(str(d / "run.lcmlog"), allow_truncated=True)
             res.update(_signals(lg, s, task, d))
+            if task["kind"] == "free":
+                # the run's share of the derivation, while its log exists: reflex-calib thresholds'
+                # largest |estimate| per axis and method after SKIP_S (derive() combines the runs)
+                from .analysis import threshold_tool
+
+                tool = threshold_tool([d / "run.lcmlog"], factor=1.0, skip_s=SKIP_S)
+                res["threshold_max_abs"] = {m: v["max_abs"] for m, v in tool["methods"].items()}
     except (Exception, SystemExit) as e:   # run_scenario ends a refused run with SystemExit
         res["status"] = "failed"
         res["reason"] = _failure_reason(d, f"{type(e).__name__}: {e}")
@@ -522,14 +529,19 @@ def prepare(sp, out: Path, keep_logs: bool, overrides: dict | None = None) -> tu
 
 def derive(free_results: list, factor: float, methods_all) -> dict:
     """Thresholds from the contact-free runs: factor x the largest |estimate| per axis after the
-    first SKIP_S (paper V-C; analysis.derive_thresholds over all runs at once)."""
+    first SKIP_S (paper V-C). Each run's largest |estimate| is `reflex-calib thresholds`' own
+    (threshold_max_abs, 17 digits, computed by run_here while the log existed); the maximum over
+    the runs times the factor is exactly what the tool gives for all logs at once (max is exact,
+    and x factor > 0 commutes with it in floating point)."""
     thr = {}
     for r in free_results:
-        for m, v in r["summary"]["methods"].items():
-            pk = v.get("peak_abs_estimate")
-            if m in methods_all and pk and all(x is not None for x in pk):
-                thr[m] = list(np.maximum(thr.get(m, [0.0, 0.0, 0.0]), pk))
-    return {m: [float(factor * x) for x in v] for m, v in thr.items()}
+        if "threshold_max_abs" not in r:
+            raise SystemExit(f"reflex campaign: run {r.get('run_id')} has no threshold_max_abs (a result "
+                             "from before the one threshold derivation): remove its folder and resume")
+        for m, pk in r["threshold_max_abs"].items():
+            if m in methods_all and all(x is not None for x in pk):
+                thr[m] = [max(a, b) for a, b in zip(thr.get(m, [0.0, 0.0, 0.0]), pk)]
+    return {m: [float(factor) * x for x in v] for m, v in thr.items()}
 
 
 def run_campaign(spec_path, out, scheduler=None, workers=None, keep_logs=False, log=None,

@@ -124,9 +124,9 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         s = run_scenario(CONTACT_FREE, d, seed=seed, sets=sets + free_sets(free_seconds), mode=mode, echo=echo,
                          robot=robot, estimator_config=estimator_config, detector_config=no_reaction)
         runs["free"].append((d, s))
-        th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
-        for m, v in th.items():
-            thr_all[m] = list(np.maximum(thr_all.get(m, [0.0, 0.0, 0.0]), v))
+    if not free_campaign:
+        # all seeds' logs in one derivation (reflex-calib thresholds, the one implementation)
+        thr_all = analysis.derive_thresholds([str(d / "run.lcmlog") for d, _ in runs["free"]], factor=factor)
     if not thr_all:
         raise SystemExit("reflex suite: the contact-free run recorded no wrench estimates (REFLEX_WRENCH)")
     # the same contact-free motion with the unscented filter (ekf.kind = ukf), for the accuracy
@@ -378,7 +378,7 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     fp_at = sorted({round(s["methods"][c]["first_fp_s"], 3) for s in free + [x for _, v in contact.items() for _, x in v]
                     for c in TABLE_COLS if s["methods"].get(c, {}).get("first_fp_s") is not None})
     L.append("\nThe thresholds come from the contact-free run after its first 0.2 s (filters settling at "
-             "rest, as `reflex-detector derive-thresholds --skip-s 0.2`), so a crossing there counts "
+             "rest, as `reflex-calib thresholds --skip-s 0.2`), so a crossing there counts "
              "as a false positive; the contact runs before onset are independent data."
              + (f" First false-positive crossings at sample time [s]: {fp_at}." if fp_at else "") + "\n")
     hold = [x for _, x in runs.get("holdout", [])]

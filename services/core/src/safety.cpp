@@ -45,11 +45,6 @@ namespace {
   throw std::invalid_argument("safety config: key '" + key + "': expected " + expected + ", got " +
                               actual);
 }
-std::string num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 std::string vec(const Vec3& v) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "[%.3g, %.3g, %.3g]", v[0], v[1], v[2]);

@@ -16,6 +16,18 @@ void ThresholdAccumulator::add(const std::string& method, const Vec3& wrench) {
   ++e.n;
 }
 
+bool ThresholdAccumulator::use_sample(std::int64_t utime_us) {
+  if (!log_start_set_) {
+    log_start_set_ = true;
+    log_start_us_ = utime_us;
+  }
+  if (utime_us - log_start_us_ < skip_us_) {
+    ++skipped_;
+    return false;
+  }
+  return true;
+}
+
 std::map<std::string, Vec3> ThresholdAccumulator::max_abs() const {
   std::map<std::string, Vec3> out;
   for (const auto& [name, e] : entries_) out[name] = e.max_abs;
