@@ -141,13 +141,15 @@ template <> wrench_t make(Rng& rng) {
   m.utime = ri(rng); m.seq = ri(rng); m.answers_seq = ri(rng); m.publish_mono_us = ri(rng);
   m.n_methods = static_cast<std::int16_t>(rng() % 6);
   for (int i = 0; i < m.n_methods; ++i) m.methods.push_back(make<wrench_entry_t>(rng));
+  m.primary = static_cast<std::int16_t>(static_cast<int>(rng() % 8) - 1);
+  m.state_flags = static_cast<std::int32_t>(rng() % 8);
   return m;
 }
 template <> contact_t make(Rng& rng) {
   contact_t m{};
   m.utime = ri(rng); m.seq = ri(rng); m.answers_seq = ri(rng); m.publish_mono_us = ri(rng);
   m.method = rand_string(rng, 24); m.primary = rng() & 1; m.axis = static_cast<std::int8_t>(rng() % 3);
-  fill(rng, m.wrench, 3); fill(rng, m.threshold, 3);
+  fill(rng, m.wrench, 3); fill(rng, m.threshold, 3); fill(rng, m.xd_E, 3);
   m.body = rand_string(rng, 16); m.body_confidence = rd(rng);
   m.contact_class = rand_string(rng, 12); m.class_confidence = rd(rng);
   return m;

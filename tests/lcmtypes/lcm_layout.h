@@ -31,8 +31,8 @@ template <> inline const char* layout<joints_t>() { return "q q q q3 q3 q3"; }
 template <> inline const char* layout<imu_t>() { return "q q q q3 q3"; }
 template <> inline const char* layout<state_t>() { return "q q q q q q3 q3 q3 q3 q3 b B qN b b q b i"; }
 template <> inline const char* layout<wrench_entry_t>() { return "s q3 q3 b3"; }
-template <> inline const char* layout<wrench_t>() { return "q q q q H eN"; }
-template <> inline const char* layout<contact_t>() { return "q q q q s b b q3 q3 s q s q"; }
+template <> inline const char* layout<wrench_t>() { return "q q q q H eN h i"; }
+template <> inline const char* layout<contact_t>() { return "q q q q s b b q3 q3 q3 s q s q"; }
 template <> inline const char* layout<safety_cmd_t>() { return "q q q q b s q3 q3 b"; }
 template <> inline const char* layout<reset_t>() { return "q q q s s"; }
 template <> inline const char* layout<status_t>() { return "q q q s b s H sN qN q q q"; }
