@@ -380,6 +380,11 @@ int run_thresholds(const Args& a, std::ostream& out) {
   try {
     r = detector::derive_thresholds(detector::split_logs(a.log), opt);
   } catch (const detector::ThresholdLogError& e) {
+    using Stage = detector::ThresholdLogError::Stage;  // worded as for_each_event (log_data.cpp)
+    if (e.stage == Stage::kOpen) throw CalibError(std::string("cannot open LCM log ") + e.what());
+    if (e.stage == Stage::kRead)
+      throw CalibError(std::string("bad LCM log ") + e.what() +
+                       (a.allow_truncated ? "" : " (--allow-truncated reads the complete events of a cut log)"));
     throw CalibError(e.what());
   }
   for (const auto& t : r.truncated) warn_truncated(t, out);

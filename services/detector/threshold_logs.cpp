@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <sstream>
 
 #include "reflex/service/log_reader.h"
@@ -26,8 +27,14 @@ ThresholdLogResult derive_thresholds(const std::vector<std::string>& logs, const
     std::map<std::string, std::int64_t> channels;  // events per channel
     std::int64_t wrench_ok = 0, wrench_bad = 0, used = 0;
     acc.begin_log();
+    std::unique_ptr<service::LogReader> file;
     try {
-      service::LogReader lf(path, opt.allow_truncated);
+      file = std::make_unique<service::LogReader>(path, opt.allow_truncated);
+    } catch (const service::LogError& e) {
+      throw ThresholdLogError(e.what(), ThresholdLogError::Stage::kOpen);  // names the file
+    }
+    try {
+      service::LogReader& lf = *file;
       service::LogEvent ev;
       reflex::wrench_t w;
       while (lf.next(ev)) {
@@ -51,7 +58,7 @@ ThresholdLogResult derive_thresholds(const std::vector<std::string>& logs, const
       }
       if (!lf.truncated().empty()) r.truncated.push_back(lf.truncated());
     } catch (const service::LogError& e) {
-      throw ThresholdLogError(e.what());  // names the file (log_reader.h)
+      throw ThresholdLogError(e.what(), ThresholdLogError::Stage::kRead);  // names the file
     }
     std::string ours, others;
     std::int64_t n_other = 0;

@@ -16,10 +16,15 @@
 
 namespace reflex::detector {
 
-// A log that thresholds must not come from; what() is "<log>: <what is wrong>".
+// A log that thresholds must not come from; what() is "<log>: <what is wrong>". stage: the log
+// could not be opened (missing, empty, not an LCM log), broke while read (corrupt, cut), or is
+// a complete LCM log without what the derivation needs.
 class ThresholdLogError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  enum class Stage { kOpen, kRead, kContent };
+  ThresholdLogError(const std::string& what, Stage stage = Stage::kContent)
+      : std::runtime_error(what), stage(stage) {}
+  Stage stage;
 };
 
 struct ThresholdLogOptions {

@@ -299,7 +299,8 @@ def test_detector_derive_thresholds_refuses(case, tmp_path, good, detector_exe, 
     r = _derive(detector_exe, log, out, bank3)
     assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith(f"reflex-calib thresholds: {log}: "), r.stderr
+    # worded as calib's other commands word a bad log ("cannot open LCM log X: ...", "bad LCM log X: ...")
+    assert len(lines) == 1 and lines[0].startswith("reflex-calib thresholds: ") and f"{log}: " in lines[0], r.stderr
     assert want in lines[0], lines[0]
     assert not out.exists()
 

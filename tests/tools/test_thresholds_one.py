@@ -22,14 +22,43 @@ def calib_exe():
     return exe
 
 
+METHODS = ("direct_ekf", "direct_numeric", "mo_k135")
+
+
+def write_free_log(path, seed, n=800, t0_us=3_000_000):
+    """A contact-free REFLEX_WRENCH log: noise per method and axis (seeded), a start-up of 1e3 N
+    estimates in the first 0.2 s (must be skipped), one NaN sample (left out)."""
+    import lcm
+
+    t = paths.ensure_types()
+    rng = np.random.default_rng(seed)
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    for k in range(n):
+        w = t.wrench_t()
+        w.utime = t0_us + 1000 * k; w.seq = k; w.answers_seq = k; w.publish_mono_us = 0
+        for j, m in enumerate(METHODS):
+            e = t.wrench_entry_t()
+            e.method = m
+            e.wrench = [1e3, -1e3, 1e2] if k < 150 else list(rng.normal(0.0, 1.0 + j, 3))
+            if k == 400:
+                e.wrench = [float("nan")] * 3
+            e.threshold = [1e9] * 3
+            w.methods.append(e)
+        w.n_methods = len(w.methods)
+        log.write_event(w.utime, paths.CH_WRENCH, w.encode())
+    log.close()
+
+
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("thr")
     out = []
     for seed in (1, 2):   # different noise: the maxima of the two logs differ per axis
-        p = d / f"step{seed}.lcmlog"
-        synth.write_step_log(str(p), seed=seed)
+        p = d / f"free{seed}.lcmlog"
+        write_free_log(p, seed, t0_us=3_000_000 * seed)
         out.append(p)
+    out.append(d / "step.lcmlog")   # and the step log with a known answer
+    synth.write_step_log(str(out[-1]))
     return out
 
 
@@ -44,13 +73,16 @@ def test_every_entry_point_gives_the_same_thresholds(calib_exe, logs, tmp_path):
     js = tmp_path / "t.json"
     tool(calib_exe, logs, "--json", js, "--quiet")
     ref = json.loads(js.read_text())
-    assert set(ref["methods"]) == {"direct_ekf", "direct_numeric", "mo_k135"}
-    # the known answer: 2 x the 50 N step of the step log, after the 0.2 s start-up skip
-    assert ref["methods"]["direct_ekf"]["thresholds"][0] == 100.0
-    assert ref["used"] == 2 * 800 and ref["skipped"] == 2 * 200
-    # the two logs' maxima differ (else the combination below proves nothing)
+    assert set(ref["methods"]) == set(METHODS)
+    # each log's first 0.2 s of sample time skipped (800 + 800 + 1000 samples, 200 each)
+    assert ref["used"] == 600 + 600 + 800 and ref["skipped"] == 3 * 200
+    assert ref["non_finite"] == 2 * len(METHODS)
     one = [analysis.threshold_tool([p]) for p in logs]
-    assert one[0]["methods"]["direct_ekf"]["max_abs"][1] != one[1]["methods"]["direct_ekf"]["max_abs"][1]
+    # the known answer: the step log's 50 N step x 2 (its maxima are above the noise logs')
+    assert one[2]["methods"]["direct_ekf"]["thresholds"][0] == 100.0
+    # the noise logs' maxima differ (else the combination below proves nothing), none is the start-up's
+    a, b = (o["methods"]["mo_k135"]["max_abs"] for o in one[:2])
+    assert a != b and max(a + b) < 100.0
     # 1. the suite's entry (analysis.derive_thresholds on all logs)
     suite = analysis.derive_thresholds([str(p) for p in logs], factor=2.0)
     assert suite == {m: v["thresholds"] for m, v in ref["methods"].items()}
@@ -62,6 +94,7 @@ def test_every_entry_point_gives_the_same_thresholds(calib_exe, logs, tmp_path):
     # 3. the complete config written by --out: the same numbers (the file has 17 digits)
     cfg = tmp_path / "base.yaml"
     cfg.write_text("mo_gains_per_s: [135]\n")
+    assert suite != {m: [2 * x for x in v["max_abs"]] for m, v in one[2]["methods"].items()}  # the noise counts
     out = tmp_path / "det.yaml"
     tool(calib_exe, logs, "--config", cfg, "--out", out, "--quiet")
     written = yaml.safe_load(out.read_text())["thresholds"]
@@ -72,6 +105,7 @@ def test_every_entry_point_gives_the_same_thresholds(calib_exe, logs, tmp_path):
         lg = analysis.read_log(str(p))
         for m, ser in lg.methods.items():
             keep = (ser.utime - ser.utime[0] >= 0.2e6) & np.all(np.isfinite(ser.wrench), axis=1)
+            assert keep.sum() == o["methods"][m]["samples"]
             assert list(np.max(np.abs(ser.wrench[keep]), axis=0)) == o["methods"][m]["max_abs"], m
 
 
@@ -93,8 +127,8 @@ def test_the_written_config_keeps_every_other_key(calib_exe, logs, tmp_path):
     out2 = tmp_path / "det2.yaml"
     r = subprocess.run([str(calib_exe), "thresholds", "--log", str(logs[0]), "--out", str(out2)],
                        capture_output=True, text=True, timeout=60)
-    # the shipped bank has mo_k20.. which the step log lacks: refused, naming the method, nothing written
-    assert r.returncode == 1 and "method 'mo_k100'" in r.stderr and not out2.exists(), r.stderr
+    # the shipped bank has mo_k20.. which the log lacks: refused, naming the method, nothing written
+    assert r.returncode == 1 and "method 'mo_k20'" in r.stderr and not out2.exists(), r.stderr
     shipped = yaml.safe_load((paths.REPO / "config" / "detector.yaml").read_text())
     shipped_bank = tmp_path / "shipped3.yaml"
     shipped["mo_gains_per_s"] = [135]

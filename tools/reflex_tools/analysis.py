@@ -108,6 +108,9 @@ def threshold_tool(logs: list, factor: float = SAFETY_FACTOR, skip_s: float = 0.
         if r.returncode != 0:
             msg = (r.stderr.strip().splitlines() or [f"exit status {r.returncode}"])[0]
             msg = msg.removeprefix("reflex-calib thresholds: ").removesuffix("; no output written")
+            # the file first, as every LogError (calib words a bad log as its other commands do)
+            msg = msg.removeprefix("cannot open LCM log ").removeprefix("bad LCM log ")
+            msg = msg.removesuffix(" (--allow-truncated reads the complete events of a cut log)")
             if r.returncode == 1:
                 kinds = (("no such file", "missing"), ("empty file", "empty"), ("truncated", "truncated"),
                          ("not an LCM log", "not_lcm"), ("corrupt", "corrupt"))
