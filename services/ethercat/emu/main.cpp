@@ -181,7 +181,7 @@ int main(int argc, char** argv) {
       const std::string rp = !robot_path.empty() ? robot_path
                              : !sc.robot.empty() ? sc.robot
                                                  : "config/robots/imes_bench_sim.yaml";
-      const auto robot = reflex::robot::load_true_robot(resolve(rp));  // sim.imu: the mounting
+      const auto robot = reflex::config::load_robot(resolve(rp));
       reflex::service::CommonFlags f;
       f.lcm_url = lcm_url;
       f.keys_path = keys_path;
