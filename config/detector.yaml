@@ -2,12 +2,12 @@
 # Thresholds: derived from the simulation with factor 2 (paper V-C), reproducible by
 #   reflex scenario run contact_free_rectangle --seed S --set duration_s=8 --set trajectory.laps=4 \
 #     --detector-config CONFIG_WITH_HUGE_THRESHOLDS --out DIR          (S = 11..15, no reaction)
-#   reflex-detector derive-thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
+#   reflex-calib thresholds --log DIR11/run.lcmlog,...,DIR15/run.lcmlog --out FILE
 # 5 x 7.8 s contact-free rectangle runs (1.41 m/s, 12.44 m/s^2) with the default estimator
 # (config/estimator.yaml, bias states), largest |estimate| per axis x 2, rounded up to 3 digits.
 # Largest contact-free |estimate| [N, N, Nm]: direct_ekf 3.79/3.24/0.357, mo_k135 10.4/9.59/1.18
 # (paper Table II, real bench: direct 29/2.2, mo_k135 29/2.6; the paper's simulation 7.5 N / 0.5 Nm).
-primary_method: direct_ekf        # method whose events the safety service reacts to
+primary_method: direct_ekf        # the safety service reacts to this method (the one place naming it)
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode,
                                   # (0, 10]; ranges of every key: core/detector.h and core/isolation.h
@@ -24,7 +24,7 @@ window:                           # plausibility of the REFLEX_STATE stream
   max_seq_jump: 1000              # [samples] a seq further ahead / behind is rejected, never adopted
   max_utime_jump_us: 1000000      # [us] the same for utime
 thresholds:  # per method [fx N, fy N, mz Nm]; contact when any |component| exceeds
-  # (derived as the header says; on hardware derive them with `reflex-detector derive-thresholds`)
+  # (derived as the header says; on hardware derive them with `reflex-calib thresholds`)
   direct_ekf: [7.58, 6.48, 0.715]
   direct_numeric: [31.8, 25.5, 1.9]
   mo_k20: [4.04, 3.42, 0.395]

@@ -5,10 +5,10 @@
 # identification derive the thresholds again (README, "Calibration"). Derived by
 #   reflex scenario run config/scenarios/excitation_ident.yaml --seed S --out DIR_S \
 #     --detector-config CONFIG_WITH_HUGE_THRESHOLDS                         (S = 1, 2, 3)
-#   reflex-detector derive-thresholds --log DIR_1/run.lcmlog,DIR_2/run.lcmlog,DIR_3/run.lcmlog --out F
+#   reflex-calib thresholds --log DIR_1/run.lcmlog,DIR_2/run.lcmlog,DIR_3/run.lcmlog --out F
 # rounded up to 3 digits.
 # reflex-detector configuration (core::DetectorConfig, services/core/include/reflex/core/detector.h).
-primary_method: direct_ekf        # method whose events the safety service reacts to
+primary_method: direct_ekf        # the safety service reacts to this method (the one place naming it)
 mo_gains_per_s: [20, 100, 135, 200, 500]  # [1/s] momentum-observer bank, eq. (3), K_o = k I
 episode_clear_s: 0.2              # [s] all components below threshold this long ends a contact episode
 max_dt_s: 0.05                    # [s] larger sample gap restarts the observers

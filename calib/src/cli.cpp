@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <iomanip>
 #include <map>
@@ -20,6 +21,8 @@
 #include "reflex/core/model.h"
 #include "reflex/core/thresholds.h"
 #include "reflex/service/cli.h"
+#include "detector_yaml.h"
+#include "threshold_logs.h"
 #include "reflex/service/runtime.h"
 #include "reflex/wrench_t.hpp"
 
@@ -73,9 +76,15 @@ const Command kCommands[] = {
      "`dynamics.gravity_mps2` of ROBOT.yaml: one CSV row per state, utime_us, the specific\n"
      "force f_S [m/s^2] and the angular rate omega_S [rad/s] in the sensor frame S (what\n"
      "`reflex report --calib-log` plots against the measured IMU)."},
-    {"thresholds", "--log LOG [--factor 2] --out FILE",
-     "per-method thresholds from a contact-free log's REFLEX_WRENCH: max |estimate| per\n"
-     "axis x factor; writes the detector config's `thresholds:` key."},
+    {"thresholds",
+     "--log LOG[,LOG..] [--factor 2] [--skip-s 0.2]\n"
+     "               [--config DETECTOR.yaml] [--out FILE] [--json FILE]",
+     "per-method thresholds from contact-free logs' REFLEX_WRENCH (paper V-C): factor x\n"
+     "the largest |estimate| per axis, the first S s of sample time of each log left out;\n"
+     "--out writes a complete detector config: --config's (default config/detector.yaml)\n"
+     "with the new thresholds, every other key kept; --json: max |estimate|, thresholds\n"
+     "and samples per method of every method in the logs (what the Python tools read).\n"
+     "The one derivation: `reflex scenario suite` and `reflex campaign` run this."},
 };
 
 const char* kNotes =
@@ -105,6 +114,9 @@ struct Args {
   // imu and dynamics: their flags set these directly (the options' defaults are the CLI's)
   ImuCalibOptions imu;
   DynIdentOptions dyn;
+  // thresholds
+  double skip_s = core::kThresholdSkipS;
+  std::string config, json;
   // excitation
   long long seed = 7, starts = 4, iterations = 150, harmonics = 6;
   double base_frequency_hz = 0.5, exc_duration_s = 20.0, ramp_s = 1.0;
@@ -122,12 +134,17 @@ cli::Parser command_parser(const Command& c, Args& a) {
   const std::string cmd = c.name;
   const bool reads_log = cmd != "excitation";
   if (reads_log) {
-    p.text("log", "LOG", "the LCM log to read (required)", &a.log)
+    p.text("log", cmd == "thresholds" ? "LOG[,LOG..]" : "LOG",
+           cmd == "thresholds" ? "the contact-free LCM log(s) to read (required)" : "the LCM log to read (required)",
+           &a.log)
         .option("allow-truncated", "read a log cut in its last event up to it, with a warning",
                 &a.allow_truncated);
   }
   if (cmd != "thresholds") p.text("robot", "ROBOT.yaml", "robot file (required)", &a.robot);
-  p.text("out", "FILE", "the file to write (required)", &a.out)
+  p.text("out", "FILE",
+         cmd == "thresholds" ? "the detector config to write (--out or --json required)"
+                             : "the file to write (required)",
+         &a.out)
       .option("quiet", "no progress output", &a.quiet);
   if (cmd == "imu" || cmd == "dynamics") {
     p.number("start", "S", "skip the first S s of the log (default 0)", &a.start_s, 0, kHuge)
@@ -157,7 +174,11 @@ cli::Parser command_parser(const Command& c, Args& a) {
                 });
   }
   if (cmd == "thresholds")
-    p.number("factor", "F", "threshold = F x max |estimate| (default 2)", &a.factor, -kHuge, kHuge);
+    p.number("factor", "F", "threshold = F x max |estimate| (default 2)", &a.factor, -kHuge, kHuge)
+        .number("skip-s", "S", "leave out the first S s of sample time of each log (default 0.2)", &a.skip_s,
+                -kHuge, kHuge)
+        .text("config", "DETECTOR.yaml", "the config --out writes into (default config/detector.yaml)", &a.config)
+        .text("json", "FILE", "also write max |estimate|, thresholds and samples per method as JSON", &a.json);
   if (cmd == "excitation") {
     p.integer("seed", "N", "first random seed (default 7)", &a.seed, 0, 1LL << 40)
         .integer("starts", "K", "random starts (default 4)", &a.starts, 1, 100)
@@ -200,7 +221,10 @@ void check(const Args& a) {
     return;
   }
   if (a.log.empty()) throw UsageError(a.cmd + ": --log LOG is required");
-  if (a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+  if (a.cmd == "thresholds" && a.out.empty() && a.json.empty())
+    throw UsageError(a.cmd + ": --out FILE or --json FILE is required");
+  if (a.cmd != "thresholds" && a.out.empty()) throw UsageError(a.cmd + ": --out FILE is required");
+  if (!(a.skip_s >= 0.0 && a.skip_s <= 1e4)) throw UsageError("--skip-s must lie in [0, 1e4] s");
   if (a.cmd != "thresholds" && a.robot.empty())
     throw UsageError(a.cmd + ": --robot ROBOT.yaml is required");
   const double holdout = a.dyn.holdout_fraction, hold = a.dyn.torque_hold_shift;
@@ -349,34 +373,63 @@ int run_imu_model(const Args& a, std::ostream& out) {
 }
 
 int run_thresholds(const Args& a, std::ostream& out) {
-  core::ThresholdAccumulator acc;
-  std::size_t n_msgs = 0, n_bad = 0;
-  const std::string truncated = for_each_event(a.log, a.allow_truncated, [&](const service::LogEvent& ev) {
-    if (ev.channel != "REFLEX_WRENCH") return;
-    reflex::wrench_t m;
-    if (m.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) < 0) {
-      ++n_bad;
-      return;
+  // The derivation is detector::derive_thresholds (services/detector/threshold_logs.h): this is
+  // its program.
+  detector::ThresholdLogOptions opt;
+  opt.factor = a.factor;
+  opt.skip_s = a.skip_s;
+  opt.allow_truncated = a.allow_truncated;
+  core::DetectorConfig base;
+  if (!a.out.empty())  // the config the thresholds go into: read (and refused) before the logs
+    base = detector::load_detector_config(
+        service::resolve_path(a.config.empty() ? std::string("config/detector.yaml") : a.config,
+                              REFLEX_SOURCE_DIR));
+  detector::ThresholdLogResult r;
+  try {
+    r = detector::derive_thresholds(detector::split_logs(a.log), opt);
+  } catch (const detector::ThresholdLogError& e) {
+    using Stage = detector::ThresholdLogError::Stage;  // worded as for_each_event (log_data.cpp)
+    if (e.stage == Stage::kOpen) throw CalibError(std::string("cannot open LCM log ") + e.what());
+    if (e.stage == Stage::kRead)
+      throw CalibError(std::string("bad LCM log ") + e.what() +
+                       (a.allow_truncated ? "" : " (--allow-truncated reads the complete events of a cut log)"));
+    throw CalibError(e.what());
+  }
+  for (const auto& t : r.truncated) warn_truncated(t, out);
+  std::ostringstream note;
+  note << "thresholds derived by `reflex-calib thresholds` from " << a.log << "\n"
+       << "(" << r.used << " REFLEX_WRENCH samples after skipping the first " << a.skip_s
+       << " s of each log; factor " << a.factor << " times the largest |estimate| per axis, paper V-C)";
+  std::string yaml;
+  if (!a.out.empty()) {
+    try {
+      yaml = core::detector_config_yaml(detector::merge_thresholds(base, r, a.log), note.str());
+    } catch (const detector::ThresholdLogError& e) {
+      throw CalibError(e.what());
     }
-    ++n_msgs;
-    for (const auto& e : m.methods) acc.add(e.method, core::Vec3(e.wrench[0], e.wrench[1], e.wrench[2]));
-  });
-  warn_truncated(truncated, out);
-  if (n_msgs == 0)
-    throw CalibError("log '" + a.log + "' has no REFLEX_WRENCH messages (wrench_t" +
-                     (n_bad ? ", " + std::to_string(n_bad) + " malformed" : std::string()) +
-                     "): record the detector's output during a contact-free run");
-  const auto th = acc.thresholds(a.factor);
-  if (th.empty()) throw CalibError("REFLEX_WRENCH messages carry no method estimates");
-  std::ostringstream c;
-  c << "reflex-calib thresholds from log " << a.log << ": " << n_msgs
-    << " samples, factor " << a.factor << " x max |estimate|";
-  const std::string text = core::thresholds_yaml(th, c.str());
-  out << "thresholds from " << n_msgs << " REFLEX_WRENCH samples (" << n_bad << " malformed, "
-      << acc.rejected() << " non-finite estimates skipped):\n"
-      << text;
-  config::write_file_atomic(a.out, text);
-  out << "wrote " << a.out << "\n";
+  }
+  if (!a.quiet) {
+    char line[160];
+    std::snprintf(line, sizeof line, "%-16s %12s %12s %12s   %10s %10s %10s\n", "method", "max|fx| N",
+                  "max|fy| N", "max|mz| Nm", "thr fx", "thr fy", "thr mz");
+    out << line;
+    for (const auto& [n, m] : r.max_abs) {
+      const core::Vec3& t = r.thresholds.at(n);
+      std::snprintf(line, sizeof line, "%-16s %12.4g %12.4g %12.4g   %10.4g %10.4g %10.4g\n", n.c_str(), m[0],
+                    m[1], m[2], t[0], t[1], t[2]);
+      out << line;
+    }
+    out << "from " << r.used << " REFLEX_WRENCH samples (" << r.skipped << " in the start-up skips, "
+        << r.undecodable << " malformed, " << r.non_finite << " non-finite estimates left out)\n";
+  }
+  if (!a.json.empty()) {
+    config::write_file_atomic(a.json, detector::threshold_json(r, opt));
+    out << "wrote " << a.json << "\n";
+  }
+  if (!a.out.empty()) {
+    config::write_file_atomic(a.out, yaml);
+    out << "wrote " << a.out << "\n";
+  }
   return 0;
 }
 
@@ -408,7 +461,8 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
     return cli::kUsage;
   }
   try {
-    check_writable(a.out);
+    if (!a.out.empty()) check_writable(a.out);
+    if (!a.json.empty()) check_writable(a.json);
     if (a.cmd == "imu") return run_imu(a, out);
     if (a.cmd == "dynamics") return run_dynamics(a, out);
     if (a.cmd == "excitation") return run_excitation(a, out);

@@ -12,7 +12,7 @@ BridgeOptions options_from_flags(const std::string& scenario_flag, const std::ve
   const std::string robot = !robot_flag.empty()        ? robot_flag
                             : !o.scenario.robot.empty() ? o.scenario.robot
                                                         : "config/robots/imes_bench_sim.yaml";
-  o.robot = config::load_robot(service::resolve_path(robot, source_dir));
+  o.robot = robot::load_true_robot(service::resolve_path(robot, source_dir));  // no imu: there (the scenario's sim.imu)
   return o;
 }
 

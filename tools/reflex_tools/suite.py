@@ -103,7 +103,7 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
         from .methods import paper_protocol_primary
 
         p = paper_protocol_primary()
-        contact_svc = {"detector": [f"primary_method={p}"], "safety": [f"primary_method={p}"]}
+        contact_svc = {"detector": [f"primary_method={p}"]}  # the safety reacts to the detector's
     runs = {"free": [], "contact": {}, "holdout": [], "profile": profile, "protocol": protocol}
     robot = None  # the services' default robot file
     # The runs of each phase do not depend on one another: one batch each (contact-free and UKF
@@ -144,10 +144,9 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
                       f"== {CONTACT_FREE} with the UKF, seed {seed if seed is not None else 'default'} -> {d}"))
     for (kind, kw, _), s in zip(batch, runner.run([(kw, msg) for _, kw, msg in batch])):
         runs.setdefault(kind, []).append((Path(kw["out"]), s))
-    for d, s in ([] if free_campaign else runs["free"]):
-        th = analysis.derive_thresholds(str(d / "run.lcmlog"), factor=factor)
-        for m, v in th.items():
-            thr_all[m] = list(np.maximum(thr_all.get(m, [0.0, 0.0, 0.0]), v))
+    if not free_campaign:
+        # all seeds' logs in one derivation (reflex-calib thresholds, the one implementation)
+        thr_all = analysis.derive_thresholds([str(d / "run.lcmlog") for d, _ in runs["free"]], factor=factor)
     if not thr_all:
         raise SystemExit("reflex suite: the contact-free run recorded no wrench estimates (REFLEX_WRENCH)")
     thr_all = {m: [float(x) for x in v] for m, v in thr_all.items()}
@@ -396,7 +395,7 @@ def report_md(runs, thr, factor, figs, mode, wall_s):
     fp_at = sorted({round(s["methods"][c]["first_fp_s"], 3) for s in free + [x for _, v in contact.items() for _, x in v]
                     for c in TABLE_COLS if s["methods"].get(c, {}).get("first_fp_s") is not None})
     L.append("\nThe thresholds come from the contact-free run after its first 0.2 s (filters settling at "
-             "rest, as `reflex-detector derive-thresholds --skip-s 0.2`), so a crossing there counts "
+             "rest, as `reflex-calib thresholds --skip-s 0.2`), so a crossing there counts "
              "as a false positive; the contact runs before onset are independent data."
              + (f" First false-positive crossings at sample time [s]: {fp_at}." if fp_at else "") + "\n")
     hold = [x for _, x in runs.get("holdout", [])]
