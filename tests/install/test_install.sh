@@ -38,6 +38,7 @@ set +e
 out=$(cd "$tmp" && "$tmp/prefix/bin/reflex-model-check" --robot no_such_robot.yaml 2>&1)
 rc=$?
 set -e
-test $rc -eq 1 && echo "$out" | grep -q "no_such_robot.yaml" || {
+# a config error (the robot file) exits 2, as in every program (README "Exit codes")
+test $rc -eq 2 && echo "$out" | grep -q "no_such_robot.yaml" || {
   echo "a missing robot file gave rc $rc: $out"; exit 1; }
 echo "installed reflex-model-check: PASS on $tmp/prefix/share/reflex/config/robots/imes_bench.yaml, missing file refused"

@@ -208,18 +208,31 @@ def _signals(lg, s, task, d: Path) -> dict:
     return out
 
 
-def main_worker(argv) -> int:
-    """python -m reflex_tools.campaign TASK.json (the attempt's own process)."""
-    task = json.loads(Path(argv[0]).read_text())
+def run_job_process(job_file: str, fn, refused_rc=None) -> int:
+    """The body of a run's own process (a campaign attempt, a suite job): fn(the job read from its
+    JSON file), with SIGTERM raised as KeyboardInterrupt so the run stops its services on the way
+    out (exit 128 + SIGTERM). With refused_rc, a run that refuses itself (SystemExit) prints its
+    reason and exits refused_rc."""
+    job = json.loads(Path(job_file).read_text())
 
     def term(signum, frame):
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, term)
     try:
-        run_here(task)
+        fn(job)
     except KeyboardInterrupt:
         return 128 + signal.SIGTERM
+    except SystemExit as e:
+        if refused_rc is None:
+            raise
+        print(e, file=sys.stderr)
+        return refused_rc
     return 0
+
+
+def main_worker(argv) -> int:
+    """python -m reflex_tools.campaign TASK.json (the attempt's own process)."""
+    return run_job_process(argv[0], run_here)
 
 
 _LIVE: dict = {}          # pid -> Popen of the attempts under way in this process (for interrupts)

@@ -271,7 +271,7 @@ def report(d: Path, out: Path | None = None) -> Path:
             qs, tr = iso_limits(reg)
             tr_txt = "not permitted" if tr is None else f"{tr:.0f}"
             above_tr = int(np.sum(pk > 0)) if tr is None else int(np.sum(pk > tr))
-            L.append(f"| {s} | {reg} | {len(lst)} | {_f(_q(pk, 50))} | {_f(pk.max())} | {qs:.0f} | "
+            L.append(f"| {s} | {body_regions.load()[reg]['name']} | {len(lst)} | {_f(_q(pk, 50))} | {_f(pk.max())} | {qs:.0f} | "
                      f"{int(np.sum(pk > qs))} | {tr_txt} | {above_tr} |")
             regions_seen.add(reg)
         sp = [r.get("contact_speed_mps") or r["params"].get("approach_speed_mps") for r in rs]
@@ -279,10 +279,10 @@ def report(d: Path, out: Path | None = None) -> Path:
     for reg in sorted(regions_seen):
         qs, tr = iso_limits(reg)
         ax.axhline(qs, ls="--", lw=1, color="gray")
-        ax.text(ax.get_xlim()[0], qs, f" {reg} quasi-static {qs:.0f} N", fontsize=7, va="bottom")
+        ax.text(ax.get_xlim()[0], qs, f" {body_regions.load()[reg]['name']} quasi-static {qs:.0f} N", fontsize=7, va="bottom")
         if tr is not None:
             ax.axhline(tr, ls=":", lw=1, color="gray")
-            ax.text(ax.get_xlim()[0], tr, f" {reg} transient {tr:.0f} N", fontsize=7, va="bottom")
+            ax.text(ax.get_xlim()[0], tr, f" {body_regions.load()[reg]['name']} transient {tr:.0f} N", fontsize=7, va="bottom")
     ax.set_xlabel("speed at contact [m/s]")
     ax.set_ylabel("peak contact force [N]")
     if regions_seen:

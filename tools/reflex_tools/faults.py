@@ -101,6 +101,8 @@ class FaultPlan:
         self._stop = threading.Event()
         self.threads = []
         self.lc = None
+        self._launcher = None
+        self._fire_lock = threading.Lock()
 
     # sample clock --------------------------------------------------------------------------
     def start(self, launcher):
@@ -109,6 +111,10 @@ class FaultPlan:
         import lcm
 
         self.lc = lcm.LCM(self.url) if self.url else lcm.LCM()
+        # Kills fire from the joints handler itself, on the first sample at or past their time: the
+        # launcher's tick comes every 50 ms of wall time, 100-200 ms of sample time in lockstep,
+        # enough to move a kill from mid-edge to a corner of the rectangle (seen: 1.208 s for 1.0 s).
+        self._launcher = launcher
         # utime and seq are the first fields after the 8-byte fingerprint: no full decode per sample
         self.lc.subscribe(CH_JOINTS, self._on_joints)
         th = threading.Thread(target=self._spin, daemon=True)
@@ -118,6 +124,7 @@ class FaultPlan:
     def _on_joints(self, ch, data):
         if len(data) >= 24:
             self.latest_us, self.latest_seq = struct.unpack_from(">qq", data, 8)
+            self._fire(self._launcher, kinds=("kill",))
 
     def _spin(self):
         while not self._stop.is_set():
@@ -131,26 +138,37 @@ class FaultPlan:
 
     # firing ----------------------------------------------------------------------------------
     def tick(self, launcher):
-        if self.latest_us is None:
+        self._fire(launcher)
+
+    def _fire(self, launcher, kinds=None):
+        """Fires the faults due at the newest sample time (kinds: only these), each once."""
+        latest = self.latest_us
+        if latest is None or launcher is None:
             return
         for f in self.faults:
-            if f.fired_us is not None or self.latest_us < f.at_s * 1e6:
+            if kinds is not None and f.kind not in kinds:
                 continue
-            f.fired_us = int(self.latest_us)
-            f.wall_fired = time.monotonic()
-            if f.kind == "kill":
-                launcher.say("fault", f"SIGKILL {f.target} at sample time {f.fired_us / 1e6:.3f} s")
-                launcher.kill(f.target)
-            elif f.kind == "flood":
-                launcher.say("fault", f"flooding {f.target} from {f.fired_us / 1e6:.3f} s")
-                th = threading.Thread(target=self._flood, args=(f,), daemon=True)
-                th.start()
-                self.threads.append(th)
-            elif f.kind == "nan":
-                launcher.say("fault", f"the bridge publishes the {f.target} sample of {f.at_s:.3f} s with NaN values")
-            elif f.kind == "drop":
-                ms = f.arg if f.arg is not None else 20
-                launcher.say("fault", f"bridge drops IMU samples in [{f.at_s:.3f}, {f.at_s + ms / 1e3:.3f}) s")
+            with self._fire_lock:
+                if f.fired_us is not None or latest < f.at_s * 1e6:
+                    continue
+                f.fired_us = int(latest)
+            self._act(launcher, f)
+
+    def _act(self, launcher, f: Fault):
+        f.wall_fired = time.monotonic()
+        if f.kind == "kill":
+            launcher.say("fault", f"SIGKILL {f.target} at sample time {f.fired_us / 1e6:.3f} s")
+            launcher.kill(f.target)
+        elif f.kind == "flood":
+            launcher.say("fault", f"flooding {f.target} from {f.fired_us / 1e6:.3f} s")
+            th = threading.Thread(target=self._flood, args=(f,), daemon=True)
+            th.start()
+            self.threads.append(th)
+        elif f.kind == "nan":
+            launcher.say("fault", f"the bridge publishes the {f.target} sample of {f.at_s:.3f} s with NaN values")
+        elif f.kind == "drop":
+            ms = f.arg if f.arg is not None else 20
+            launcher.say("fault", f"bridge drops IMU samples in [{f.at_s:.3f}, {f.at_s + ms / 1e3:.3f}) s")
 
     def _flood(self, f: Fault):
         """Malformed (random bytes, truncated) and foreign (another type) messages, at a fixed rate."""

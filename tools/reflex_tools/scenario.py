@@ -214,13 +214,7 @@ def check_sample_periods(scen: Path, sets, estimator_config: Path | None, estima
     """The robot side's sample_period_s (scenario) and the estimator's ekf.sample_time_s (its
     config) are configured apart and must agree: the EKF integrates with its T while the samples
     come k T apart (docs/design.md, "Robot side and backends"). Refuses a run where they differ."""
-    def number(doc, dotted, default):
-        node = doc
-        for part in dotted.split("."):
-            if not isinstance(node, dict) or part not in node:
-                return default
-            node = node[part]
-        return node
+    from .campaign_geometry import get_dotted as number
 
     try:
         scen_doc = yaml.safe_load(Path(scen).read_text()) or {}

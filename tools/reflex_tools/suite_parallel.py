@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -127,19 +126,8 @@ class SuiteRunner:
 
 def main(argv) -> int:
     """python -m reflex_tools.suite_parallel JOB.json (the run's own process)."""
-    job = json.loads(Path(argv[0]).read_text())
-
-    def term(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, term)
-    try:
-        run_job_here(job["kw"])
-    except KeyboardInterrupt:
-        return 128 + signal.SIGTERM
-    except SystemExit as e:   # a refused run: its reason in the job's output
-        print(e, file=sys.stderr)
-        return 2
-    return 0
+    # a refused run (SystemExit) exits 2 with its reason in the job's output
+    return campaign.run_job_process(argv[0], lambda job: run_job_here(job["kw"]), refused_rc=2)
 
 
 if __name__ == "__main__":
