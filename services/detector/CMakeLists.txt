@@ -12,5 +12,5 @@ reflex_add_service(reflex-detector reflex_detector_node SOURCES detector_node.cp
 
 # Benchmark (not a test): per-sample detector step, median us.
 add_executable(bench-detector bench_detector.cpp)
-target_link_libraries(bench-detector PRIVATE reflex_core)
+target_link_libraries(bench-detector PRIVATE reflex_core reflex_cli)
 target_compile_options(bench-detector PRIVATE -O2)

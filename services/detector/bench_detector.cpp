@@ -7,8 +7,14 @@
 #include <vector>
 
 #include "reflex/core/detector.h"
+#include "reflex/service/cli.h"
 
-int main() {
+int main(int argc, char** argv) {
+  reflex::cli::Parser("bench-detector",
+                      "One detector step (kinematics, dynamics, both direct methods, the five-gain momentum-observer\n"
+                      "bank, thresholds, episodes) on a moving synthetic trajectory, 20000 samples, no LCM. Prints\n"
+                      "median / p99 / max in us (goal: median <= 5 us); exits 1 if a sample is rejected.")
+      .parse_or_exit(argc, argv);
   using namespace reflex::core;
   const Model model(RobotConfig::imes_bench());
   DetectorConfig cfg;  // default bank: direct_ekf, direct_numeric, mo_k20 .. mo_k500

@@ -5,5 +5,5 @@ reflex_add_service(reflex-estimator reflex_estimator_svc SOURCES estimator_node.
 
 # Benchmark (not a test): per-sample estimator step (FK + kinematics + EKF), median us.
 add_executable(bench-estimator bench_estimator.cpp)
-target_link_libraries(bench-estimator PRIVATE reflex_core)
+target_link_libraries(bench-estimator PRIVATE reflex_core reflex_cli)
 target_include_directories(bench-estimator PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "estimator_synth.h"
+#include "reflex/service/cli.h"
 
 using namespace reflex::core;
 
@@ -89,7 +90,13 @@ void bench_filter(const char* name, const RobotConfig& robot, const Inputs& in, 
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  reflex::cli::Parser("bench-estimator",
+                      "The estimator's per-sample cost on its 1 kHz path (forward kinematics, differential kinematics,\n"
+                      "filter step, baseline) on pre-generated synthetic samples, no LCM: the paper's EKF, its\n"
+                      "variants (observability period, IMU delay, bias states, covariance form) and the UKF beside it,\n"
+                      "5 runs each. Prints median (best run) and p99 in us (goal: median <= 20 us).")
+      .parse_or_exit(argc, argv);
   const RobotConfig robot = RobotConfig::imes_bench();
   const Inputs in = synth::noise_free_inputs(robot, 6000);
   {

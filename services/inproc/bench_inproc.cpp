@@ -2,7 +2,7 @@
 // nodes on memq://, lockstep, one thread) per shipped contact scenario and contact_free_rectangle,
 // with the LCM log written (as a campaign runs) and without, and the per-sample cost per channel
 // (the handlers of its subscribers) and of the bridge's own sample. Goal >= 50x on one core.
-//   bench-inproc [SCENARIO_NAME ...]
+//   bench-inproc [--scenario NAME ...]   (the old form, bare names, is still taken)
 #include <unistd.h>
 
 #include <cstdio>
@@ -12,6 +12,7 @@
 
 #include "inproc.h"
 #include "reflex/config/yaml_reader.h"
+#include "reflex/service/cli.h"
 
 namespace {
 
@@ -26,9 +27,20 @@ reflex::inproc::Result one(const std::string& name, const std::string& log) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::string> names = {"platform_collision", "link1_collision", "link2_collision",
-                                    "chain_clamping", "contact_free_rectangle"};
-  if (argc > 1) names.assign(argv + 1, argv + argc);
+  std::vector<std::string> names;
+  auto take = [&](const std::string& v) { names.push_back(v); };
+  reflex::cli::Parser(
+      "bench-inproc",
+      "The real-time factor (sample time / wall time) of whole inproc runs: the four nodes on\n"
+      "memq://, lockstep, one thread, no network; per scenario with the LCM log written (as a\n"
+      "campaign runs) and without, the CPU-time factor and us per sample, then the per-sample cost of\n"
+      "each channel's handlers and of the bridge's own sample. Goal >= 50x on one core.")
+      .custom("scenario", "NAME", "a scenario of config/scenarios, repeatable (default: the four contact scenarios and\n"
+              "contact_free_rectangle)", take)
+      .positional("[NAME ...]", take)  // the old form
+      .parse_or_exit(argc, argv);
+  if (names.empty())
+    names = {"platform_collision", "link1_collision", "link2_collision", "chain_clamping", "contact_free_rectangle"};
   char dir[] = "/tmp/bench-inproc.XXXXXX";
   if (!mkdtemp(dir)) {
     std::perror("bench-inproc: mkdtemp");

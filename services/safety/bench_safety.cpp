@@ -6,8 +6,14 @@
 #include <vector>
 
 #include "reflex/core/safety.h"
+#include "reflex/service/cli.h"
 
-int main() {
+int main(int argc, char** argv) {
+  reflex::cli::Parser("bench-safety",
+                      "One safety step in RUN (the joints sample, the wrench sample it answers, the watchdog check),\n"
+                      "200000 samples, no LCM. Prints median / p99 in us (goal: median <= 1 us); exits 1 if a\n"
+                      "sample is not answered RUN.")
+      .parse_or_exit(argc, argv);
   using namespace reflex::core;
   SafetyMachine sm(SafetyConfig{}, true);
   WrenchInput w;

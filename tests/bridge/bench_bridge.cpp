@@ -1,6 +1,10 @@
 // bench-bridge: the bridge alone in lockstep with a minimal echo peer over udpm (run it inside
 // tools/netns-run): prints the real-time factor (sample time / wall time). Goal >= 20x.
+// With --out DIR it writes every sample's latency it measures (latencies.csv: the in-process
+// sample cost and the lockstep cycle seen by the peer) for reflex_tools.latency_cdf.
 #include <fcntl.h>
+#include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -17,11 +22,27 @@
 #include "cpu_affinity.h"
 #include "echo_peer.h"
 #include "reflex/config/robot_yaml.h"
+#include "reflex/service/cli.h"
 
 namespace {
-// In-process cost of one sample (controller + MuJoCo substeps + truth), no LCM.
+std::int64_t mono_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+// Per-sample latencies of one series (a CDF curve), written as "series,sample,latency_us" rows
+// (the series quoted: its name has commas).
+struct Series {
+  std::string name;
+  std::vector<double> us;
+};
+
+// In-process cost of one sample (controller + MuJoCo substeps + truth), no LCM. The mean is
+// returned; when `per_sample` is given, each sample's wall time (one callback to the next) is
+// appended to it.
 double sample_cost_us(const std::string& scen, int substeps, const std::string& profile = "ideal",
-                      const std::string& integrator = "euler") {
+                      const std::string& integrator = "euler", std::vector<double>* per_sample = nullptr) {
   using namespace reflex;
   const core::RobotConfig robot =
       config::load_robot(std::string(REFLEX_SOURCE_DIR) + "/config/robots/imes_bench_sim.yaml");
@@ -32,28 +53,93 @@ double sample_cost_us(const std::string& scen, int substeps, const std::string& 
                                    "sim.friction_timeconst_s=" + std::to_string(2e-3 / substeps)});
   bridge::test::ClosedLoop loop(robot, sc);
   const int n = 3000;
-  const auto t0 = reflex::service::mono_us();
-  loop.run(n, [](long, const core::TrajectorySample&, const bridge::SampleTruth&) {});
-  return static_cast<double>(reflex::service::mono_us() - t0) / n;
+  if (per_sample) per_sample->reserve(per_sample->size() + n);
+  const std::int64_t t0 = mono_ns();
+  std::int64_t last = t0;
+  loop.run(n, [&](long, const core::TrajectorySample&, const bridge::SampleTruth&) {
+    if (!per_sample) return;
+    const std::int64_t now = mono_ns();
+    per_sample->push_back(1e-3 * static_cast<double>(now - last));
+    last = now;
+  });
+  return 1e-3 * static_cast<double>(mono_ns() - t0) / n;
+}
+
+// latencies.csv in `dir` (made if missing); false with a message on stderr if it cannot be written.
+bool write_latencies(const std::string& dir, const std::vector<Series>& all) {
+  if (mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
+    std::fprintf(stderr, "bench-bridge: --out %s: cannot make the directory: %s\n", dir.c_str(),
+                 std::strerror(errno));
+    return false;
+  }
+  const std::string path = dir + "/latencies.csv", tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << "series,sample,latency_us\n";
+    for (const Series& s : all)
+      for (std::size_t i = 0; i < s.us.size(); ++i) f << '"' << s.name << "\"," << i << ',' << s.us[i] << '\n';
+    f.flush();
+    if (!f) {
+      std::fprintf(stderr, "bench-bridge: %s: cannot write\n", tmp.c_str());
+      return false;
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::fprintf(stderr, "bench-bridge: %s: %s\n", path.c_str(), std::strerror(errno));
+    return false;
+  }
+  std::printf("bench-bridge: per-sample latencies in %s (draw: python -m reflex_tools.latency_cdf %s "
+              "--out %s/latency_cdf.png)\n", path.c_str(), path.c_str(), dir.c_str());
+  return true;
 }
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::string scen = std::string(REFLEX_SOURCE_DIR) + "/config/scenarios/contact_free_rectangle.yaml";
+  std::string out_dir;
+  double dur = 4.0;
+  long long repeats = 3;
+  int n_positional = 0;
+  reflex::cli::Parser p(
+      "bench-bridge",
+      "The bridge alone (reflex-bridge: controller, MuJoCo, sensor models) in lockstep with a minimal\n"
+      "echo peer over udpm, run inside tools/netns-run. Prints the in-process cost of one sample\n"
+      "(no LCM) and, per placement, channel filter, idle polling, substeps and sim profile, the\n"
+      "real-time factor (sample time / wall time; goal >= 20x). With --out DIR, every sample's\n"
+      "latency goes to DIR/latencies.csv: the in-process sample cost and the lockstep cycle seen by\n"
+      "the peer (its answer to sample k published -> sample k+1 received: both LCM hops and the\n"
+      "bridge's step).");
+  p.text("scenario", "FILE", "the scenario the bridge runs (default config/scenarios/contact_free_rectangle.yaml)", &scen)
+      .number("seconds", "S", "sample time of each lockstep run (default 4)", &dur, 0.1, 3600)
+      .integer("repeats", "N", "lockstep runs per configuration; the median is printed (default 3)", &repeats, 1, 99)
+      .text("out", "DIR", "write DIR/latencies.csv (series,sample,latency_us; default: not written)", &out_dir)
+      .positional("[SCENARIO [SECONDS]]", [&](const std::string& v) {  // the old form, still taken
+        if (n_positional == 0) scen = v;
+        else if (n_positional == 1) dur = reflex::cli::to_number("seconds", v, 0.1, 3600);
+        else throw reflex::cli::UsageError("unexpected argument '" + v + "'");
+        ++n_positional;
+      })
+      .epilog("Example: tools/netns-run build/bin/bench-bridge --seconds 1 --repeats 1 --out /tmp/bb\n"
+              "         .venv/bin/python -m reflex_tools.latency_cdf /tmp/bb/latencies.csv --out /tmp/bb/latency_cdf.png");
+  p.parse_or_exit(argc, argv);
   const char* url = std::getenv("LCM_DEFAULT_URL");
   if (!url || std::string(url).find("udpm") == std::string::npos || !std::getenv("REFLEX_IN_NETNS")) {
     std::fprintf(stderr, "bench-bridge: run inside tools/netns-run (udpm in a private namespace)\n");
     return 2;
   }
-  const std::string scen = argc > 1 ? argv[1] : std::string(REFLEX_SOURCE_DIR) +
-                                                    "/config/scenarios/contact_free_rectangle.yaml";
+  const bool keep = !out_dir.empty();
+  std::vector<Series> series;
+  auto cost = [&](const std::string& name, int ss, const char* profile = "ideal", const char* integrator = "euler") {
+    if (keep) series.push_back({"in-process sample: " + name, {}});
+    return sample_cost_us(scen, ss, profile, integrator, keep ? &series.back().us : nullptr);
+  };
   for (int ss : {2, 4, 10})
     std::printf("in-process sample cost (controller + %d MuJoCo substeps + truth): %.1f us\n", ss,
-                sample_cost_us(scen, ss));
+                cost(std::to_string(ss) + " substeps", ss));
   std::printf("in-process sample cost, bench profile (sim.profile=bench, 4 substeps): %.1f us\n",
-              sample_cost_us(scen, 4, "bench"));
+              cost("bench profile, 4 substeps", 4, "bench"));
   std::printf("in-process sample cost, bench profile with RK4 (sim.integrator=rk4, 4 substeps): %.1f us\n",
-              sample_cost_us(scen, 4, "bench", "rk4"));
-  const double dur = argc > 2 ? std::atof(argv[2]) : 4.0;
+              cost("bench profile, rk4, 4 substeps", 4, "bench", "rk4"));
   // Placements: the kernel's; bridge + peer on one CPU (how the tools place the real-time pipeline,
   // see tools/reflex_tools/rtprio.py: the lockstep round trip is strictly sequential, so a
   // same-CPU hand-over beats a cross-CPU wake-up); the peer on the first CPU and the bridge
@@ -113,8 +199,23 @@ int main(int argc, char** argv) {
     if (cfg.where == kSplit)
       cmd.insert(cmd.begin(), {"/usr/bin/taskset", "-c", std::to_string(cpus.last())});
     std::vector<double> rtf, rtf_whole;
-    for (int rep = 0; rep < 3; ++rep) {
+    if (keep) {
+      series.push_back({"lockstep cycle: " + what, {}});
+      series.back().us.reserve(static_cast<std::size_t>(repeats * dur * 1000));
+    }
+    for (int rep = 0; rep < repeats; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
+      // The lockstep cycle: the peer's answer to sample k published (`after`) -> sample k+1
+      // received (`hook`, before its answer). No entry for the first sample (start-up).
+      std::int64_t answered_ns = -1;
+      if (keep) {
+        std::vector<double>* cycle = &series.back().us;
+        peer.hook = [&answered_ns, cycle](std::int64_t, reflex::safety_cmd_t&) {
+          if (answered_ns >= 0) cycle->push_back(1e-3 * static_cast<double>(mono_ns() - answered_ns));
+          return true;
+        };
+        peer.after = [&answered_ns](std::int64_t, lcm::LCM&) { answered_ns = mono_ns(); };
+      }
       auto r = peer.run(cmd);
       if (r.exit_code != 0 || r.answered != static_cast<std::int64_t>(dur * 1000)) {
         std::fprintf(stderr, "bench-bridge: bridge exited %d: %s\n", r.exit_code, r.stderr_text.c_str());
@@ -136,9 +237,10 @@ int main(int argc, char** argv) {
     std::sort(rtf_whole.begin(), rtf_whole.end());
     std::printf("bench-bridge: %s: median real-time factor %.1fx stepping, %.1fx whole %.0f s runs "
                 "(lockstep, %s, minimal echo peer; goal >= 20x)\n",
-                what.c_str(), rtf[1], rtf_whole[1], dur, url);
+                what.c_str(), rtf[rtf.size() / 2], rtf_whole[rtf_whole.size() / 2], dur, url);
   }
   unsetenv("REFLEX_LCM_FILTER");
   cpus.restore();
+  if (keep && !write_latencies(out_dir, series)) return 1;
   return 0;
 }

@@ -12,7 +12,7 @@ catch_discover_tests(test_channel_filter)
 
 # LCM udpm floor on this machine (benchmark, run inside tools/netns-run; `make bench` does).
 add_executable(bench-transport bench_transport.cpp)
-target_link_libraries(bench-transport PRIVATE lcm)
+target_link_libraries(bench-transport PRIVATE lcm reflex_cli)
 target_include_directories(bench-transport PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 
 # Sign + verify cost per message (benchmark; `make bench`).

@@ -13,6 +13,7 @@
 #include "reflex/state_t.hpp"
 #include "reflex/wrench_t.hpp"
 #include "reflex/service/auth.h"
+#include "reflex/service/cli.h"
 
 using namespace reflex::service;
 
@@ -42,7 +43,12 @@ void bench(const char* name, const char* channel, const T& msg, Authenticator& t
               ns[n / 2], ns[n * 99 / 100], ns.back());
 }
 
-int main() {
+int main(int argc, char** argv) {
+  reflex::cli::Parser("bench-auth",
+                      "The cost of authentication per message: sign + verify (keyed BLAKE2b-128, libsodium) of the\n"
+                      "pipeline's joints, state and wrench messages at their real encoded sizes, 200000 each, no\n"
+                      "network. Prints median / p99 / max in ns (goal: sign + verify <= 2 us).")
+      .parse_or_exit(argc, argv);
   const std::string path = "/tmp/bench_auth_keys_" + std::to_string(getpid());
   {
     std::ofstream f(path);

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "cpu_affinity.h"
+#include "reflex/service/cli.h"
 
 namespace {
 
@@ -161,13 +162,29 @@ bool fifo_permitted() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  long long rounds_fast = 20000, rounds_paced = 10000;
+  int n_positional = 0;
+  reflex::cli::Parser p(
+      "bench-transport",
+      "The floor LCM udpm sets on this machine, no reflex code in the loop (run it inside\n"
+      "tools/netns-run): a ring of 2 or 4 processes passes one message per hop (2: a bare round trip,\n"
+      "4: the pipeline's hops), with and without extra messages per round as the bridge sends them,\n"
+      "back to back (lockstep: the real-time-factor ceiling) and at 1 kHz (realtime: the latency\n"
+      "floor), with the kernel's placement and on one CPU. Prints p50 / p99 / max of the round trip.");
+  p.integer("rounds-lockstep", "N", "rounds of each back-to-back case (default 20000)", &rounds_fast, 1, 100000000)
+      .integer("rounds-paced", "N", "rounds of each 1 kHz case (default 10000)", &rounds_paced, 1, 100000000)
+      .positional("[LOCKSTEP_ROUNDS [PACED_ROUNDS]]", [&](const std::string& v) {  // the old form
+        if (n_positional == 0) rounds_fast = reflex::cli::to_integer("rounds-lockstep", v, 1, 100000000);
+        else if (n_positional == 1) rounds_paced = reflex::cli::to_integer("rounds-paced", v, 1, 100000000);
+        else throw reflex::cli::UsageError("unexpected argument '" + v + "'");
+        ++n_positional;
+      });
+  p.parse_or_exit(argc, argv);
   const char* url = std::getenv("LCM_DEFAULT_URL");
   if (!url || !std::getenv("REFLEX_IN_NETNS")) {
     std::fprintf(stderr, "bench-transport: run inside tools/netns-run (udpm in a private namespace)\n");
     return 2;
   }
-  const int rounds_fast = argc > 1 ? std::atoi(argv[1]) : 20000;
-  const int rounds_paced = argc > 2 ? std::atoi(argv[2]) : 10000;
   const reflex::bench::Affinity cpus;
   const bool fifo = fifo_permitted();
   std::printf("bench-transport: %s, %d CPUs, SCHED_FIFO %s\n", url, cpus.count(),
@@ -188,7 +205,7 @@ int main(int argc, char** argv) {
         p.cpu = cpus.last();
         p.fifo_base = (paced && fifo) ? 20 : 0;  // realtime pacing as the tools run it
         Result r;
-        const int rounds = paced ? rounds_paced : rounds_fast;
+        const int rounds = static_cast<int>(paced ? rounds_paced : rounds_fast);
         const bool ok = run(c.stages, c.extra, paced != 0, rounds, p, r);
         cpus.restore();
         sched_param sp{};

@@ -39,4 +39,4 @@ catch_discover_tests(test_safety_machine)
 
 # Benchmark (not a test): per-sample model work of the 1 kHz path.
 add_executable(bench-core bench_core.cpp)
-target_link_libraries(bench-core PRIVATE reflex_model)
+target_link_libraries(bench-core PRIVATE reflex_model reflex_cli)

@@ -7,10 +7,17 @@
 #include <vector>
 
 #include "reflex/core/model.h"
+#include "reflex/service/cli.h"
 
 using namespace reflex::core;
 
-int main() {
+int main(int argc, char** argv) {
+  reflex::cli::Parser("bench-core",
+                      "The model's per-sample work of the 1 kHz path (no LCM): forward kinematics from the previous\n"
+                      "solution, every Jacobian and derivative, M_x, c_x and friction, over 200000 samples along a\n"
+                      "moving trajectory (a 0.2 m circle with a rocking platform). Prints median / p99 / max in ns\n"
+                      "(goal: median <= 5000 ns).")
+      .parse_or_exit(argc, argv);
   const Model m(RobotConfig::imes_bench());
   Workspace ws;
   const int n = 200000;

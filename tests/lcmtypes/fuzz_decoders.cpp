@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "lcm_layout.h"
+#include "reflex/service/cli.h"
 #include "reflex/service/log_reader.h"
 
 using namespace reflex;
@@ -471,38 +472,21 @@ LogCounts fuzz_logs(std::uint64_t seed, long long n_files) {
   return c;
 }
 
-const char* arg(int argc, char** argv, const char* flag, const char* dflt) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (std::strcmp(argv[i], flag) == 0) return argv[i + 1];
-  return dflt;
-}
-
-long long arg_ll(int argc, char** argv, const char* flag, long long dflt) {
-  const char* v = arg(argc, argv, flag, nullptr);
-  if (!v) return dflt;
-  char* end = nullptr;
-  const long long n = std::strtoll(v, &end, 0);
-  if (*v == '\0' || *end != '\0' || n < 0) {
-    std::fprintf(stderr, "bench-fuzz: %s: expected a count >= 0, got '%s'\n", flag, v);
-    std::exit(2);
-  }
-  return n;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i)
-    if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
-      std::printf("usage: bench-fuzz [--per-type N (1000000)] [--log-files N (65000)] [--seed S (19)]\n"
-                  "                  [--type NAME (all; e.g. status_t, or 'none' for logs only)]\n"
-                  "Fuzzes every LCM type's decoder and the checked log reader under ASan+UBSan.\n");
-      return 0;
-    }
-  const long long per_type = arg_ll(argc, argv, "--per-type", 1000000);
-  const long long log_files = arg_ll(argc, argv, "--log-files", 65000);  // >= 1e6 events
-  const auto seed = static_cast<std::uint64_t>(arg_ll(argc, argv, "--seed", 19));
-  const std::string only = arg(argc, argv, "--type", "");
+  long long per_type = 1000000, log_files = 65000, seed_arg = 19;  // 65000 files: >= 1e6 events
+  std::string only;
+  reflex::cli::Parser("bench-fuzz",
+                      "Fuzzes every LCM type's generated decoder and the checked log reader under ASan + UBSan:\n"
+                      "mutated messages per type and mutated log files; a fault stops it with the input that\n"
+                      "caused it. Prints decoded / accepted / rejected counts and the rate. No network.")
+      .integer("per-type", "N", "mutated messages per type (default 1000000)", &per_type, 0, 1000000000000LL)
+      .integer("log-files", "N", "mutated log files (default 65000)", &log_files, 0, 1000000000000LL)
+      .integer("seed", "S", "seed of the mutations (default 19)", &seed_arg, 0, 9223372036854775807LL)
+      .text("type", "NAME", "only this type (e.g. status_t; 'none': the log files only; default: all)", &only)
+      .parse_or_exit(argc, argv);
+  const auto seed = static_cast<std::uint64_t>(seed_arg);
   __sanitizer_set_death_callback(print_current);
   std::printf("bench-fuzz: seed %llu, %lld mutated messages per type, %lld mutated log files "
               "(ASan + UBSan)\n", static_cast<unsigned long long>(seed), per_type, log_files);

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .metrics import percentiles
 from .netns import in_netns, isolated_url
-from . import atomic, rtprio
+from . import atomic, latency_cdf, rtprio
 from .paths import CH_SAFETY, REPO
 
 
@@ -137,17 +137,15 @@ def cdf_figure(acc: dict, path: Path, goal_us: float = 300.0) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     names = {"p2p": "joints -> safety publish", "hop_js": "joints -> state", "hop_sw": "state -> wrench",
              "hop_wc": "wrench -> safety"}
     fig, ax = plt.subplots(figsize=(7, 4))
     for p, c in acc.items():
         for k, lab in names.items():
-            x = np.sort(np.asarray(c[k], dtype=float))
+            x, y = latency_cdf.ecdf(c[k])
             if len(x) == 0:
                 continue
-            y = np.arange(1, len(x) + 1) / len(x)
             ax.plot(x, y, lw=1.8 if k == "p2p" else 1.0, label=f"{lab} ({p} host{'s' if p == 'two' else ''})")
     ax.axvline(goal_us, color="k", ls="--", lw=0.8, label=f"goal {goal_us:.0f} us (p99)")
     ax.axhline(0.99, color="grey", ls=":", lw=0.8)
