@@ -28,8 +28,15 @@ test: build
 demo: build
 	@.venv/bin/python -m reflex_tools.demo
 
+# Every bench-* with its defaults; bench-bridge also writes its per-sample latencies and their CDF.
+BENCH_BRIDGE_OUT = $(BUILD)/bench/bench-bridge
 bench: build
-	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; tools/netns-run $$b; done
+	@rm -f $(BENCH_BRIDGE_OUT)/latencies.csv
+	@for b in $(BUILD)/bin/bench-*; do echo "== $$b"; \
+	  case $$b in */bench-bridge) tools/netns-run $$b --out $(BENCH_BRIDGE_OUT);; *) tools/netns-run $$b;; esac; done
+	@if [ -f $(BENCH_BRIDGE_OUT)/latencies.csv ]; then \
+	  .venv/bin/python -m reflex_tools.latency_cdf $(BENCH_BRIDGE_OUT)/latencies.csv --out $(BENCH_BRIDGE_OUT)/latency_cdf.png; \
+	 else echo "bench-bridge wrote no latencies ($(BENCH_BRIDGE_OUT)/latencies.csv): no CDF figure"; fi
 
 # Pipeline latency over udpm in an isolated namespace, realtime mode (>= 60 s).
 bench-latency: build

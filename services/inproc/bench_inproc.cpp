@@ -35,8 +35,7 @@ int main(int argc, char** argv) {
       "memq://, lockstep, one thread, no network; per scenario with the LCM log written (as a\n"
       "campaign runs) and without, the CPU-time factor and us per sample, then the per-sample cost of\n"
       "each channel's handlers and of the bridge's own sample. Goal >= 50x on one core.")
-      .custom("scenario", "NAME", "a scenario of config/scenarios, repeatable (default: the four contact scenarios and\n"
-              "contact_free_rectangle)", take)
+      .custom("scenario", "NAME", "a scenario of config/scenarios, repeatable (default: the 4 contact ones + contact_free_rectangle)", take)
       .positional("[NAME ...]", take)  // the old form
       .parse_or_exit(argc, argv);
   if (names.empty())

@@ -65,12 +65,17 @@ double sample_cost_us(const std::string& scen, int substeps, const std::string& 
   return 1e-3 * static_cast<double>(mono_ns() - t0) / n;
 }
 
-// latencies.csv in `dir` (made if missing); false with a message on stderr if it cannot be written.
+// latencies.csv in `dir` (made with its parents if missing); false with a message on stderr if
+// it cannot be written.
 bool write_latencies(const std::string& dir, const std::vector<Series>& all) {
-  if (mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
-    std::fprintf(stderr, "bench-bridge: --out %s: cannot make the directory: %s\n", dir.c_str(),
-                 std::strerror(errno));
-    return false;
+  for (std::size_t i = 1; i <= dir.size(); ++i) {
+    if (i < dir.size() && dir[i] != '/') continue;
+    const std::string part = dir.substr(0, i);
+    if (mkdir(part.c_str(), 0755) != 0 && errno != EEXIST) {
+      std::fprintf(stderr, "bench-bridge: --out %s: cannot make %s: %s\n", dir.c_str(), part.c_str(),
+                   std::strerror(errno));
+      return false;
+    }
   }
   const std::string path = dir + "/latencies.csv", tmp = path + ".tmp";
   {

@@ -2,7 +2,8 @@
 program answers --version and --help (the flags and the exit-code table, exit 0), takes a flag as
 `--x v` and as `--x=v` alike, refuses an unknown flag with exit 2, and exits 2 on a bad config
 file (a config error exits 2 everywhere). Nothing here opens LCM or a network interface: every
-run ends before that."""
+run ends before that. The benchmarks (every build/bin/bench-*) answer --version and --help (what
+they measure, their flags, the exit codes); they are never run here."""
 from __future__ import annotations
 
 import re
@@ -33,8 +34,24 @@ HELP_ARGS = {"calib": ["imu", "--help"]}
 PROGRAMS = sorted(BAD_CONFIG)
 
 
+# bench-* -> the flags its --help must list (beside --help and --version)
+BENCH_FLAGS = {
+    "bench-auth": [],
+    "bench-bridge": ["--scenario FILE", "--seconds S", "--repeats N", "--out DIR"],
+    "bench-core": [],
+    "bench-detector": [],
+    "bench-estimator": [],
+    "bench-ethercat": ["--seconds S", "--fifo PRIO", "--cpu N"],  # built with the EtherCAT master only
+    "bench-fuzz": ["--per-type N", "--log-files N", "--seed S", "--type NAME"],
+    "bench-inproc": ["--scenario NAME"],
+    "bench-safety": [],
+    "bench-transport": ["--rounds-lockstep N", "--rounds-paced N"],
+}
+BENCHES = sorted(BENCH_FLAGS)
+
+
 def exe(name: str):
-    p = paths.bin_dir() / f"reflex-{name}"
+    p = paths.bin_dir() / (name if name.startswith("bench-") else f"reflex-{name}")
     if not p.exists():
         pytest.skip(f"{p} not built")
     return p
@@ -96,3 +113,32 @@ def test_a_good_value_in_the_joined_form_runs():
     """--robot=FILE reaches the same code as --robot FILE: the model check passes on the bench."""
     r = run("model-check", "--robot=config/robots/imes_bench.yaml")
     assert r.returncode == 0 and "result: PASS" in r.stdout, r.stdout + r.stderr
+
+
+def test_every_built_benchmark_is_checked():
+    built = sorted(p.name for p in paths.bin_dir().glob("bench-*"))
+    if not built:
+        pytest.skip(f"no bench-* in {paths.bin_dir()}")
+    assert set(built) <= set(BENCH_FLAGS), f"not in BENCH_FLAGS: {sorted(set(built) - set(BENCH_FLAGS))}"
+
+
+@pytest.mark.parametrize("name", BENCHES)
+def test_bench_version(name):
+    r = run(name, "--version")
+    assert r.returncode == 0, r.stderr
+    assert re.fullmatch(rf"{name} {re.escape(paths.version()['reflex'])} \(git [0-9a-z-]+\)\n", r.stdout), r.stdout
+
+
+@pytest.mark.parametrize("name", BENCHES)
+def test_bench_help_says_what_it_measures_its_flags_and_the_exit_codes(name):
+    r = run(name, "--help")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"Usage: {name} [options]"), r.stdout[:200]
+    # a paragraph on what it measures between the usage line and the options
+    about = r.stdout.split("\n\n")[1]
+    assert not about.startswith("Options") and len(about) > 80, about
+    assert "--flag VALUE and --flag=VALUE alike" in r.stdout
+    assert EXIT_TABLE in r.stdout and "  2  refused before any work" in r.stdout
+    for flag in ["--help", "--version", *BENCH_FLAGS[name]]:
+        assert f"  {flag}" in r.stdout, f"{name} --help does not list {flag}:\n{r.stdout}"
+    assert r.stderr == ""

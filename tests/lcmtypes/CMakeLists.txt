@@ -13,7 +13,7 @@ set(REFLEX_FUZZ_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all
 add_executable(bench-fuzz fuzz_decoders.cpp ${CMAKE_SOURCE_DIR}/services/common/src/log_reader.cpp)
 target_include_directories(bench-fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                            ${CMAKE_SOURCE_DIR}/services/common/include)
-target_link_libraries(bench-fuzz PRIVATE reflex_lcmtypes reflex_cli)  # generated headers only; the parser
+target_link_libraries(bench-fuzz PRIVATE reflex_lcmtypes reflex_cli)  # generated headers only, and the flag parser
 target_compile_options(bench-fuzz PRIVATE ${REFLEX_FUZZ_SANITIZE} -O1 -g)
 target_link_options(bench-fuzz PRIVATE ${REFLEX_FUZZ_SANITIZE})
 
