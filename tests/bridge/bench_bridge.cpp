@@ -112,8 +112,8 @@ int main(int argc, char** argv) {
       "(no LCM) and, per placement, channel filter, idle polling, substeps and sim profile, the\n"
       "real-time factor (sample time / wall time; goal >= 20x). With --out DIR, every sample's\n"
       "latency goes to DIR/latencies.csv: the in-process sample cost and the lockstep cycle seen by\n"
-      "the peer (its answer to sample k published -> sample k+1 received: both LCM hops and the\n"
-      "bridge's step).");
+      "the peer (its answer to sample k published -> sample k+1 received: both LCM hops and what of\n"
+      "the bridge's step has not overlapped the round trip; the peer's own answer time is not in it).");
   p.text("scenario", "FILE", "the scenario the bridge runs (default config/scenarios/contact_free_rectangle.yaml)", &scen)
       .number("seconds", "S", "sample time of each lockstep run (default 4)", &dur, 0.1, 3600)
       .integer("repeats", "N", "lockstep runs per configuration; the median is printed (default 3)", &repeats, 1, 99)
@@ -211,7 +211,9 @@ int main(int argc, char** argv) {
     for (int rep = 0; rep < repeats; ++rep) {
       reflex::bridge_test::EchoPeer peer("", true);
       // The lockstep cycle: the peer's answer to sample k published (`after`) -> sample k+1
-      // received (`hook`, before its answer). No entry for the first sample (start-up).
+      // received (`hook`, before its answer). No entry for the first sample (start-up). The bridge
+      // publishes sample k+1 as soon as answer k is in if its substeps of k are done (they run
+      // during the round trip), so the cycle can be as short as the two hops.
       std::int64_t answered_ns = -1;
       if (keep) {
         std::vector<double>* cycle = &series.back().us;

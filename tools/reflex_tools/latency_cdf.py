@@ -63,10 +63,14 @@ def figure(series: dict[str, list[float]], path, title: str = "per-sample latenc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for name, v in series.items():
+    # tall enough for a legend below the axes (one line per series): no curve hidden under it
+    fig, ax = plt.subplots(figsize=(9, 4.5 + 0.16 * len(series)))
+    colours = plt.get_cmap("tab20").colors
+    styles = ["-", "--", ":", "-."]  # a new style each time the 20 colours wrap
+    for i, (name, v) in enumerate(series.items()):
         x, y = ecdf(v)
-        ax.plot(x, y, lw=1.2, label=f"{name} (n {len(v)}, p99 {metrics.percentiles(v)['p99_us']:.0f} us)")
+        ax.plot(x, y, lw=1.2, color=colours[i % len(colours)], ls=styles[(i // len(colours)) % len(styles)],
+                label=f"{name} (n {len(v)}, p99 {metrics.percentiles(v)['p99_us']:.0f} us)")
     if goal_us is not None:
         ax.axvline(goal_us, color="k", ls="--", lw=0.8, label=f"goal {goal_us:g} us")
     ax.axhline(0.99, color="grey", ls=":", lw=0.8)
@@ -75,7 +79,7 @@ def figure(series: dict[str, list[float]], path, title: str = "per-sample latenc
     ax.set_ylabel("fraction of samples")
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=6, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=1, frameon=False)
     return atomic.finish_figure(fig, path, dpi=120)
 
 
