@@ -42,7 +42,6 @@ def _summaries_match_schema(tmp_path_factory):
         if _checked.get(p) == m:
             continue
         _checked[p] = m
-        # replay.json may hold Infinity (no common samples): its values are checked, not its syntax
-        problems += schema.check_file(p, strict_json=p.name != "replay.json")
+        problems += schema.check_file(p)
     if problems:
         pytest.fail("summaries that do not match docs/schema/:\n" + "\n".join(problems[:20]), pytrace=False)

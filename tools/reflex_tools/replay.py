@@ -106,7 +106,12 @@ def compare(orig, rep) -> dict:
         n_common_min = len(common) if n_common_min is None else min(n_common_min, len(common))
         if d > TOL or nan_mismatch or len(common) != len(a.seq):
             res["ok"] = False
-    res["max_wrench_diff"] = worst
+    # JSON has no Infinity: a method missing from the replay, or one without a common sample,
+    # makes the difference undefined (null), and ok is already False
+    res["max_wrench_diff"] = worst if np.isfinite(worst) else None
+    for m in res["methods"].values():
+        if "max_abs_diff" in m and not np.isfinite(m["max_abs_diff"]):
+            m["max_abs_diff"] = None
     # state estimate
     sa, sb = orig.state, rep.state
     common, ia, ib = np.intersect1d(sa["seq"], sb["seq"], return_indices=True)
@@ -263,7 +268,7 @@ def format_result(res: dict) -> str:
     for r in res["results"]:
         c = r["compare"]
         lines.append(f"  speed {r['speed']:g}: {'EQUAL' if r['equal'] else 'DIFFERENT'}  max |Δwrench| "
-                     f"{c['max_wrench_diff']:.3g}  events {len(c['events_replay'])}/{len(c['events_orig'])} "
+                     f"{'undefined' if c['max_wrench_diff'] is None else format(c['max_wrench_diff'], '.3g')}  events {len(c['events_replay'])}/{len(c['events_orig'])} "
                      f"{'same' if c['events_equal'] else 'differ'}  safety samples "
                      f"{c['safety_samples']['replay']}/{c['safety_samples']['orig']} "
                      f"{'same modes' if c['safety_equal'] else 'modes differ'}  wall {r['wall_s']:.1f} s"
