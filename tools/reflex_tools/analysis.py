@@ -16,7 +16,10 @@ Definitions (design.md "Message conventions", paper Sec. IV-C / V-C):
 - not evaluated: samples whose estimate is non-finite (the detector publishes NaN where the sample
   is no contact measurement: a sensor sample the estimator rejected, or braking on a stop the
   detector did not cause) are neither detections nor false positives; counted per method
-  (`not_evaluated`).
+  (`not_evaluated`);
+- missed contact: a scenario staging a contact (contact_class collision | clamping) whose truth
+  shows none is a failed run (`contact.missed`: the closest body, its clearance to the obstacle
+  and when, from the true poses; `reflex scenario run` exits 1, issue 20).
 """
 from __future__ import annotations
 
@@ -57,7 +60,9 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
         "contact": {"occurred": onset is not None, "onset_s": sections.to_s(onset), "bodies": contact.bodies,
                     "peak_force_n": sections.finite(contact.peak_n), "staged_class": staged,
                     "class_source": cls_source,
-                    "iso": body_regions.region_report(sections.finite(contact.peak_n), scenario_file, sets)},
+                    "iso": body_regions.region_report(sections.finite(contact.peak_n), scenario_file, sets),
+                    # a contact scenario without contact: how far it stayed (None: staged none or touched)
+                    "missed": sections.missed_contact(log, staged, contact, scenario, scenario_file, sets)},
         "methods": methods, "estimation": sections.estimation(log), "reaction": reaction,
         "isolation": sections.isolation(log, onset, contact.first_body, cls_truth),
         "pipeline": sections.pipeline(log, sf, mode, wall_s, duration_s),

@@ -121,6 +121,10 @@ def run_here(task: dict) -> dict:
             res["status"] = "failed"
             res["reason"] = _failure_reason(d, f"run exit status {s['run']['exit_status']}"
                                                + (f" ({s['run']['failure']})" if s["run"].get("failure") else ""))
+        elif s["run"].get("status") == "failed":
+            # the run ran but failed its scenario (a contact scenario without contact): its reason
+            res["status"] = "failed"
+            res["reason"] = (s["run"].get("failure") or "run failed")[:600]
         else:
             lg = _log_of(read, d / "run.lcmlog") or read_log(str(d / "run.lcmlog"), allow_truncated=True)
             res.update(_signals(lg, s, task, d))

@@ -41,6 +41,13 @@ MAX_SPEED_MPS = 1.0        # TrajectoryConfig defaults (scenario.h), used when a
 MAX_ACCEL_MPS2 = 5.0
 MAX_RATE_DPS = 60.0
 MAX_ANGACC_DPS2 = 600.0
+# After the predicted first touch a contact run needs time to show the reaction: detection within
+# tens of ms, the stop ~0.3 s (measured), then rest. TAIL_S is what `reflex scenario run` adds when
+# it derives a duration (the campaign's contact.tail_s default); MIN_TAIL_S the least it accepts
+# from an explicit duration_s (the campaign's smallest tail_s), below which the run would end
+# before the contact is detected.
+TAIL_S = 0.6
+MIN_TAIL_S = 0.1
 
 
 class GeometryError(ValueError):
@@ -329,3 +336,9 @@ def place_obstacle(doc, position: float, tol=0.01, iterations=8) -> tuple[np.nda
     if abs(cur.position - position) < tol:
         return o, cur
     raise GeometryError(f"contact_position {position:g} on {ref.body}: reached {cur.position:.3f} only")
+
+
+def move_end_s(doc) -> float:
+    """[s] sample time at which the scenario's p2p move ends (start dwell + the whole profile)."""
+    x0, x1 = _waypoints(doc)
+    return float((doc.get("trajectory") or {}).get("start_dwell_s", 0.0)) + move_time(doc, x0, x1, 1.0)

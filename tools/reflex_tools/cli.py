@@ -379,7 +379,9 @@ def _main(args) -> int:
 
                 for f in figures(str(Path(args.out) / "run.lcmlog"), args.out, summ):
                     print("figure:", f)
-            return 0 if summ["run"]["exit_status"] == 0 else 1
+            if summ["run"].get("status") == "failed" and summ["run"].get("failure"):
+                print(f"reflex scenario run: failed: {summ['run']['failure']}", file=sys.stderr)
+            return 1 if scenario.run_failed(summ) else 0
         from .suite import run_suite
 
         names = args.scenarios.split(",") if args.scenarios else None

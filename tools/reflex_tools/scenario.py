@@ -6,6 +6,7 @@ same messages apart from wall-clock stamps, docs/design.md "Transport inproc")."
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import sys
@@ -67,6 +68,83 @@ def scenario_duration(path: Path, sets=()) -> float | None:
     if isinstance(traj, dict) and isinstance(traj.get("duration_s"), (int, float)):
         return float(traj["duration_s"])
     return None
+
+
+CONTACT_CLASSES = ("collision", "clamping")   # contact_class of a scenario that stages a contact
+
+
+def contact_duration_sets(scen: Path, sets) -> tuple[list[str], dict | None]:
+    """A contact scenario's duration from its path (issue 20): (the --set to add, what it was
+    derived from). The time of first touch is predicted from the geometry (campaign_geometry:
+    the true robot's IK along the p2p move at the approach speed, with the run's --set overrides).
+    - an explicit --set duration_s shorter than first touch + MIN_TAIL_S is refused (SystemExit
+      naming the scenario file, the key, the needed and the given value); a long enough one is kept;
+    - otherwise the file's duration_s when it leaves MIN_TAIL_S after the first touch (its own
+      runs stay as they were), else first touch + TAIL_S: a slower approach or another obstacle
+      (`--set approach_speed_mps=0.2` on link1_collision: 1.846 s, not the file's 1.2 s) still
+      reaches the contact;
+    - no touch predicted along the move (obstacle out of reach or disabled): the move's end +
+      TAIL_S (at least the file's value); the analysis then fails the run as a missed contact.
+    Scenarios that stage no contact, other trajectories than p2p, and moves that leave the
+    workspace (the bridge refuses those itself, with its reason) are left as they are.
+    Here and not in the C++ loader: the prediction is campaign_geometry's (the one the campaign
+    plans its contact positions with), the derived duration goes to the bridge as an ordinary
+    --set and is recorded in summary.json's run.sets, so a replay or a reader sees exactly it."""
+    from . import campaign_geometry as geo
+
+    try:
+        doc = geo.apply_sets(yaml.safe_load(Path(scen).read_text()) or {}, sets)
+    except (OSError, yaml.YAMLError, ValueError):
+        return [], None   # the bridge reports an unreadable scenario or override itself
+    if not isinstance(doc, dict) or doc.get("contact_class") not in CONTACT_CLASSES:
+        return [], None
+    given = _set_value(sets, "duration_s")
+    try:
+        if not (doc.get("obstacle") or {}).get("enabled", False):
+            raise geo.GeometryError("obstacle.enabled is false")
+        touch = geo.first_touch(doc)
+    except geo.Unreachable:
+        return [], None
+    except geo.GeometryError as e:
+        if "p2p" in str(e) or "waypoints" in str(e):
+            return [], None   # not a single p2p move: the file's duration
+        if given is not None:
+            return [], {"predicted_touch_s": None, "note": str(e)}
+        try:
+            end = geo.move_end_s(doc)
+        except (geo.GeometryError, TypeError, ValueError):
+            return [], None
+        file_dur = _number(doc.get("duration_s"))
+        dur = max(file_dur or 0.0, math.ceil(1e3 * (end + geo.TAIL_S)) / 1e3)
+        return [f"duration_s={dur:g}"], {"predicted_touch_s": None, "note": str(e), "duration_s": dur}
+    except (KeyError, TypeError, ValueError):
+        return [], None   # the bridge names a malformed key itself
+    needed = touch.t_s + geo.MIN_TAIL_S
+    info = {"predicted_touch_s": round(touch.t_s, 4), "predicted_body": touch.body}
+    if given is not None:
+        g = _number(given)
+        if g is not None and g < needed - 5e-4:   # the campaign rounds its durations to 1 ms
+            raise SystemExit(
+                f"reflex scenario run: {scen}: key 'duration_s' (--set duration_s={given}): expected at least "
+                f"{needed:.3f} s for this path (first touch of {touch.body} predicted at t = {touch.t_s:.3f} s "
+                f"+ {geo.MIN_TAIL_S:g} s to react), got {g:g} s; leave duration_s out to have it derived")
+        info["duration_s"] = g
+        return [], info
+    file_dur = _number(doc.get("duration_s"))
+    if file_dur is not None and file_dur >= needed:
+        info["duration_s"] = file_dur   # the file's own value suffices for this path: its runs unchanged
+        return [], info
+    dur = math.ceil(1e3 * (touch.t_s + geo.TAIL_S)) / 1e3
+    info["duration_s"] = dur
+    info["lengthened_from_s"] = file_dur
+    return [f"duration_s={dur:g}"], info
+
+
+def _number(v):
+    try:
+        return float(v) if v is not None and not isinstance(v, bool) else None
+    except (TypeError, ValueError):
+        return None
 
 
 def scenario_seed(path: Path, seed):
@@ -388,7 +466,8 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     if not url:
         raise SystemExit("reflex scenario run: not isolated and no LCM_DEFAULT_URL set")
     write_pidfile(out / "netns.pid")
-    sets = list(sets) + bridge_sets(parse_faults(faults))
+    dur_sets, dur_info = contact_duration_sets(scen, sets)
+    sets = list(sets) + dur_sets + bridge_sets(parse_faults(faults))
     specs = build_specs(scen, out, mode, seed, sets, detector_config, svc_sets or {}, spy,
                         with_url_opts(url, LOGGER_URL_OPTS), robot=robot, estimator_config=estimator_config,
                         backend=backend, hardware=hardware, bus_args=bus_args)
@@ -465,8 +544,32 @@ def run_scenario(name: str, out: str | Path, seed=None, sets=(), mode: str = "lo
     summary["record"] = record_summary(log_path)
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))
+    judge_contact(summary, dur_info)
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def judge_contact(summary: dict, dur_info: dict | None) -> None:
+    """summary.json's run.status: "failed" when the process failed (exit status != 0) or when a
+    contact scenario made no contact (contact.missed; its reason becomes run.failure, after any
+    failure already there), else "ok". run.duration: how the duration followed from the path."""
+    run = summary["run"]
+    run["duration"] = dur_info
+    missed = (summary.get("contact") or {}).get("missed")
+    if missed:
+        reason = missed["reason"]
+        if dur_info and dur_info.get("predicted_touch_s") is not None:
+            reason += f"; the geometry predicted {dur_info['predicted_body']} at t = {dur_info['predicted_touch_s']:.3f} s"
+        elif dur_info and dur_info.get("note"):
+            reason += f"; the geometry predicted no touch ({dur_info['note']})"
+        run["failure"] = f"{run['failure']}; {reason}" if run.get("failure") else reason
+    run["status"] = "failed" if run["exit_status"] != 0 or missed else "ok"
+
+
+def run_failed(summary: dict) -> bool:
+    """A failed run: the process failed or the contact scenario made no contact (judge_contact)."""
+    run = summary.get("run") or {}
+    return run.get("status") == "failed" or run.get("exit_status", 0) != 0
 
 
 def inproc_exe() -> Path:
@@ -539,7 +642,8 @@ def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lock
     out.mkdir(parents=True, exist_ok=True)
     scen = scenario_path(name)
     seed = scenario_seed(scen, seed)
-    sets = list(sets) + bridge_sets(plan_faults)
+    dur_sets, dur_info = contact_duration_sets(scen, sets)
+    sets = list(sets) + dur_sets + bridge_sets(plan_faults)
     cmd = inproc_command(scen, out, mode, seed, sets, detector_config, svc_sets or {}, robot=robot,
                          estimator_config=estimator_config)
     log_path = out / "run.lcmlog"
@@ -590,6 +694,7 @@ def run_inproc(name: str, out: str | Path, seed=None, sets=(), mode: str = "lock
     summary["record"] = record_summary(log_path, recorder="reflex-inproc")
     if plan.faults:
         summary["faults"] = plan.evaluate(summary, str(log_path))
+    judge_contact(summary, dur_info)
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 

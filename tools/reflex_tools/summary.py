@@ -276,3 +276,55 @@ def integrity(log: Log, sf: dict) -> dict:
                        "overruns": v.get("overruns"), "cycle_time_us_max": v.get("cycle_time_us_max")}
                    for k, v in log.status.items()},
     }
+
+
+def missed_contact(log: Log, staged: str | None, contact: TruthContact, scenario: str, scenario_file,
+                   sets=()) -> dict | None:
+    """A contact scenario (contact_class collision | clamping) whose truth shows no contact is a
+    failed run (issue 20): how far the robot stayed from the obstacle, from the true platform poses
+    of the log and the scenario's geometry (its file with the run's --set overrides: obstacle,
+    true-robot file, body radii; the bodies' segments by the true robot's IK, campaign_geometry).
+    None when the scenario stages no contact or the contact happened."""
+    if staged not in ("collision", "clamping") or contact.onset_us is not None:
+        return None
+    from . import campaign_geometry as geo
+
+    out = {"closest_body": None, "clearance_mm": None, "closest_s": None, "end_s": None,
+           "speed_at_end_mps": None, "reason": ""}
+    tr = log.truth
+    where = ""
+    if len(tr.get("seq", [])) and "x" in tr:
+        x = np.asarray(tr["x"], float).reshape(-1, 3)
+        u = np.asarray(tr["utime"], np.int64)
+        out["end_s"] = to_s(int(u[-1]))
+        xd = np.asarray(tr["xd"], float).reshape(-1, 3)[-1]
+        out["speed_at_end_mps"] = finite(float(np.hypot(xd[0], xd[1])))
+        try:
+            doc = geo.apply_sets(yaml.safe_load(Path(scenario_file).read_text()) or {}, sets)
+            ob = doc.get("obstacle") or {}
+            if not ob.get("enabled", False):   # the bridge's default: no obstacle
+                raise ValueError("obstacle.enabled is false")
+            o = np.array(ob["position_m"], float)
+            r_ob = float(ob.get("radius_m", 0.05))
+            rad = geo.radii(doc)
+            chains, _ = geo.load_robot(doc.get("robot", "config/robots/imes_bench_sim.yaml"))
+            best = (np.inf, None, None)
+            idx = np.unique(np.r_[np.arange(0, len(x), 5), len(x) - 1])   # every 5th sample and the last
+            for i in idx:
+                segs = geo.bodies_at(chains, x[i])
+                for name, (P0, P1) in (segs or {}).items():
+                    gap = geo.closest(P0, P1, o)[1] - r_ob - rad["platform" if name == "platform" else name[-5:]]
+                    if gap < best[0]:
+                        best = (gap, name, int(u[i]))
+            if best[1] is not None:
+                out.update(closest_body=best[1], clearance_mm=finite(1e3 * best[0]), closest_s=to_s(best[2]))
+                still = (out["speed_at_end_mps"] or 0.0) > 0.01
+                where = (f": {best[1]} came no closer than {1e3 * best[0]:.0f} mm to the obstacle "
+                         f"(at t = {best[2] / 1e6:.2f} s; the run ended at t = {u[-1] / 1e6:.2f} s with the "
+                         + ("platform still moving" if still else "platform at rest") + ")")
+        except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as e:
+            where = f" (the distance to the obstacle is not known: {e})"
+    else:
+        where = " (the log has no ground truth)"
+    out["reason"] = f"contact scenario {scenario or '(unnamed)'} ({staged}) made no contact{where}"
+    return out
