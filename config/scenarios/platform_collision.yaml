@@ -5,7 +5,7 @@
 # with --set key=value.
 seed: 1
 contact_class: collision  # the contact this scenario stages (ground truth of the analysis)
-duration_s: 1.2
+duration_s: 1.2   # kept by reflex scenario run if >= first touch + 0.1 s, else first touch + 0.6 s (docs/campaigns.md)
 robot: config/robots/imes_bench_sim.yaml
 approach_speed_mps: 0.45          # p2p cruise speed at contact (paper: 0.45 m/s)
 watchdog_ms: 10
