@@ -211,3 +211,48 @@ def test_contact_class_none_and_bad_values(step, tmp_path):
     with pytest.raises(InputError, match=r"bad.yaml: key 'contact_class': expected one of none, collision, "
                                          r"clamping, got 'pinch'"):
         analysis.analyse(path, scenario="bad", scenario_file=f)
+
+
+def test_staged_contact_without_contact_is_a_missed_contact(tmp_path):
+    """A scenario staging a contact whose truth shows none: contact.missed with its reason (issue
+    20); with a contact (the step log) or staging none, missed is null. The synthetic platform
+    rests at the origin: its disc (0.13 m) stays 0.5 - 0.13 - 0.04 = 0.33 m from an obstacle at
+    (0.5, 0) of radius 0.04 m."""
+    p = tmp_path / "free.lcmlog"
+    synth.write_step_log(str(p), onset_k=10**6)   # contact never starts
+    obstacle = "obstacle: {enabled: true, position_m: [0.5, 0.0], radius_m: 0.04}\n"
+    f = _scenario(tmp_path, "staged", "contact_class: collision\n" + obstacle)
+    s = analysis.analyse(str(p), scenario="staged", scenario_file=f)
+    m = s["contact"]["missed"]
+    assert m is not None and m["reason"].startswith("contact scenario staged (collision) made no contact")
+    assert analysis.validate_summary(s) == []
+    # the synthetic truth holds one pose (the origin): the least gap over the bodies there, by the
+    # true robot's IK; the platform's own gap is the known 330 mm, a link comes closer
+    from reflex_tools import campaign_geometry as geo
+
+    log = read_log(str(p))
+    assert np.allclose(log.truth["x"], 0.0)
+    chains, _ = geo.load_robot("config/robots/imes_bench_sim.yaml")
+    rad = geo.radii({})
+    gaps = {n: geo.closest(P0, P1, np.array([0.5, 0.0]))[1] - 0.04 - rad["platform" if n == "platform" else n[-5:]]
+            for n, (P0, P1) in geo.bodies_at(chains, np.zeros(3)).items()}
+    assert gaps["platform"] == pytest.approx(0.33, abs=1e-12)
+    body = min(gaps, key=gaps.get)
+    assert m["closest_body"] == body and m["clearance_mm"] == pytest.approx(1e3 * gaps[body], abs=1e-6)
+    assert m["clearance_mm"] < 330.0 and "platform still moving" in m["reason"]   # synthetic xd = 0.3 m/s
+    bad = json.loads(json.dumps(s))
+    bad["contact"]["missed"]["reason"] = ""
+    assert "contact.missed.reason: expected the reason of the failed run" in analysis.validate_summary(bad)
+    # staging none: no verdict
+    f = _scenario(tmp_path, "free", "contact_class: none\n" + obstacle)
+    assert analysis.analyse(str(p), scenario="free", scenario_file=f)["contact"]["missed"] is None
+    # no obstacle in the sim: the reason says why the distance is unknown
+    f = _scenario(tmp_path, "noob", "contact_class: clamping\n")
+    m = analysis.analyse(str(p), scenario="noob", scenario_file=f)["contact"]["missed"]
+    assert "made no contact (the distance to the obstacle is not known: obstacle.enabled is false)" in m["reason"]
+
+
+def test_contact_run_has_no_missed_contact(step, tmp_path):
+    path, _ = step
+    f = _scenario(tmp_path, "synthetic", "contact_class: collision\n")
+    assert analysis.analyse(path, scenario="synthetic", scenario_file=f)["contact"]["missed"] is None

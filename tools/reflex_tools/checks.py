@@ -9,7 +9,9 @@ METHODS = detector_methods()  # from config/detector.yaml (methods.py)
 SUMMARY_SCHEMA = {
     "scenario": str, "seed": (int, type(None)), "duration_s": float, "samples": int,
     "contact": {"occurred": bool, "onset_s": (float, type(None)), "bodies": list,
-                "peak_force_n": float},
+                "peak_force_n": float,
+                # a contact scenario without contact (issue 20): closest body, clearance, reason
+                "missed": (dict, type(None))},
     "methods": dict,
     "estimation": {"ekf": {"nrmse": list, "snr_db": list}, "numeric": {"nrmse": list, "snr_db": list}},
     "reaction": {"triggered": bool, "trigger_s": (float, type(None)), "stopped_s": (float, type(None)),
@@ -54,6 +56,9 @@ def validate_summary(s: dict) -> list[str]:
         thr = s["methods"][m].get("threshold")
         if isinstance(thr, list) and len(thr) != 3:
             errs.append(f"methods.{m}.threshold: expected 3 values")
+    missed = s.get("contact", {}).get("missed")
+    if isinstance(missed, dict) and not (isinstance(missed.get("reason"), str) and missed["reason"]):
+        errs.append("contact.missed.reason: expected the reason of the failed run")
     for e in ("ekf", "numeric"):
         est = s.get("estimation", {}).get(e, {})
         for k in ("nrmse", "snr_db"):
