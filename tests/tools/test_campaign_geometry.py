@@ -22,7 +22,7 @@ def test_contact_position_moves_along_the_body(name):
         # independent check of the touch: the obstacle is at contact distance from the body's
         # segment at the pose found, and clear of every body a little earlier on the path
         chains, _ = geo.load_robot(doc["robot"])
-        x0, x1 = geo._waypoints(doc)
+        x0, x1 = geo.waypoints(doc)
         r = geo.radii(doc)
         seg = geo.bodies_at(chains, t.pose)[t.body]
         rb = r["platform" if t.body == "platform" else t.body[-5:]]

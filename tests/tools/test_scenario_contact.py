@@ -31,7 +31,7 @@ def test_slow_approach_lengthens_the_run_to_reach_the_contact():
     # the same touch time from the move profile directly: dwell + time to the touching fraction
     doc = geo.apply_sets(yaml.safe_load(L1.read_text()), ["approach_speed_mps=0.2"])
     t = geo.first_touch(doc)
-    x0, x1 = geo._waypoints(doc)
+    x0, x1 = geo.waypoints(doc)
     assert touch == pytest.approx(0.2 + geo.move_time(doc, x0, x1, t.path_s), abs=1e-3)
     # the cruise at 0.2 m/s: a quarter of the speed takes longer than at 0.45 m/s
     _, fast = scenario.contact_duration_sets(L1, [])
@@ -106,7 +106,7 @@ def test_contact_scenario_without_contact_fails_with_the_reason(tmp_path):
     doc = geo.apply_sets(yaml.safe_load(L1.read_text()), [OUT_OF_REACH])
     chains, _ = geo.load_robot(doc["robot"])
     o = np.array(doc["obstacle"]["position_m"])
-    x0, x1 = geo._waypoints(doc)
+    x0, x1 = geo.waypoints(doc)
     gap = min(geo.closest(*geo.bodies_at(chains, x0 + f * (x1 - x0))["chain1_link1"], o)[1]
               for f in np.linspace(0, 1, 401)) - doc["obstacle"]["radius_m"] - geo.LINK1_RADIUS_M
     assert gap > 0.03 and abs(m["clearance_mm"] - 1e3 * gap) < 3.0, (m, gap)

@@ -165,7 +165,7 @@ class Touch:
     pose: np.ndarray   # platform pose at first touch
 
 
-def _waypoints(doc):
+def waypoints(doc):
     tr = doc.get("trajectory") or {}
     if tr.get("type") != "p2p":
         raise GeometryError(f"trajectory.type {tr.get('type')!r}: the contact position is derived for p2p moves only")
@@ -265,7 +265,7 @@ def first_touch(doc, obstacle_xy=None, n=400) -> Touch:
     o = np.array(obstacle_xy if obstacle_xy is not None else ob.get("position_m"), float)
     r_ob = float(ob.get("radius_m", 0.05))
     rad = radii(doc)
-    x0, x1 = _waypoints(doc)
+    x0, x1 = waypoints(doc)
 
     def hit(s):
         x = x0 + s * (x1 - x0)
@@ -312,7 +312,7 @@ def place_obstacle(doc, position: float, tol=0.01, iterations=8) -> tuple[np.nda
     if ref.body == "platform":
         if not 0.025 <= position <= 0.975:
             raise GeometryError(f"contact_position {position:g} on the platform: expected a rim position in [0.025, 0.975]")
-        x0, x1 = _waypoints(doc)
+        x0, x1 = waypoints(doc)
         d = (x1 - x0)[:2]
         u = d / np.linalg.norm(d)
         nrm = np.array([-u[1], u[0]])
@@ -340,5 +340,5 @@ def place_obstacle(doc, position: float, tol=0.01, iterations=8) -> tuple[np.nda
 
 def move_end_s(doc) -> float:
     """[s] sample time at which the scenario's p2p move ends (start dwell + the whole profile)."""
-    x0, x1 = _waypoints(doc)
+    x0, x1 = waypoints(doc)
     return float((doc.get("trajectory") or {}).get("start_dwell_s", 0.0)) + move_time(doc, x0, x1, 1.0)

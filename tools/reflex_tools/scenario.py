@@ -100,14 +100,16 @@ def contact_duration_sets(scen: Path, sets) -> tuple[list[str], dict | None]:
         return [], None
     given = _set_value(sets, "duration_s")
     try:
+        geo.waypoints(doc)
+    except (geo.GeometryError, TypeError, ValueError):
+        return [], None   # not one p2p move: the file's duration (the bridge checks the keys)
+    try:
         if not (doc.get("obstacle") or {}).get("enabled", False):
             raise geo.GeometryError("obstacle.enabled is false")
         touch = geo.first_touch(doc)
     except geo.Unreachable:
         return [], None
     except geo.GeometryError as e:
-        if "p2p" in str(e) or "waypoints" in str(e):
-            return [], None   # not a single p2p move: the file's duration
         if given is not None:
             return [], {"predicted_touch_s": None, "note": str(e)}
         try:
