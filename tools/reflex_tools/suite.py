@@ -210,8 +210,12 @@ def run_suite(out, seeds: int = 1, mode: str = "lockstep", scenarios=None, sets=
                         "holdout": [str(d) for d, _ in runs["holdout"]],
                         "contact": {k: [str(d) for d, _ in v] for k, v in runs["contact"].items()}}}
     (out / "suite.json").write_text(json.dumps(summary, indent=2) + "\n")
-    ok = not missing and all(s["run"]["exit_status"] == 0 for _, s in runs["free"] + runs["holdout"]) and all(
-        s["run"]["exit_status"] == 0 for v in runs["contact"].values() for _, s in v)
+    # a run ended normally: exit 0 and not marked failed (a contact scenario that made no contact)
+    def ended_ok(s):
+        return s["run"]["exit_status"] == 0 and s["run"].get("status") != "failed"
+
+    ok = not missing and all(ended_ok(s) for _, s in runs["free"] + runs["holdout"]) and all(
+        ended_ok(s) for v in runs["contact"].values() for _, s in v)
     return {"ok": ok, "report": out / "report.md", "markdown": md, "checks": checks, "runs": runs,
             "thresholds": thr_all}
 
