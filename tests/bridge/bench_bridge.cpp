@@ -19,17 +19,14 @@
 
 #include "bridge.h"
 #include "closed_loop.h"
+#include "bench_clock.h"
 #include "cpu_affinity.h"
 #include "echo_peer.h"
 #include "reflex/config/robot_yaml.h"
 #include "reflex/service/cli.h"
 
 namespace {
-std::int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
+using reflex::bench::mono_ns;
 
 // Per-sample latencies of one series (a CDF curve), written as "series,sample,latency_us" rows
 // (the series quoted: its name has commas).

@@ -23,16 +23,13 @@
 #include <string>
 #include <vector>
 
+#include "bench_clock.h"
 #include "cpu_affinity.h"
 #include "reflex/service/cli.h"
 
 namespace {
 
-std::int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
+using reflex::bench::mono_ns;
 
 struct Placement {
   bool one_cpu = false;

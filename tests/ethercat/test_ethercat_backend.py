@@ -127,8 +127,11 @@ def test_contact_scenario_same_as_sim(bus, tmp_path, name):
 
 
 def _drill(tmp_path, *extra, check=True):
+    # platform_collision's motion, but a fault drill: the robot stops before the obstacle, so the
+    # run declares no contact (a contact scenario that makes none is a failed run)
     out = tmp_path / "drill"
-    r = run("platform_collision", out, "--backend", "ethercat", "--set", "duration_s=0.7", *extra, check=check)
+    r = run("platform_collision", out, "--backend", "ethercat", "--set", "duration_s=0.7",
+            "--set", "contact_class=none", *extra, check=check)
     return out, r
 
 
@@ -143,14 +146,20 @@ def _fault_end(out, reason_re, state="FAULT"):
     return s
 
 
+def _stops_after(out, reason_re, command):
+    """The drill ended in the bridge's fault (reason_re): the emulator's record of the command (the
+    sample k0 and frame it ran at) and the drives' quick stops."""
+    _fault_end(out, reason_re)
+    (_, k0, rx0), = [c for c in commands(out) if c[0].split()[0] == command]
+    return k0, rx0, quick_stops(out)
+
+
 # Once seen failing in a busy full suite (no frame after the link returned): the emulator's poll
 # loop spun on the socket's pending ENETDOWN at SCHED_FIFO above the bridge, which starved the
 # bridge when both were on the pipeline's CPU (docs/ethercat.md, "Findings"); fixed in the emulator.
 def test_link_down(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:link-down 100")
-    _fault_end(out, r"backend ethercat fault .*(frames lost in a row|EtherCAT watchdog)")
-    (cmd, k0, rx0), = [c for c in commands(out) if c[0].startswith("link-down")]
-    qs = quick_stops(out)
+    k0, _, qs = _stops_after(out, r"backend ethercat fault .*(frames lost in a row|EtherCAT watchdog)", "link-down")
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
     # no frame reaches the world while the link is down; the first ones after it carry the stop
     assert all(k0 <= k <= k0 + 2 for _, k, _, _ in qs), (k0, qs)
@@ -163,10 +172,8 @@ def test_slave_leaves_op(bus, tmp_path, state):
     # in every frame shows it; in PRE-OP the counter is short as well, the AL status names it first
     out, _ = _drill(tmp_path, "--bus-fault", f"300:leave-op 2 {state}")
     name = {"safeop": "SAFE-OP", "preop": "PRE-OP"}[state]
-    _fault_end(out, rf"backend ethercat fault .*drive2 \(position 2\) left OP: AL state {name} with the error flag, "
-                    r"AL status code 0x001b \(.*watchdog.*\)")
-    (cmd, k0, _), = [c for c in commands(out) if c[0].startswith("leave-op")]
-    qs = quick_stops(out)
+    k0, _, qs = _stops_after(out, rf"backend ethercat fault .*drive2 \(position 2\) left OP: AL state {name} with the "
+                                  r"error flag, AL status code 0x001b \(.*watchdog.*\)", "leave-op")
     # drive 2 takes no outputs out of OP (it holds them safe, no torque); the others get the quick
     # stop with the frame after the one that showed the fall-back
     assert {p for p, *_ in qs} == {1, 3}, qs
@@ -177,9 +184,8 @@ def test_five_frames_dropped(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:drop 5")
     # SOEM's blocking receive makes one lost frame cost 10-12 ms of wall time (docs/ethercat.md,
     # "Findings"), so the master's 10 ms wall watchdog may name it first
-    _fault_end(out, rf"backend ethercat fault .*({MAX_LOST} process-data frames lost in a row|EtherCAT watchdog)")
-    (cmd, k0, rx0), = [c for c in commands(out) if c[0].startswith("drop")]
-    qs = quick_stops(out)
+    k0, rx0, qs = _stops_after(out, rf"backend ethercat fault .*({MAX_LOST} process-data frames lost in a row|"
+                                     r"EtherCAT watchdog)", "drop")
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
     # the stop goes out with the frame after the MAX_LOST-th lost one; the emulator drops 5, so the
     # first it answers (the 6th after the command) carries it
@@ -189,9 +195,8 @@ def test_five_frames_dropped(bus, tmp_path):
 
 def test_drive_fault(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:fault 2")
-    _fault_end(out, r"backend ethercat fault .*drive2 \(position 2, joint 1\): drive (fault|fault reaction active)")
-    (cmd, k0, _), = [c for c in commands(out) if c[0].startswith("fault")]
-    qs = quick_stops(out)
+    k0, _, qs = _stops_after(out, r"backend ethercat fault .*drive2 \(position 2, joint 1\): drive "
+                                  r"(fault|fault reaction active)", "fault")
     assert {1, 3} <= {p for p, *_ in qs}, qs
     # the fault shows in the next frame, the quick stop goes out with the one after
     assert all(k <= k0 + 3 for _, k, _, _ in qs), (k0, qs)
@@ -211,9 +216,8 @@ def test_wrong_identity_refused_at_start(bus, tmp_path):
 
 def test_imu_counter_stall(bus, tmp_path):
     out, _ = _drill(tmp_path, "--bus-fault", "300:stall")
-    _fault_end(out, rf"backend ethercat fault .*IMU sample counter unchanged for {STALL_CYCLES} cycles")
-    (cmd, k0, _), = [c for c in commands(out) if c[0] == "stall"]
-    qs = quick_stops(out)
+    k0, _, qs = _stops_after(out, rf"backend ethercat fault .*IMU sample counter unchanged for {STALL_CYCLES} cycles",
+                             "stall")
     assert {p for p, *_ in qs} == {1, 2, 3}, qs
     assert all(k <= k0 + STALL_CYCLES + 2 for _, k, _, _ in qs), (k0, qs)
 

@@ -50,7 +50,7 @@ def analyse(log: Log | str, scenario: str = "", seed=None, thresholds: dict | No
     samples, duration_s = sections.extent(log)
     contact = sections.truth_contact(log.truth)
     onset = contact.onset_us
-    staged = sections.staged_contact_class(scenario_file)
+    staged = sections.staged_contact_class(scenario_file, sets)
     cls_truth, cls_source = sections.truth_class(contact, staged, scenario)
     methods = sections.method_results(log, METHODS, thresholds, onset)
     methods[ORACLE] = sections.oracle_result(log.truth, sections.oracle_threshold(log, thresholds), onset)

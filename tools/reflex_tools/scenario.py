@@ -222,13 +222,18 @@ class Progress:
             self.stream.flush()
 
 
-def recorder_exe() -> Path:
-    """reflex-record: from $REFLEX_BIN (with the services), else this repository's build."""
-    for cand in (bin_dir() / "reflex-record", REPO / "build" / "bin" / "reflex-record"):
+def program_exe(name: str) -> Path:
+    """A reflex program (reflex-record, reflex-inproc): from $REFLEX_BIN (with the services), else
+    this repository's build."""
+    for cand in (bin_dir() / name, REPO / "build" / "bin" / name):
         if os.access(cand, os.X_OK):
             return cand
-    raise SystemExit(f"reflex: reflex-record not found in {bin_dir()} nor {REPO / 'build' / 'bin'} "
+    raise SystemExit(f"reflex: {name} not found in {bin_dir()} nor {REPO / 'build' / 'bin'} "
                      "(build it: make build)")
+
+
+def recorder_exe() -> Path:
+    return program_exe("reflex-record")
 
 
 def recorder_name() -> str:
@@ -575,12 +580,7 @@ def run_failed(summary: dict) -> bool:
 
 
 def inproc_exe() -> Path:
-    """reflex-inproc: from $REFLEX_BIN (with the services), else this repository's build."""
-    for cand in (bin_dir() / "reflex-inproc", REPO / "build" / "bin" / "reflex-inproc"):
-        if os.access(cand, os.X_OK):
-            return cand
-    raise SystemExit(f"reflex: reflex-inproc not found in {bin_dir()} nor {REPO / 'build' / 'bin'} "
-                     "(build it: make build)")
+    return program_exe("reflex-inproc")
 
 
 def inproc_command(scen: Path, out: Path, mode: str, seed, sets, detector_config, svc_sets, robot=None,

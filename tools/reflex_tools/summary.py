@@ -198,9 +198,17 @@ def reaction(log: Log, onset_us) -> tuple[dict, dict]:
     return r, sf
 
 
-def staged_contact_class(scenario_file) -> str | None:
+def staged_contact_class(scenario_file, sets=()) -> str | None:
     """The scenario's own description of the contact it stages (key `contact_class`: none,
-    collision or clamping), None when the file has no such key (or there is no file)."""
+    collision or clamping; a `--set contact_class=...` of the run wins, as it does for the
+    bridge), None when the file has no such key (or there is no file)."""
+    for kv in reversed(list(sets or ())):
+        k, eq, v = str(kv).partition("=")
+        if eq and k.strip() == "contact_class":
+            v = v.strip()
+            if v not in CONTACT_CLASSES:
+                raise InputError(f"--set contact_class={v}: expected one of {', '.join(CONTACT_CLASSES)}")
+            return v
     if not scenario_file:
         return None
     p = Path(scenario_file)
