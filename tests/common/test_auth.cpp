@@ -8,8 +8,11 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <thread>
 
+#include "reflex/channels.h"
 #include "reflex/joints_t.hpp"
 #include "reflex/service/auth.h"
 #include "reflex/service/runtime.h"
@@ -103,6 +106,80 @@ TEST_CASE("auth: only the channel's source with the right key, once, in one sess
         Authenticator::kNoTrailer);
   CHECK(rx.count(Authenticator::kOk) == 2);
   CHECK(rx.rejected() == 8);  // replayed 1, bad MAC 4, wrong source 2, no trailer 1
+}
+
+TEST_CASE("allowed sources: the channel list's publisher column, as enforced before it", "[auth]") {
+  const auto b = [](Source s) { return 1u << static_cast<unsigned>(s); };
+  // What auth.cpp enforced by hand before the column existed (its if-chain, docs/security.md).
+  const std::map<std::string, std::uint32_t> before = {
+      {"REFLEX_JOINTS", b(Source::kBridge)},
+      {"REFLEX_IMU", b(Source::kBridge)},
+      {"REFLEX_TRUTH", b(Source::kBridge)},
+      {"REFLEX_STATE", b(Source::kEstimator)},
+      {"REFLEX_WRENCH", b(Source::kDetector)},
+      {"REFLEX_CONTACT", b(Source::kDetector)},
+      {"REFLEX_SAFETY", b(Source::kSafety)},
+      {"REFLEX_RESET", b(Source::kOperator)},
+      {"REFLEX_STATUS", b(Source::kBridge) | b(Source::kEstimator) | b(Source::kDetector) | b(Source::kSafety)},
+  };
+  std::map<std::string, std::uint32_t> now;
+  for (const auto& e : channel::kAll) now[e.channel] = allowed_sources(e.channel);
+  for (const auto& [ch, bits] : before) {
+    INFO(ch);
+    REQUIRE(now.count(ch) == 1);
+    CHECK(now.at(ch) == bits);
+  }
+  // Every channel of the list (a new one too): exactly its named publishers, by name.
+  for (const auto& e : channel::kAll) {
+    INFO(e.channel << " publishers " << e.publishers);
+    std::uint32_t bits = 0;
+    std::stringstream names(e.publishers);
+    for (std::string n; std::getline(names, n, ',');) {
+      Source s;
+      REQUIRE(source_from_name(n, &s));
+      bits |= b(s);
+    }
+    CHECK(allowed_sources(e.channel) == bits);
+    CHECK(e.sources == bits);
+  }
+  // Outside the list: nobody (dropped by an authenticating receiver).
+  CHECK(allowed_sources("REFLEX_BENCH") == 0u);
+  CHECK(allowed_sources("REFLEX_JOINTS_") == 0u);
+  CHECK(allowed_sources("") == 0u);
+}
+
+TEST_CASE("auth: on every channel of the list, its publishers pass and every other source is refused", "[auth]") {
+  const KeyFile keys = load_key_file(write_keys("every", kAll));
+  Authenticator rx(keys, Source::kNone);
+  std::size_t len = 0;
+  Source src = Source::kNone;
+  std::int64_t now = 0;
+  int refused = 0;
+  for (const auto& e : channel::kAll) {
+    const int slot = rx.channel_slot(e.channel);
+    for (int i = 1; i < kNumSources; ++i) {
+      const auto s = static_cast<Source>(i);
+      INFO(e.channel << " signed by " << source_name(s));
+      Authenticator tx(keys, s);
+      Msg m = signed_msg(tx, e.channel, "a body");
+      const bool listed = (allowed_sources(e.channel) >> i) & 1u;
+      const int v = rx.verify(slot, m.b.data(), m.n, now += 1000000, &len, &src);
+      if (listed) {
+        CHECK(v == Authenticator::kOk);
+        CHECK(src == s);
+      } else {
+        CHECK(v == Authenticator::kWrongSource);
+        ++refused;
+      }
+    }
+  }
+  CHECK(refused == channel::kCount * (kNumSources - 1) - [] {
+    int n = 0;
+    for (const auto& e : channel::kAll)
+      for (std::uint32_t x = e.sources; x != 0; x &= x - 1) ++n;
+    return n;
+  }());
+  CHECK(rx.count(Authenticator::kWrongSource) == refused);
 }
 
 TEST_CASE("auth: a second session is dropped and named; takeover after silence, never back", "[auth]") {

@@ -17,21 +17,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from .paths import (
-    CH_CONTACT, CH_IMU, CH_JOINTS, CH_RESET, CH_SAFETY, CH_STATE, CH_STATUS, CH_TRUTH, CH_WRENCH)
+from .paths import CHANNEL_PUBLISHERS, SOURCES
 
 MAGIC = b"RXA1"
 TRAILER = 48
 KEY_BYTES = 32
-SOURCES = ("none", "bridge", "estimator", "detector", "safety", "operator")
 PIPELINE_SOURCES = SOURCES[1:]
-# The one source allowed per channel (REFLEX_STATUS: any service).
-CHANNEL_SOURCES = {
-    CH_JOINTS: {"bridge"}, CH_IMU: {"bridge"}, CH_TRUTH: {"bridge"},
-    CH_STATE: {"estimator"}, CH_WRENCH: {"detector"}, CH_CONTACT: {"detector"},
-    CH_SAFETY: {"safety"}, CH_RESET: {"operator"},
-    CH_STATUS: {"bridge", "estimator", "detector", "safety"},
-}
+# The sources allowed per channel: the publisher column of lcmtypes/channels.txt (the C++
+# Authenticator reads the same column from the generated reflex/channels.h).
+CHANNEL_SOURCES = {chan: set(pubs) for chan, pubs in CHANNEL_PUBLISHERS.items()}
 
 
 class KeyError_(ValueError):

@@ -12,9 +12,14 @@ REPO = Path(os.environ.get("REFLEX_REPO", Path(__file__).resolve().parents[2]))
 CHANNELS_FILE = REPO / "lcmtypes" / "channels.txt"
 
 
-def read_channels(path: Path = CHANNELS_FILE) -> list[tuple[str, str, str]]:
-    """(name, channel, message type) of each line of lcmtypes/channels.txt, the one channel list
-    (the C++ side is generated from it at build time: reflex/channels.h)."""
+# The sources that sign messages, index = the trailer's source byte (reflex::service::Source,
+# auth.h); lcmtypes/channels.cmake writes the same list into reflex/channels.h (tests compare).
+SOURCES = ("none", "bridge", "estimator", "detector", "safety", "operator")
+
+
+def read_channels(path: Path = CHANNELS_FILE) -> list[tuple[str, str, str, tuple[str, ...]]]:
+    """(name, channel, message type, publishers) of each line of lcmtypes/channels.txt, the one
+    channel list (the C++ side is generated from it at build time: reflex/channels.h)."""
     out = []
     try:
         text = Path(path).read_text()
@@ -25,17 +30,26 @@ def read_channels(path: Path = CHANNELS_FILE) -> list[tuple[str, str, str]]:
         if not line or line.startswith("#"):
             continue
         parts = line.split()
-        if (len(parts) != 3 or not parts[1].startswith("REFLEX_") or not parts[2].endswith("_t")
+        if (len(parts) != 4 or not parts[1].startswith("REFLEX_") or not parts[2].endswith("_t")
                 or any(parts[0] == o[0] for o in out)):
-            raise SystemExit(f"{path}:{i}: expected `name REFLEX_CHANNEL type_t` (each name once), "
-                             f"got {line!r}")
-        out.append(tuple(parts))
+            raise SystemExit(f"{path}:{i}: expected `name REFLEX_CHANNEL type_t publisher[,publisher...]` "
+                             f"(each name once), got {line!r}")
+        pubs = tuple(parts[3].split(","))
+        for p in pubs:
+            if p not in SOURCES[1:]:
+                raise SystemExit(f"{path}:{i}: channel {parts[1]}: publisher {p!r}: expected one of "
+                                 f"{', '.join(SOURCES[1:])}")
+        if len(set(pubs)) != len(pubs):
+            raise SystemExit(f"{path}:{i}: channel {parts[1]}: a publisher twice in {parts[3]!r}")
+        out.append((parts[0], parts[1], parts[2], pubs))
     return out
 
 
 _CHANNEL_LIST = read_channels()
-CHANNELS = {name: chan for name, chan, _ in _CHANNEL_LIST}      # {"joints": "REFLEX_JOINTS", ...}
-CHANNEL_TYPES = {chan: typ for _, chan, typ in _CHANNEL_LIST}  # {"REFLEX_JOINTS": "joints_t", ...}
+CHANNELS = {name: chan for name, chan, _, _ in _CHANNEL_LIST}      # {"joints": "REFLEX_JOINTS", ...}
+CHANNEL_TYPES = {chan: typ for _, chan, typ, _ in _CHANNEL_LIST}  # {"REFLEX_JOINTS": "joints_t", ...}
+# Who may sign each channel: {"REFLEX_JOINTS": ("bridge",), ...} (auth.CHANNEL_SOURCES).
+CHANNEL_PUBLISHERS = {chan: pubs for _, chan, _, pubs in _CHANNEL_LIST}
 # CH_JOINTS, CH_IMU, ...: one per line of the list (adding a channel there adds its CH_ here).
 globals().update({f"CH_{name.upper()}": chan for name, chan in CHANNELS.items()})
 ISOLATED_URL = "udpm://239.255.76.67:7667?ttl=0"

@@ -9,13 +9,53 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "reflex/channels.h"
+
 namespace reflex::service {
 
 namespace {
 constexpr std::uint8_t kMagic[4] = {'R', 'X', 'A', '1'};
-const char* const kSourceNames[kNumSources] = {"none", "bridge", "estimator", "detector", "safety",
-                                               "operator"};
+constexpr const char* kSourceNames[kNumSources] = {"none", "bridge", "estimator", "detector", "safety",
+                                                   "operator"};
 constexpr std::uint32_t bit(Source s) { return 1u << static_cast<unsigned>(s); }
+
+// Who may publish on each channel is the publisher column of lcmtypes/channels.txt, turned into
+// bits by channels.cmake (reflex/channels.h). The compiler checks that table against this file's
+// enum: the same source names in the same order, and each entry's bits those of its names.
+constexpr bool same(const char* a, const char* b) {
+  while (*a != '\0' && *a == *b) ++a, ++b;
+  return *a == *b;
+}
+constexpr bool same_sources() {
+  if (channel::kNumSources != kNumSources) return false;
+  for (int i = 0; i < kNumSources; ++i)
+    if (!same(channel::kSourceNames[i], kSourceNames[i])) return false;
+  return true;
+}
+// "bridge,safety" -> bit(kBridge) | bit(kSafety); bit 0 (none) for a name that is no source.
+constexpr std::uint32_t bits_of(const char* list) {
+  std::uint32_t bits = 0;
+  while (*list != '\0') {
+    int n = 0;
+    while (list[n] != '\0' && list[n] != ',') ++n;
+    int found = 0;
+    for (int i = 1; i < kNumSources; ++i) {
+      int k = 0;
+      while (k < n && kSourceNames[i][k] == list[k]) ++k;
+      if (k == n && kSourceNames[i][n] == '\0') found = i;
+    }
+    bits |= 1u << found;
+    list += list[n] == ',' ? n + 1 : n;
+  }
+  return bits;
+}
+constexpr bool table_matches_names() {
+  for (const auto& e : channel::kAll)
+    if (e.sources == 0 || e.sources != bits_of(e.publishers) || (e.sources & 1u)) return false;
+  return true;
+}
+static_assert(same_sources(), "reflex/channels.h: kSourceNames differs from Source (lcmtypes/channels.cmake vs auth.h)");
+static_assert(table_matches_names(), "reflex/channels.h: a channel's source bits differ from its publisher names");
 
 void put_u64(std::uint8_t* p, std::uint64_t v) {
   for (int i = 0; i < 8; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));
@@ -54,14 +94,9 @@ bool source_from_name(const std::string& name, Source* out) {
 }
 
 std::uint32_t allowed_sources(const std::string& ch) {
-  if (ch == "REFLEX_JOINTS" || ch == "REFLEX_IMU" || ch == "REFLEX_TRUTH") return bit(Source::kBridge);
-  if (ch == "REFLEX_STATE") return bit(Source::kEstimator);
-  if (ch == "REFLEX_WRENCH" || ch == "REFLEX_CONTACT") return bit(Source::kDetector);
-  if (ch == "REFLEX_SAFETY") return bit(Source::kSafety);
-  if (ch == "REFLEX_RESET") return bit(Source::kOperator);
-  if (ch == "REFLEX_STATUS")
-    return bit(Source::kBridge) | bit(Source::kEstimator) | bit(Source::kDetector) |
-           bit(Source::kSafety);
+  // Start-up only (channel_slot keeps the bits per slot; verify() tests one bit per message).
+  for (const auto& e : channel::kAll)
+    if (ch == e.channel) return e.sources;
   return 0;
 }
 
@@ -146,7 +181,7 @@ int Authenticator::channel_slot(const std::string& channel) {
   Slot s;
   s.channel = channel;
   s.allowed = allowed_sources(channel);
-  s.takeover_us = channel == "REFLEX_RESET" ? 0 : keys_.takeover_us;
+  s.takeover_us = channel == service::channel::kReset ? 0 : keys_.takeover_us;
   slots_.push_back(s);
   return static_cast<int>(slots_.size() - 1);
 }

@@ -15,7 +15,7 @@
 //       32    16  mac: keyed BLAKE2b-128 (libsodium crypto_generichash) with the source's key over
 //                 channel name, one zero byte, the LCM-encoded message, trailer bytes 0..31
 //
-// A receiver accepts a message on a channel only from the channel's source (allowed_sources),
+// A receiver accepts a message on a channel only from the channel's sources (allowed_sources),
 // with a valid MAC under that source's key, a wall time within the window of its own clock, and
 // a counter above the last one of the session it follows. A second session of the same source
 // (a second publisher with the same key, or a replayed recording) is dropped and named in the
@@ -47,8 +47,9 @@ const char* source_name(Source s);
 // False if `name` is none of bridge, estimator, detector, safety, operator.
 bool source_from_name(const std::string& name, Source* out);
 
-// Bit (1 << Source) per source allowed to publish on `channel`; 0 for a channel outside the
-// pipeline (its messages are dropped by an authenticating receiver).
+// Bit (1 << Source) per source allowed to publish on `channel`: its publisher column in
+// lcmtypes/channels.txt (reflex/channels.h, kAll). 0 for a channel outside the list (its messages
+// are dropped by an authenticating receiver). A look-up in the table: called once per channel_slot.
 std::uint32_t allowed_sources(const std::string& channel);
 
 inline constexpr std::size_t kTrailerBytes = 48;
