@@ -161,7 +161,7 @@ TEST_CASE("auth: on every channel of the list, its publishers pass and every oth
       const auto s = static_cast<Source>(i);
       INFO(e.channel << " signed by " << source_name(s));
       Authenticator tx(keys, s);
-      Msg m = signed_msg(tx, e.channel, "a body");
+      Msg m = signed_msg(tx, e.channel, "a message body");
       const bool listed = (allowed_sources(e.channel) >> i) & 1u;
       const int v = rx.verify(slot, m.b.data(), m.n, now += 1000000, &len, &src);
       if (listed) {
