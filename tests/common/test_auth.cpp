@@ -143,9 +143,13 @@ TEST_CASE("allowed sources: the channel list's publisher column, as enforced bef
     CHECK(e.sources == bits);
   }
   // Outside the list: nobody (dropped by an authenticating receiver).
-  CHECK(allowed_sources("REFLEX_BENCH") == 0u);
-  CHECK(allowed_sources("REFLEX_JOINTS_") == 0u);
-  CHECK(allowed_sources("") == 0u);
+  for (const std::string ch : {"REFLEX_NOT_LISTED", "REFLEX_JOINTS_", "REFLEX_JOINT", "reflex_joints", ""}) {
+    INFO(ch);
+    bool listed = false;
+    for (const auto& e : channel::kAll) listed = listed || ch == e.channel;
+    REQUIRE_FALSE(listed);
+    CHECK(allowed_sources(ch) == 0u);
+  }
 }
 
 TEST_CASE("auth: on every channel of the list, its publishers pass and every other source is refused", "[auth]") {
