@@ -84,11 +84,7 @@ SafetyNode::SafetyNode(lcm::LCM& lcm, const core::SafetyConfig& cfg, bool lockst
 
 void SafetyNode::on_joints(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   reflex::joints_t j;
-  if (!service::decode(rbuf, j)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
+  if (!decoded(rbuf, j)) return;
   const std::int64_t now = service::mono_us();
   sm_.on_joints(j.seq, j.utime, now);
   // Held answers whose sample is here now, in seq order (early_ is kept sorted).
@@ -119,11 +115,7 @@ void SafetyNode::apply_wrench(const core::WrenchInput& w, std::int64_t now_us) {
 
 void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   reflex::wrench_t& w = wrench_msg_;
-  if (!service::decode(rbuf, w)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
+  if (!decoded(rbuf, w)) return;
   // The detector names its primary method (wrench_t.primary); its exceeded flags are the
   // detector's verdict (a non-finite component is flagged there too, core::exceeds).
   const int n = static_cast<int>(w.methods.size());
@@ -163,11 +155,7 @@ void SafetyNode::on_wrench(const lcm::ReceiveBuffer* rbuf, const std::string&) {
 
 void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   reflex::contact_t c;
-  if (!service::decode(rbuf, c)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
+  if (!decoded(rbuf, c)) return;
   core::ContactInput in;
   in.primary = c.primary;  // the detector's primary method (one config names it: the detector's)
   in.method = c.method;
@@ -189,15 +177,10 @@ void SafetyNode::on_contact(const lcm::ReceiveBuffer* rbuf, const std::string&) 
 
 void SafetyNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   reflex::status_t s;
-  if (!service::decode(rbuf, s)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
+  if (!decoded(rbuf, s)) return;
   if (s.service == "safety") return;
   if (!service::status_is_from(s.service)) {  // signed by another service than it names
-    ++malformed_;
-    status_.inc(c_malformed_);
+    count_malformed();
     return;
   }
   sm_.on_status(s.service, s.state, s.detail);
@@ -207,11 +190,7 @@ void SafetyNode::on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
 
 void SafetyNode::on_reset(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   reflex::reset_t r;
-  if (!service::decode(rbuf, r)) {
-    ++malformed_;
-    status_.inc(c_malformed_);
-    return;
-  }
+  if (!decoded(rbuf, r)) return;
   sm_.on_reset(r.operator_name, r.reason);
   update_status();
   // The reset's outcome goes out now, refused or not, with its reason.

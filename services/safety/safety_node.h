@@ -49,6 +49,18 @@ class SafetyNode {
   std::int64_t malformed() const { return malformed_; }
 
  private:
+  // A message that does not decode (or names another sender than the one that signed it) is
+  // counted and dropped, never used.
+  void count_malformed() {
+    ++malformed_;
+    status_.inc(c_malformed_);
+  }
+  template <class Msg>
+  bool decoded(const lcm::ReceiveBuffer* rbuf, Msg& m) {
+    if (service::decode(rbuf, m)) return true;
+    count_malformed();
+    return false;
+  }
   void publish(const core::SafetyCommand& c);
   void answer_due(std::int64_t now_mono_us);  // publishes what check_timeout says is due
   void update_status();

@@ -39,6 +39,18 @@ struct Emulator : testing::EmulatorProcess {
   } while (0)
 
 std::array<double, kNumDrives> all(double v) { return {v, v, v}; }
+
+// The emulator with its arguments and the master on the other end, brought up to OP, with the
+// drives asked to enable unless told otherwise (the cases' common start).
+struct Bus {
+  Emulator emu;
+  Master m;
+  explicit Bus(const std::vector<std::string>& emu_args, bool enable = true)
+      : emu(emu_args), m(load_hardware(kBench)) {
+    m.start("ecm0");
+    if (enable) m.request(DriveRequest::Enable);
+  }
+};
 }  // namespace
 
 TEST_CASE("the master brings the emulated bench up to OP and exchanges process data") {
@@ -122,10 +134,8 @@ TEST_CASE("a wrong identity stops the start-up with a message naming position, e
 
 TEST_CASE("a drive fault withdraws the torque, is reset with one edge and the drive comes back") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({"--at", "100:fault 2"});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
-  m.request(DriveRequest::Enable);
+  Bus bus({"--at", "100:fault 2"});
+  Master& m = bus.m;
   bool saw_fault = false, back = false;
   int fault_cycles = 0;
   for (int k = 0; k < 400; ++k) {
@@ -147,10 +157,8 @@ TEST_CASE("a drive fault withdraws the torque, is reset with one edge and the dr
 TEST_CASE("the control socket injects a held fault: three resets, then the drive stays in fault") {
   REQUIRE_BUS_NAMESPACE();
   const std::string ctl = "/tmp/reflex_emu_ctl_" + std::to_string(getpid());
-  Emulator emu({"--control", ctl});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
-  m.request(DriveRequest::Enable);
+  Bus bus({"--control", ctl});
+  Master& m = bus.m;
   const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
   sockaddr_un to{};
   to.sun_family = AF_UNIX;
@@ -177,9 +185,8 @@ TEST_CASE("the control socket injects a held fault: three resets, then the drive
 
 TEST_CASE("dropped frames: no working counter for exactly those cycles, then normal") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({"--at", "50:drop 3"});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
+  Bus bus({"--at", "50:drop 3"}, /*enable=*/false);
+  Master& m = bus.m;
   // The start-up's own process data frames count as cycles for the emulator: find the 3 lost.
   int lost = 0, after = 0, max_lost_us = 0;
   for (int k = 0; k < 200; ++k) {
@@ -199,10 +206,8 @@ TEST_CASE("dropped frames: no working counter for exactly those cycles, then nor
 
 TEST_CASE("a slave that falls back to SAFE-OP keeps the working counter full; its AL status names it") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({"--at", "100:leave-op 2", "--at", "200:leave-op 4 preop"});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
-  m.request(DriveRequest::Enable);
+  Bus bus({"--at", "100:leave-op 2", "--at", "200:leave-op 4 preop"});
+  Master& m = bus.m;
   int first_safeop = -1, first_preop = -1, full_wkc_safeop = 0;
   JointSample s;
   for (int k = 0; k < 300; ++k) {
@@ -233,9 +238,8 @@ TEST_CASE("a slave that falls back to SAFE-OP keeps the working counter full; it
 
 TEST_CASE("an IMU counter stall is flagged after the configured cycles") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({"--at", "60:stall", "--at", "160:unstall"});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
+  Bus bus({"--at", "60:stall", "--at", "160:unstall"}, /*enable=*/false);
+  Master& m = bus.m;
   int stalled = 0, first = -1;
   for (int k = 0; k < 250; ++k) {
     const JointSample s = m.cycle(all(0.0));
@@ -248,10 +252,8 @@ TEST_CASE("an IMU counter stall is flagged after the configured cycles") {
 
 TEST_CASE("link down: frames are lost while it lasts, the watchdog quick-stops, the bus answers again") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({"--at", "50:link-down 100"});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
-  m.request(DriveRequest::Enable);
+  Bus bus({"--at", "50:link-down 100"});
+  Master& m = bus.m;
   int lost = 0, ok_after = 0, enabled_before = 0;
   const auto t0 = std::chrono::steady_clock::now();
   double first_lost_s = -1, last_lost_s = -1, watchdog_s = -1, last_ok_s = 0;
@@ -289,10 +291,8 @@ TEST_CASE("link down: frames are lost while it lasts, the watchdog quick-stops, 
 
 TEST_CASE("overspeed: a joint faster than limits.speed_radps quick-stops every drive") {
   REQUIRE_BUS_NAMESPACE();
-  Emulator emu({});
-  Master m(load_hardware(kBench));
-  m.start("ecm0");
-  m.request(DriveRequest::Enable);
+  Bus bus({});
+  Master& m = bus.m;
   int tripped = -1;
   JointSample s;
   for (int k = 0; k < 400; ++k) {
