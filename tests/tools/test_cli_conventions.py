@@ -150,3 +150,22 @@ def test_suite_exit_status_names_failed_checks():
     assert "1 check(s) failed: b" in err.getvalue()
     assert cli.suite_exit_status({"ok": True, "checks": {"a": True}}, io.StringIO()) == 0
     assert cli.suite_exit_status({"ok": False, "checks": {"a": True}}, io.StringIO()) == 3
+
+
+def test_version():
+    exe = REPO / ".venv" / "bin" / "reflex"
+    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert re.fullmatch(r"reflex [0-9]+\.[0-9]+\.[0-9]+ \(git [0-9a-z-]+\)\n", r.stdout), r.stdout
+
+
+class _ClosedPipe(io.StringIO):
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_closed_pipe_is_no_error(monkeypatch):
+    # the reader went away (`reflex scenario list | head -1` once the list outgrows the pipe):
+    # exit 0 without a traceback
+    monkeypatch.setattr(sys, "stdout", _ClosedPipe())
+    assert cli.main(["scenario", "list"]) == 0

@@ -67,11 +67,27 @@ def _add_run_args(p, with_out=True):
     p.add_argument("--echo", action="store_true", help="show the services' output (prefixed; as --verbose)")
 
 
+class _Version(argparse.Action):
+    """--version: the version and the checkout's commit (computed only when asked: git describe
+    costs a process), then exit 0."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .paths import version
+
+        v = version()
+        print(f"reflex {v['reflex'] or '?'} (git {v['commit'] or 'unknown'})")
+        parser.exit(0)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="reflex", description="reflex tooling: launch, scenarios, analysis, "
                                  "replay, lcm-spy, campaigns, config merge. Service executables come from "
                                  "$REFLEX_BIN (default <repo>/build/bin). Colour only on a terminal, never "
                                  "with NO_COLOR set.")
+    ap.add_argument("--version", action=_Version, help="print the version and the checkout's commit, then exit")
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     up = sub.add_parser("up", help="start the services, each as its own process")
@@ -288,6 +304,13 @@ def main(argv=None) -> int:
 
     try:
         return _main(args)
+    except BrokenPipeError:
+        # the reader of our output went away (e.g. `reflex scenario list | head`): no traceback
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
     except InputError as e:
         if getattr(args, "verbose", False):
             raise
