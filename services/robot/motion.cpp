@@ -43,12 +43,21 @@ void Motion::brake(double t) {
   phase_ = Phase::kBraking;
 }
 
-void Motion::command(int mode, const Vec3& delta, double t) {
+static_assert(static_cast<int>(MotionMode::kRun) == reflex::safety_cmd_t::RUN &&
+                  static_cast<int>(MotionMode::kStop) == reflex::safety_cmd_t::STOP &&
+                  static_cast<int>(MotionMode::kRetract) == reflex::safety_cmd_t::RETRACT &&
+                  static_cast<int>(MotionMode::kRelease) == reflex::safety_cmd_t::RELEASE &&
+                  static_cast<int>(MotionMode::kHold) == reflex::safety_cmd_t::HOLD,
+              "MotionMode's first values are safety_cmd_t's modes");
+
+MotionMode motion_mode(std::int8_t safety_cmd_mode) { return static_cast<MotionMode>(safety_cmd_mode); }
+
+void Motion::command(MotionMode mode, const Vec3& delta, double t) {
   // Reactions start from the reference state at t, the sample they take effect at, so the
   // reference stays continuous (starting from the previous sample's state would step back).
   core::TrajectorySample now;
   reference(t, now);
-  if (mode == reflex::safety_cmd_t::RUN) {
+  if (mode == MotionMode::kRun) {
     if (phase_ == Phase::kHold) {
       // Resume: back to the trajectory's start at rest, then restart it.
       move_ = core::P2PMove(last_.x, traj_.start(), rc_.move);
@@ -62,7 +71,7 @@ void Motion::command(int mode, const Vec3& delta, double t) {
   if (mode == mode_) return;  // a repeat continues the reaction
   mode_ = mode;
   note_ = "";
-  pending_move_ = (mode == reflex::safety_cmd_t::RETRACT || mode == reflex::safety_cmd_t::RELEASE);
+  pending_move_ = (mode == MotionMode::kRetract || mode == MotionMode::kRelease);
   delta_ = delta;
   brake(t);
 }

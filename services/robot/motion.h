@@ -9,15 +9,20 @@
 // it. The watchdog and rejected commands brake and hold like STOP. No allocation after set-up.
 #pragma once
 
+#include <cstdint>
+
 #include "reflex/core/model.h"
 #include "reflex/core/trajectory.h"
 #include "scenario.h"
 
 namespace reflex::robot {
 
-// Internal reaction causes beyond safety_cmd_t's modes (RUN 0 .. HOLD 4).
-constexpr int kModeWatchdog = 100;
-constexpr int kModeFault = 101;
+// What the motion carries out: a safety_cmd_t mode (the message's constants, RUN 0 .. HOLD 4,
+// are the one definition; motion.cpp static_asserts the values against them) or one of the
+// robot side's own stops: its watchdog, or a fault (a rejected command, the backend's).
+enum class MotionMode : int { kRun = 0, kStop = 1, kRetract = 2, kRelease = 3, kHold = 4, kWatchdog, kFault };
+// A validated safety_cmd_t mode (validate_safety_cmd) as the motion's.
+MotionMode motion_mode(std::int8_t safety_cmd_mode);
 
 class Motion {
  public:
@@ -28,10 +33,10 @@ class Motion {
   void reference(double t, core::TrajectorySample& ref);
   // Applies a (validated) command or internal cause at sample time t (>= the last reference).
   // delta is the displacement for RETRACT / RELEASE.
-  void command(int mode, const Vec3& delta, double t);
+  void command(MotionMode mode, const Vec3& delta, double t);
 
   Phase phase() const { return phase_; }
-  int mode() const { return mode_; }
+  MotionMode mode() const { return mode_; }
   // The reference is in motion (a trajectory segment, braking or a reaction move).
   bool moving() const;
   // Why a reaction could not be carried out as asked ("" if fine); static strings.
@@ -45,7 +50,7 @@ class Motion {
   const core::Trajectory& traj_;
   ReactionConfig rc_;
   Phase phase_ = Phase::kRun;
-  int mode_ = 0;
+  MotionMode mode_ = MotionMode::kRun;
   double t_traj0_ = 0.0;  // [s] sample time the trajectory (re)started
   double t0_ = 0.0;       // [s] start of the current braking / move
   Vec3 x0_ = Vec3::Zero(), v0_ = Vec3::Zero(), a_ = Vec3::Zero();

@@ -119,7 +119,7 @@ void RobotLoop::update_rtt_counters() {
 
 void RobotLoop::set_state(std::int8_t st, const std::string& detail) { status_.set_state(st, detail); }
 
-void RobotLoop::stop_hard(int cause, const std::string& detail, std::int8_t state) {
+void RobotLoop::stop_hard(MotionMode cause, const std::string& detail, std::int8_t state) {
   motion_->command(cause, Vec3::Zero(), clock_.t(k_ + 1));
   backend_.quick_stop(detail.c_str());
   set_state(state, detail);
@@ -146,8 +146,8 @@ void RobotLoop::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   const bool latched_stop = c.latched && c.mode == safety_cmd_t::STOP && c.answers_seq >= 0 &&
                             c.answers_seq <= k_ + 1;
   if (latched_stop && c.answers_seq != k_) {
-    const int m = motion_->mode();
-    if (m != safety_cmd_t::RUN && m != safety_cmd_t::RETRACT && m != safety_cmd_t::RELEASE)
+    const MotionMode m = motion_->mode();
+    if (m != MotionMode::kRun && m != MotionMode::kRetract && m != MotionMode::kRelease)
       return;  // already braking or at rest (STOP, HOLD, watchdog, fault)
     status_.inc(c_latched_early_);
   } else if (opt_.lockstep) {
@@ -168,7 +168,7 @@ void RobotLoop::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     char buf[160];
     std::snprintf(buf, sizeof buf, "rejected safety command (seq %lld, answers %lld): %s; stopping",
                   static_cast<long long>(c.seq), static_cast<long long>(c.answers_seq), why);
-    stop_hard(kModeFault, buf, status_t::FAULT);
+    stop_hard(MotionMode::kFault, buf, status_t::FAULT);
     return;
   }
   last_valid_cmd_t_ = clock_.t(k_);
@@ -176,10 +176,10 @@ void RobotLoop::on_safety(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   // After a backend fault the robot stays stopped: answers are still taken (they keep the
   // lockstep turn and the watchdog fed) but no longer move it.
   if (backend_fault_) return;
-  const int prev_mode = motion_->mode();
+  const MotionMode prev_mode = motion_->mode();
   Vec3 delta;
   for (int i = 0; i < 3; ++i) delta[i] = c.direction[i] * c.distance[i];
-  motion_->command(c.mode, delta, t_next);
+  motion_->command(motion_mode(c.mode), delta, t_next);
   if (motion_->mode() != prev_mode) {
     if (c.mode == safety_cmd_t::RUN) {
       set_state(status_t::OK, "running " + opt_.scenario.name + ": resumed on RUN");
@@ -247,7 +247,7 @@ void RobotLoop::check_backend(double t_next) {
   char buf[240];
   std::snprintf(buf, sizeof buf, "backend %s fault at sample %lld: %s; stopping", backend_.name(),
                 static_cast<long long>(k_), bs.reason && bs.reason[0] ? bs.reason : "(no reason given)");
-  motion_->command(kModeFault, Vec3::Zero(), t_next);
+  motion_->command(MotionMode::kFault, Vec3::Zero(), t_next);
   backend_.quick_stop(buf);
   set_state(status_t::FAULT, buf);
 }
@@ -347,7 +347,7 @@ int RobotLoop::run() {
     // Robot-side watchdog in sample time.
     // (Not after a hard stop of a fault: the robot brakes already, and the FAULT with its reason
     // must not turn into a watchdog STOPPED.)
-    if (motion_->moving() && motion_->mode() != kModeWatchdog && motion_->mode() != kModeFault &&
+    if (motion_->moving() && motion_->mode() != MotionMode::kWatchdog && motion_->mode() != MotionMode::kFault &&
         t_next - last_valid_cmd_t_ > sc.watchdog_ms * 1e-3 + 1e-9) {
       status_.inc(c_watchdog_);
       char buf[200];
@@ -355,7 +355,7 @@ int RobotLoop::run() {
                     "watchdog: no valid safety command for %.0f ms of sample time (last answered "
                     "seq %lld); stopping",
                     sc.watchdog_ms, static_cast<long long>(last_answered_seq_));
-      stop_hard(kModeWatchdog, buf, status_t::STOPPED);
+      stop_hard(MotionMode::kWatchdog, buf, status_t::STOPPED);
     }
     if (motion_->note()[0] != '\0' && status_.msg().detail.find(motion_->note()) == std::string::npos)
       set_state(status_.state(), status_.msg().detail + "; " + motion_->note());

@@ -68,7 +68,7 @@ class RobotLoop {
   void on_safety(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void sample(std::int64_t k);
   void publish_truth(std::int64_t k);
-  void stop_hard(int cause, const std::string& state_detail, std::int8_t state);
+  void stop_hard(MotionMode cause, const std::string& state_detail, std::int8_t state);
   void check_backend(double t_next);
   void set_state(std::int8_t st, const std::string& detail);
 

@@ -207,7 +207,7 @@ TEST_CASE("STOP brakes at reaction.max_decel to rest: v^2 / (2 a) of travel", "[
   robot::RobotLoop loop(o, be, lcm);
   REQUIRE(loop.run() == 0);
   CHECK(loop.motion().phase() == robot::Motion::Phase::kHold);
-  CHECK(loop.motion().mode() == +safety_cmd_t::STOP);
+  CHECK(loop.motion().mode() == robot::MotionMode::kStop);
   CHECK(loop.status().state() == +status_t::STOPPED);
   CHECK(loop.status().msg().detail.find("STOP by safety (answers seq 500)") != std::string::npos);
   CHECK(be.quick_stops == 0);  // a controlled brake, not a hard stop
@@ -249,7 +249,7 @@ TEST_CASE("robot-side watchdog in sample time: a silent safety stops the robot h
   // t_{k+1} - t_{silent-1} > 10 ms first at k + 1 = silent - 1 + 10 ms / T + 1.
   CHECK(be.quick_stop_k == silent - 1 + std::llround(0.010 / T));
   CHECK(be.quick_stop_reason.find("watchdog: no valid safety command for 10 ms") != std::string::npos);
-  CHECK(loop.motion().mode() == +robot::kModeWatchdog);
+  CHECK(loop.motion().mode() == robot::MotionMode::kWatchdog);
   CHECK(loop.motion().phase() == robot::Motion::Phase::kHold);
   CHECK(be.xd().head<2>().norm() < 1e-3);
 }
@@ -292,7 +292,7 @@ TEST_CASE("a backend fault latches: FAULT naming the reason, quick stop, RUN no 
   CHECK(loop.status().msg().detail.find("backend rigid fault at sample 600: drive 2: overcurrent (test)") !=
         std::string::npos);
   CHECK(loop.motion().phase() == robot::Motion::Phase::kHold);
-  CHECK(loop.motion().mode() == +robot::kModeFault);
+  CHECK(loop.motion().mode() == robot::MotionMode::kFault);
   CHECK(be.xd().head<2>().norm() < 1e-3);
 }
 
@@ -333,7 +333,7 @@ TEST_CASE("answers: a stale one is late, a latched STOP out of turn is obeyed", 
   CHECK(loop.counter("latched_stops_out_of_turn") == 1);
   CHECK(loop.counter("missing_answers") == 0);
   CHECK(loop.counter("watchdog_stops") == 0);
-  CHECK(loop.motion().mode() == +safety_cmd_t::STOP);
+  CHECK(loop.motion().mode() == robot::MotionMode::kStop);
   CHECK(loop.status().msg().detail.find("STOP by safety (answers seq " + std::to_string(k_stop - 1) + "): deadline (test)") !=
         std::string::npos);
   CHECK(be.xd().head<2>().norm() < 1e-3);
