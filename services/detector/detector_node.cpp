@@ -123,7 +123,7 @@ void DetectorNode::update_state() {
                           (estimator_state_ == reflex::status_t::STALE ? "STALE" : "FAULT") +
                           ": " + estimator_detail_);
   } else if (second_stream_) {
-    guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_STATE");
+    guard_.describe(rej_buf_.data(), rej_buf_.size(), service::channel::kState);
     status_.set_state(reflex::status_t::FAULT, std::string("second stream on the input: ") + rej_buf_.data());
   } else if (!have_state_) {
     status_.set_state(reflex::status_t::STARTING, "waiting for REFLEX_STATE");
@@ -142,7 +142,7 @@ void DetectorNode::update_state() {
                       "contact not evaluated for " + std::to_string(det_.config().upstream_stop_window_s) +
                           " s after a stop it did not cause: " + stop_detail_);
   } else if (guard_.rejected() + guard_.counters().restarts > 0) {
-    guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_STATE");
+    guard_.describe(rej_buf_.data(), rej_buf_.size(), service::channel::kState);
     status_.set_state(reflex::status_t::OK, std::string("ok; rejected input: ") + rej_buf_.data());
   } else {
     status_.set_state(reflex::status_t::OK, "");

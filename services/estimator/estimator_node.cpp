@@ -198,11 +198,11 @@ void EstimatorNode::set_state_rejections(std::int8_t state, const char* prefix, 
   rej_shown_us_ = now;
   text_ = prefix;
   if (joints_guard_.rejected() + joints_guard_.counters().restarts > 0) {
-    joints_guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_JOINTS");
+    joints_guard_.describe(rej_buf_.data(), rej_buf_.size(), service::channel::kJoints);
     text_ += rej_buf_.data();
   }
   if (imu_guard_.rejected() + imu_guard_.counters().restarts > 0) {
-    imu_guard_.describe(rej_buf_.data(), rej_buf_.size(), "REFLEX_IMU");
+    imu_guard_.describe(rej_buf_.data(), rej_buf_.size(), service::channel::kImu);
     if (text_.size() > std::char_traits<char>::length(prefix)) text_ += "; ";
     text_ += rej_buf_.data();
   }

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "reflex/channels.h"
 #include "reflex/core/robot_config.h"
 #include "reflex/service/log_reader.h"
 
@@ -20,9 +21,10 @@ class CalibError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr const char* kJointsChannel = "REFLEX_JOINTS";
-inline constexpr const char* kImuChannel = "REFLEX_IMU";
-inline constexpr const char* kTruthChannel = "REFLEX_TRUTH";  // sim bridge only
+// The channels calibration reads, from the one list (lcmtypes/channels.txt).
+inline constexpr const char* kJointsChannel = service::channel::kJoints;
+inline constexpr const char* kImuChannel = service::channel::kImu;
+inline constexpr const char* kTruthChannel = service::channel::kTruth;  // sim bridge only
 
 struct JointSample {
   std::int64_t utime = 0;  // [us] sample time
