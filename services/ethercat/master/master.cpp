@@ -75,15 +75,10 @@ double monotonic_s() {
   return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
+// al_state_text, with the number of a state it does not know (start-up messages).
 std::string al_state_name(uint16 s) {
-  switch (s & 0x0F) {
-    case EC_STATE_INIT: return "INIT";
-    case EC_STATE_PRE_OP: return "PRE-OP";
-    case EC_STATE_BOOT: return "BOOT";
-    case EC_STATE_SAFE_OP: return "SAFE-OP";
-    case EC_STATE_OPERATIONAL: return "OP";
-    default: return "state " + std::to_string(s & 0x0F);
-  }
+  const std::string t = al_state_text(s);
+  return t == "unknown" ? "state " + std::to_string(s & 0x0F) : t;
 }
 
 // Called by SOEM in PRE-OP before it reads the mapping: the PDO assignment of the config
